@@ -1,0 +1,56 @@
+"""The contract's quantities in one place: names, units, long names, and the
+geometric definitions that both the synthetic truth and the measurement use.
+
+Keeping the definition of e.g. the mean slope here (not in the generator and
+again in the pipeline) is what makes "error against truth" meaningful.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: theta is the least-squares slope of the free surface over this fraction of
+#: the base length X (away from the apex region and the toe).
+THETA_FIT_RANGE = (0.2, 0.8)
+
+#: Per-frame series: name -> (UDUNITS unit, long_name).
+SERIES_VARS: dict[str, tuple[str, str]] = {
+    "t": ("s", "time since the first grains touched the cell floor"),
+    "area": ("cm2", "side-view area of the heap"),
+    "X": ("cm", "base length from the closed wall to the toe"),
+    "theta": ("degree", "mean slope of the free surface"),
+    "apex": ("cm", "heap height at the closed wall"),
+    "h": ("cm", "deposition height: container outlet height minus apex height"),
+}
+
+#: Summary values: name -> (unit, long_name). None unit = dimensionless/text.
+SUMMARY_VARS: dict[str, tuple[str | None, str]] = {
+    "F_in_cm2_s": ("cm2 s-1", "input flux: slope of area against t in the continuous regime"),
+    "X_c_cm": ("cm", "base length at the continuous to intermittent transition"),
+    "X_c_min_cm": ("cm", "lower bound of X_c when no transition was seen"),
+    "t_c_s": ("s", "time of the continuous to intermittent transition"),
+    "theta_s_deg": ("degree", "mean slope over the intermittent regime"),
+    "h_cm": ("cm", "mean deposition height over the continuous regime"),
+    "h0_cm": ("cm", "container outlet height above the cell floor (variable-h runs)"),
+    "t0_video_s": ("s", "video time at which the first grains touched the floor"),
+    "t_open_s": ("s", "time at which the toe reached the open end of the cell"),
+    "n_avalanches": ("1", "number of downhill avalanches in the analysed intermittent regime"),
+    "regime": (None, "intermittent (transition seen) or continuous (no transition seen)"),
+}
+
+
+def mean_slope_deg(x_cm: np.ndarray, height_cm: np.ndarray, X_cm: float) -> float:
+    """Mean slope (degrees, positive for a heap falling away from the wall) of the
+    surface height(x), by least squares over THETA_FIT_RANGE of X. NaN when fewer
+    than 3 samples fall in the range."""
+    lo, hi = THETA_FIT_RANGE
+    if not np.isfinite(X_cm) or X_cm <= 0:
+        return float("nan")
+    sel = (x_cm >= lo * X_cm) & (x_cm <= hi * X_cm) & np.isfinite(height_cm)
+    if np.count_nonzero(sel) < 3:
+        return float("nan")
+    xs = x_cm[sel]
+    ys = height_cm[sel]
+    xm = xs.mean()
+    slope = np.sum((xs - xm) * (ys - ys.mean())) / np.sum((xs - xm) ** 2)
+    return float(np.degrees(np.arctan(-slope)))
