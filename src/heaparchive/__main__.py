@@ -1,0 +1,3 @@
+from heaparchive._cli.app import main
+
+main()

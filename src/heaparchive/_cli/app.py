@@ -1,0 +1,21 @@
+"""The `heaparchive` command line: parse arguments, make one library call, print.
+
+Each command lives in a module of this package that registers itself on `app`.
+"""
+
+from __future__ import annotations
+
+import typer
+
+app = typer.Typer(name="heaparchive", no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+                  help="Versioned archive and analysis of growing granular heaps (Hele-Shaw cell videos).")
+
+from . import cmd_runs, cmd_versions, cmd_science  # noqa: E402,F401  (register commands)
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,206 @@
+"""Commands on runs: ingest, process, reprocess, runs, show."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated, List, Optional
+
+import typer
+
+from .app import app
+from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, fail, guarded, table
+
+
+@app.command()
+@guarded
+def ingest(
+    video: Annotated[Path, typer.Argument(help="Video file, frame folder, or (without --meta) a folder of runs.")],
+    meta: Annotated[Optional[Path], typer.Option("--meta", help="Run metadata JSON.")] = None,
+    rig_log: Annotated[Optional[Path], typer.Option("--rig-log", help="Rig log (CSV or JSON Lines).")] = None,
+    archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Validate a run's inputs and store them (bit-exact, sha256) in the archive as one commit."""
+    from ..errors import HeapArchiveError
+    from ..ingest import ingest as do_ingest
+
+    if meta is None:
+        if not video.is_dir():
+            fail("ingest: --meta META.json is required for a single video (or give a folder of runs)", 2)
+        from ..batch import find_runs
+
+        reports, failed = [], 0
+        for c in find_runs(video):
+            try:
+                if c.video is None:
+                    raise HeapArchiveError(f"no video found for {c.meta.name}")
+                r = do_ingest(archive, c.video, c.meta, c.rig_log).to_dict()
+            except HeapArchiveError as e:
+                r = {"stem": c.stem, "status": "failed", "error": str(e)}
+                failed += 1
+            reports.append(r)
+            if not json_out:
+                line = f"{r.get('run_id', c.stem)}: {r['status']}" + (f" ({r['error']})" if r.get("error") else "")
+                typer.echo(line, err=r["status"] == "failed")
+        if json_out:
+            emit_json({"runs": reports, "failed": failed})
+        if not reports and not json_out:
+            typer.echo(f"no runs found in {video}", err=True)
+        raise typer.Exit(1 if failed else 0)
+    res = do_ingest(archive, video, meta, rig_log)
+    if json_out:
+        emit_json(res.to_dict())
+        return
+    for w in res.warnings:
+        typer.echo(f"warning: {w}", err=True)
+    if res.status == "exists":
+        typer.echo(f"{res.run_id} (already in the archive, nothing written)")
+    else:
+        typer.echo(res.run_id)
+
+
+def _print_reports(reports, json_out: bool, extra: dict | None = None) -> int:
+    failed = [r for r in reports if r.status == "failed"]
+    if json_out:
+        emit_json({"runs": [r.to_dict() for r in reports], "failed": [r.run_id for r in failed], **(extra or {})})
+    else:
+        for r in reports:
+            if r.status == "failed":
+                typer.echo(f"{r.run_id}: FAILED: {r.error}", err=True)
+            elif r.status == "current":
+                typer.echo(f"{r.run_id}: current (nothing to do)")
+            else:
+                s = r.summary or {}
+                xc = s.get("X_c_cm")
+                desc = (f"X_c={xc:.2f} cm t_c={s['t_c_s']:.2f} s theta_s={s['theta_s_deg']:.1f} deg"
+                        if xc is not None else f"continuous, X_c >= {s.get('X_c_min_cm') or 0:.2f} cm")
+                f_in = s.get("F_in_cm2_s")
+                typer.echo(f"{r.run_id}: processed ({r.action}, {r.frames_decoded} frames, {r.wall_s:.1f} s): "
+                           f"F_in={f_in:.3f} cm2/s {desc}" if f_in is not None else f"{r.run_id}: processed")
+    return 1 if failed else 0
+
+
+@app.command()
+@guarded
+def process(
+    run_ids: Annotated[Optional[List[str]], typer.Argument(help="Runs to process.")] = None,
+    all_runs: Annotated[bool, typer.Option("--all", help="Process every run in the archive.")] = False,
+    pipeline: Annotated[str, typer.Option("--pipeline", help="Pipeline name (standard, quick) or a .toml file.")] = "standard",
+    workers: Annotated[int, typer.Option("--workers", min=1, max=256, help="Parallel workers (threads).")] = 1,
+    scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="Dask scheduler: threads, processes, sync, "
+                                                     "or a distributed scheduler address tcp://HOST:PORT.")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Recompute even when the products are current.")] = False,
+    archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Run a pipeline on runs and commit the products (one commit per run)."""
+    from ..pipeline.process import default_progress, process as do_process
+    from ..pipeline.spec import load_spec
+
+    if not run_ids and not all_runs:
+        fail("process: name RUN_ID(s) or pass --all", 2)
+    spec = load_spec(pipeline)
+    show_progress = not json_out and sys.stderr.isatty()
+    reports = do_process(archive, None if all_runs else list(run_ids or []), spec, workers=workers,
+                         scheduler=scheduler, force=force, progress_factory=default_progress(show_progress))
+    raise typer.Exit(_print_reports(reports, json_out))
+
+
+@app.command()
+@guarded
+def runs(
+    where: Annotated[Optional[str], typer.Option("--where", help='Selection, e.g. \'mode == "fixed" and F_in_cm2_s > 1\'.')] = None,
+    at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """The catalog: one row per run."""
+    from ..archive.repo import Archive
+    from ..query import catalog
+
+    rows = catalog(Archive.open(archive).read(at).root, where)
+    if json_out:
+        emit_json(rows)
+        return
+    if not rows:
+        typer.echo("no runs")
+        return
+    typer.echo(table(rows, [("run_id", "run", 0), ("mode", "mode", 0), ("F_in_cm2_s", "F_in cm2/s", 3),
+                            ("h_cm", "h cm", 2), ("h0_cm", "h0 cm", 1), ("X_c_cm", "X_c cm", 2),
+                            ("t_c_s", "t_c s", 2), ("theta_s_deg", "theta_s deg", 1), ("regime", "regime", 0),
+                            ("processed", "processed", 0)]))
+
+
+@app.command()
+@guarded
+def show(
+    run_id: Annotated[str, typer.Argument(help="Run id.")],
+    at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """One run's metadata, summary and provenance."""
+    from ..archive.repo import Archive
+    from ..query import show_run
+
+    d = show_run(Archive.open(archive).read(at), run_id)
+    if json_out:
+        emit_json(d)
+        return
+    typer.echo(f"run {d['run_id']}  ({d['mode']}-h, {d['video'].get('n_frames')} frames at {d['video'].get('fps')} fps)")
+    if not d["processed"]:
+        typer.echo("  not processed yet: heaparchive process " + d["run_id"])
+    for k, unit in (("F_in_cm2_s", "cm2/s"), ("h_cm", "cm"), ("h0_cm", "cm"), ("X_c_cm", "cm"), ("X_c_min_cm", "cm"),
+                    ("t_c_s", "s"), ("theta_s_deg", "deg"), ("regime", ""), ("n_avalanches", ""),
+                    ("t0_video_s", "s"), ("t_open_s", "s")):
+        if d.get(k) is not None:
+            v = d[k]
+            typer.echo(f"  {k:<13} {v:.3f} {unit}" if isinstance(v, float) else f"  {k:<13} {v} {unit}")
+    p = d["provenance"]
+    typer.echo(f"  pipeline      {p['pipeline']} ({(p['pipeline_sha256'] or '')[:12]}), code {p['code_version']}")
+    typer.echo(f"  input sha256  {p['input_sha256']}")
+    typer.echo(f"  snapshot      {p['snapshot']}")
+
+
+@app.command()
+@guarded
+def reprocess(
+    pipeline: Annotated[str, typer.Option("--pipeline", help="Pipeline name or .toml file.")] = "standard",
+    stale_only: Annotated[bool, typer.Option("--stale-only", help="Only runs whose products are not current "
+                                             "(the default; spelled out for cron lines).")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Recompute every run, current or not.")] = False,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan; compute and write nothing.")] = False,
+    workers: Annotated[int, typer.Option("--workers", min=1, max=256)] = 1,
+    scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="threads, processes, sync or tcp://HOST:PORT.")] = None,
+    archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """The scheduled job: bring every run up to date, skipping runs whose products are current.
+
+    A second reprocess started while one runs exits 0 at once saying so."""
+    from ..archive.repo import Archive
+    from ..pipeline.process import default_progress, plan, process as do_process
+    from ..pipeline.spec import load_spec
+    from ..reprocess import single_instance
+
+    if stale_only and force:
+        fail("reprocess: --stale-only and --force contradict each other", 2)
+    spec = load_spec(pipeline)
+    arch = Archive.open(archive)
+    plans = plan(arch, None, spec, force=force)
+    todo = [p for p in plans if p.analysis]
+    if dry_run:
+        if json_out:
+            emit_json({"dry_run": True, "pipeline": spec.name, "pipeline_sha256": spec.sha256,
+                       "plan": [{"run_id": p.run_id, "action": p.action} for p in plans]})
+        else:
+            for p in plans:
+                typer.echo(f"{p.run_id}: {p.action}")
+            typer.echo(f"{len(todo)} of {len(plans)} runs would be recomputed")
+        return
+    with single_instance(arch.location) as got:
+        if not got:
+            msg = "another heaparchive reprocess is running on this archive; nothing done"
+            emit_json({"runs": [], "failed": [], "skipped": msg}) if json_out else typer.echo(msg)
+            return
+        if not todo:
+            msg = f"all {len(plans)} runs are current with pipeline {spec.name}; no commit made"
+            emit_json({"runs": [], "failed": [], "message": msg}) if json_out else typer.echo(msg)
+            return
+        reports = do_process(arch.location, [p.run_id for p in todo], spec, workers=workers, scheduler=scheduler,
+                             force=force, progress_factory=default_progress(not json_out and sys.stderr.isatty()))
+    raise typer.Exit(_print_reports(reports, json_out))

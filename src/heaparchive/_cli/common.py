@@ -1,0 +1,78 @@
+"""Shared CLI pieces: options, output, and turning errors into one line + exit code."""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+import traceback
+from typing import Annotated, Any, Callable, Optional
+
+import typer
+
+from ..errors import HeapArchiveError
+
+ArchiveOpt = Annotated[Optional[str], typer.Option("--archive", help="Archive folder or s3://bucket/prefix "
+                                                   "(default: $HEAPARCHIVE_ARCHIVE, else ./heap-archive).",
+                                                   show_default=False)]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable output on stdout.")]
+AtOpt = Annotated[Optional[str], typer.Option("--at", help="Version to read: tag, branch or snapshot id (default: latest).")]
+DebugOpt = Annotated[bool, typer.Option("--debug", help="Show the traceback of an error.")]
+
+STATE = {"debug": False}
+
+
+def emit_json(obj: Any) -> None:
+    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False, default=_default) + "\n")
+
+
+def _default(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def fail(message: str, code: int = 1) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+def guarded(fn: Callable) -> Callable:
+    """Run a command; a HeapArchiveError becomes one line on stderr and exit 1."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        debug = kwargs.get("debug", False) or STATE["debug"]
+        try:
+            return fn(*args, **kwargs)
+        except typer.Exit:
+            raise
+        except HeapArchiveError as e:
+            if debug:
+                traceback.print_exc()
+            fail(str(e) or type(e).__name__)
+        except KeyboardInterrupt:
+            fail("interrupted; the archive is unchanged by the unfinished step", 130)
+
+    return wrapper
+
+
+def fmt(v: Any, nd: int = 2) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}"
+    return str(v)
+
+
+def table(rows: list[dict], cols: list[tuple[str, str, int]]) -> str:
+    """Fixed-width text table. cols: (key, header, decimals)."""
+    cells = [[h for _, h, _ in cols]] + [[fmt(r.get(k), nd) for k, _, nd in cols] for r in rows]
+    widths = [max(len(c[i]) for c in cells) for i in range(len(cols))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)

@@ -1,0 +1,469 @@
+"""``compare``: fixed-h transitions against variable-h predictions (pure).
+
+:func:`compare` takes catalog rows (dicts, the ``runs --json`` rows) and returns
+the ``compare --json`` document of the contract, extended::
+
+    {"groups": [...], "predictions": [...], "overall": {...}, "notes": [...], "params": {...}}
+
+Rows that cannot be used (unprocessed: a needed value is None/NaN; unknown
+mode or regime; non-positive flux) are skipped with a note; nothing raises for
+a bad row except a duplicated ``run_id`` (InputError).  Every value in the
+result is a JSON-serialisable float, int, str, bool, list, dict or None --
+never NaN or inf.  Fits and predictions: see :mod:`.fits` and :mod:`.predict`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from heaparchive.errors import AnalysisError, InputError
+
+from .fits import (
+    WEIGHTINGS,
+    FitResult,
+    FixedRun,
+    GroupFit,
+    _check_tol,
+    check_censored,
+    fit_groups,
+    group_runs,
+    match_group,
+)
+from .model import PAPER, P_PAPER_S_CM1_5, P_PAPER_STDERR_S_CM1_5, alpha_from_P
+from .predict import UNCERTAINTIES, VariableRun, predict_run
+
+__all__ = ["compare", "format_table", "parse_rows"]
+
+
+# --------------------------------------------------------------------------- rows
+
+
+def _num(row: Mapping[str, Any], key: str) -> float | None:
+    """Finite float or None (missing, None, NaN, inf, bool or not a number)."""
+    v = row.get(key)
+    if v is None or isinstance(v, bool):
+        return None
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _pos(f: float | None) -> float | None:
+    return f if (f is not None and f > 0) else None
+
+
+def parse_rows(rows: Iterable[Mapping[str, Any]]) -> tuple[list[FixedRun], list[VariableRun], list[str]]:
+    """Catalog rows -> (fixed runs, variable runs, notes about skipped rows).
+
+    Fixed rows need F_in_cm2_s > 0, h_cm > 0 and either X_c_cm (regime
+    "intermittent" or None) or X_c_min_cm (regime "continuous": censored).
+    Variable rows need F_in_cm2_s > 0 and h0_cm > 0; measured values are optional.
+    """
+    fixed: list[FixedRun] = []
+    var: list[VariableRun] = []
+    notes: list[str] = []
+    seen: set[str] = set()
+    for i, row in enumerate(rows):
+        if not isinstance(row, Mapping):
+            notes.append(f"row {i}: not a mapping, skipped")
+            continue
+        rid = row.get("run_id")
+        if not isinstance(rid, str) or not rid:
+            notes.append(f"row {i}: no run_id, skipped")
+            continue
+        if rid in seen:
+            raise InputError(f"duplicate run_id in the catalog rows: {rid!r}")
+        seen.add(rid)
+        mode = row.get("mode")
+        if mode not in ("fixed", "variable"):
+            notes.append(f"run {rid}: mode {mode!r} is neither 'fixed' nor 'variable', skipped")
+            continue
+        F = _num(row, "F_in_cm2_s")
+        if F is None:
+            notes.append(f"run {rid}: no F_in_cm2_s (unprocessed?), skipped")
+            continue
+        if F <= 0:
+            notes.append(f"run {rid}: F_in_cm2_s = {F:g} <= 0, skipped")
+            continue
+        regime = row.get("regime")
+        if regime not in (None, "intermittent", "continuous"):
+            notes.append(f"run {rid}: unknown regime {regime!r}, skipped")
+            continue
+        theta = _num(row, "theta_s_deg")
+        if theta is not None and not (0 < theta < 90):
+            notes.append(f"run {rid}: theta_s_deg = {theta:g} outside (0, 90), ignored")
+            theta = None
+        X = _num(row, "X_c_cm")
+        t = _num(row, "t_c_s")
+        Xmin = _num(row, "X_c_min_cm")
+        if X is not None and X <= 0:
+            notes.append(f"run {rid}: X_c_cm = {X:g} <= 0, ignored")
+            X = None
+        if t is not None and t <= 0:
+            notes.append(f"run {rid}: t_c_s = {t:g} <= 0, ignored")
+            t = None
+        censored = regime == "continuous" or (regime is None and X is None and _pos(Xmin) is not None)
+        if mode == "fixed":
+            h = _num(row, "h_cm")
+            if h is None or h <= 0:
+                notes.append(f"run {rid}: no usable h_cm ({row.get('h_cm')!r}), skipped")
+                continue
+            if censored:
+                if _pos(Xmin) is None:
+                    notes.append(f"run {rid}: continuous regime without X_c_min_cm, skipped")
+                    continue
+                fixed.append(FixedRun(rid, F, h, None, None, theta, True, Xmin))
+            else:
+                if X is None:
+                    notes.append(f"run {rid}: no X_c_cm (unprocessed?), skipped")
+                    continue
+                fixed.append(FixedRun(rid, F, h, X, t, theta, False, None))
+        else:
+            h0 = _num(row, "h0_cm")
+            if h0 is None or h0 <= 0:
+                notes.append(f"run {rid}: no usable h0_cm ({row.get('h0_cm')!r}), skipped")
+                continue
+            if censored:
+                var.append(VariableRun(rid, F, h0, theta, None, None, True, _pos(Xmin)))
+            else:
+                var.append(VariableRun(rid, F, h0, theta, X, t, False, None))
+    return fixed, var, notes
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _f(x) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _rel(pred: float | None, meas: float | None) -> float | None:
+    if pred is None or meas is None or meas == 0:
+        return None
+    return _f((pred - meas) / meas)
+
+
+def _clean(obj, path: str, bad: list[str]):
+    """Plain JSON types; non-finite floats become None (and are reported)."""
+    if isinstance(obj, Mapping):
+        return {str(k): _clean(v, f"{path}.{k}", bad) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v, f"{path}[{i}]", bad) for i, v in enumerate(obj)]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        if not math.isfinite(f):
+            bad.append(path)
+            return None
+        return f
+    return obj
+
+
+def _group_dict(gf: GroupFit) -> dict:
+    g = gf.group
+    line = gf.tc_line
+    runs = []
+    for r, P_i, xr, hr, ratio in zip(g.runs, gf.P.P_per_run, gf.quad.residuals_cm,
+                                     gf.quad.residuals_h_cm, gf.tc_ratio):
+        t_res = None
+        if line is not None and r.t_c_s is not None:
+            t_res = _f(r.t_c_s - line.value_s(r.h_cm))
+        runs.append({
+            "run_id": r.run_id, "F_in_cm2_s": r.F_in_cm2_s, "h_cm": r.h_cm,
+            "X_c_cm": r.X_c_cm, "t_c_s": r.t_c_s, "theta_s_deg": r.theta_s_deg,
+            "P_s_cm1_5": _f(P_i), "X_c_resid_cm": _f(xr), "h_resid_cm": _f(hr),
+            "t_c_resid_s": t_res, "tc_ratio": _f(ratio),
+        })
+    ratios = [x for x in gf.tc_ratio if x is not None]
+    cens = [{"run_id": c.run_id, "F_in_cm2_s": c.F_in_cm2_s, "h_cm": c.h_cm,
+             "X_c_min_cm": c.X_c_min_cm, "X_c_pred_cm": c.X_c_pred_cm,
+             "consistent": c.consistent} for c in gf.censored_checks]
+    hs = [r.h_cm for r in g.runs]
+    return {
+        "F_in_cm2_s": g.F_in_cm2_s,
+        "F_min_cm2_s": g.F_min_cm2_s,
+        "F_max_cm2_s": g.F_max_cm2_s,
+        "fixed_runs": [r.run_id for r in g.runs],
+        "n_runs": len(g.runs),
+        "P_s_cm1_5": gf.P.P_s_cm1_5,
+        "P_stderr": gf.P.P_stderr,
+        "a_cm-1": gf.quad.a_cm_1,
+        "a_stderr": gf.quad.a_stderr,
+        "c_cm0_5": gf.quad.c_cm0_5,
+        "c_stderr": gf.quad.c_stderr,
+        "tc_intercept_s": None if line is None else line.intercept_s,
+        "tc_slope_s_cm": None if line is None else line.slope_s_cm,
+        "tc_intercept_stderr": None if line is None else line.intercept_stderr,
+        "tc_slope_stderr": None if line is None else line.slope_stderr,
+        "tc_cov_s2": None if (line is None or line.cov is None) else [list(r) for r in line.cov],
+        "tc_n_runs": 0 if line is None else line.n,
+        "h_min_cm": min(hs),
+        "h_max_cm": max(hs),
+        "theta_s_deg": gf.theta_s_mean_deg,
+        "tc_ratio_mean": float(np.mean(ratios)) if ratios else None,
+        "runs": runs,
+        "censored_runs": cens,
+        "n_censored": len(cens),
+        "n_censored_consistent": sum(1 for c in gf.censored_checks if c.consistent),
+        "notes": list(gf.notes),
+    }
+
+
+def _prediction_dict(p, uncertainty: str) -> dict:
+    r = p.run
+    x, xp, t, tt = p.X_c, p.X_c_from_P, p.t_c, p.t_c_triangular
+    reasons: list[str] = []
+
+    def why(label: str, est, *, err: bool = True):
+        if est.value is None:
+            reasons.append(f"{label}: {est.reason or 'no prediction'}")
+        elif err and est.stderr is None and uncertainty != "none":
+            reasons.append(f"{label} stderr: {est.reason or 'not available'}")
+
+    why("X_c_pred", x)
+    why("t_c_pred", t)
+    if r.X_c_cm is None:
+        reasons.append("X_c_meas: " + ("censored run (no transition seen), see X_c_min_cm"
+                                       if r.censored else "not measured"))
+    if r.t_c_s is None:
+        reasons.append("t_c_meas: " + ("censored run" if r.censored else "not measured"))
+    consistent = None
+    if r.censored and r.X_c_min_cm is not None and x.value is not None:
+        consistent = bool(x.value >= r.X_c_min_cm)
+    # de-duplicate, keep order
+    seen, uniq = set(), []
+    for s in reasons:
+        if s not in seen:
+            seen.add(s)
+            uniq.append(s)
+    return {
+        "run_id": r.run_id,
+        "h0_cm": r.h0_cm,
+        "F_in_cm2_s": r.F_in_cm2_s,
+        "theta_s_deg": p.theta_s_deg,
+        "theta_s_source": p.theta_s_source,
+        "regime": "continuous" if r.censored else ("intermittent" if r.X_c_cm is not None else None),
+        "X_c_pred_cm": x.value,
+        "X_c_pred_err_cm": x.stderr,
+        "X_c_meas_cm": r.X_c_cm,
+        "X_c_rel_err": _rel(x.value, r.X_c_cm),
+        "X_c_min_cm": r.X_c_min_cm,
+        "X_c_bound_consistent": consistent,
+        "h_c_pred_cm": x.h_cm,
+        "X_c_pred_P_cm": xp.value,
+        "X_c_pred_P_err_cm": xp.stderr,
+        "X_c_P_rel_err": _rel(xp.value, r.X_c_cm),
+        "t_c_pred_s": t.value,
+        "t_c_pred_err_s": t.stderr,
+        "t_c_meas_s": r.t_c_s,
+        "t_c_rel_err": _rel(t.value, r.t_c_s),
+        "t_c_pred_triangular_s": tt.value,
+        "t_c_pred_triangular_err_s": tt.stderr,
+        "group_F_in_cm2_s": p.group_F_in_cm2_s,
+        "reason": "; ".join(uniq) if uniq else None,
+    }
+
+
+# --------------------------------------------------------------------------- compare
+
+
+def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None = 28.0,
+            weighting: str = "relative", uncertainty: str = "delta", n_boot: int = 1000,
+            seed: int = 0) -> dict:
+    """Fixed-h fits per flux group, variable-h predictions, overall P.
+
+    Parameters: ``flux_tol`` relative flux tolerance of the groups (and of a
+    variable run's match to a group); ``length_cm`` the cell length (None: no
+    open end); ``weighting`` "relative" (default) or "uniform" (see
+    :mod:`.fits`); ``uncertainty`` "delta" (default), "bootstrap" or "none";
+    ``n_boot`` and ``seed`` for the bootstrap (a generator per run, derived
+    from (seed, run_id): the result does not depend on row order).
+    """
+    tol = _check_tol(flux_tol)
+    if weighting not in WEIGHTINGS:
+        raise InputError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
+    if uncertainty not in UNCERTAINTIES:
+        raise InputError(f"uncertainty must be one of {UNCERTAINTIES}, got {uncertainty!r}")
+    if length_cm is not None:
+        try:
+            L = float(length_cm)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"length_cm must be a number, got {length_cm!r}") from exc
+        if not (L > 0) or not math.isfinite(L):
+            raise InputError(f"length_cm must be finite and > 0 (or None), got {length_cm!r}")
+        length_cm = L
+    if uncertainty == "bootstrap" and (isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 2):
+        raise InputError(f"n_boot must be an integer >= 2, got {n_boot!r}")
+    if isinstance(rows, Mapping) or isinstance(rows, (str, bytes)):
+        raise InputError("rows must be a list of catalog rows (dicts)")
+
+    fixed, var, notes = parse_rows(rows)
+
+    fit: FitResult | None = None
+    if any(not r.censored for r in fixed):
+        fit = fit_groups(fixed, flux_tol=tol, weighting=weighting)
+        notes.extend(fit.notes)
+        group_fits = list(fit.groups)
+        loose_checks = list(fit.unassigned_censored)
+    else:
+        group_fits = []
+        if fixed:
+            notes.append("no fixed-h run with a transition: no fit; censored fixed-h runs unchecked")
+        else:
+            notes.append("no usable fixed-h runs: no fit")
+        _, loose = group_runs(fixed, tol)
+        loose_checks = check_censored(loose, None)
+
+    fluxes = [g.group.F_in_cm2_s for g in group_fits]
+    preds = []
+    for v in sorted(var, key=lambda r: r.run_id):
+        j = match_group(v.F_in_cm2_s, fluxes, tol) if fluxes else None
+        gf = group_fits[j] if j is not None else None
+        try:
+            p = predict_run(v, gf, length_cm=length_cm, uncertainty=uncertainty,
+                            n_boot=n_boot, seed=seed)
+        except AnalysisError as exc:  # pragma: no cover - defensive
+            notes.append(f"run {v.run_id}: prediction failed: {exc}")
+            continue
+        preds.append(_prediction_dict(p, uncertainty))
+
+    groups = [_group_dict(g) for g in group_fits]
+
+    # overall
+    overall_P = fit.overall if fit else None
+    th_fixed = [r.theta_s_deg for r in fixed if r.theta_s_deg is not None and not r.censored]
+    th_alpha = float(np.mean(th_fixed)) if th_fixed else PAPER.theta_s_deg
+    alpha = None
+    if overall_P is not None:
+        alpha = _f(alpha_from_P(overall_P.P_s_cm1_5, w_cm=PAPER.w_cm, theta_s_deg=th_alpha,
+                                mu_w=PAPER.mu_w, delta_stop_cm=PAPER.delta_stop_cm))
+    xr = [abs(p["X_c_rel_err"]) for p in preds if p["X_c_rel_err"] is not None]
+    tr = [abs(p["t_c_rel_err"]) for p in preds if p["t_c_rel_err"] is not None]
+    n_cens = sum(g["n_censored"] for g in groups) + len(loose_checks)
+    n_cons = sum(g["n_censored_consistent"] for g in groups) + sum(1 for c in loose_checks if c.consistent)
+    overall = {
+        "P_s_cm1_5": None if overall_P is None else overall_P.P_s_cm1_5,
+        "P_stderr": None if overall_P is None else overall_P.P_stderr,
+        "n_runs": 0 if overall_P is None else overall_P.n,
+        "n_groups": len(groups),
+        "n_fixed_censored": n_cens,
+        "n_censored_consistent": n_cons,
+        "unassigned_censored_runs": [
+            {"run_id": c.run_id, "F_in_cm2_s": c.F_in_cm2_s, "h_cm": c.h_cm,
+             "X_c_min_cm": c.X_c_min_cm, "X_c_pred_cm": c.X_c_pred_cm,
+             "consistent": c.consistent} for c in loose_checks],
+        "n_variable": len(preds),
+        "n_predicted_X_c": sum(1 for p in preds if p["X_c_pred_cm"] is not None),
+        "n_predicted_t_c": sum(1 for p in preds if p["t_c_pred_s"] is not None),
+        "X_c_rel_err_mean_abs": float(np.mean(xr)) if xr else None,
+        "t_c_rel_err_mean_abs": float(np.mean(tr)) if tr else None,
+        "alpha_table1": alpha,
+        "alpha_theta_s_deg": th_alpha if alpha is not None else None,
+        "P_paper_s_cm1_5": P_PAPER_S_CM1_5,
+        "P_paper_stderr": P_PAPER_STDERR_S_CM1_5,
+        "weighting": weighting,
+    }
+    result = {
+        "groups": groups,
+        "predictions": preds,
+        "overall": overall,
+        "notes": notes,
+        "params": {"flux_tol": tol, "length_cm": length_cm, "weighting": weighting,
+                   "uncertainty": uncertainty, "n_boot": n_boot, "seed": seed},
+    }
+    bad: list[str] = []
+    result = _clean(result, "", bad)
+    if bad:
+        result["notes"].append("non-finite values replaced by null at: " + ", ".join(bad))
+    return result
+
+
+# --------------------------------------------------------------------------- table
+
+
+def _c(x, spec: str = ".4g", width: int = 9) -> str:
+    if x is None:
+        s = "-"
+    elif isinstance(x, bool):
+        s = "yes" if x else "NO"
+    elif isinstance(x, (int, float)):
+        s = format(x, spec)
+    else:
+        s = str(x)
+    return s.rjust(width)
+
+
+def _pm(v, e, spec=".4g", width=18) -> str:
+    if v is None:
+        return "-".rjust(width)
+    s = format(v, spec)
+    if e is not None:
+        s += " ± " + format(e, ".2g")
+    return s.rjust(width)
+
+
+def format_table(result: Mapping[str, Any]) -> str:
+    """A fixed-width text rendering of a :func:`compare` result."""
+    out: list[str] = []
+    groups = result.get("groups", [])
+    preds = result.get("predictions", [])
+    ov = result.get("overall", {})
+    params = result.get("params", {})
+    out.append(f"Fixed-h groups (flux_tol {params.get('flux_tol', '?')}, weighting "
+               f"{params.get('weighting', '?')})")
+    hdr = (f"{'F_in cm2/s':>11} {'n':>3} {'h range cm':>13} {'P s/cm^1.5':>18} "
+           f"{'a 1/cm':>18} {'t_c(h)=b0+b1 h  b0 s':>22} {'b1 s/cm':>18} {'cens ok/n':>10}")
+    out.append(hdr)
+    out.append("-" * len(hdr))
+    if not groups:
+        out.append("  (none)")
+    for g in groups:
+        hr = f"{g['h_min_cm']:.3g}..{g['h_max_cm']:.3g}"
+        out.append(f"{g['F_in_cm2_s']:>11.4g} {g['n_runs']:>3d} {hr:>13} "
+                   f"{_pm(g['P_s_cm1_5'], g['P_stderr'])} {_pm(g['a_cm-1'], g['a_stderr'])} "
+                   f"{_pm(g['tc_intercept_s'], g['tc_intercept_stderr'], width=22)} "
+                   f"{_pm(g['tc_slope_s_cm'], g['tc_slope_stderr'])} "
+                   f"{str(g['n_censored_consistent']) + '/' + str(g['n_censored']):>10}")
+    out.append("")
+    out.append(f"Variable-h predictions (open end {params.get('length_cm')} cm)")
+    wid = max([6] + [len(p["run_id"]) for p in preds])
+    hdr = (f"{'run_id':<{wid}} {'F_in':>7} {'h0 cm':>7} {'X_c pred cm':>18} {'X_c meas':>9} "
+           f"{'rel':>7} {'t_c pred s':>18} {'t_c meas':>9} {'rel':>7}  reason")
+    out.append(hdr)
+    out.append("-" * len(hdr))
+    if not preds:
+        out.append("  (none)")
+    for p in preds:
+        out.append(f"{p['run_id']:<{wid}} {_c(p['F_in_cm2_s'], '.4g', 7)} {_c(p['h0_cm'], '.4g', 7)} "
+                   f"{_pm(p['X_c_pred_cm'], p['X_c_pred_err_cm'])} {_c(p['X_c_meas_cm'])} "
+                   f"{_c(p['X_c_rel_err'], '+.1%', 7)} {_pm(p['t_c_pred_s'], p['t_c_pred_err_s'])} "
+                   f"{_c(p['t_c_meas_s'])} {_c(p['t_c_rel_err'], '+.1%', 7)}  {p['reason'] or ''}")
+    out.append("")
+    P = ov.get("P_s_cm1_5")
+    if P is None:
+        out.append("Overall: no P (no fixed-h run with a transition)")
+    else:
+        se = ov.get("P_stderr")
+        out.append(f"Overall: P = {P:.4g}" + (f" ± {se:.2g}" if se is not None else "")
+                   + f" s/cm^1.5 over {ov.get('n_runs')} fixed-h runs "
+                   f"(paper {ov.get('P_paper_s_cm1_5')} ± {ov.get('P_paper_stderr')}); "
+                   f"alpha (Table 1 constants) = {_c(ov.get('alpha_table1'), '.3g', 0).strip()}")
+    out.append(f"Censored fixed-h runs consistent with the fit: {ov.get('n_censored_consistent', 0)}"
+               f"/{ov.get('n_fixed_censored', 0)}")
+    notes = result.get("notes") or []
+    if notes:
+        out.append("")
+        out.append("Notes:")
+        out.extend(f"  - {n}" for n in notes)
+    return "\n".join(out) + "\n"

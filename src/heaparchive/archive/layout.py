@@ -1,0 +1,166 @@
+"""The archive's group layout, and reading/writing runs in it (Zarr only).
+
+    /                       attrs: heaparchive{layout_version}, sha256_index{sha: run_id}
+    /runs/<run_id>          attrs: metadata, ingest{...}, video{...}
+        raw/video           uint8 bytes of the video file, bit-exact   (files)
+        raw/frames          uint8 bytes of all frame files, concatenated (frame folders)
+        raw/frame_offsets   int64 (n+1,) byte offsets; names in raw attrs
+        raw/rig_log         uint8 bytes of the rig log, bit-exact (when given)
+        video/t_video_s     float64 (frame,) frame times on the video clock
+        video/pts           int64 (frame,), video/keyframe bool (frame,)
+        rig/t_s, rig/container_cm   float64 (row,); rig/event int16 codes (names in attrs)
+        products/           attrs: summary{...}, provenance{stage: {...}}
+            measure/        per-frame, video clock: t_video_s, area, X, theta, apex (frame,),
+                            surface (frame, x) cm, wall_line (frame, y) uint8, x, y
+            series/         contract series on t (s since t0): t, area, X, theta, apex, h
+Every product array carries `units` and `long_name` and zarr dimension_names,
+so `xarray.open_zarr(store, group=...)` opens each product group as a Dataset.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Iterable
+
+import numpy as np
+import zarr
+
+from ..errors import NotFoundError
+
+RAW_CHUNK = 8 << 20
+
+
+def runs_group(root: zarr.Group) -> zarr.Group:
+    return root["runs"] if "runs" in root else root.require_group("runs")
+
+
+def run_ids(root: zarr.Group) -> list[str]:
+    if "runs" not in root:
+        return []
+    return sorted(root["runs"].group_keys())
+
+
+def run_group(root: zarr.Group, run_id: str) -> zarr.Group:
+    try:
+        return root[f"runs/{run_id}"]
+    except KeyError:
+        raise NotFoundError(f"no run {run_id!r} in the archive") from None
+
+
+def has_run(root: zarr.Group, run_id: str) -> bool:
+    return f"runs/{run_id}" in root
+
+
+def sha_index(root: zarr.Group) -> dict[str, str]:
+    return dict(root.attrs.get("sha256_index", {}))
+
+
+def _array(group: zarr.Group, name: str, data: np.ndarray, dims: tuple[str, ...], *, units: str | None = None,
+           long_name: str | None = None, chunks: tuple[int, ...] | None = None, compress: bool = True, **attrs) -> zarr.Array:
+    data = np.asarray(data)
+    kw: dict[str, Any] = {}
+    if not compress:
+        kw["compressors"] = None
+    arr = group.create_array(name, shape=data.shape, dtype=data.dtype, chunks=chunks or data.shape or (1,),
+                             dimension_names=list(dims), overwrite=True, **kw)
+    if data.size:
+        arr[...] = data
+    meta = {k: v for k, v in {"units": units, "long_name": long_name, **attrs}.items() if v is not None}
+    if meta:
+        arr.attrs.update(meta)
+    return arr
+
+
+def write_bytes(group: zarr.Group, name: str, chunks_iter: Iterable[bytes], size: int, **attrs) -> None:
+    """Store a byte stream bit-exact as a 1-D uint8 array (uncompressed: videos already are)."""
+    arr = group.create_array(name, shape=(size,), dtype="uint8", chunks=(min(RAW_CHUNK, max(size, 1)),),
+                             compressors=None, dimension_names=["byte"], overwrite=True)
+    pos = 0
+    for piece in chunks_iter:
+        n = len(piece)
+        if n:
+            arr[pos:pos + n] = np.frombuffer(piece, np.uint8)
+            pos += n
+    if pos != size:
+        raise OSError(f"{name}: wrote {pos} bytes, expected {size}")
+    arr.attrs.update(attrs)
+
+
+def read_bytes(arr: zarr.Array, chunk: int = RAW_CHUNK) -> Iterable[bytes]:
+    n = arr.shape[0]
+    for i in range(0, n, chunk):
+        yield np.asarray(arr[i:min(n, i + chunk)]).tobytes()
+
+
+def write_run_inputs(root: zarr.Group, run_id: str, *, meta: dict, ingest: dict, video: dict,
+                     t_video_s: np.ndarray, pts: np.ndarray, keyframe: np.ndarray,
+                     raw_writer, rig: Any | None, rig_bytes: bytes | None) -> zarr.Group:
+    """Create /runs/<run_id> with raw inputs, the frame index, the parsed rig log; update the index."""
+    g = runs_group(root).create_group(run_id)
+    g.attrs.update({"metadata": meta, "ingest": ingest, "video": video})
+    raw = g.create_group("raw")
+    raw_writer(raw)
+    if rig_bytes is not None:
+        write_bytes(raw, "rig_log", [rig_bytes], len(rig_bytes), sha256=ingest["rig_log_sha256"],
+                    filename=ingest.get("rig_log_name"))
+    v = g.create_group("video")
+    _array(v, "t_video_s", t_video_s.astype(np.float64), ("frame",), units="s", long_name="frame time on the video clock")
+    _array(v, "pts", pts.astype(np.int64), ("frame",), long_name="presentation timestamp")
+    _array(v, "keyframe", keyframe.astype(bool), ("frame",), long_name="frame is a seek point")
+    if rig is not None:
+        r = g.create_group("rig")
+        names = sorted(set(rig.event))
+        codes = np.array([names.index(e) for e in rig.event], dtype=np.int16)
+        _array(r, "t_s", rig.t_s, ("row",), units="s", long_name="time on the video clock")
+        _array(r, "container_cm", rig.container_cm, ("row",), units="cm", long_name="container outlet height above the floor")
+        _array(r, "event", codes, ("row",), long_name="event code", flag_values=list(range(len(names))), flag_meanings=names)
+        if rig.extra:
+            r.attrs["extra_columns"] = {k: list(v) for k, v in rig.extra.items()}
+    index = sha_index(root)
+    index[ingest["video_sha256"]] = run_id
+    root.attrs["sha256_index"] = index
+    return g
+
+
+def read_rig(g: zarr.Group):
+    """The parsed rig log of a run group, or None."""
+    from ..inputs.riglog import RigLog
+
+    if "rig" not in g:
+        return None
+    r = g["rig"]
+    names = r["event"].attrs.get("flag_meanings", [])
+    codes = np.asarray(r["event"][:])
+    return RigLog(t_s=np.asarray(r["t_s"][:]), container_cm=np.asarray(r["container_cm"][:]),
+                  event=tuple(names[c] for c in codes),
+                  extra={k: tuple(v) for k, v in r.attrs.get("extra_columns", {}).items()})
+
+
+def run_info(root: zarr.Group, run_id: str) -> dict:
+    """Metadata, ingest and video attrs, and products summary/provenance of one run."""
+    g = run_group(root, run_id)
+    attrs = dict(g.attrs)
+    prod = dict(g["products"].attrs) if "products" in g else {}
+    return {"run_id": run_id, "metadata": attrs.get("metadata", {}), "ingest": attrs.get("ingest", {}),
+            "video": attrs.get("video", {}), "summary": prod.get("summary"), "provenance": prod.get("provenance", {})}
+
+
+def write_products(g: zarr.Group, *, measure: dict | None, series: dict | None, summary: dict,
+                   provenance: dict, coords: dict) -> None:
+    """Replace the run's products. `measure`/`series` map name -> (dims, data, units, long_name);
+    None keeps the existing group of that stage (its provenance entry is kept too)."""
+    p = g.require_group("products")
+    for stage, content in (("measure", measure), ("series", series)):
+        if content is None:
+            continue
+        grp = p.create_group(stage, overwrite=True)
+        for name, (dims, data, units, long_name) in {**coords.get(stage, {}), **content}.items():
+            chunks = None
+            data = np.asarray(data)
+            if data.ndim == 2:
+                chunks = (min(256, max(1, data.shape[0])), data.shape[1])
+            elif data.ndim == 1 and data.shape[0] > 65536:
+                chunks = (65536,)
+            _array(grp, name, data, dims, units=units, long_name=long_name, chunks=chunks)
+    p.attrs["summary"] = json.loads(json.dumps(summary, allow_nan=False))
+    p.attrs["provenance"] = json.loads(json.dumps(provenance, allow_nan=False))

@@ -1,0 +1,126 @@
+"""Ingest: validate a run's inputs, then store them in one commit.
+
+Decide, then act: `plan_ingest` reads and checks everything (metadata schema,
+rig log, a full demux of the video, sha256) without touching the archive;
+`ingest` commits only a plan that passed. A video already in the archive (same
+sha256) is reported and nothing is written.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .archive import layout
+from .archive.repo import Archive
+from .errors import InputError
+from .inputs import metadata as md
+from .inputs import video as vid
+from .inputs.riglog import RigLog, load_rig_log
+
+
+@dataclass
+class IngestPlan:
+    video_path: Path
+    meta: dict
+    info: vid.VideoInfo
+    sha256: str
+    run_id: str
+    rig: RigLog | None
+    rig_bytes: bytes | None
+    rig_name: str | None
+    warnings: list[str] = field(default_factory=list)
+
+
+@dataclass
+class IngestResult:
+    run_id: str
+    status: str  # "ingested" | "exists"
+    sha256: str
+    n_frames: int
+    fps: float
+    snapshot: str | None
+    warnings: list[str]
+
+    def to_dict(self) -> dict:
+        return {"run_id": self.run_id, "status": self.status, "sha256": self.sha256, "n_frames": self.n_frames,
+                "fps": self.fps, "snapshot": self.snapshot, "warnings": self.warnings}
+
+
+def plan_ingest(video_path: str | Path, meta_path: str | Path, rig_log_path: str | Path | None = None) -> IngestPlan:
+    """Read and check every input; raise an InputError naming the first problem."""
+    meta = md.load_metadata(meta_path)
+    vpath = Path(video_path)
+    info = vid.probe(vpath, meta.get("camera", {}).get("fps"))
+    md.check_against_video(meta, info.width, info.height)
+    rig = rig_bytes = rig_name = None
+    warnings: list[str] = []
+    if rig_log_path is not None:
+        rig, rig_bytes = load_rig_log(rig_log_path)
+        rig_name = Path(rig_log_path).name
+    elif meta["feed"]["mode"] == "fixed":
+        warnings.append("fixed-h run without a rig log: h will be taken as the nominal feed.h_cm")
+    sha = vid.sha256_of(vpath)
+    run_id = md.derive_run_id(meta, vpath.name, sha)
+    return IngestPlan(vpath, meta, info, sha, run_id, rig, rig_bytes, rig_name, warnings)
+
+
+def _raw_writer(plan: IngestPlan):
+    path = plan.video_path
+
+    def write(raw) -> None:
+        if plan.info.kind == "file":
+            size = path.stat().st_size
+
+            def pieces():
+                with open(path, "rb") as fh:
+                    while b := fh.read(layout.RAW_CHUNK):
+                        yield b
+
+            layout.write_bytes(raw, "video", pieces(), size, sha256=plan.sha256, filename=path.name)
+        else:
+            files = vid.list_frame_files(path)
+            sizes = [f.stat().st_size for f in files]
+            offsets = [0]
+            for s in sizes:
+                offsets.append(offsets[-1] + s)
+            layout.write_bytes(raw, "frames", (f.read_bytes() for f in files), offsets[-1], sha256=plan.sha256,
+                               folder=path.name, names=[f.name for f in files])
+            layout._array(raw, "frame_offsets", np.asarray(offsets, dtype="int64"), ("file_edge",),
+                          long_name="byte offset of each frame file in raw/frames")
+
+    return write
+
+
+def ingest(archive: str | Path | None, video_path: str | Path, meta_path: str | Path,
+           rig_log_path: str | Path | None = None) -> IngestResult:
+    """Validate, then store the run's raw inputs, frame index and parsed rig log in one commit."""
+    plan = plan_ingest(video_path, meta_path, rig_log_path)
+    arch = Archive.open(archive, create=True)
+    return commit_plan(arch, plan)
+
+
+def commit_plan(arch: Archive, plan: IngestPlan) -> IngestResult:
+    info = plan.info
+    with arch.transaction(f"ingest {plan.run_id}", command="ingest", run_id=plan.run_id,
+                          input_sha256=plan.sha256) as root:
+        existing = layout.sha_index(root).get(plan.sha256)
+        if existing is not None:
+            return IngestResult(existing, "exists", plan.sha256, info.n_frames, info.fps, None, plan.warnings)
+        if layout.has_run(root, plan.run_id):
+            raise InputError(f"run id {plan.run_id!r} is already in the archive with a different video; "
+                             "give another run_id in the metadata")
+        ingest_attrs = {
+            "video_sha256": plan.sha256, "video_name": plan.video_path.name, "video_kind": info.kind,
+            "ingested_at": dt.datetime.now(dt.timezone.utc).isoformat(),
+            "rig_log_sha256": hashlib.sha256(plan.rig_bytes).hexdigest() if plan.rig_bytes is not None else None,
+            "rig_log_name": plan.rig_name, "warnings": plan.warnings,
+        }
+        layout.write_run_inputs(root, plan.run_id, meta=plan.meta, ingest=ingest_attrs, video=info.to_attrs(),
+                                t_video_s=info.t_video_s, pts=info.pts, keyframe=info.keyframe,
+                                raw_writer=_raw_writer(plan), rig=plan.rig, rig_bytes=plan.rig_bytes)
+    return IngestResult(plan.run_id, "ingested", plan.sha256, info.n_frames, info.fps, arch.last_commit, plan.warnings)

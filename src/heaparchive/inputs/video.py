@@ -1,0 +1,246 @@
+"""Video input: probe without decoding everything, and read frames by range.
+
+A run's frames come either from a video file (PyAV/FFmpeg: MP4, AVI, MKV, MOV
+with H.264, MPEG-4, MJPEG, FFV1...) or from a folder of numbered PNG/TIFF
+images. `probe` demuxes every packet (so a truncated file is caught), counts
+the frames itself (container frame counts lie), and decodes the last GOP.
+Frame times come from packet timestamps, so jittered or dropped frames keep
+their true times. `read_frames` yields greyscale uint8 frames of a frame range
+after an exact keyframe seek.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from ..errors import VideoError
+
+FRAME_EXTS = (".png", ".tif", ".tiff")
+
+
+@dataclass(frozen=True)
+class VideoInfo:
+    """What the probe found. `t_video_s[i]` is the time of frame i (0 = first frame)."""
+
+    kind: str  # "file" or "frames"
+    n_frames: int
+    width: int
+    height: int
+    fps: float
+    fps_source: str  # "container", "metadata"
+    codec: str
+    t_video_s: np.ndarray
+    pts: np.ndarray  # int64 presentation timestamps (file) or frame numbers (frames)
+    keyframe: np.ndarray  # bool per frame: a seek can start here
+
+    def to_attrs(self) -> dict:
+        return {"kind": self.kind, "n_frames": self.n_frames, "width": self.width, "height": self.height,
+                "fps": self.fps, "fps_source": self.fps_source, "codec": self.codec}
+
+
+def _natural_key(name: str) -> list:
+    return [int(s) if s.isdigit() else s for s in re.split(r"(\d+)", name)]
+
+
+def list_frame_files(folder: Path) -> list[Path]:
+    files = sorted((p for p in folder.iterdir() if p.suffix.lower() in FRAME_EXTS and p.is_file()),
+                   key=lambda p: _natural_key(p.name))
+    return files
+
+
+def _av():
+    import av  # imported lazily: a light CLI start
+
+    return av
+
+
+def _probe_frames(folder: Path, fps: float | None) -> VideoInfo:
+    import cv2
+
+    files = list_frame_files(folder)
+    if not files:
+        raise VideoError(f"video: frame folder {folder.name} holds no PNG or TIFF frames")
+    if fps is None:
+        raise VideoError("metadata: camera.fps is required for a frame folder")
+    size = None
+    for p in files:
+        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise VideoError(f"video: frame {p.name} is not a readable image")
+        s = img.shape[:2]
+        if size is None:
+            size = s
+        elif s != size:
+            raise VideoError(f"video: frame folder has mixed sizes ({p.name} is {s[1]}x{s[0]}, "
+                             f"{files[0].name} is {size[1]}x{size[0]})")
+    n = len(files)
+    idx = np.arange(n, dtype=np.int64)
+    return VideoInfo("frames", n, size[1], size[0], float(fps), "metadata", files[0].suffix.lower().lstrip("."),
+                     idx / float(fps), idx, np.ones(n, bool))
+
+
+def _probe_file(path: Path, fps: float | None) -> VideoInfo:
+    av = _av()
+    try:
+        container = av.open(str(path))
+    except Exception as e:  # av.error.* for every FFmpeg failure
+        raise VideoError(f"video: {path.name} is not a readable video ({_short(e)})") from None
+    with container:
+        if not container.streams.video:
+            raise VideoError(f"video: {path.name} has no video stream")
+        stream = container.streams.video[0]
+        pts: list[int] = []
+        keys: list[bool] = []
+        sizes: list[int] = []
+        try:
+            for packet in container.demux(stream):
+                if packet.size == 0:
+                    continue
+                pts.append(packet.pts if packet.pts is not None else (packet.dts if packet.dts is not None else len(pts)))
+                keys.append(bool(packet.is_keyframe))
+                sizes.append(packet.size)
+        except Exception as e:
+            raise VideoError(f"video: {path.name} is damaged or truncated ({_short(e)})") from None
+        if not pts:
+            raise VideoError(f"video: {path.name} holds no frames")
+        declared = stream.frames or 0
+        if declared and len(pts) < declared:
+            raise VideoError(f"video: {path.name} is truncated ({len(pts)} of {declared} frames present)")
+        rate = stream.average_rate or stream.guessed_rate or stream.base_rate
+        tb = float(stream.time_base) if stream.time_base else (1.0 / float(rate) if rate else None)
+        if not declared and container.duration and tb and len(pts) > 1:
+            # no frame count in the container (e.g. Matroska): compare the stated duration
+            span = (max(pts) - min(pts)) * tb
+            step = span / (len(pts) - 1)
+            stated = container.duration / 1e6 - float((stream.start_time or 0) * tb)
+            if span + step < 0.97 * stated - 2 * step:
+                raise VideoError(f"video: {path.name} is truncated ({span + step:.2f} s of {stated:.2f} s present)")
+        width, height = stream.codec_context.width, stream.codec_context.height
+        codec = stream.codec_context.name
+    order = np.argsort(np.asarray(pts, dtype=np.int64), kind="stable")
+    pts_a = np.asarray(pts, dtype=np.int64)[order]
+    keys_a = np.asarray(keys, dtype=bool)[order]
+    keys_a[0] = True
+    n = len(pts_a)
+    if fps is not None:
+        t = np.arange(n) / float(fps)
+        fps_used, src = float(fps), "metadata"
+    else:
+        if tb is None or not rate:
+            raise VideoError(f"video: {path.name} has no frame rate; give camera.fps in the metadata")
+        t = (pts_a - pts_a[0]) * tb
+        fps_used, src = float(rate), "container"
+        if n > 1 and np.any(np.diff(t) <= 0):
+            t = np.arange(n) / fps_used  # broken timestamps: fall back to the nominal rate
+    info = VideoInfo("file", n, int(width), int(height), fps_used, src, codec, t, pts_a, keys_a)
+    _check_tail_decodes(path, info)
+    return info
+
+
+def _short(e: Exception) -> str:
+    msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+    return msg[:160]
+
+
+def _check_tail_decodes(path: Path, info: VideoInfo) -> None:
+    """Decode from the last keyframe to the end: catches a truncated final GOP."""
+    last_key = int(np.flatnonzero(info.keyframe)[-1])
+    n_expected = info.n_frames - last_key
+    got = sum(1 for _ in read_frames(path, info, last_key, info.n_frames))
+    if got < n_expected:
+        raise VideoError(f"video: {path.name} is truncated (the last {n_expected - got} frames do not decode)")
+
+
+def probe(path: str | Path, fps: float | None = None) -> VideoInfo:
+    """Open a video file or frame folder, check every frame is there, and describe it."""
+    p = Path(path)
+    if p.is_dir():
+        return _probe_frames(p, fps)
+    if not p.is_file():
+        raise VideoError(f"video not found: {p}")
+    if p.stat().st_size == 0:
+        raise VideoError(f"video: {p.name} is empty (0 bytes)")
+    return _probe_file(p, fps)
+
+
+def _gray(frame) -> np.ndarray:
+    """Luma plane of a decoded frame as a (h, w) uint8 array, without a colour conversion when possible."""
+    fmt = frame.format.name
+    if fmt in ("yuv420p", "yuvj420p", "yuv422p", "yuvj422p", "yuv444p", "yuvj444p", "gray", "nv12", "yuv411p", "yuv410p"):
+        plane = frame.planes[0]
+        buf = np.frombuffer(plane, np.uint8).reshape(plane.height, plane.line_size)
+        return buf[: frame.height, : frame.width]
+    return frame.to_ndarray(format="gray")
+
+
+def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | None = None, *,
+                step: int = 1, threads: int = 1) -> Iterator[tuple[int, np.ndarray]]:
+    """Yield (index, grey uint8 frame) for frames start, start+step, ... < stop.
+
+    Seeks exactly: to the last keyframe at or before `start`, then decodes forward
+    and matches frames to indices by their timestamps."""
+    p = Path(path)
+    stop = info.n_frames if stop is None else min(stop, info.n_frames)
+    if start >= stop:
+        return
+    if info.kind == "frames":
+        yield from _read_frame_files(p, start, stop, step)
+        return
+    av = _av()
+    pts_to_idx = {int(v): i for i, v in enumerate(info.pts)}
+    key_idx = np.flatnonzero(info.keyframe[: start + 1])
+    seek_from = int(key_idx[-1]) if len(key_idx) else 0
+    with av.open(str(p)) as container:
+        stream = container.streams.video[0]
+        if threads != 1:
+            stream.thread_type = "AUTO"
+            stream.codec_context.thread_count = threads
+        if seek_from > 0:
+            container.seek(int(info.pts[seek_from]), stream=stream, backward=True, any_frame=False)
+        counter = None  # fallback when a decoder drops pts
+        for packet in container.demux(stream):
+            for frame in packet.decode():
+                if frame.pts is not None and int(frame.pts) in pts_to_idx:
+                    i = pts_to_idx[int(frame.pts)]
+                else:
+                    counter = (seek_from if counter is None else counter + 1)
+                    i = counter
+                if i >= stop:
+                    return
+                if i >= start and (i - start) % step == 0:
+                    yield i, _gray(frame)
+
+
+def _read_frame_files(folder: Path, start: int, stop: int, step: int) -> Iterator[tuple[int, np.ndarray]]:
+    import cv2
+
+    files = list_frame_files(folder)
+    for i in range(start, stop, step):
+        img = cv2.imread(str(files[i]), cv2.IMREAD_GRAYSCALE)
+        if img is None:
+            raise VideoError(f"video: frame {files[i].name} is not a readable image")
+        yield i, img
+
+
+def sha256_of(path: str | Path, chunk: int = 1 << 22) -> str:
+    """sha256 of a file, or of a frame folder (names and bytes of its frames, in order)."""
+    p = Path(path)
+    h = hashlib.sha256()
+    if p.is_dir():
+        for f in list_frame_files(p):
+            h.update(f.name.encode() + b"\0")
+            h.update(f.stat().st_size.to_bytes(8, "little"))
+            with open(f, "rb") as fh:
+                while b := fh.read(chunk):
+                    h.update(b)
+        return h.hexdigest()
+    with open(p, "rb") as fh:
+        while b := fh.read(chunk):
+            h.update(b)
+    return h.hexdigest()

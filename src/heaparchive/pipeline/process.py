@@ -1,0 +1,173 @@
+"""Process runs: plan what is stale, compute it, commit products per run.
+
+For each run: compute the provenance keys, compare with the stored ones, and
+run only the stale stages (measure = the decode pass; analysis = transition,
+series, summary). Computation happens outside the archive lock; the products
+of one run are written in one commit under it, on the tip of main.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..archive import layout
+from ..archive.repo import Archive
+from ..errors import HeapArchiveError, NotFoundError
+from ..inputs.video import VideoInfo
+from . import frames as fr
+from . import kernels
+from . import provenance as prov
+from .source import local_video
+from .spec import PipelineSpec
+
+
+@dataclass
+class RunPlan:
+    run_id: str
+    measure: bool
+    analysis: bool
+    m_key: str
+    a_key: str
+
+    @property
+    def action(self) -> str:
+        return "full" if self.measure else ("analysis" if self.analysis else "current")
+
+
+@dataclass
+class RunReport:
+    run_id: str
+    status: str  # processed | current | failed
+    action: str
+    summary: dict | None = None
+    snapshot: str | None = None
+    error: str | None = None
+    wall_s: float = 0.0
+    frames_decoded: int = 0
+    timings: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"run_id": self.run_id, "status": self.status, "action": self.action, "summary": self.summary,
+                "snapshot": self.snapshot, "error": self.error, "wall_s": round(self.wall_s, 3),
+                "frames_decoded": self.frames_decoded}
+
+
+def video_info(g) -> VideoInfo:
+    v = dict(g.attrs["video"])
+    return VideoInfo(v["kind"], int(v["n_frames"]), int(v["width"]), int(v["height"]), float(v["fps"]),
+                     v["fps_source"], v["codec"], np.asarray(g["video/t_video_s"][:]),
+                     np.asarray(g["video/pts"][:]), np.asarray(g["video/keyframe"][:]))
+
+
+def plan_run(root, run_id: str, spec: PipelineSpec, *, force: bool = False) -> RunPlan:
+    g = layout.run_group(root, run_id)
+    meta = dict(g.attrs["metadata"])
+    ingest = dict(g.attrs["ingest"])
+    m_key = prov.measure_key(spec, ingest["video_sha256"], meta)
+    a_key = prov.analysis_key(spec, m_key, meta, ingest.get("rig_log_sha256"))
+    stored = dict(g["products"].attrs).get("provenance") if "products" in g else None
+    m_stale, a_stale = (True, True) if force else prov.stale_stages(stored, m_key, a_key)
+    return RunPlan(run_id, m_stale, a_stale, m_key, a_key)
+
+
+def plan(arch: Archive, run_ids: list[str] | None, spec: PipelineSpec, *, force: bool = False) -> list[RunPlan]:
+    root = arch.read().root
+    ids = layout.run_ids(root) if not run_ids else run_ids
+    for rid in ids:
+        if not layout.has_run(root, rid):
+            raise NotFoundError(f"no run {rid!r} in the archive")
+    return [plan_run(root, rid, spec, force=force) for rid in ids]
+
+
+def _read_measure(g) -> dict:
+    m = g["products/measure"]
+    return {k: np.asarray(m[k][:]) for k in m.array_keys()}
+
+
+def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, workers: int = 1,
+                scheduler: str | None = None, progress: fr.ProgressFn | None = None) -> tuple[dict, dict, dict | None, dict]:
+    """Compute products for one run (no archive writes). Returns (measure, series, summary, timings)."""
+    view = arch.read()
+    g = layout.run_group(view.root, run_id)
+    meta = dict(g.attrs["metadata"])
+    timings: dict = {}
+    if rp.measure:
+        info = video_info(g)
+        t = time.perf_counter()
+        path = local_video(arch.location, g)
+        timings["extract_s"] = time.perf_counter() - t
+        t = time.perf_counter()
+        setup = kernels.build_setup(path, info, meta, spec)
+        timings["setup_s"] = time.perf_counter() - t
+        jobs = fr.chunk_jobs(path, info, setup, chunk_frames=spec.decode.chunk_frames, stride=spec.decode.stride,
+                             keep_surface=spec.products.surface, keep_wall=spec.products.wall_line,
+                             decoder_threads=0 if workers <= 1 and not scheduler else 1)
+        t = time.perf_counter()
+        out = fr.run_jobs(jobs, workers=workers, scheduler=scheduler, progress=progress)
+        timings["frames_s"] = time.perf_counter() - t
+        measure = kernels.measure_products(out, info, setup)
+        timings["frames_decoded"] = int(len(out["index"]))
+    else:
+        measure = _read_measure(g)
+        timings["frames_decoded"] = 0
+    t = time.perf_counter()
+    rig = layout.read_rig(g)
+    series, summary = kernels.analyse(measure, meta, rig, spec)
+    timings["analysis_s"] = time.perf_counter() - t
+    summary = {"run_id": run_id, **summary}
+    return measure, series, summary, timings
+
+
+def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, measure: dict, series: dict,
+                    summary: dict, input_snapshot: str) -> str | None:
+    with arch.transaction(f"process {run_id} with pipeline {spec.name}", command="process", run_id=run_id,
+                          pipeline=spec.name, pipeline_sha256=spec.sha256) as root:
+        g = layout.run_group(root, run_id)
+        sha = g.attrs["ingest"]["video_sha256"]
+        p = prov.build(spec, input_sha256=sha, m_key=rp.m_key, a_key=rp.a_key, input_snapshot=input_snapshot,
+                       measure_reused=not rp.measure)
+        layout.write_products(g, measure=kernels.measure_vars(measure) if rp.measure else None,
+                              series=kernels.series_vars(series), summary=summary, provenance=p, coords={})
+    return arch.last_commit
+
+
+def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: int = 1, scheduler: str | None = None,
+            force: bool = False, progress_factory: Callable[[str], fr.ProgressFn | None] | None = None,
+            keep_going: bool = True) -> list[RunReport]:
+    """Bring the given runs (all when None) up to date with `spec`; one commit per processed run."""
+    arch = Archive.open(archive)
+    plans = plan(arch, run_ids, spec, force=force)
+    reports = []
+    for rp in plans:
+        if not rp.analysis:
+            reports.append(RunReport(rp.run_id, "current", "current"))
+            continue
+        t0 = time.perf_counter()
+        try:
+            snap = arch.head()
+            progress = progress_factory(rp.run_id) if progress_factory else None
+            measure, series, summary, timings = compute_run(arch, rp.run_id, spec, rp, workers=workers,
+                                                            scheduler=scheduler, progress=progress)
+            sid = commit_products(arch, rp.run_id, spec, rp, measure, series, summary, snap)
+            reports.append(RunReport(rp.run_id, "processed", rp.action, summary, sid, None,
+                                     time.perf_counter() - t0, timings.get("frames_decoded", 0), timings))
+        except Exception as e:  # a failed run is named and the others go on
+            if not keep_going or not isinstance(e, (HeapArchiveError, ArithmeticError, ValueError, OSError, RuntimeError)):
+                raise
+            msg = str(e) if isinstance(e, HeapArchiveError) else f"{type(e).__name__}: {e}"
+            reports.append(RunReport(rp.run_id, "failed", rp.action, None, None, msg, time.perf_counter() - t0))
+    return reports
+
+
+def default_progress(enabled: bool) -> Callable[[str], fr.ProgressFn | None]:
+    def make(run_id: str):
+        if not enabled:
+            return None
+        return fr.ProgressPrinter(f"process {run_id}", sys.stderr)
+
+    return make

@@ -1,0 +1,59 @@
+"""Provenance keys: when are a run's products current?
+
+Each stage's key hashes exactly what its output depends on:
+  measure  = input video sha256 + camera/cell metadata + decode, measure and
+             products parameters + the measure code version
+  analysis = measure key + transition parameters + rig log + feed metadata +
+             the analysis code version
+A changed transition threshold changes only the analysis key, so the video is
+not decoded again; a new video or a new segmentation changes both.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict
+
+from .. import __version__
+from .spec import PipelineSpec
+
+#: Bump a stage's version when its algorithm changes its output.
+STEP_VERSIONS = {"measure": "1", "analysis": "1"}
+
+
+def _sha(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str).encode()).hexdigest()
+
+
+def measure_key(spec: PipelineSpec, input_sha256: str, meta: dict) -> str:
+    return _sha({"input": input_sha256, "camera": meta.get("camera"), "cell": meta.get("cell"),
+                 "decode": asdict(spec.decode), "measure": spec.measure, "products": asdict(spec.products),
+                 "version": STEP_VERSIONS["measure"]})
+
+
+def analysis_key(spec: PipelineSpec, m_key: str, meta: dict, rig_sha256: str | None) -> str:
+    return _sha({"measure": m_key, "transition": spec.transition, "feed": meta.get("feed"),
+                 "cell": meta.get("cell"), "rig": rig_sha256, "version": STEP_VERSIONS["analysis"]})
+
+
+def build(spec: PipelineSpec, *, input_sha256: str, m_key: str, a_key: str, input_snapshot: str,
+          measure_reused: bool) -> dict:
+    return {
+        "pipeline": spec.name, "pipeline_sha256": spec.sha256, "pipeline_spec": spec.to_dict(),
+        "code_version": __version__, "input_sha256": input_sha256, "input_snapshot": input_snapshot,
+        "steps": {
+            "measure": {"key": m_key, "code_version": STEP_VERSIONS["measure"], "sha256": spec.step_sha256()["measure"],
+                        "reused": measure_reused},
+            "analysis": {"key": a_key, "code_version": STEP_VERSIONS["analysis"],
+                         "sha256": spec.step_sha256()["transition"]},
+        },
+    }
+
+
+def stale_stages(provenance: dict | None, m_key: str, a_key: str) -> tuple[bool, bool]:
+    """(measure stale?, analysis stale?) for stored provenance against the wanted keys."""
+    steps = (provenance or {}).get("steps", {})
+    m_stale = steps.get("measure", {}).get("key") != m_key
+    a_stale = m_stale or steps.get("analysis", {}).get("key") != a_key
+    return m_stale, a_stale

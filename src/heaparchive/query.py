@@ -1,0 +1,139 @@
+"""The catalog of runs (one row per run) and selection with `--where EXPR`.
+
+EXPR is a small, safe expression over catalog columns, Python-like:
+    mode == "fixed" and F_in_cm2_s > 1.0
+    regime != "intermittent" or h_cm < 2
+    material == "glass beads" and date >= "2026-03-01"
+    run_id in ["a", "b"]
+Only names of columns, literals, comparisons, and/or/not, and `in` lists are
+allowed; a missing value (None) compares false with everything but `== None`.
+"""
+
+from __future__ import annotations
+
+import ast
+import operator
+from typing import Any, Callable
+
+from .archive import layout
+from .errors import InputError
+
+CATALOG_COLUMNS = ("run_id", "date", "mode", "material", "operator", "F_in_cm2_s", "h_cm", "h0_cm", "X_c_cm",
+                   "X_c_min_cm", "t_c_s", "theta_s_deg", "regime", "n_avalanches", "t0_video_s", "n_frames", "fps",
+                   "width", "height", "processed", "pipeline", "current", "input_sha256")
+
+
+def catalog_row(root, run_id: str) -> dict:
+    info = layout.run_info(root, run_id)
+    meta, summ, video = info["metadata"], info["summary"] or {}, info["video"]
+    feed = meta.get("feed", {})
+    prov = info["provenance"] or {}
+    row = {
+        "run_id": run_id, "date": meta.get("date"), "mode": feed.get("mode"),
+        "material": (meta.get("material") or {}).get("name"), "operator": meta.get("operator"),
+        "F_in_cm2_s": summ.get("F_in_cm2_s"), "h_cm": summ.get("h_cm", feed.get("h_cm")),
+        "h0_cm": feed.get("h0_cm"), "X_c_cm": summ.get("X_c_cm"), "X_c_min_cm": summ.get("X_c_min_cm"),
+        "t_c_s": summ.get("t_c_s"), "theta_s_deg": summ.get("theta_s_deg"), "regime": summ.get("regime"),
+        "n_avalanches": summ.get("n_avalanches"), "t0_video_s": summ.get("t0_video_s"),
+        "n_frames": video.get("n_frames"), "fps": video.get("fps"), "width": video.get("width"),
+        "height": video.get("height"), "processed": bool(info["summary"]),
+        "pipeline": prov.get("pipeline"), "input_sha256": info["ingest"].get("video_sha256"),
+    }
+    return row
+
+
+def catalog(root, where: str | None = None) -> list[dict]:
+    """All catalog rows, optionally filtered by EXPR."""
+    rows = [catalog_row(root, rid) for rid in layout.run_ids(root)]
+    if where:
+        pred = compile_where(where)
+        rows = [r for r in rows if pred(r)]
+    return rows
+
+
+_CMP: dict[type, Callable[[Any, Any], bool]] = {
+    ast.Eq: operator.eq, ast.NotEq: operator.ne, ast.Lt: operator.lt, ast.LtE: operator.le,
+    ast.Gt: operator.gt, ast.GtE: operator.ge,
+    ast.In: lambda a, b: a in b, ast.NotIn: lambda a, b: a not in b,
+}
+
+
+def compile_where(expr: str) -> Callable[[dict], bool]:
+    """Parse EXPR once; return a predicate over catalog rows. Raises InputError."""
+    try:
+        tree = ast.parse(expr, mode="eval")
+    except SyntaxError as e:
+        raise InputError(f"--where: cannot parse {expr!r} ({e.msg})") from None
+
+    def check(node: ast.AST) -> None:
+        if isinstance(node, ast.Name):
+            if node.id not in CATALOG_COLUMNS and node.id not in ("None", "True", "False"):
+                raise InputError(f"--where: unknown column {node.id!r} (columns: {', '.join(CATALOG_COLUMNS)})")
+        elif not isinstance(node, (ast.Expression, ast.BoolOp, ast.And, ast.Or, ast.UnaryOp, ast.Not, ast.USub,
+                                   ast.Compare, ast.Constant, ast.List, ast.Tuple, ast.Load, *_CMP)):
+            raise InputError(f"--where: {type(node).__name__} is not allowed in {expr!r}")
+        for child in ast.iter_child_nodes(node):
+            check(child)
+
+    check(tree)
+
+    def ev(node: ast.AST, row: dict) -> Any:
+        if isinstance(node, ast.Expression):
+            return ev(node.body, row)
+        if isinstance(node, ast.Constant):
+            return node.value
+        if isinstance(node, ast.Name):
+            return {"None": None, "True": True, "False": False}.get(node.id, row.get(node.id)) \
+                if node.id in ("None", "True", "False") else row.get(node.id)
+        if isinstance(node, (ast.List, ast.Tuple)):
+            return [ev(e, row) for e in node.elts]
+        if isinstance(node, ast.UnaryOp):
+            v = ev(node.operand, row)
+            if isinstance(node.op, ast.Not):
+                return not v
+            return None if v is None else -v
+        if isinstance(node, ast.BoolOp):
+            vals = (ev(v, row) for v in node.values)
+            return all(vals) if isinstance(node.op, ast.And) else any(vals)
+        if isinstance(node, ast.Compare):
+            left = ev(node.left, row)
+            for op, comp in zip(node.ops, node.comparators):
+                right = ev(comp, row)
+                if (left is None or right is None) and not isinstance(op, (ast.Eq, ast.NotEq, ast.In, ast.NotIn)):
+                    return False
+                try:
+                    if not _CMP[type(op)](left, right):
+                        return False
+                except TypeError:
+                    raise InputError(f"--where: cannot compare {left!r} with {right!r} in {expr!r}") from None
+                left = right
+            return True
+        raise InputError(f"--where: unsupported expression {expr!r}")
+
+    return lambda row: bool(ev(tree, row))
+
+
+def show_run(view, run_id: str) -> dict:
+    """`show --json`: one run's metadata, summary and provenance at a version."""
+    info = layout.run_info(view.root, run_id)
+    meta = info["metadata"]
+    feed = meta.get("feed", {})
+    summ = info["summary"] or {}
+    p = info["provenance"] or {}
+    out = {
+        "run_id": run_id, "mode": feed.get("mode"),
+        "F_in_cm2_s": summ.get("F_in_cm2_s"),
+        "h_cm": summ.get("h_cm", feed.get("h_cm") if not summ else None), "h0_cm": feed.get("h0_cm"),
+        "X_c_cm": summ.get("X_c_cm"), "X_c_min_cm": summ.get("X_c_min_cm"), "t_c_s": summ.get("t_c_s"),
+        "theta_s_deg": summ.get("theta_s_deg"), "regime": summ.get("regime"),
+        "n_avalanches": summ.get("n_avalanches"), "t0_video_s": summ.get("t0_video_s"),
+        "t_open_s": summ.get("t_open_s"), "processed": bool(info["summary"]),
+        "provenance": {
+            "pipeline": p.get("pipeline"), "pipeline_sha256": p.get("pipeline_sha256"),
+            "code_version": p.get("code_version"), "input_sha256": info["ingest"].get("video_sha256"),
+            "snapshot": view.snapshot, "input_snapshot": p.get("input_snapshot"), "steps": p.get("steps"),
+        },
+        "metadata": meta, "video": info["video"], "ingest": info["ingest"],
+        "summary": summ,
+    }
+    return out

@@ -1,0 +1,298 @@
+"""What a synthetic scene is: one frozen, validated set of parameters.
+
+`SceneParams` is the single input of the generator. It is a frozen dataclass so
+a scene is a value (hashable, comparable, reproducible from its `to_dict()`);
+every field is checked in `__post_init__` and a bad value raises
+`heaparchive.errors.InputError` naming the parameter, what was expected and
+what came. Defaults reproduce the paper's example run (F = 2.68 cm^2/s,
+h = 1.5 cm, theta_s = 33.5 deg) at 640x480, 30 fps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import numbers
+import re
+from dataclasses import dataclass
+from typing import Any
+
+from heaparchive.errors import InputError
+
+__all__ = ["SceneParams", "CODEC_EXTENSIONS", "RUN_ID_PATTERN"]
+
+#: codec -> allowed file extensions (first one is the default). "png" writes a
+#: folder ``<stem>_frames/`` of numbered PNGs instead of a file.
+CODEC_EXTENSIONS: dict[str, tuple[str, ...]] = {
+    "mpeg4": ("mp4", "avi"),
+    "mjpeg": ("avi",),
+    "ffv1": ("mkv",),
+    "png": ("",),
+}
+
+RUN_ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+_DATE_PATTERN = re.compile(r"^[0-9]{4}-[0-9]{2}-[0-9]{2}$")
+
+#: Hard cap on the number of frames of one scene (keeps a typo from filling a disk).
+MAX_FRAMES = 500_000
+
+
+def _err(name: str, expected: str, got: Any) -> InputError:
+    return InputError(f"SceneParams.{name}: expected {expected}. Got {got!r} instead.")
+
+
+def _real(name: str, value: Any, lo: float | None = None, hi: float | None = None, *,
+          lo_open: bool = False, hi_open: bool = False) -> float:
+    """Parse a real number in a range; bools and non-finite values are refused."""
+    lo_s = "" if lo is None else (f"> {lo:g}" if lo_open else f">= {lo:g}")
+    hi_s = "" if hi is None else (f"< {hi:g}" if hi_open else f"<= {hi:g}")
+    rng = " and ".join(s for s in (lo_s, hi_s) if s)
+    expected = "a finite number" + (f" {rng}" if rng else "")
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise _err(name, expected, value)
+    v = float(value)
+    if not math.isfinite(v):
+        raise _err(name, expected, value)
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise _err(name, expected, value)
+    if hi is not None and (v > hi or (hi_open and v == hi)):
+        raise _err(name, expected, value)
+    return v
+
+
+def _int(name: str, value: Any, lo: int, hi: int) -> int:
+    expected = f"an integer in the inclusive range ({lo}, {hi})"
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            raise _err(name, expected, value)
+    v = int(value)
+    if not lo <= v <= hi:
+        raise _err(name, expected, value)
+    return v
+
+
+def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise _err(name, "one of " + ", ".join(repr(c) for c in choices), value)
+    return value
+
+
+def _bool(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise _err(name, "true or false", value)
+    return value
+
+
+@dataclass(frozen=True)
+class SceneParams:
+    """Parameters of one synthetic run. Times in s, lengths in cm unless the
+    name says otherwise; every field has a sensible default.
+
+    Physics
+        mode: "fixed" (container kept ~h_cm above the apex by a laser/motor
+            loop) or "variable" (container fixed at h0_cm above the floor).
+        F_cm2_s: input flux F_in = Q_in / w (side-view area per second).
+        h_cm: nominal deposition height of a fixed run.
+        h0_cm: container height above the floor of a variable run.
+        P_s_cm1_5: prefactor of the transition law X_c = P F sqrt(h).
+        theta_s_deg: angle around which the intermittent sawtooth oscillates.
+        length_cm, width_mm: cell floor length and plate gap.
+    Rig (fixed runs)
+        motor_step_cm: container rise per motor step.
+        motor_speed_cm_s: speed of the container during a step.
+        laser_offset_cm: height of the laser beam below the outlet; None means
+            h_cm - motor_step_cm / 2, which keeps the mean h at h_cm.
+    Video
+        width_px, height_px (even), fps, duration_s (None: the transition plus
+        ~15 s of the intermittent regime, or up to the open end + 2 s),
+        t0_video_s (video time of the first grains on the floor; earlier frames
+        show the empty cell), stop_at_open_end (end ~2 s after the toe reaches
+        the open end), codec ("mpeg4", "mjpeg", "ffv1", "png"), video_ext
+        (None: codec default; mpeg4 also allows "avi"), qscale (encoder
+        quantiser 1..31, lower is better; ignored by lossless codecs).
+    Look
+        polarity ("bright": front-lit sand on a dark back plate; "dark":
+        back-lit sand darker than the background), noise (sensor noise std in
+        grey levels), texture (relative contrast of the grain texture),
+        light_gradient (strength of the uneven illumination), light_drift
+        (relative brightness change per minute), show_jet, show_container,
+        closed_wall ("left", or "right": the image is mirrored).
+    Stress
+        frame_jitter_s: std of the capture-time jitter of each frame (clipped
+            to +-0.49 frame intervals); drop_frames: fraction of captured
+            frames the camera drops (never the first).
+    Identity
+        seed, run_id (None: derived from the parameters), date (written to the
+        metadata; fixed so the outputs are reproducible).
+    """
+
+    mode: str = "fixed"
+    F_cm2_s: float = 2.68
+    h_cm: float = 1.5
+    h0_cm: float = 23.5
+    P_s_cm1_5: float = 3.27
+    theta_s_deg: float = 33.5
+    length_cm: float = 28.0
+    width_mm: float = 12.0
+    motor_step_cm: float = 0.3
+    motor_speed_cm_s: float = 5.0
+    laser_offset_cm: float | None = None
+    width_px: int = 640
+    height_px: int = 480
+    fps: float = 30.0
+    duration_s: float | None = None
+    t0_video_s: float = 1.0
+    stop_at_open_end: bool = True
+    codec: str = "mpeg4"
+    video_ext: str | None = None
+    qscale: int = 5
+    polarity: str = "bright"
+    noise: float = 4.0
+    texture: float = 0.12
+    light_gradient: float = 0.25
+    light_drift: float = 0.0
+    show_jet: bool = True
+    show_container: bool = True
+    closed_wall: str = "left"
+    frame_jitter_s: float = 0.0
+    drop_frames: float = 0.0
+    seed: int = 0
+    run_id: str | None = None
+    date: str = "2026-01-01"
+
+    def __post_init__(self) -> None:
+        s = object.__setattr__
+        s(self, "mode", _choice("mode", self.mode, ("fixed", "variable")))
+        s(self, "F_cm2_s", _real("F_cm2_s", self.F_cm2_s, 0, 100, lo_open=True))
+        s(self, "h_cm", _real("h_cm", self.h_cm, 0, 100, lo_open=True, hi_open=True))
+        s(self, "h0_cm", _real("h0_cm", self.h0_cm, 0, 100, lo_open=True))
+        s(self, "P_s_cm1_5", _real("P_s_cm1_5", self.P_s_cm1_5, 0, 100, lo_open=True))
+        s(self, "theta_s_deg", _real("theta_s_deg", self.theta_s_deg, 10, 60))
+        s(self, "length_cm", _real("length_cm", self.length_cm, 2, 200))
+        s(self, "width_mm", _real("width_mm", self.width_mm, 0, 100, lo_open=True))
+        s(self, "motor_step_cm", _real("motor_step_cm", self.motor_step_cm, 0, 10, lo_open=True))
+        s(self, "motor_speed_cm_s",
+          _real("motor_speed_cm_s", self.motor_speed_cm_s, 0, 1000, lo_open=True))
+        if self.laser_offset_cm is not None:
+            s(self, "laser_offset_cm",
+              _real("laser_offset_cm", self.laser_offset_cm, 0, 100, lo_open=True))
+        for name in ("width_px", "height_px"):
+            v = _int(name, getattr(self, name), 64, 8192)
+            if v % 2:
+                raise _err(name, "an even number of pixels (video codecs need 4:2:0 sizes)", v)
+            s(self, name, v)
+        s(self, "fps", _real("fps", self.fps, 0, 10000, lo_open=True))
+        if self.duration_s is not None:
+            s(self, "duration_s", _real("duration_s", self.duration_s, 0, 86400, lo_open=True))
+            if self.duration_s * self.fps > MAX_FRAMES:
+                raise _err("duration_s", f"at most {MAX_FRAMES} frames (duration_s * fps)",
+                           self.duration_s)
+        s(self, "t0_video_s", _real("t0_video_s", self.t0_video_s, -3600, 3600))
+        if self.duration_s is not None and self.t0_video_s >= self.duration_s:
+            raise _err("t0_video_s", f"a time before the end of the video ({self.duration_s:g} s)",
+                       self.t0_video_s)
+        s(self, "stop_at_open_end", _bool("stop_at_open_end", self.stop_at_open_end))
+        s(self, "codec", _choice("codec", self.codec, tuple(CODEC_EXTENSIONS)))
+        if self.video_ext is not None:
+            allowed = CODEC_EXTENSIONS[self.codec]
+            ext = self.video_ext.lstrip(".").lower() if isinstance(self.video_ext, str) else None
+            if self.codec == "png" or ext not in allowed:
+                exp = ("None for codec 'png' (it writes a folder)" if self.codec == "png"
+                       else f"one of {', '.join(allowed)} for codec {self.codec!r}")
+                raise _err("video_ext", exp, self.video_ext)
+            s(self, "video_ext", ext)
+        s(self, "qscale", _int("qscale", self.qscale, 1, 31))
+        s(self, "polarity", _choice("polarity", self.polarity, ("bright", "dark")))
+        s(self, "noise", _real("noise", self.noise, 0, 64))
+        s(self, "texture", _real("texture", self.texture, 0, 1))
+        s(self, "light_gradient", _real("light_gradient", self.light_gradient, 0, 1))
+        s(self, "light_drift", _real("light_drift", self.light_drift, -0.5, 0.5))
+        s(self, "show_jet", _bool("show_jet", self.show_jet))
+        s(self, "show_container", _bool("show_container", self.show_container))
+        s(self, "closed_wall", _choice("closed_wall", self.closed_wall, ("left", "right")))
+        s(self, "frame_jitter_s", _real("frame_jitter_s", self.frame_jitter_s, 0, 10))
+        s(self, "drop_frames", _real("drop_frames", self.drop_frames, 0, 0.5))
+        s(self, "seed", _int("seed", self.seed, 0, 2**63 - 1))
+        if self.run_id is not None and (
+            not isinstance(self.run_id, str) or not RUN_ID_PATTERN.match(self.run_id)
+        ):
+            raise _err("run_id", f"None or a string matching {RUN_ID_PATTERN.pattern}", self.run_id)
+        if not isinstance(self.date, str) or not _DATE_PATTERN.match(self.date):
+            raise _err("date", "a date YYYY-MM-DD", self.date)
+        self._check_physics()
+
+    def _check_physics(self) -> None:
+        """Cross-field checks: refuse scenes the rig could not produce."""
+        if self.mode == "fixed":
+            off = self.laser_offset
+            if off <= 0:
+                raise _err("motor_step_cm", f"a step smaller than 2 * h_cm = {2 * self.h_cm:g}"
+                           " (the default laser offset h_cm - step/2 must be > 0)",
+                           self.motor_step_cm)
+        else:
+            # the apex must stay below the outlet until the toe reaches the open end
+            apex_max = self.length_cm * math.tan(math.radians(self.theta_s_deg + 1.5))
+            need = apex_max + 0.5
+            if self.h0_cm <= need:
+                raise _err("h0_cm", f"a container height > {need:.1f} cm: the apex of a heap "
+                           f"{self.length_cm:g} cm long at theta_s reaches {apex_max:.1f} cm "
+                           "(lower length_cm for a low container)", self.h0_cm)
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def laser_offset(self) -> float:
+        """Laser beam height below the outlet (resolved default)."""
+        if self.laser_offset_cm is not None:
+            return self.laser_offset_cm
+        return self.h_cm - self.motor_step_cm / 2.0
+
+    @property
+    def extension(self) -> str:
+        """File extension of the video ("" for a PNG folder)."""
+        return self.video_ext if self.video_ext is not None else CODEC_EXTENSIONS[self.codec][0]
+
+    @property
+    def derived_run_id(self) -> str:
+        """`run_id`, or ``synth-<mode>-F<F>-h<h>-s<seed>`` (variable: ``h0``), with
+        a short hash of the other parameters appended when they differ from the
+        defaults, so two different scenes never share a run id."""
+        if self.run_id is not None:
+            return self.run_id
+        hpart = f"h{self.h_cm:g}" if self.mode == "fixed" else f"h0{self.h0_cm:g}"
+        base = f"synth-{self.mode}-F{self.F_cm2_s:g}-{hpart}-s{self.seed}"
+        named = {"mode", "F_cm2_s", "h_cm", "h0_cm", "seed", "run_id",
+                 "h0_cm" if self.mode == "fixed" else "h_cm"}
+        default = SceneParams(mode=self.mode)
+        extra = {k: v for k, v in self.to_dict().items()
+                 if k not in named and v != getattr(default, k)}
+        if extra:
+            digest = hashlib.sha256(json.dumps(extra, sort_keys=True).encode()).hexdigest()[:8]
+            base = f"{base}-{digest}"
+        return base[:64]
+
+    # ------------------------------------------------------------ serialisation
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able dict of every parameter (None kept for 'derived')."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SceneParams:
+        """Inverse of `to_dict`; unknown keys are refused (they are typos here)."""
+        if not isinstance(data, dict):
+            raise InputError(f"SceneParams: expected a dict of parameters. Got {data!r} instead.")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise InputError(
+                f"SceneParams: unknown parameter(s) {', '.join(map(repr, unknown))}; "
+                f"known: {', '.join(sorted(known))}"
+            )
+        return cls(**data)
+
+    def replace(self, **changes: Any) -> SceneParams:
+        """A copy with some parameters changed (validated; unknown names refused)."""
+        return SceneParams.from_dict({**self.to_dict(), **changes})
