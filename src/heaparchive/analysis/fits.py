@@ -492,7 +492,8 @@ def match_group(F_in_cm2_s: float, group_fluxes: Sequence[float], flux_tol: floa
 def group_runs(runs: Iterable[FixedRun], flux_tol: float = 0.15) -> tuple[list[FluxGroup], list[FixedRun]]:
     """Group the runs with a transition by flux, attach the censored ones.
 
-    Returns (groups in ascending flux, censored runs that match no group)."""
+    Returns (groups in ascending flux, censored runs that match no group).
+    Members of a group are listed by (h, F, run_id)."""
     runs = list(runs)
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):
@@ -503,7 +504,8 @@ def group_runs(runs: Iterable[FixedRun], flux_tol: float = 0.15) -> tuple[list[F
     groups: list[FluxGroup] = []
     if pts:
         for idx in group_by_flux([r.F_in_cm2_s for r in pts], flux_tol):
-            members = tuple(pts[i] for i in idx)
+            # members listed by (h, F, run_id): readable, and fixed for a given set of runs
+            members = tuple(sorted((pts[i] for i in idx), key=lambda r: (r.h_cm, r.F_in_cm2_s, r.run_id)))
             Fs = [m.F_in_cm2_s for m in members]
             groups.append(FluxGroup(F_in_cm2_s=float(np.mean(Fs)), F_min_cm2_s=min(Fs),
                                     F_max_cm2_s=max(Fs), runs=members))

@@ -1,0 +1,185 @@
+"""Every refused input: one line naming the problem, exit 1, archive exactly as it was."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from heaparchive._cli.app import app
+from heaparchive.archive.repo import Archive
+from heaparchive.archive import layout
+from helpers import RIG, write_frames, write_meta, write_video
+
+runner = CliRunner()
+
+
+@pytest.fixture
+def archive_with_run(tmp_path, tiny_run):
+    video, meta, rig = tiny_run
+    arch = tmp_path / "arch"
+    res = runner.invoke(app, ["ingest", str(video), "--meta", str(meta), "--rig-log", str(rig), "--archive", str(arch)])
+    assert res.exit_code == 0, res.output
+    return arch
+
+
+def _state(arch):
+    a = Archive.open(arch)
+    return a.head(), layout.run_ids(a.read().root), len(a.history())
+
+
+def _refused(arch, args, match):
+    before = _state(arch)
+    res = runner.invoke(app, ["ingest", *map(str, args), "--archive", str(arch)])
+    assert res.exit_code == 1, res.output
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, lines
+    assert match in lines[0], lines[0]
+    assert "Traceback" not in res.output
+    assert _state(arch) == before
+    return lines[0]
+
+
+def test_ingest_then_same_video_again_writes_nothing(archive_with_run, tiny_run):
+    video, meta, rig = tiny_run
+    before = _state(archive_with_run)
+    res = runner.invoke(app, ["ingest", str(video), "--meta", str(meta), "--json", "--archive", str(archive_with_run)])
+    assert res.exit_code == 0
+    out = json.loads(res.stdout)
+    assert out["status"] == "exists" and out["run_id"] == "tiny-run"
+    assert _state(archive_with_run) == before
+
+
+def test_raw_inputs_bit_exact(archive_with_run, tiny_run):
+    video, meta, rig = tiny_run
+    root = Archive.open(archive_with_run).read().root
+    g = layout.run_group(root, "tiny-run")
+    assert b"".join(layout.read_bytes(g["raw/video"])) == video.read_bytes()
+    assert b"".join(layout.read_bytes(g["raw/rig_log"])) == rig.read_bytes()
+    assert g.attrs["video"]["n_frames"] == 20
+    assert list(layout.read_rig(g).container_cm) == [1.65, 1.65, 1.95]
+
+
+def test_empty_video(archive_with_run, tmp_path, tiny_run):
+    (tmp_path / "e.avi").write_bytes(b"")
+    _refused(archive_with_run, [tmp_path / "e.avi", "--meta", tiny_run[1]], "empty")
+
+
+def test_not_a_video(archive_with_run, tmp_path, tiny_run):
+    (tmp_path / "n.mp4").write_text("this is not a video at all" * 10)
+    _refused(archive_with_run, [tmp_path / "n.mp4", "--meta", tiny_run[1]], "not a readable video")
+
+
+@pytest.mark.parametrize("fourcc,ext", [("MJPG", ".avi"), ("mp4v", ".mp4"), ("FFV1", ".mkv")])
+def test_truncated_video(archive_with_run, tmp_path, tiny_run, fourcc, ext):
+    full = write_video(tmp_path / f"full{ext}", n=60, fourcc=fourcc, seed=3)
+    data = full.read_bytes()
+    (tmp_path / f"t{ext}").write_bytes(data[: len(data) * 2 // 3])
+    line = _refused(archive_with_run, [tmp_path / f"t{ext}", "--meta", tiny_run[1]], "t" + ext)
+    assert "truncated" in line or "not a readable video" in line or "damaged" in line
+
+
+def test_missing_video(archive_with_run, tmp_path, tiny_run):
+    _refused(archive_with_run, [tmp_path / "nope.avi", "--meta", tiny_run[1]], "not found")
+
+
+def test_frame_folder_mixed_sizes(archive_with_run, tmp_path):
+    folder = write_frames(tmp_path / "frames", odd=3)
+    meta = write_meta(tmp_path / "f.json", run_id="frames-run", camera__fps=30, camera__floor_row_px=40)
+    _refused(archive_with_run, [folder, "--meta", meta], "mixed sizes")
+
+
+def test_frame_folder_needs_fps(archive_with_run, tmp_path):
+    folder = write_frames(tmp_path / "frames")
+    meta = write_meta(tmp_path / "f.json", run_id="frames-run", camera__floor_row_px=40)
+    _refused(archive_with_run, [folder, "--meta", meta], "camera.fps")
+
+
+@pytest.mark.parametrize("change,match", [
+    ({"cell__length_cm": ...}, "cell.length_cm"),
+    ({"feed": ...}, "feed"),
+    ({"feed__h_cm": ...}, "feed.h_cm"),
+    ({"camera__px_per_cm": "34"}, "camera.px_per_cm"),
+    ({"camera__floor_row_px": 10.5}, "camera.floor_row_px"),
+    ({"camera__px_per_cm": -3.0}, "camera.px_per_cm"),
+    ({"feed__h_cm": 150.0}, "feed.h_cm"),
+    ({"feed__mode": "sometimes"}, "feed.mode"),
+    ({"cell__closed_wall": "top"}, "cell.closed_wall"),
+    ({"run_id": "../escape"}, "run_id"),
+    ({"camera__floor_row_px": 5000}, "camera.floor_row_px"),
+    ({"date": 20260314}, "date"),
+    ({"date": "2026-13-45"}, "date"),
+])
+def test_bad_metadata(archive_with_run, tmp_path, tiny_run, change, match):
+    meta = write_meta(tmp_path / "bad.json", **change)
+    video = write_video(tmp_path / "other.avi", seed=7)
+    _refused(archive_with_run, [video, "--meta", meta], match)
+
+
+def test_metadata_not_json(archive_with_run, tmp_path):
+    (tmp_path / "m.json").write_text("{not json")
+    video = write_video(tmp_path / "other.avi", seed=7)
+    _refused(archive_with_run, [video, "--meta", tmp_path / "m.json"], "not valid JSON")
+
+
+def test_unknown_metadata_keys_are_kept(tmp_path, tiny_run):
+    meta = write_meta(tmp_path / "m.json", lab_extra={"x": 1})
+    arch = tmp_path / "a2"
+    res = runner.invoke(app, ["ingest", str(tiny_run[0]), "--meta", str(meta), "--archive", str(arch)])
+    assert res.exit_code == 0, res.output
+    info = layout.run_info(Archive.open(arch).read().root, "tiny-run")
+    assert info["metadata"]["lab_extra"] == {"x": 1}
+
+
+@pytest.mark.parametrize("text,match", [
+    ("t_s,container_cm\n0,1.0\n", "missing column"),
+    ("t_s,event,container_cm\n0,position,abc\n", "container_cm"),
+    ("t_s,event,container_cm\nzero,position,1.0\n", "t_s"),
+    ("t_s,event,container_cm\n0,position,1.0\n1.0,position,1.1\n0.5,position,1.2\n", "decreases"),
+    ("t_s,event,container_cm\n0,position,nan\n", "finite"),
+    ("t_s,event,container_cm\n", "no data"),
+    ('{"t_s": 0, "event": "position", "container_cm": 1.0}\n{"t_s": 1, "event": "position"}\n', "container_cm"),
+    ('{"t_s": 0, "event": "position", "container_cm": NaN}\n', "finite"),
+])
+def test_bad_rig_log(archive_with_run, tmp_path, tiny_run, text, match):
+    log = tmp_path / "bad.rig.csv"
+    log.write_text(text)
+    video = write_video(tmp_path / "other.avi", seed=8)
+    meta = write_meta(tmp_path / "m.json", run_id="other")
+    _refused(archive_with_run, [video, "--meta", meta, "--rig-log", log], match)
+
+
+def test_rig_log_json_lines_accepted(tmp_path, tiny_run):
+    log = tmp_path / "r.jsonl"
+    log.write_text('{"t_s": 0, "event": "position", "container_cm": 1.5, "motor": 3}\n'
+                   '# comment\n{"t_s": 0.5, "event": "laser_interrupt", "container_cm": 1.5}\n')
+    arch = tmp_path / "a3"
+    res = runner.invoke(app, ["ingest", str(tiny_run[0]), "--meta", str(tiny_run[1]), "--rig-log", str(log),
+                              "--archive", str(arch)])
+    assert res.exit_code == 0, res.output
+    rig = layout.read_rig(layout.run_group(Archive.open(arch).read().root, "tiny-run"))
+    assert rig.event == ("position", "laser_interrupt") and rig.extra["motor"] == ("3", "")
+
+
+def test_unknown_archive_path(tmp_path, tiny_run):
+    video, meta, rig = tiny_run
+    res = runner.invoke(app, ["ingest", str(video), "--meta", str(meta), "--archive", str(tmp_path / "no" / "such" / "a")])
+    assert res.exit_code == 1
+    assert "does not exist" in res.stderr
+    assert not (tmp_path / "no").exists()
+
+
+def test_archive_path_is_foreign_folder(tmp_path, tiny_run):
+    d = tmp_path / "notarchive"
+    d.mkdir()
+    (d / "precious.txt").write_text("keep me")
+    res = runner.invoke(app, ["ingest", str(tiny_run[0]), "--meta", str(tiny_run[1]), "--archive", str(d)])
+    assert res.exit_code == 1 and "not a heaparchive archive" in res.stderr
+    assert sorted(p.name for p in d.iterdir()) == ["precious.txt"]
+
+
+def test_read_commands_on_missing_archive(tmp_path):
+    for args in (["runs"], ["show", "x"], ["log"]):
+        res = runner.invoke(app, [*args, "--archive", str(tmp_path / "missing")])
+        assert res.exit_code == 1 and "no archive" in res.stderr
