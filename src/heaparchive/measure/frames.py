@@ -1,0 +1,69 @@
+"""The per-frame kernel that ties the measure family together (trackpy's
+``locate``/``batch`` pattern): frames in, per-frame arrays out."""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+import numpy as np
+
+from heaparchive.errors import InputError
+from heaparchive.measure.background import BackgroundModel
+from heaparchive.measure.geometry import CellGeometry
+from heaparchive.measure.params import MeasureParams
+from heaparchive.measure.quantities import series_from_heights
+from heaparchive.measure.spacetime import wall_column_index
+from heaparchive.measure.surface import clean_heights_px, make_plan, raw_height_px
+
+__all__ = ["measure_frames", "MEASURE_KEYS"]
+
+MEASURE_KEYS = ("height_cm", "area", "X", "theta", "apex", "wall_line")
+
+
+def measure_frames(
+    frames: np.ndarray | Iterable[np.ndarray],
+    geometry: CellGeometry,
+    bg: BackgroundModel,
+    params: MeasureParams | None = None,
+) -> dict[str, np.ndarray]:
+    """Measure full grey frames (uint8 (n, H, W), or an iterable of (H, W)).
+
+    Returns ``height_cm`` (n, nx) float32 (surface height above the floor per
+    ROI column), ``area`` (cm^2), ``X`` (cm), ``theta`` (deg), ``apex`` (cm), all
+    (n,) float64, and ``wall_line`` (n, ny) uint8. If `bg` has an unresolved
+    polarity, the last frame given is used to resolve it (see
+    `BackgroundModel.with_sand_frame`); if that fails the frames measure as empty.
+    """
+    params = params or MeasureParams()
+    if isinstance(frames, np.ndarray):
+        if frames.ndim == 2:
+            frames = frames[None]
+        if frames.ndim != 3:
+            raise InputError(f"measure: expected frames (n, H, W), got an array of shape {frames.shape}")
+        seq = frames
+    else:
+        seq = [np.asarray(f) for f in frames]
+    if len(seq) and not bg.resolved:
+        bg = bg.with_sand_frame(np.asarray(seq[-1]))
+    plan = make_plan(bg, params)
+    ny, nx = plan.ny, plan.nx
+    n = len(seq)
+    raw = np.zeros((n, nx), np.float32)
+    wl = np.zeros((n, ny), np.uint8)
+    jw = wall_column_index(geometry, nx, params.wall_line_cm)
+    for i in range(n):
+        fr = seq[i]
+        if fr.shape != bg.frame_shape or fr.dtype != np.uint8:
+            raise InputError(
+                f"measure: frame {i}: expected uint8 {bg.frame_shape}, got {fr.dtype} {fr.shape}"
+            )
+        roi = geometry.orient(fr)
+        raw[i] = raw_height_px(roi, bg, params, plan)
+        wl[i] = roi[:, jw]
+    h_px = clean_heights_px(raw, geometry.px_per_cm, params)
+    h_cm = (h_px / np.float32(geometry.px_per_cm)).astype(np.float32)
+    x = geometry.x_cm(nx)
+    out = series_from_heights(h_cm, x, geometry.px_per_cm, params)
+    out["height_cm"] = h_cm
+    out["wall_line"] = wl
+    return out

@@ -1,0 +1,410 @@
+"""Figures: the paper's Fig. 2-5 analogues, written as PNG, PDF or SVG by file suffix.
+
+Uses :class:`matplotlib.figure.Figure` directly (Agg canvas for rasters), never
+``pyplot``: no display, no global figure state, safe in worker processes.
+Figures are saved at a fixed size (``FIGSIZE`` inches x ``dpi``) without
+``bbox_inches="tight"``, so a PNG is exactly ``(height*dpi, width*dpi, 4)`` pixels.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from heaparchive.errors import InputError
+
+from .analysis.compare import parse_rows
+from .analysis.fits import group_by_flux, match_group
+
+__all__ = ["FIGSIZE", "SUFFIXES", "plot_compare", "plot_series", "plot_spacetime", "plot_scaling"]
+
+#: (width, height) in inches of each figure.
+FIGSIZE = {
+    "compare": (11.0, 4.8),
+    "series": (7.0, 6.0),
+    "spacetime": (7.0, 6.5),
+    "scaling": (10.0, 8.0),
+}
+SUFFIXES = ("png", "pdf", "svg")
+
+
+def _new_figure(kind: str, dpi: float) -> Figure:
+    fig = Figure(figsize=FIGSIZE[kind], dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _target(path) -> tuple[Path, str]:
+    p = Path(path)
+    fmt = p.suffix.lower().lstrip(".")
+    if fmt not in SUFFIXES:
+        raise InputError(f"plot file {str(p)!r}: suffix must be one of "
+                         + ", ".join("." + s for s in SUFFIXES))
+    if not p.parent.exists():
+        raise InputError(f"plot file {str(p)!r}: folder {str(p.parent)!r} does not exist")
+    return p, fmt
+
+
+def _save(fig: Figure, path, dpi: float) -> Path:
+    p, fmt = _target(path)
+    fig.savefig(p, format=fmt, dpi=dpi, metadata=None)
+    return p
+
+
+def _colors(n: int):
+    from matplotlib import colormaps
+
+    cmap = colormaps["tab10"]
+    return [cmap(i % 10) for i in range(max(n, 1))]
+
+
+def _fin(x) -> float | None:
+    if x is None:
+        return None
+    try:
+        f = float(x)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+# --------------------------------------------------------------------------- Fig. 5
+
+
+def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path, *,
+                 dpi: float = 100) -> Path:
+    """Fig. 5 analogue: (a) h against X, (b) h against t.
+
+    Fixed-h transitions (X_c, h) / (t_c, h) as squares with the per-group
+    quadratic h = a X^2 and line t_c = b0 + b1 h; every variable-h run as its
+    line h0 - X tan(theta_s) / curve h0 - sqrt(2 F t tan(theta_s)) up to the open
+    end, the predicted crossing (star, with error bar) and the measured
+    transition (circle).  One colour per flux group; grey: no group."""
+    _target(path)
+    fixed, _, _ = parse_rows(rows)
+    groups = list(result.get("groups", []))
+    preds = list(result.get("predictions", []))
+    params = result.get("params", {})
+    L = _fin(params.get("length_cm"))
+    tol = _fin(params.get("flux_tol"))
+    tol = 0.15 if tol is None else tol
+    fluxes = [g["F_in_cm2_s"] for g in groups]
+    cols = _colors(len(groups))
+    grey = (0.5, 0.5, 0.5, 1.0)
+
+    def col_of(F) -> tuple:
+        j = match_group(F, fluxes, tol) if fluxes else None
+        return grey if j is None else cols[j]
+
+    fig = _new_figure("compare", dpi)
+    ax_x, ax_t = fig.subplots(1, 2)
+    xmax, tmax, hmax = 1.0, 1.0, 1.0
+
+    # fixed-h points
+    for r in fixed:
+        c = col_of(r.F_in_cm2_s)
+        if r.censored:
+            ax_x.plot([r.X_c_min_cm], [r.h_cm], marker=">", ls="none", mfc="none", mec=c)
+            xmax = max(xmax, r.X_c_min_cm)
+        else:
+            ax_x.plot([r.X_c_cm], [r.h_cm], marker="s", ls="none", color=c)
+            xmax = max(xmax, r.X_c_cm)
+            if r.t_c_s is not None:
+                ax_t.plot([r.t_c_s], [r.h_cm], marker="s", ls="none", color=c)
+                tmax = max(tmax, r.t_c_s)
+        hmax = max(hmax, r.h_cm)
+
+    # variable-h runs: extend ranges first
+    for p in preds:
+        hmax = max(hmax, p["h0_cm"])
+        for k in ("X_c_pred_cm", "X_c_meas_cm"):
+            if p.get(k) is not None:
+                xmax = max(xmax, p[k])
+        for k in ("t_c_pred_s", "t_c_meas_s"):
+            if p.get(k) is not None:
+                tmax = max(tmax, p[k])
+    xmax *= 1.15
+    tmax *= 1.15
+    if L is not None:
+        xmax = min(max(xmax, 1.0), L * 1.05)
+
+    # fixed-h fits
+    for g, c in zip(groups, cols):
+        a = _fin(g.get("a_cm-1"))
+        lab = f"fixed h, F = {g['F_in_cm2_s']:.3g} cm$^2$/s"
+        if a is not None:
+            xs = np.linspace(0.0, xmax, 200)
+            ax_x.plot(xs, a * xs * xs, ls="--", color=c, label=lab)
+        b0, b1 = _fin(g.get("tc_intercept_s")), _fin(g.get("tc_slope_s_cm"))
+        if b0 is not None and b1 is not None:
+            hs = np.linspace(0.0, hmax * 1.05, 200)
+            ts = b0 + b1 * hs
+            ok = ts >= 0
+            ax_t.plot(ts[ok], hs[ok], ls="--", color=c, label=lab)
+
+    for p in preds:
+        th = _fin(p.get("theta_s_deg"))
+        if th is None:
+            continue
+        T = math.tan(math.radians(th))
+        F, h0 = p["F_in_cm2_s"], p["h0_cm"]
+        c = col_of(F)
+        x_end = h0 / T if L is None else min(h0 / T, L)
+        xs = np.linspace(0.0, x_end, 200)
+        ax_x.plot(xs, h0 - xs * T, color=c, lw=1.2, label=f"variable h: {p['run_id']}")
+        t_end = x_end * x_end * T / (2.0 * F)
+        ts = np.linspace(0.0, t_end, 300)
+        ax_t.plot(ts, h0 - np.sqrt(2.0 * F * ts * T), color=c, lw=1.2, label=f"variable h: {p['run_id']}")
+        Xp, Xe = p.get("X_c_pred_cm"), p.get("X_c_pred_err_cm")
+        if Xp is not None:
+            ax_x.errorbar([Xp], [h0 - Xp * T], xerr=None if Xe is None else [Xe], marker="*",
+                          ms=11, color=c, mec="k", ls="none")
+        Xm = p.get("X_c_meas_cm")
+        if Xm is not None:
+            ax_x.plot([Xm], [h0 - Xm * T], marker="o", ms=8, mfc="none", mec=c, mew=1.5, ls="none")
+        tp, te = p.get("t_c_pred_s"), p.get("t_c_pred_err_s")
+        if tp is not None:
+            ax_t.errorbar([tp], [h0 - math.sqrt(2.0 * F * tp * T)], xerr=None if te is None else [te],
+                          marker="*", ms=11, color=c, mec="k", ls="none")
+        tm = p.get("t_c_meas_s")
+        if tm is not None:
+            ax_t.plot([tm], [h0 - math.sqrt(2.0 * F * tm * T)], marker="o", ms=8, mfc="none",
+                      mec=c, mew=1.5, ls="none")
+
+    if L is not None:
+        ax_x.axvline(L, color="k", ls=":", lw=1)
+    # legend proxies for the markers
+    ax_x.plot([], [], marker="s", ls="none", color="k", label="fixed-h transition")
+    ax_x.plot([], [], marker="*", ls="none", color="k", ms=10, label="predicted crossing")
+    ax_x.plot([], [], marker="o", ls="none", mfc="none", mec="k", label="measured (variable h)")
+    ax_x.set_xlim(0, xmax)
+    ax_t.set_xlim(0, tmax)
+    for ax in (ax_x, ax_t):
+        ax.set_ylim(0, hmax * 1.08)
+        ax.set_ylabel("deposition height h (cm)")
+        ax.grid(alpha=0.3)
+    ax_x.set_xlabel("base length X (cm)")
+    ax_t.set_xlabel("time t (s)")
+    ax_x.set_title("(a) h against X")
+    ax_t.set_title("(b) h against t")
+    ax_x.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    return _save(fig, path, dpi)
+
+
+# --------------------------------------------------------------------------- Fig. 2
+
+
+def _attr(ds, name):
+    return _fin(ds.attrs.get(name))
+
+
+def plot_series(ds, path, *, dpi: float = 100) -> Path:
+    """Fig. 2 analogue: X(t) (top) and theta(t) (bottom) of one run, the
+    transition (t_c, X_c) marked, and the fit X = k sqrt(t) (least squares
+    through the origin in sqrt(t)) over the continuous regime (t <= t_c, or the
+    whole run when no transition was seen)."""
+    _target(path)
+    for v in ("X", "theta"):
+        if v not in ds.variables:
+            raise InputError(f"plot_series: the dataset has no variable {v!r}")
+    if "t" not in ds.coords and "t" not in ds.variables:
+        raise InputError("plot_series: the dataset has no coordinate 't'")
+    t = np.asarray(ds["t"].values, dtype=float)
+    X = np.asarray(ds["X"].values, dtype=float)
+    th = np.asarray(ds["theta"].values, dtype=float)
+    if not (t.shape == X.shape == th.shape) or t.ndim != 1:
+        raise InputError("plot_series: t, X and theta must be 1-D series along t")
+    Xc, tc, ths = _attr(ds, "X_c_cm"), _attr(ds, "t_c_s"), _attr(ds, "theta_s_deg")
+    run_id = ds.attrs.get("run_id", "")
+    regime = ds.attrs.get("regime", "")
+
+    fig = _new_figure("series", dpi)
+    ax_X, ax_th = fig.subplots(2, 1, sharex=True)
+    ax_X.plot(t, X, color="k", lw=1.2, label="X (base length)")
+    sel = np.isfinite(t) & np.isfinite(X) & (t > 0)
+    if tc is not None:
+        sel &= t <= tc
+    if np.count_nonzero(sel) >= 2:
+        k = float(np.sum(np.sqrt(t[sel]) * X[sel]) / np.sum(t[sel]))
+        tt = np.linspace(0.0, float(np.nanmax(t)), 300)
+        ax_X.plot(tt, k * np.sqrt(tt), ls="--", color="0.55",
+                  label=f"fit X = {k:.3g} cm s$^{{-1/2}}$ $\\sqrt{{t}}$ (continuous regime)")
+    ax_th.plot(t, th, color="0.35", lw=1.0, label="theta (mean slope)")
+    if ths is not None:
+        ax_th.axhline(ths, color="tab:red", ls=":", lw=1, label=f"theta_s = {ths:.3g} deg")
+    if tc is not None:
+        for ax in (ax_X, ax_th):
+            ax.axvline(tc, color="tab:blue", ls="--", lw=1)
+        if Xc is not None:
+            ax_X.plot([tc], [Xc], marker="o", color="tab:blue", ls="none",
+                      label=f"transition: X_c = {Xc:.3g} cm, t_c = {tc:.3g} s")
+    ax_X.set_ylabel("base length X (cm)")
+    ax_th.set_ylabel("mean slope theta (deg)")
+    ax_th.set_xlabel("time t (s)")
+    ax_X.set_title(f"{run_id} ({regime})" if run_id or regime else "time series")
+    for ax in (ax_X, ax_th):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    return _save(fig, path, dpi)
+
+
+# --------------------------------------------------------------------------- Fig. 1b
+
+
+def _edges(coord: np.ndarray, name: str) -> tuple[float, float]:
+    c = np.asarray(coord, dtype=float)
+    if c.size == 0 or not np.all(np.isfinite(c)):
+        raise InputError(f"plot_spacetime: coordinate {name!r} is empty or not finite")
+    if c.size == 1:
+        return float(c[0]) - 0.5, float(c[0]) + 0.5
+    step = (c[-1] - c[0]) / (c.size - 1)
+    return float(c[0] - step / 2), float(c[-1] + step / 2)
+
+
+def _as_tz(da, second: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if set(da.dims) != {"t", second}:
+        raise InputError(f"plot_spacetime: expected dims ('t', {second!r}), got {tuple(da.dims)}")
+    da = da.transpose("t", second)
+    for d in ("t", second):
+        if d not in da.coords:
+            raise InputError(f"plot_spacetime: coordinate {d!r} is missing")
+    t = np.asarray(da["t"].values, dtype=float)
+    z = np.asarray(da[second].values, dtype=float)
+    v = np.asarray(da.values)
+    # monotone increasing coordinates for imshow
+    if t.size > 1 and t[-1] < t[0]:
+        t, v = t[::-1], v[::-1, :]
+    if z.size > 1 and z[-1] < z[0]:
+        z, v = z[::-1], v[:, ::-1]
+    return t, z, v
+
+
+def plot_spacetime(surface, wall_line, path, *, dpi: float = 100) -> Path:
+    """Space-time diagrams (Fig. 1b analogue), time on the horizontal axis of both:
+    (a) heap surface height (colour, cm) over x (cm) from ``surface`` (dims t, x);
+    (b) the grey levels of the pixel column near the closed wall over the height
+    y (cm) above the floor from ``wall_line`` (dims t, y, uint8).  Extents are the
+    pixel edges (coordinates assumed uniformly spaced)."""
+    _target(path)
+    ts, xs, vs = _as_tz(surface, "x")
+    tw, yw, vw = _as_tz(wall_line, "y")
+    fig = _new_figure("spacetime", dpi)
+    ax_s, ax_w = fig.subplots(2, 1, sharex=True)
+    t0, t1 = _edges(ts, "t")
+    x0, x1 = _edges(xs, "x")
+    im = ax_s.imshow(np.asarray(vs, dtype=float).T, origin="lower", aspect="auto",
+                     extent=(t0, t1, x0, x1), cmap="viridis", interpolation="nearest")
+    fig.colorbar(im, ax=ax_s, label="surface height (cm)")
+    ax_s.set_ylabel("distance from the closed wall x (cm)")
+    ax_s.set_title("(a) heap surface")
+    t0w, t1w = _edges(tw, "t")
+    y0, y1 = _edges(yw, "y")
+    im2 = ax_w.imshow(np.asarray(vw).T, origin="lower", aspect="auto", extent=(t0w, t1w, y0, y1),
+                      cmap="gray", vmin=0, vmax=255, interpolation="nearest")
+    fig.colorbar(im2, ax=ax_w, label="grey level")
+    ax_w.set_ylabel("height above the floor y (cm)")
+    ax_w.set_xlabel("time t (s)")
+    ax_w.set_title("(b) pixel column near the closed wall")
+    fig.tight_layout()
+    return _save(fig, path, dpi)
+
+
+# --------------------------------------------------------------------------- Figs. 3-4
+
+
+def plot_scaling(rows: Sequence[Mapping[str, Any]], result: Mapping[str, Any], path, *,
+                 dpi: float = 100, h_tol: float = 0.15) -> Path:
+    """Figs. 3-4 analogue over the fixed-h runs: (a) X_c against F_in, model lines
+    X_c = P F sqrt(h) at each h level (h values clustered within ``h_tol``);
+    (b) X_c against h, model lines at each flux group; (c), (d) P per run
+    against F_in and h with the fitted P and its band P +- stderr.  Censored runs
+    (no transition) are drawn as lower-bound triangles at X_c_min."""
+    _target(path)
+    fixed, _, _ = parse_rows(rows)
+    ov = result.get("overall", {})
+    P = _fin(ov.get("P_s_cm1_5"))
+    Pse = _fin(ov.get("P_stderr"))
+    fig = _new_figure("scaling", dpi)
+    (ax_XF, ax_Xh), (ax_PF, ax_Ph) = fig.subplots(2, 2)
+    pts = [r for r in fixed if not r.censored]
+    cens = [r for r in fixed if r.censored]
+    allr = pts + cens
+    Fmax = max([r.F_in_cm2_s for r in allr], default=1.0) * 1.1
+    hmax = max([r.h_cm for r in allr], default=1.0) * 1.1
+
+    # h levels for (a), flux groups for (b)
+    h_levels: list[float] = []
+    if allr:
+        for idx in group_by_flux([r.h_cm for r in allr], h_tol):
+            h_levels.append(float(np.mean([allr[i].h_cm for i in idx])))
+    F_levels = [g["F_in_cm2_s"] for g in result.get("groups", [])]
+    if not F_levels and allr:
+        for idx in group_by_flux([r.F_in_cm2_s for r in allr], 0.15):
+            F_levels.append(float(np.mean([allr[i].F_in_cm2_s for i in idx])))
+    hcols = _colors(len(h_levels))
+    Fcols = _colors(len(F_levels))
+
+    def hcol(h):
+        j = match_group(h, h_levels, h_tol) if h_levels else None
+        return (0.5, 0.5, 0.5, 1) if j is None else hcols[j]
+
+    def Fcol(F):
+        j = match_group(F, F_levels, 0.15) if F_levels else None
+        return (0.5, 0.5, 0.5, 1) if j is None else Fcols[j]
+
+    for r in pts:
+        ax_XF.plot([r.F_in_cm2_s], [r.X_c_cm], "o", color=hcol(r.h_cm))
+        ax_Xh.plot([r.h_cm], [r.X_c_cm], "o", color=Fcol(r.F_in_cm2_s))
+        ax_PF.plot([r.F_in_cm2_s], [r.P_s_cm1_5], "o", color=hcol(r.h_cm))
+        ax_Ph.plot([r.h_cm], [r.P_s_cm1_5], "o", color=Fcol(r.F_in_cm2_s))
+    for r in cens:
+        kw = dict(marker="^", ls="none", mfc="none")
+        ax_XF.plot([r.F_in_cm2_s], [r.X_c_min_cm], mec=hcol(r.h_cm), **kw)
+        ax_Xh.plot([r.h_cm], [r.X_c_min_cm], mec=Fcol(r.F_in_cm2_s), **kw)
+        ax_PF.plot([r.F_in_cm2_s], [r.P_min_s_cm1_5], mec=hcol(r.h_cm), **kw)
+        ax_Ph.plot([r.h_cm], [r.P_min_s_cm1_5], mec=Fcol(r.F_in_cm2_s), **kw)
+    if cens:
+        ax_XF.plot([], [], marker="^", ls="none", mfc="none", mec="k",
+                   label="lower bound (no transition)")
+    if P is not None:
+        Fs = np.linspace(0.0, Fmax, 100)
+        for h, c in zip(h_levels, hcols):
+            ax_XF.plot(Fs, P * Fs * math.sqrt(h), "--", color=c, label=f"h = {h:.3g} cm")
+        hs = np.linspace(0.0, hmax, 200)
+        for F, c in zip(F_levels, Fcols):
+            ax_Xh.plot(hs, P * F * np.sqrt(hs), "--", color=c, label=f"F = {F:.3g} cm$^2$/s")
+        for ax, xmax in ((ax_PF, Fmax), (ax_Ph, hmax)):
+            ax.axhline(P, color="k", ls="--", lw=1,
+                       label=f"P = {P:.3g}" + (f" ± {Pse:.2g}" if Pse is not None else "")
+                       + " s/cm$^{1.5}$")
+            if Pse is not None:
+                ax.axhspan(P - Pse, P + Pse, color="0.8", alpha=0.6, lw=0)
+    ax_XF.set_xlabel("input flux F_in (cm$^2$/s)")
+    ax_Xh.set_xlabel("deposition height h (cm)")
+    ax_PF.set_xlabel("input flux F_in (cm$^2$/s)")
+    ax_Ph.set_xlabel("deposition height h (cm)")
+    for ax in (ax_XF, ax_Xh):
+        ax.set_ylabel("transition length X_c (cm)")
+        ax.set_xlim(left=0)
+        ax.set_ylim(bottom=0)
+    for ax in (ax_PF, ax_Ph):
+        ax.set_ylabel("P = X_c / (F_in sqrt(h)) (s/cm$^{1.5}$)")
+        ax.set_xlim(left=0)
+        ax.set_ylim(bottom=0)
+    ax_XF.set_title("(a) X_c against F_in")
+    ax_Xh.set_title("(b) X_c against h")
+    ax_PF.set_title("(c) P against F_in")
+    ax_Ph.set_title("(d) P against h")
+    for ax in (ax_XF, ax_Xh, ax_PF, ax_Ph):
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, path, dpi)
