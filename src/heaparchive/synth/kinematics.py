@@ -1,0 +1,386 @@
+"""How the heap evolves: a continuous-time, mass-conserving model (pure numpy).
+
+The generator's ground truth lives here, so it is written from the physics
+(see /work/shared/PHYSICS.md), not from what is easy to render:
+
+* t = 0 when the first grains touch the floor. The side-view area is F t
+  exactly until the toe reaches the open end at x = L; the heap is then
+  stationary (profile frozen, the excess leaves the cell).
+* Continuous regime: a wedge-like heap, apex at the closed wall (x = 0,
+  slightly rounded where the jet lands), toe at X, the slope rising slowly
+  from theta_s - 2 deg to theta_s + 0.5 deg as X -> X_c. X = sqrt(2 A / tan)
+  so X ~ t^(1/2).
+* Transition at X_c from the paper's law (`transition_length`); t_c follows
+  from mass conservation. "X first stops growing" is exactly t_c.
+* Intermittent regime: a staircase. During a plateau X is fixed and mass
+  accumulates as a deposit that pivots about the toe; its upper edge is a
+  step-front that climbs uphill (fast at first, slower as the step grows).
+  The plateau lasts exactly the time the flux needs to steepen the heap from
+  theta_lo to theta_hi (~theta_s -+ 1 deg, seeded jitter). Then a downhill
+  avalanche (0.2-0.5 s, longer for longer heaps) rotates the surface back to
+  theta_lo, extending X, with a mass-neutral lobe running down the slope.
+
+Every profile is built from one closed-form shape and then scaled in height by
+a factor within ~1e-3 of 1 so that its area on the x grid is exactly F t:
+mass conservation holds at every frame, the toe (X) is untouched.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "HeapKinematics",
+    "HeapState",
+    "Avalanche",
+    "transition_length",
+    "PHASE_EMPTY",
+    "PHASE_CONTINUOUS",
+    "PHASE_PLATEAU",
+    "PHASE_AVALANCHE",
+]
+
+PHASE_EMPTY, PHASE_CONTINUOUS, PHASE_PLATEAU, PHASE_AVALANCHE = 0, 1, 2, 3
+
+#: apex rounding: radius min(R_MAX, R_FRAC * X) of the parabolic cap at x = 0
+R_MAX_CM = 0.4
+R_FRAC = 0.3
+#: continuous-regime slope: theta_s + D_LO at X = 0 rising linearly to theta_s + D_HI at X_c
+D_LO_DEG, D_HI_DEG = -2.0, 0.5
+#: intermittent sawtooth: theta_hi ~ theta_s + SAW, theta_lo ~ theta_s - SAW, jitter std
+SAW_DEG, SAW_JITTER_DEG = 1.0, 0.2
+#: width of the step-front face (cm)
+FRONT_WIDTH_CM = 0.15
+#: fine x grid of the truth profile (cm)
+DX_CM = 0.005
+
+
+def transition_length(mode: str, F: float, P: float, theta_s_deg: float, *,
+                      h_cm: float | None = None, h0_cm: float | None = None) -> float:
+    """X_c from the paper's law X_c = P F sqrt(h).
+
+    fixed: h is the (nominal) deposition height. variable: h(X) = h0 - X tan(theta_s)
+    shrinks as the heap grows; X_c solves X = P F sqrt(h0 - X tan theta_s), i.e.
+    X^2 + b X - c = 0 with b = (P F)^2 tan theta_s, c = (P F)^2 h0 (positive root).
+    The caller compares X_c with the cell length: beyond it there is no transition.
+    """
+    k2 = (P * F) ** 2
+    if mode == "fixed":
+        assert h_cm is not None
+        return P * F * math.sqrt(h_cm)
+    assert h0_cm is not None
+    b = k2 * math.tan(math.radians(theta_s_deg))
+    c = k2 * h0_cm
+    # numerically stable positive root of X^2 + b X - c = 0
+    return 2.0 * c / (b + math.sqrt(b * b + 4.0 * c))
+
+
+# ---------------------------------------------------------------- the shape
+def _r0(X: np.ndarray) -> np.ndarray:
+    return np.minimum(R_MAX_CM, R_FRAC * X)
+
+
+def _shape(x: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """G(x; X): distance to the toe with a parabolic cap of radius r0 at the
+    wall (C1 at r0), zero beyond the toe. A heap of slope theta is tan(theta) G."""
+    r0 = np.maximum(_r0(X), 1e-12)
+    lin = X - x
+    cap = X - (x * x + r0 * r0) / (2.0 * r0)
+    g = np.where(x < r0, cap, lin)
+    return np.where((x >= 0) & (x <= X), np.maximum(g, 0.0), 0.0)
+
+
+def _shape_area(X: np.ndarray) -> np.ndarray:
+    """Area of G: X^2/2 - r0^2/6."""
+    X = np.asarray(X, dtype=float)
+    r0 = _r0(X)
+    return X * X / 2.0 - r0 * r0 / 6.0
+
+
+_X_KNEE = R_MAX_CM / R_FRAC
+_A_KNEE = float(_shape_area(np.array(_X_KNEE)))
+
+
+def _shape_area_inv(a: np.ndarray) -> np.ndarray:
+    """X such that area of G(.; X) = a (closed form on both branches of r0)."""
+    a = np.maximum(np.asarray(a, dtype=float), 0.0)
+    big = np.sqrt(2.0 * (a + R_MAX_CM**2 / 6.0))
+    small = np.sqrt(a / (0.5 - R_FRAC**2 / 6.0))
+    return np.where(a >= _A_KNEE, big, small)
+
+
+def _smoothstep(s: np.ndarray) -> np.ndarray:
+    s = np.clip(s, 0.0, 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+# ---------------------------------------------------------------- the state
+@dataclass(frozen=True)
+class Avalanche:
+    """One downhill avalanche (times on the t clock, s)."""
+
+    t_start: float
+    t_end: float
+    X_before: float
+    X_after: float
+    theta_hi_deg: float
+    theta_lo_deg: float
+
+    def to_dict(self) -> dict[str, float]:
+        return {k: round(float(v), 6) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class HeapState:
+    """Parameters of the heap's shape at some times (arrays of one shape).
+
+    H(x) = tan_a G(x; X) + (tan_b - tan_a) G(x; X) ramp(x; u) + lobe(x), where
+    ramp rises from 0 at u - FRONT_WIDTH to 1 at u (the plateau's step-front)
+    and lobe is a mass-neutral bump of amplitude lobe_amp centred at lobe_pos.
+    flow_* describe the flowing layer for the renderer (cm; taper 1 = wedge).
+    """
+
+    t: np.ndarray
+    phase: np.ndarray
+    X: np.ndarray
+    tan_a: np.ndarray
+    tan_b: np.ndarray
+    u: np.ndarray
+    lobe_amp: np.ndarray
+    lobe_pos: np.ndarray
+    lobe_sigma: np.ndarray
+    flow_top: np.ndarray
+    flow_end: np.ndarray
+    flow_taper: np.ndarray
+    frozen: np.ndarray
+
+    def at(self, i: int) -> HeapState:
+        """The state of one time, keeping array shapes (1,)."""
+        return HeapState(**{k: np.asarray(v)[i : i + 1] for k, v in self.__dict__.items()})
+
+
+class HeapKinematics:
+    """The heap's evolution for given physics; deterministic for a given rng.
+
+    Build it once (the avalanche schedule is drawn here), then evaluate
+    `state(t)`, `profile(t, x)` or `apex(t)` at any times (t on the
+    "since first grains" clock; t <= 0 is the empty cell).
+    """
+
+    def __init__(self, *, F: float, X_c: float, theta_s_deg: float, length_cm: float,
+                 rng: np.random.Generator, max_events: int = 200_000) -> None:
+        if F <= 0 or X_c <= 0 or length_cm <= 0:
+            raise ValueError("F, X_c and length_cm must be > 0")
+        self.F = float(F)
+        self.X_c_law = float(X_c)
+        self.theta_s = float(theta_s_deg)
+        self.L = float(length_cm)
+        self.x = np.linspace(0.0, self.L, int(round(self.L / DX_CM)) + 1)
+
+        # continuous regime: slope rises linearly in X; invert area(X) by table
+        X_end = min(self.X_c_law, self.L)
+        self._Xtab = np.linspace(0.0, X_end, 8001)
+        self._sqrtA = np.sqrt(self._cont_area(self._Xtab))
+        self.transition = self.X_c_law < self.L
+        if self.transition:
+            self.X_c: float | None = self.X_c_law
+            self.t_c: float | None = float(self._cont_area(np.array(self.X_c_law))) / self.F
+            self.theta_c = self._cont_theta(np.array(self.X_c_law)).item()
+            self._build_schedule(rng, max_events)
+        else:
+            self.X_c = None
+            self.t_c = None
+            self.theta_c = float("nan")
+            self.t_open = float(self._cont_area(np.array(self.L))) / self.F
+            self._sched = {k: np.zeros(0) for k in (
+                "tp0", "tp1", "Xp", "tlo", "thi", "ta1", "Xa1", "tlo_next")}
+            self.avalanches: list[Avalanche] = []
+
+    # continuous regime ------------------------------------------------------
+    def _cont_theta(self, X: np.ndarray) -> np.ndarray:
+        frac = np.clip(X / self.X_c_law, 0.0, 1.0)
+        return self.theta_s + D_LO_DEG + (D_HI_DEG - D_LO_DEG) * frac
+
+    def _cont_area(self, X: np.ndarray) -> np.ndarray:
+        return np.tan(np.radians(self._cont_theta(X))) * _shape_area(X)
+
+    def _cont_X(self, A: np.ndarray) -> np.ndarray:
+        return np.interp(np.sqrt(np.maximum(A, 0.0)), self._sqrtA, self._Xtab)
+
+    # intermittent schedule --------------------------------------------------
+    def _build_schedule(self, rng: np.random.Generator, max_events: int) -> None:
+        """Draw the plateau/avalanche sequence from t_c until the toe passes L."""
+        F, L, ts = self.F, self.L, self.theta_s
+        t, X, th_lo = float(self.t_c), float(self.X_c), float(self.theta_c)
+        tp0, tp1, Xp, tlo, thi, ta1, Xa1, tlo_next = ([] for _ in range(8))
+        self.avalanches = []
+        self.t_open = math.inf
+        for k in range(max_events):
+            th_hi = ts + SAW_DEG + SAW_JITTER_DEG * float(rng.standard_normal())
+            th_hi = max(th_hi, th_lo + 0.3)
+            tau_p = (math.tan(math.radians(th_hi)) - math.tan(math.radians(th_lo))) \
+                * float(_shape_area(np.array(X))) / F
+            ta0 = t + tau_p
+            # avalanche duration: front crossing the slope at ~50-100 cm/s
+            tau_a = min(max(0.1 + 0.012 * X, 0.2), 0.5) * (1.0 + 0.15 * float(rng.standard_normal()))
+            tau_a = min(max(tau_a, 0.15), 0.6)
+            th_next = ts - SAW_DEG + SAW_JITTER_DEG * float(rng.standard_normal())
+            th_next = min(th_next, th_hi - 0.5)
+            X_next = float(_shape_area_inv(F * (ta0 + tau_a) / math.tan(math.radians(th_next))))
+            tp0.append(t); tp1.append(ta0); Xp.append(X); tlo.append(th_lo); thi.append(th_hi)
+            ta1.append(ta0 + tau_a); Xa1.append(X_next); tlo_next.append(th_next)
+            self.avalanches.append(Avalanche(ta0, ta0 + tau_a, X, X_next, th_hi, th_next))
+            if X_next >= L:
+                self.t_open = self._avalanche_time_at(ta0, tau_a, th_hi, th_next, L)
+                break
+            t, X, th_lo = ta0 + tau_a, X_next, th_next
+        else:  # pragma: no cover - guarded by validation ranges
+            raise RuntimeError("intermittent schedule did not reach the open end")
+        self._sched = {k: np.asarray(v, dtype=float) for k, v in dict(
+            tp0=tp0, tp1=tp1, Xp=Xp, tlo=tlo, thi=thi, ta1=ta1, Xa1=Xa1,
+            tlo_next=tlo_next).items()}
+
+    def _avalanche_X(self, t, ta0, tau_a, th_hi, th_lo):
+        s = (t - ta0) / tau_a
+        th = th_hi + (th_lo - th_hi) * _smoothstep(s)
+        return _shape_area_inv(self.F * t / np.tan(np.radians(th))), th, np.clip(s, 0, 1)
+
+    def _avalanche_time_at(self, ta0, tau_a, th_hi, th_lo, X_target) -> float:
+        lo, hi = ta0, ta0 + tau_a
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if float(self._avalanche_X(np.array(mid), ta0, tau_a, th_hi, th_lo)[0]) < X_target:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+
+    # evaluation ---------------------------------------------------------------
+    def state(self, t: np.ndarray | float) -> HeapState:
+        """Shape parameters at times t (any shape; frozen after t_open)."""
+        t_in = np.atleast_1d(np.asarray(t, dtype=float))
+        frozen = t_in > self.t_open
+        te = np.minimum(t_in, self.t_open)
+        n = te.shape
+        phase = np.full(n, PHASE_EMPTY, dtype=np.int8)
+        X = np.zeros(n); tan_a = np.zeros(n); tan_b = np.zeros(n); u = np.zeros(n)
+        la = np.zeros(n); lp = np.zeros(n); ls = np.ones(n)
+        ftop = np.zeros(n); fend = np.zeros(n); ftap = np.zeros(n)
+
+        t_cont_end = self.t_c if self.t_c is not None else self.t_open
+        cont = (te > 0) & (te <= t_cont_end)
+        if np.any(cont):
+            A = self.F * te[cont]
+            Xc = self._cont_X(A)
+            th = self._cont_theta(Xc)
+            phase[cont] = PHASE_CONTINUOUS
+            X[cont] = Xc
+            tan_a[cont] = tan_b[cont] = np.tan(np.radians(th))
+            # flowing layer: a wedge, thick at the top, vanishing at the toe,
+            # thinning towards delta_stop = 0.15 cm as X -> X_c
+            dbar = np.clip(0.15 * np.sqrt(self.X_c_law / np.maximum(Xc, 1e-6)), 0.15, 0.4)
+            ftop[cont] = np.minimum(2.0 * dbar, 0.35 * Xc * tan_a[cont])
+            fend[cont] = Xc
+            ftap[cont] = 1.0
+
+        sc = self._sched
+        if self.t_c is not None and sc["tp0"].size:
+            inter = te > t_cont_end
+            if np.any(inter):
+                ti = te[inter]
+                k = np.clip(np.searchsorted(sc["tp0"], ti, side="right") - 1, 0, sc["tp0"].size - 1)
+                in_plateau = ti <= sc["tp1"][k]
+                # plateau: deposit pivoting on the toe, front climbing from X+w to 0
+                Xk = sc["Xp"][k]
+                tlo = np.tan(np.radians(sc["tlo"][k]))
+                thi = np.tan(np.radians(sc["thi"][k]))
+                dur = np.maximum(sc["tp1"][k] - sc["tp0"][k], 1e-12)
+                phi = np.clip((ti - sc["tp0"][k]) / dur, 0.0, 1.0)
+                u_p = _front_position(phi, Xk)
+                # avalanche
+                Xa, tha, s = self._avalanche_X(ti, sc["tp1"][k], sc["ta1"][k] - sc["tp1"][k],
+                                               sc["thi"][k], sc["tlo_next"][k])
+                tan_av = np.tan(np.radians(tha))
+                env = np.sin(np.pi * s)
+                idx = np.flatnonzero(inter)
+                phase[idx] = np.where(in_plateau, PHASE_PLATEAU, PHASE_AVALANCHE)
+                X[idx] = np.where(in_plateau, Xk, Xa)
+                tan_a[idx] = np.where(in_plateau, tlo, tan_av)
+                tan_b[idx] = np.where(in_plateau, thi, tan_av)
+                u[idx] = np.where(in_plateau, u_p, 0.0)
+                sig = 0.6 + 0.03 * Xa
+                la[idx] = np.where(in_plateau, 0.0, (0.04 + 0.006 * Xa) * env)
+                lp[idx] = np.where(in_plateau, 0.0, s * Xa)
+                ls[idx] = np.where(in_plateau, 1.0, sig)
+                # flowing layer: thin sheet down to the front (plateau), thick
+                # sheet down to the avalanche head (avalanche)
+                ftop[idx] = np.where(in_plateau, 0.08, 0.25)
+                fend[idx] = np.where(in_plateau, u_p, np.minimum(s * Xa + sig, Xa))
+                ftap[idx] = 0.0
+        # after the open end: frozen profile, excess flows over it and out
+        if np.any(frozen):
+            ftop[frozen] = 0.1
+            fend[frozen] = X[frozen]
+            ftap[frozen] = 0.0
+            la[frozen] = 0.0
+        return HeapState(t=t_in, phase=phase, X=X, tan_a=tan_a, tan_b=tan_b, u=u,
+                         lobe_amp=la, lobe_pos=lp, lobe_sigma=ls, flow_top=ftop,
+                         flow_end=fend, flow_taper=ftap, frozen=frozen)
+
+    @staticmethod
+    def shape(st: HeapState, x: np.ndarray) -> np.ndarray:
+        """Unscaled profile H (cm) of states st (n,) at positions x (m,): (n, m)."""
+        X = st.X[:, None]
+        xx = np.asarray(x, dtype=float)[None, :]
+        G = _shape(xx, X)
+        ramp = np.clip((xx - st.u[:, None]) / FRONT_WIDTH_CM + 1.0, 0.0, 1.0)
+        H = st.tan_a[:, None] * G + (st.tan_b - st.tan_a)[:, None] * G * ramp
+        if np.any(st.lobe_amp > 0):
+            sig = st.lobe_sigma[:, None]
+            z = (xx - st.lobe_pos[:, None]) / sig
+            taper = np.clip((X - xx) / (0.5 * sig), 0.0, 1.0)
+            lobe = st.lobe_amp[:, None] * (z * np.exp(0.5 - z * z) * math.sqrt(2.0)) * taper
+            H = np.where(G > 0, np.maximum(H + lobe, 0.0), 0.0)
+        return H
+
+    def area_target(self, t: np.ndarray) -> np.ndarray:
+        """F t until the open end, then F t_open (0 before t = 0)."""
+        return self.F * np.clip(np.asarray(t, dtype=float), 0.0, self.t_open)
+
+    def profile(self, t: float, x: np.ndarray | None = None) -> tuple[np.ndarray, HeapState, float]:
+        """Profile H(x) at time t on x (default: the fine truth grid), scaled so
+        its trapezoid area on the truth grid is exactly F t. Returns
+        (H, state, scale)."""
+        st = self.state(t)
+        Hg = self.shape(st, self.x)[0]
+        a_num = float(np.trapezoid(Hg, self.x))
+        a_tgt = float(self.area_target(np.asarray(t)))
+        scale = a_tgt / a_num if a_num > 0 else 1.0
+        if x is None:
+            return Hg * scale, st, scale
+        return self.shape(st, x)[0] * scale, st, scale
+
+    def apex(self, t: np.ndarray) -> np.ndarray:
+        """Heap height at the closed wall (cm), vectorised over t (unscaled shape:
+        within ~1e-3 relative of the truth profile's H(0))."""
+        st = self.state(t)
+        return self.shape(st, np.zeros(1))[:, 0]
+
+
+def _front_position(phi: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Position u of the step-front when a fraction phi of the plateau's mass has
+    arrived: J(u) = phi J(0), J = integral of G ramp over the deposit (straight
+    heap approximation; the exact area is restored by the profile scaling).
+    u runs from X + w (no deposit) to 0 (deposit complete)."""
+    w = FRONT_WIDTH_CM
+    J0 = X * X / 2.0 + X * w / 2.0 + w * w / 6.0
+    J = phi * J0
+    small = J <= w * w / 6.0
+    a = np.cbrt(6.0 * w * np.maximum(J, 0.0))
+    u_small = X + w - a
+    z = -w / 2.0 + np.sqrt(np.maximum(2.0 * J - w * w / 12.0, 0.0))
+    u_big = X - z
+    return np.clip(np.where(small, u_small, u_big), 0.0, X + w)
