@@ -14,9 +14,11 @@ Estimators (all closed form, no iterative optimiser):
   and h the controlled one, so the regression is done in the X direction:
   ``X_c = c sqrt(h)`` through the origin with the same weighting as P, then
   ``a = 1 / c^2`` (cm^-1) with ``stderr(a) = 2 stderr(c) / c^3`` (delta method).
-* **Line** ``t_c = b0 + b1 h`` (Fig. 5b): ordinary least squares in centred form
-  (stable for near-equal h), residual variance with n - 2 degrees of freedom,
-  full 2x2 covariance of (b0, b1).
+* **Line** ``t_c = b0 + b1 h`` (Fig. 5b): least squares in centred form
+  (stable for near-equal h), with weights ``1/h^2`` for ``"relative"`` (t_c is
+  proportional to h in the model: constant relative scatter) or none for
+  ``"uniform"``; residual variance with n - 2 degrees of freedom, full 2x2
+  covariance of (b0, b1).
 
 Standard errors need spare degrees of freedom: with too few points they are
 ``None`` (never NaN).  A zero residual gives a stderr of 0.0.
@@ -201,7 +203,11 @@ class QuadFit:
 
 @dataclass(frozen=True)
 class LinearFit:
-    """t_c = b0 + b1 h, ordinary least squares (centred)."""
+    """t_c = b0 + b1 h, (weighted) least squares in centred form.
+
+    ``h_mean_cm``/``t_mean_s`` are the weighted means, ``sxx_cm2`` the weighted
+    sum of squares about h_mean, ``sum_w`` the sum of the (normalised) weights;
+    the weighted means t_mean and the slope b1 are uncorrelated."""
 
     intercept_s: float
     slope_s_cm: float
@@ -209,9 +215,11 @@ class LinearFit:
     slope_stderr: float | None
     cov: tuple[tuple[float, float], tuple[float, float]] | None
     n: int
+    weighting: str
     h_mean_cm: float
     t_mean_s: float
     sxx_cm2: float
+    sum_w: float
     resid_var_s2: float | None
     residuals_s: tuple[float, ...]
 
@@ -220,11 +228,15 @@ class LinearFit:
         return self.t_mean_s + self.slope_s_cm * (h_cm - self.h_mean_cm)
 
     def value_var_s2(self, h_cm: float) -> float | None:
-        """Variance of the fitted line at h: s^2 (1/n + (h - h_mean)^2 / Sxx)."""
+        """Variance of the fitted line at h: s^2 (1/sum_w + (h - h_mean)^2 / Sxx)."""
         if self.resid_var_s2 is None:
             return None
         d = h_cm - self.h_mean_cm
-        return self.resid_var_s2 * (1.0 / self.n + d * d / self.sxx_cm2)
+        return self.resid_var_s2 * (1.0 / self.sum_w + d * d / self.sxx_cm2)
+
+    @property
+    def t_mean_stderr(self) -> float | None:
+        return None if self.resid_var_s2 is None else math.sqrt(self.resid_var_s2 / self.sum_w)
 
 
 @dataclass(frozen=True)
@@ -389,12 +401,16 @@ def fit_quadratic(h_cm, X_c_cm, *, weighting: str = "relative") -> QuadFit:
                    residuals_h_cm=tuple(float(v) for v in (h - a * X * X)))
 
 
-def fit_tc_line(h_cm, t_c_s) -> LinearFit:
-    """Ordinary least squares t_c = b0 + b1 h.
+def fit_tc_line(h_cm, t_c_s, *, weighting: str = "relative") -> LinearFit:
+    """Least squares t_c = b0 + b1 h.
 
-    Needs >= 2 points with distinct h (AnalysisError otherwise); with exactly 2
-    points the line is exact and all stderrs/cov are None (no degrees of freedom).
-    """
+    ``weighting="relative"``: weights 1/h^2 (constant relative scatter, t_c being
+    proportional to h in the model; the weights come from the controlled h, not
+    from the noisy t_c, so they add no bias).  ``"uniform"``: ordinary least
+    squares.  Residual variance with n - 2 degrees of freedom.  Needs >= 2
+    points with distinct h (AnalysisError otherwise); with exactly 2 points the
+    line is exact and all stderrs/cov are None."""
+    _check_weighting(weighting)
     h = _as_data(h_cm, "h_cm")
     t = _as_data(t_c_s, "t_c_s")
     if h.size != t.size:
@@ -402,21 +418,26 @@ def fit_tc_line(h_cm, t_c_s) -> LinearFit:
     n = h.size
     if n < 2:
         raise AnalysisError(f"linear fit t_c(h) needs at least 2 runs with t_c, got {n}")
-    hm = float(np.mean(h))
-    tm = float(np.mean(t))
-    dh = h - hm
     if float(np.ptp(h)) <= 1e-12 * float(np.max(np.abs(h))):
         raise AnalysisError("linear fit t_c(h): all fixed-h runs have the same h; the slope is undefined")
-    sxx = float(np.sum(dh * dh))
+    if weighting == "relative":
+        w = (np.min(h) / h) ** 2  # 1/h^2, normalised to max 1
+    else:
+        w = np.ones_like(h)
+    sw = float(np.sum(w))
+    hm = float(np.sum(w * h) / sw)
+    tm = float(np.sum(w * t) / sw)
+    dh = h - hm
+    sxx = float(np.sum(w * dh * dh))
     if not (sxx > 0 and math.isfinite(sxx)):
         raise AnalysisError("linear fit t_c(h): h values too close to define a slope")
-    b1 = float(np.sum(dh * (t - tm)) / sxx)
+    b1 = float(np.sum(w * dh * (t - tm)) / sxx)
     b0 = tm - b1 * hm
     resid = t - (tm + b1 * dh)
     if n > 2:
-        s2 = float(np.sum(resid * resid)) / (n - 2)
+        s2 = float(np.sum(w * resid * resid)) / (n - 2)
         v11 = s2 / sxx
-        v00 = s2 * (1.0 / n + hm * hm / sxx)
+        v00 = s2 * (1.0 / sw + hm * hm / sxx)
         v01 = -hm * s2 / sxx
         cov = ((v00, v01), (v01, v11))
         se0, se1 = math.sqrt(v00), math.sqrt(v11)
@@ -428,8 +449,8 @@ def fit_tc_line(h_cm, t_c_s) -> LinearFit:
     if not all(math.isfinite(v) for v in vals):
         raise AnalysisError("linear fit t_c(h): non-finite result (h values too close?)")
     return LinearFit(intercept_s=b0, slope_s_cm=b1, intercept_stderr=se0, slope_stderr=se1,
-                     cov=cov, n=n, h_mean_cm=hm, t_mean_s=tm, sxx_cm2=sxx, resid_var_s2=s2,
-                     residuals_s=tuple(float(v) for v in resid))
+                     cov=cov, n=n, weighting=weighting, h_mean_cm=hm, t_mean_s=tm, sxx_cm2=sxx,
+                     sum_w=sw, resid_var_s2=s2, residuals_s=tuple(float(v) for v in resid))
 
 
 def tc_consistency(runs: Sequence[FixedRun]) -> list[float | None]:
@@ -558,7 +579,7 @@ def fit_group(group: FluxGroup, *, weighting: str = "relative") -> GroupFit:
     with_t = [r for r in runs if r.t_c_s is not None]
     line = None
     try:
-        line = fit_tc_line([r.h_cm for r in with_t], [r.t_c_s for r in with_t])
+        line = fit_tc_line([r.h_cm for r in with_t], [r.t_c_s for r in with_t], weighting=weighting)
         if line.cov is None:
             notes.append("t_c(h) line through exactly 2 runs: no stderr")
     except AnalysisError as exc:

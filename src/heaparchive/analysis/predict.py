@@ -377,7 +377,7 @@ def predict_t_c(line: LinearFit, h0_cm: float, F_in_cm2_s: float, theta_s_deg: f
         return Estimate(t, se if math.isfinite(se) else None, None, h_c)
     g = _rng(rng)
     s2 = line.resid_var_s2
-    tm = g.normal(line.t_mean_s, math.sqrt(s2 / line.n), n_boot)
+    tm = g.normal(line.t_mean_s, math.sqrt(s2 / line.sum_w), n_boot)
     b1 = g.normal(line.slope_s_cm, math.sqrt(s2 / line.sxx_cm2), n_boot)
     draws = np.full(n_boot, np.nan)
     for i in range(n_boot):
