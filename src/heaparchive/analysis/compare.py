@@ -309,16 +309,23 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
         raise InputError("rows must be a list of catalog rows (dicts)")
 
     fixed, var, notes = parse_rows(rows)
+    notes = sorted(notes)  # row notes name runs: sorted, the result does not depend on row order
 
     fit: FitResult | None = None
     if any(not r.censored for r in fixed):
-        fit = fit_groups(fixed, flux_tol=tol, weighting=weighting)
+        try:
+            fit = fit_groups(fixed, flux_tol=tol, weighting=weighting)
+        except AnalysisError as exc:
+            notes.append(f"fixed-h fit failed: {exc}")
+    if fit is not None:
         notes.extend(fit.notes)
         group_fits = list(fit.groups)
         loose_checks = list(fit.unassigned_censored)
     else:
         group_fits = []
-        if fixed:
+        if any(not r.censored for r in fixed):
+            pass  # the failure is noted above
+        elif fixed:
             notes.append("no fixed-h run with a transition: no fit; censored fixed-h runs unchecked")
         else:
             notes.append("no usable fixed-h runs: no fit")

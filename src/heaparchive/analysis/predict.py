@@ -133,11 +133,9 @@ class RunPrediction:
 
     @property
     def reasons(self) -> list[str]:
-        out: list[str] = []
-        for label, e in (("X_c", self.X_c), ("t_c", self.t_c)):
-            if e.reason and e.reason not in out:
-                out.append(f"{label}: {e.reason}")
-        return out
+        """Why the X_c / t_c predictions (or their stderrs) are missing, labelled."""
+        return [f"{label}: {e.reason}" for label, e in (("X_c", self.X_c), ("t_c", self.t_c))
+                if e.reason]
 
 
 # --------------------------------------------------------------------------- closed forms

@@ -1,0 +1,168 @@
+"""compare(): the contract's `compare --json` keys, row handling, table."""
+
+import json
+
+import pytest
+
+from heaparchive.analysis.compare import compare, format_table, parse_rows
+from heaparchive.errors import InputError
+
+from _analysis_helpers import assert_finite_tree, campaign, dumps_strict, fixed_row, variable_row
+
+CONTRACT_GROUP_KEYS = {"F_in_cm2_s", "fixed_runs", "P_s_cm1_5", "P_stderr"}
+BRIEF_GROUP_KEYS = {"a_cm-1", "a_stderr", "tc_intercept_s", "tc_slope_s_cm", "censored_runs"}
+CONTRACT_PRED_KEYS = {"run_id", "h0_cm", "F_in_cm2_s", "X_c_pred_cm", "X_c_meas_cm", "t_c_pred_s",
+                      "t_c_meas_s"}
+BRIEF_PRED_KEYS = {"X_c_pred_err_cm", "X_c_rel_err", "t_c_pred_err_s", "t_c_rel_err",
+                   "group_F_in_cm2_s", "reason"}
+
+
+def test_contract_keys_and_strict_json():
+    rows, truth = campaign(3.3, [0.75, 2.43], [1.5, 3.0, 6.0, 10.0], seed=2)
+    rows.append(fixed_row("cens", 0.75, 15.0, regime="continuous", X_min=4.0))
+    res = compare(rows)
+    text = dumps_strict(res)
+    assert json.loads(text) == res
+    assert_finite_tree(res)
+    assert set(res) >= {"groups", "predictions", "overall"}
+    assert len(res["groups"]) == 2
+    for g in res["groups"]:
+        assert CONTRACT_GROUP_KEYS | BRIEF_GROUP_KEYS <= set(g)
+    for p in res["predictions"]:
+        assert CONTRACT_PRED_KEYS | BRIEF_PRED_KEYS <= set(p)
+        assert p["reason"] is None  # everything predicted and measured
+    assert {"P_s_cm1_5", "P_stderr", "n_runs"} <= set(res["overall"])
+    assert res["overall"]["n_runs"] == 8
+    assert res["groups"][0]["censored_runs"][0]["run_id"] == "cens"
+    assert res["groups"][0]["censored_runs"][0]["consistent"] is True
+    assert res["overall"]["n_fixed_censored"] == 1
+    # censored run excluded from the fit
+    assert "cens" not in res["groups"][0]["fixed_runs"]
+    res_no = compare([r for r in rows if r["run_id"] != "cens"])
+    assert res_no["groups"][0]["P_s_cm1_5"] == res["groups"][0]["P_s_cm1_5"]
+    assert res_no["predictions"] == res["predictions"]
+
+
+def test_synthetic_campaign_predictions_within_tolerance():
+    rows, truth = campaign(3.3, [0.42, 0.75, 1.7, 2.43], [1.5, 3.0, 5.0, 10.0, 15.0],
+                           h_c_variable=[2.0, 6.0, 12.0], seed=11)
+    res = compare(rows, length_cm=None)
+    assert res["overall"]["P_s_cm1_5"] == pytest.approx(3.3, rel=0.02)
+    assert len(res["predictions"]) == len(truth)
+    for p in res["predictions"]:
+        X_true, t_true, h0 = truth[p["run_id"]]
+        assert p["X_c_pred_cm"] == pytest.approx(X_true, rel=0.05)
+        assert p["t_c_pred_s"] == pytest.approx(t_true, rel=0.10)
+        assert p["X_c_pred_P_cm"] == pytest.approx(X_true, rel=0.05)
+        assert abs(p["X_c_rel_err"]) < 0.05 and abs(p["t_c_rel_err"]) < 0.10
+
+
+def test_unprocessed_and_bad_rows_are_skipped_with_notes():
+    rows, _ = campaign(3.3, [1.0], [2.0, 4.0, 8.0], seed=1)
+    rows += [
+        {"run_id": "blank", "mode": "fixed", "F_in_cm2_s": None, "h_cm": None, "h0_cm": None,
+         "X_c_cm": None, "t_c_s": None, "theta_s_deg": None, "regime": None, "X_c_min_cm": None},
+        fixed_row("nanF", float("nan"), 2.0, 5.0),
+        fixed_row("zeroF", 0.0, 2.0, 5.0),
+        fixed_row("noX", 1.0, 2.0, None),
+        fixed_row("cont-no-bound", 1.0, 2.0, regime="continuous"),
+        fixed_row("weird", 1.0, 2.0, 5.0, regime="stationary"),
+        variable_row("noh0", 1.0, None),
+        {"run_id": "nomode", "F_in_cm2_s": 1.0},
+        {"mode": "fixed"},
+        variable_row("var-unmeasured", 1.0, 12.0, None, None),
+    ]
+    res = compare(rows)
+    dumps_strict(res)
+    notes = "\n".join(res["notes"])
+    for rid in ("blank", "nanF", "zeroF", "noX", "cont-no-bound", "weird", "noh0", "nomode"):
+        assert f"run {rid}:" in notes
+    assert "no run_id" in notes
+    ids = {p["run_id"] for p in res["predictions"]}
+    assert "var-unmeasured" in ids
+    p = next(p for p in res["predictions"] if p["run_id"] == "var-unmeasured")
+    assert p["X_c_pred_cm"] is not None and p["X_c_meas_cm"] is None and p["X_c_rel_err"] is None
+    assert "X_c_meas: not measured" in p["reason"]
+
+
+def test_no_group_and_open_end_reasons():
+    rows, _ = campaign(3.3, [1.0], [2.0, 4.0, 8.0], seed=1)
+    rows += [variable_row("far-flux", 5.0, 20.0), variable_row("too-long", 1.0, 150.0)]
+    res = compare(rows, length_cm=28.0)
+    by = {p["run_id"]: p for p in res["predictions"]}
+    assert by["far-flux"]["X_c_pred_cm"] is None and by["far-flux"]["group_F_in_cm2_s"] is None
+    assert "no fixed-h group" in by["far-flux"]["reason"]
+    assert by["too-long"]["X_c_pred_cm"] is None and "open end" in by["too-long"]["reason"]
+
+
+def test_empty_and_all_censored_inputs():
+    for rows in ([], [fixed_row("c", 1.0, 5.0, regime="continuous", X_min=10.0)],
+                 [variable_row("v", 1.0, 20.0)]):
+        res = compare(rows)
+        dumps_strict(res)
+        assert res["groups"] == [] and res["overall"]["P_s_cm1_5"] is None
+        assert res["overall"]["n_runs"] == 0
+        assert res["notes"]
+        format_table(res)
+
+
+def test_single_fixed_run_gives_values_and_none_stderrs():
+    rows = [fixed_row("f", 1.0, 4.0, 6.6, 14.0), variable_row("v", 1.0, 15.0, 9.0, 40.0)]
+    res = compare(rows)
+    dumps_strict(res)
+    g = res["groups"][0]
+    assert g["P_stderr"] is None and g["a_stderr"] is None and g["tc_slope_s_cm"] is None
+    p = res["predictions"][0]
+    assert p["X_c_pred_cm"] is not None and p["X_c_pred_err_cm"] is None
+    assert p["t_c_pred_s"] is None
+    assert "X_c_pred stderr" in p["reason"] and "t_c_pred" in p["reason"]
+
+
+def test_bad_arguments():
+    with pytest.raises(InputError):
+        compare([], flux_tol=-1)
+    with pytest.raises(InputError):
+        compare([], length_cm=0)
+    with pytest.raises(InputError):
+        compare([], weighting="magic")
+    with pytest.raises(InputError):
+        compare([], uncertainty="bootstrap", n_boot=0)
+    with pytest.raises(InputError, match="duplicate"):
+        compare([fixed_row("a", 1.0, 2.0, 3.0), fixed_row("a", 1.0, 3.0, 3.0)])
+
+
+def test_bootstrap_compare_is_finite_and_reproducible():
+    rows, _ = campaign(3.3, [0.75, 2.43], [1.5, 3.0, 6.0, 10.0], seed=2)
+    a = compare(rows, uncertainty="bootstrap", n_boot=200, seed=3)
+    b = compare(list(reversed(rows)), uncertainty="bootstrap", n_boot=200, seed=3)
+    assert dumps_strict(a) == dumps_strict(b)
+    d = compare(rows)
+    for pa, pd in zip(a["predictions"], d["predictions"]):
+        assert pa["X_c_pred_err_cm"] == pytest.approx(pd["X_c_pred_err_cm"], rel=0.3)
+
+
+def test_format_table():
+    rows, _ = campaign(3.3, [0.75, 2.43], [1.5, 3.0, 6.0, 10.0], seed=2)
+    rows.append(variable_row("far-flux", 5.0, 20.0))
+    res = compare(rows)
+    text = format_table(res)
+    assert isinstance(text, str) and text.endswith("\n")
+    for p in res["predictions"]:
+        assert p["run_id"] in text
+    assert "Overall: P =" in text and "no fixed-h group" in text
+    lines = text.splitlines()
+    # the group table is fixed width: header and rows have the same length
+    i = lines.index(next(line for line in lines if line.startswith("-")))
+    assert len({len(lines[i - 1]), len(lines[i])}) == 1
+
+
+def test_parse_rows_regimes():
+    fixed, var, notes = parse_rows([
+        fixed_row("a", 1.0, 2.0, 3.0),
+        fixed_row("b", 1.0, 2.0, regime="continuous", X_min=5.0),
+        fixed_row("c", 1.0, 2.0, regime=None, X_min=5.0),
+        variable_row("v", 1.0, 20.0, regime="continuous", X_min=20.0),
+    ])
+    assert [r.censored for r in fixed] == [False, True, True]
+    assert var[0].censored and var[0].X_c_min_cm == 20.0
+    assert notes == []
