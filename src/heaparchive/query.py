@@ -137,3 +137,37 @@ def show_run(view, run_id: str) -> dict:
         "summary": summ,
     }
     return out
+
+
+def run_products(view, run_id: str) -> dict:
+    """A processed run's products as xarray objects: `series` (Dataset on t, with the
+    summary as attrs) and, when stored, `surface` (t, x) and `wall_line` (t, y), t in s since t0."""
+    import numpy as np
+    import xarray as xr
+
+    from .errors import NotFoundError
+
+    g = layout.run_group(view.root, run_id)
+    if "products" not in g or "series" not in g["products"]:
+        raise NotFoundError(f"run {run_id!r} has not been processed yet (heaparchive process {run_id})")
+    summary = dict(g["products"].attrs.get("summary", {}))
+
+    def arrays(grp):
+        return {k: (grp[k], np.asarray(grp[k][:])) for k in grp.array_keys()}
+
+    s = arrays(g["products/series"])
+    t = s.pop("t")[1]
+    ds = xr.Dataset({k: (("t",), v, dict(a.attrs)) for k, (a, v) in s.items()},
+                    coords={"t": ("t", t, dict(g["products/series/t"].attrs))},
+                    attrs={k: v for k, v in summary.items() if v is not None})
+    out = {"series": ds, "surface": None, "wall_line": None, "summary": summary}
+    if "measure" in g["products"]:
+        m = g["products/measure"]
+        t0 = summary.get("t0_video_s") or 0.0
+        tm = np.asarray(m["t_video_s"][:]) - t0
+        for name, other in (("surface", "x"), ("wall_line", "y")):
+            if name in m and other in m:
+                out[name] = xr.DataArray(np.asarray(m[name][:]), dims=("t", other),
+                                         coords={"t": tm, other: np.asarray(m[other][:])},
+                                         attrs=dict(m[name].attrs), name=name)
+    return out

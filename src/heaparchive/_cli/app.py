@@ -11,6 +11,7 @@ app = typer.Typer(name="heaparchive", no_args_is_help=True, add_completion=False
                   help="Versioned archive and analysis of growing granular heaps (Hele-Shaw cell videos).")
 
 from . import cmd_runs, cmd_versions, cmd_science  # noqa: E402,F401  (register commands)
+from . import cmd_export  # noqa: E402,F401
 
 
 def main() -> None:

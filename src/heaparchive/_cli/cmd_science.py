@@ -1,5 +1,171 @@
-"""Science commands: synth, compare, plot, export, verify, bench (registered as they land)."""
+"""Science commands: synth, compare, plot."""
 
 from __future__ import annotations
 
-from .app import app  # noqa: F401
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from .app import app
+from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, fail, guarded
+
+
+class Codec(str, Enum):
+    mpeg4 = "mpeg4"
+    mjpeg = "mjpeg"
+    ffv1 = "ffv1"
+    png = "png"
+
+
+class Polarity(str, Enum):
+    bright = "bright"
+    dark = "dark"
+
+
+class Mode(str, Enum):
+    fixed = "fixed"
+    variable = "variable"
+
+
+@app.command()
+@guarded
+def synth(
+    outdir: Annotated[Path, typer.Argument(help="Folder for the video, metadata, rig log and truth.json.")],
+    F: Annotated[float, typer.Option("--F", help="Input flux F_in, cm2/s.")] = 2.68,
+    h: Annotated[Optional[float], typer.Option("--h", help="Fixed-h run: deposition height, cm.")] = None,
+    h0: Annotated[Optional[float], typer.Option("--h0", help="Variable-h run: container height above the floor, cm.")] = None,
+    mode: Annotated[Optional[Mode], typer.Option("--mode", help="fixed or variable (default: variable when --h0 is given).")] = None,
+    P: Annotated[float, typer.Option("--P", help="Prefactor of X_c = P F sqrt(h), s/cm^1.5.")] = 3.27,
+    theta_s: Annotated[float, typer.Option("--theta-s", help="Angle of the intermittent regime, deg.")] = 33.5,
+    width: Annotated[int, typer.Option("--width", help="Frame width, px (even).")] = 640,
+    height: Annotated[int, typer.Option("--height", help="Frame height, px (even).")] = 480,
+    fps: Annotated[float, typer.Option("--fps")] = 30.0,
+    duration: Annotated[Optional[float], typer.Option("--duration", help="Video length, s (default: transition + 15 s, or open end + 2 s).")] = None,
+    t0: Annotated[float, typer.Option("--t0", help="Video time of the first grains on the floor, s.")] = 1.0,
+    codec: Annotated[Codec, typer.Option("--codec")] = Codec.mjpeg,
+    polarity: Annotated[Polarity, typer.Option("--polarity", help="bright sand on dark, or dark sand on bright.")] = Polarity.bright,
+    noise: Annotated[float, typer.Option("--noise", help="Sensor noise std, grey levels.")] = 4.0,
+    light_drift: Annotated[float, typer.Option("--light-drift", help="Relative brightness drift per minute.")] = 0.0,
+    closed_wall: Annotated[str, typer.Option("--closed-wall", help="left or right.")] = "left",
+    no_jet: Annotated[bool, typer.Option("--no-jet", help="Do not draw the falling jet.")] = False,
+    no_container: Annotated[bool, typer.Option("--no-container", help="Do not draw the container.")] = False,
+    jitter: Annotated[float, typer.Option("--jitter", help="Frame-time jitter std, s.")] = 0.0,
+    drop_frames: Annotated[float, typer.Option("--drop-frames", help="Fraction of frames dropped.")] = 0.0,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    stem: Annotated[str, typer.Option("--stem", help="File name stem of the outputs.")] = "run",
+    run_id: Annotated[Optional[str], typer.Option("--run-id")] = None,
+    json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """A synthetic run (video, metadata, rig log, truth.json) with known answers."""
+    from ..synth import generate
+
+    if h is not None and h0 is not None:
+        fail("synth: give --h (fixed-h) or --h0 (variable-h), not both", 2)
+    m = (mode.value if mode else ("variable" if h0 is not None else "fixed"))
+    params = dict(mode=m, F_cm2_s=F, P_s_cm1_5=P, theta_s_deg=theta_s, width_px=width, height_px=height, fps=fps,
+                  duration_s=duration, t0_video_s=t0, codec=codec.value, polarity=polarity.value, noise=noise,
+                  light_drift=light_drift, closed_wall=closed_wall, show_jet=not no_jet,
+                  show_container=not no_container, frame_jitter_s=jitter, drop_frames=drop_frames, seed=seed,
+                  run_id=run_id)
+    if h is not None:
+        params["h_cm"] = h
+    if h0 is not None:
+        params["h0_cm"] = h0
+    outdir.mkdir(parents=True, exist_ok=True)
+    res = generate(outdir, stem=stem, **params)
+    paths = {k: str(getattr(res, k)) if getattr(res, k, None) else None for k in ("video", "meta", "rig_log", "truth")}
+    truth = __import__("json").loads(Path(res.truth).read_text())["summary"]
+    if json_out:
+        emit_json({"paths": paths, "truth": truth})
+        return
+    for k, v in paths.items():
+        if v:
+            typer.echo(f"{k:<8} {v}")
+    xc = truth.get("X_c_cm")
+    typer.echo(f"truth    {truth['regime']}: X_c={xc if xc is None else round(xc, 3)} cm "
+               f"t_c={truth.get('t_c_s') if truth.get('t_c_s') is None else round(truth['t_c_s'], 3)} s "
+               f"F_in={truth['F_in_cm2_s']} cm2/s")
+
+
+@app.command()
+@guarded
+def compare(
+    flux_tol: Annotated[float, typer.Option("--flux-tol", min=0.0, max=10.0, help="Relative flux tolerance of a group.")] = 0.15,
+    where: Annotated[Optional[str], typer.Option("--where", help="Select the runs taking part.")] = None,
+    plot: Annotated[Optional[Path], typer.Option("--plot", help="Write the Fig. 5 analog (PNG/PDF/SVG).")] = None,
+    uncertainty: Annotated[str, typer.Option("--uncertainty", help="delta, bootstrap or none.")] = "delta",
+    at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Fixed-h transitions against variable-h predictions."""
+    from ..analysis.compare import compare as do_compare, format_table
+    from ..archive.repo import Archive
+    from ..errors import InputError
+    from ..query import catalog
+
+    if uncertainty not in ("delta", "bootstrap", "none"):
+        raise InputError(f"--uncertainty: expected delta, bootstrap or none, got {uncertainty!r}")
+    view = Archive.open(archive).read(at)
+    rows = catalog(view.root, where)
+    length = _cell_length(view.root, rows)
+    result = do_compare(rows, flux_tol=flux_tol, length_cm=length, uncertainty=uncertainty)
+    result["snapshot"] = view.snapshot
+    if plot is not None:
+        from ..plots import plot_compare
+
+        plot_compare(result, rows, plot)
+    if json_out:
+        emit_json(result)
+    else:
+        typer.echo(format_table(result))
+        if plot is not None:
+            typer.echo(f"plot: {plot}")
+
+
+def _cell_length(root, rows) -> float:
+    from ..archive import layout
+
+    lengths = {layout.run_info(root, r["run_id"])["metadata"]["cell"]["length_cm"] for r in rows}
+    return min(lengths) if lengths else 28.0
+
+
+class PlotKind(str, Enum):
+    series = "series"
+    spacetime = "spacetime"
+    scaling = "scaling"
+
+
+@app.command()
+@guarded
+def plot(
+    run_id: Annotated[Optional[str], typer.Argument(help="Run id (series, spacetime).")] = None,
+    kind: Annotated[PlotKind, typer.Option("--kind")] = PlotKind.series,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Output file (.png, .pdf, .svg).")] = None,
+    flux_tol: Annotated[float, typer.Option("--flux-tol")] = 0.15,
+    at: AtOpt = None, archive: ArchiveOpt = None, debug: DebugOpt = False,
+) -> None:
+    """Figures: a run's X(t)/theta(t) series or space-time diagrams; the scaling of X_c over runs."""
+    from .. import plots
+    from ..archive.repo import Archive
+    from ..query import catalog, run_products
+
+    view = Archive.open(archive).read(at)
+    if kind is PlotKind.scaling:
+        from ..analysis.compare import compare as do_compare
+
+        rows = catalog(view.root)
+        target = out or Path("scaling.png")
+        plots.plot_scaling(rows, do_compare(rows, flux_tol=flux_tol, length_cm=_cell_length(view.root, rows)), target)
+    else:
+        if not run_id:
+            fail(f"plot --kind {kind.value}: name a RUN_ID", 2)
+        prods = run_products(view, run_id)
+        target = out or Path(f"{run_id}-{kind.value}.png")
+        if kind is PlotKind.series:
+            plots.plot_series(prods["series"], target)
+        else:
+            if prods.get("surface") is None or prods.get("wall_line") is None:
+                fail(f"run {run_id} has no space-time products (processed with a pipeline that skips them)")
+            plots.plot_spacetime(prods["surface"], prods["wall_line"], target)
+    typer.echo(str(target))

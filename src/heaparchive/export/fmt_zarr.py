@@ -1,0 +1,23 @@
+"""Zarr writer: one Dataset -> one consolidated Zarr store (a folder). Knows nothing of the archive.
+
+Zarr format 2 is written: zarr-python 2 and 3, xarray, and netCDF-C's NCZarr
+all read it (format 3 readers are fewer). Attributes are those of the NetCDF
+file, so `xarray.open_zarr` and `xarray.open_dataset` give the same Dataset.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import xarray as xr
+
+from . import cf
+
+SUFFIX = ".zarr"
+ZARR_FORMAT = 2
+
+
+def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
+    path = Path(path)
+    ds.to_zarr(path, mode="w-", zarr_format=ZARR_FORMAT, consolidated=True, encoding=cf.encoding(ds))
+    return path

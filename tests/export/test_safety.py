@@ -1,0 +1,174 @@
+"""Selection refusals, OUTDIR safety (no partial bundle, --force), and file names that cannot escape."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from heaparchive._cli.app import app
+from heaparchive.archive import layout
+from heaparchive.archive.repo import Archive
+from heaparchive.errors import InputError
+from heaparchive.export import export_bundle, verify_bundle
+from heaparchive.export.names import check_file_name, check_run_id
+
+runner = CliRunner()
+
+
+def _one_error_line(res, match):
+    assert res.exit_code == 1, res.output
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, lines
+    assert match in lines[0], lines[0]
+    assert "Traceback" not in res.output
+
+
+def _export(env, out, *args):
+    return runner.invoke(app, ["export", str(out), *map(str, args), "--archive", str(env["archive"])])
+
+
+def _no_partial(parent):
+    assert not [p for p in parent.iterdir() if ".partial-" in p.name or ".old-" in p.name]
+
+
+def test_unprocessed_run_named_is_refused(archive_env, tmp_path):
+    _one_error_line(_export(archive_env, tmp_path / "b", "--runs", "raw-only"),
+                    "run 'raw-only' is not processed yet")
+    _one_error_line(_export(archive_env, tmp_path / "b", "--runs", "tiny-run", "--runs", "nope"), "no run 'nope'")
+    assert not (tmp_path / "b").exists()
+    _no_partial(tmp_path)
+
+
+def test_where_selects(archive_env, tmp_path):
+    res = runner.invoke(app, ["export", str(tmp_path / "b"), "--where", 'mode == "variable"', "--json",
+                              "--archive", str(archive_env["archive"])])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["runs"] == ["frames-run"]
+    _one_error_line(_export(archive_env, tmp_path / "c", "--where", 'F_in_cm2_s > 100'), "nothing to export")
+    _one_error_line(_export(archive_env, tmp_path / "c", "--where", 'nonsense > 1'), "unknown column")
+    res = _export(archive_env, tmp_path / "d", "--format", "xls")
+    assert res.exit_code == 2
+
+
+def test_runs_and_where_together_and_text_output(archive_env, tmp_path):
+    res = _export(archive_env, tmp_path / "b", "--runs", "tiny-run", "--runs", "frames-run", "--where",
+                  'regime == "intermittent"')
+    assert res.exit_code == 0, res.output
+    assert "note: frames-run not exported: excluded by --where" in res.stderr
+    assert "1 run(s)" in res.stdout and "netcdf" in res.stdout
+    assert [p.name for p in (tmp_path / "b" / "runs").iterdir()] == ["tiny-run.nc"]
+    res = _export(archive_env, tmp_path / "c")
+    assert res.exit_code == 0 and "note: raw-only not exported: not processed yet" in res.stderr
+
+
+def test_non_empty_outdir_refused_then_forced(archive_env, tmp_path):
+    out = tmp_path / "b"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    _one_error_line(_export(archive_env, out, "--runs", "tiny-run"), "is not empty (pass --force")
+    assert (out / "keep.txt").read_text() == "mine"
+    res = _export(archive_env, out, "--runs", "tiny-run", "--force")
+    assert res.exit_code == 0, res.output
+    assert not (out / "keep.txt").exists()
+    verify_bundle(out)
+    _no_partial(tmp_path)
+    (tmp_path / "afile").write_text("x")
+    _one_error_line(_export(archive_env, tmp_path / "afile", "--force"), "is not a folder")
+
+
+def test_empty_outdir_is_fine(archive_env, tmp_path):
+    (tmp_path / "b").mkdir()
+    assert _export(archive_env, tmp_path / "b", "--runs", "tiny-run").exit_code == 0
+
+
+def test_failure_leaves_no_partial_bundle(archive_env, tmp_path, monkeypatch):
+    import heaparchive.export.bundle as bundle
+
+    def boom(*a, **k):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(bundle, "_write_summary", boom)
+    with pytest.raises(RuntimeError):
+        export_bundle(archive_env["archive"], tmp_path / "b")
+    assert not (tmp_path / "b").exists()
+    _no_partial(tmp_path)
+    # an existing bundle survives a failed --force replacement
+    monkeypatch.undo()
+    export_bundle(archive_env["archive"], tmp_path / "b", runs=["tiny-run"])
+    before = (tmp_path / "b" / "manifest.json").read_bytes()
+    monkeypatch.setattr(bundle, "_write_summary", boom)
+    with pytest.raises(RuntimeError):
+        export_bundle(archive_env["archive"], tmp_path / "b", force=True)
+    assert (tmp_path / "b" / "manifest.json").read_bytes() == before
+    verify_bundle(tmp_path / "b")
+    _no_partial(tmp_path)
+
+
+# ---- a hand-made archive with hostile names ------------------------------------------------
+def _mini_archive(path, run_id, *, video_name="v.avi", processed=True):
+    arch = Archive.open(path, create=True)
+    data = b"not really a video"
+    import hashlib
+
+    sha = hashlib.sha256(data).hexdigest()
+
+    def raw_writer(raw):
+        layout.write_bytes(raw, "video", [data], len(data), sha256=sha, filename=video_name)
+
+    with arch.transaction("mini", command="test") as root:
+        g = layout.write_run_inputs(root, run_id, meta={"date": "2026-01-01", "feed": {"mode": "fixed", "h_cm": 1}},
+                                    ingest={"video_sha256": sha, "video_name": video_name, "rig_log_sha256": None},
+                                    video={"n_frames": 3, "fps": 30.0}, t_video_s=np.arange(3) / 30,
+                                    pts=np.arange(3), keyframe=np.ones(3, bool), raw_writer=raw_writer, rig=None,
+                                    rig_bytes=None)
+        if processed:
+            layout.write_products(g, measure=None, series={"t": (("t",), np.arange(3.0), "s", "t"),
+                                                           "X": (("t",), np.ones(3), "cm", "base length")},
+                                  summary={"run_id": run_id, "regime": "continuous"}, provenance={}, coords={})
+    return arch, data
+
+
+def test_raw_file_name_cannot_escape(tmp_path):
+    arch, data = _mini_archive(tmp_path / "arch", "evil-names", video_name="../../escaped.avi")
+    out = tmp_path / "out" / "b"
+    export_bundle(arch, out, with_raw=True)
+    assert (out / "raw" / "evil-names" / "video.bin").read_bytes() == data
+    assert not list(tmp_path.rglob("escaped.avi"))
+    verify_bundle(out)
+
+
+def test_unsafe_run_id_refused(tmp_path):
+    _mini_archive(tmp_path / "arch", "..hidden")
+    with pytest.raises(InputError, match="cannot be used as a file name"):
+        export_bundle(tmp_path / "arch", tmp_path / "b")
+    assert not (tmp_path / "b").exists()
+
+
+def test_force_never_replaces_the_archive(tmp_path):
+    (tmp_path / "box").mkdir()
+    _mini_archive(tmp_path / "box" / "arch", "r1")
+    res = runner.invoke(app, ["export", str(tmp_path / "box"), "--force", "--archive", str(tmp_path / "box" / "arch")])
+    _one_error_line(res, "holds the archive")
+    assert Archive.open(tmp_path / "box" / "arch").read().root["runs/r1"] is not None
+    res = runner.invoke(app, ["export", str(tmp_path / "box" / "arch" / "b"), "--archive", str(tmp_path / "box" / "arch")])
+    _one_error_line(res, "inside the archive")
+
+
+@pytest.mark.parametrize("bad", ["../x", "a/b", ".hidden", "", "x" * 65, "con", "a b", "a\\b"])
+def test_check_run_id_rejects(bad):
+    with pytest.raises(InputError):
+        check_run_id(bad)
+
+
+@pytest.mark.parametrize("bad", ["..", ".", "a/b", "a\\b", "..\\x", "x\x00", ".bashrc", "NUL.txt", 7, None])
+def test_check_file_name_rejects(bad):
+    with pytest.raises(InputError):
+        check_file_name(bad)
+
+
+def test_check_names_accept():
+    assert check_run_id("2026-03-14-F268-h15") == "2026-03-14-F268-h15"
+    assert check_file_name("frame_0001.png") == "frame_0001.png"
