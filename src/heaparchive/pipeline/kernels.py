@@ -1,0 +1,162 @@
+"""The pipeline's view of the pure kernels: the only place that calls measure/
+and analysis/transition, so the orchestration does not know their details.
+
+`build_setup` models the empty cell from the first frames (and a late frame for
+the polarity); `measure` reduces a batch of frames; `analyse` turns the
+per-frame series into the contract's series and summary.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..definitions import SERIES_VARS
+from ..errors import AnalysisError, VideoError
+from ..inputs.video import VideoInfo, read_frames
+from ..measure import BackgroundModel, CellGeometry, MeasureParams, measure_frames
+from ..analysis.transition import TransitionParams, analyze_transition
+
+PER_FRAME = ("area", "X", "theta", "apex")
+
+
+@dataclass(frozen=True)
+class MeasureSetup:
+    """Everything a worker needs besides the frames (picklable)."""
+
+    geometry: CellGeometry
+    bg: BackgroundModel
+    params: MeasureParams
+    x_cm: np.ndarray
+    y_cm: np.ndarray
+
+
+def build_setup(path: Path, info: VideoInfo, meta: dict, spec) -> MeasureSetup:
+    geometry = CellGeometry.from_metadata(meta)
+    params: MeasureParams = spec.measure_params()
+    n_bg = int(np.clip(round(spec.decode.background_s * info.fps), 1, 15))
+    n_bg = min(n_bg, max(1, info.n_frames // 20))
+    first = [f for _, f in read_frames(path, info, 0, n_bg)]
+    if not first:
+        raise VideoError("video: no frame could be decoded for the background model")
+    late_idx = max(n_bg, int(0.9 * (info.n_frames - 1)))
+    late = next((f for _, f in read_frames(path, info, late_idx, late_idx + 1)), None)
+    bg = BackgroundModel.from_frames(np.stack(first), geometry, sand_frame=late)
+    probe = measure_frames(np.stack(first[:1]), geometry, bg, params)
+    nx = probe["height_cm"].shape[1]
+    ny = probe["wall_line"].shape[1]
+    return MeasureSetup(geometry, bg, params, geometry.x_cm(nx), geometry.y_cm(ny))
+
+
+def measure(batch: list[np.ndarray], setup: MeasureSetup, *, keep_surface: bool, keep_wall: bool) -> dict:
+    out = measure_frames(np.stack(batch), setup.geometry, setup.bg, setup.params)
+    res = {k: out[k] for k in PER_FRAME}
+    if keep_surface:
+        res["surface"] = out["height_cm"]
+    if keep_wall:
+        res["wall_line"] = out["wall_line"]
+    return res
+
+
+def concat(parts: list[dict]) -> dict:
+    parts = [p for p in parts if p]
+    if not parts:
+        return {"index": np.zeros(0, np.int64), **{k: np.zeros(0) for k in PER_FRAME}}
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def measure_products(out: dict, info: VideoInfo, setup: MeasureSetup) -> dict:
+    """Per-frame results on the video clock, plus the x / y coordinates of the fields."""
+    m = {"t_video_s": info.t_video_s[out["index"]], **{k: out[k] for k in PER_FRAME}}
+    for k in ("surface", "wall_line"):
+        if k in out:
+            m[k] = out[k]
+    m["x"] = setup.x_cm
+    m["y"] = setup.y_cm
+    return m
+
+
+_MEASURE_META = {
+    "t_video_s": (("frame",), "s", "frame time on the video clock"),
+    "area": (("frame",), "cm2", "side-view area of the heap"),
+    "X": (("frame",), "cm", "base length from the closed wall to the toe"),
+    "theta": (("frame",), "degree", "mean slope of the free surface"),
+    "apex": (("frame",), "cm", "heap height at the closed wall"),
+    "surface": (("frame", "x"), "cm", "free-surface height above the floor"),
+    "wall_line": (("frame", "y"), "1", "grey level of the pixel column near the closed wall"),
+    "x": (("x",), "cm", "distance from the closed wall"),
+    "y": (("y",), "cm", "height above the cell floor"),
+}
+
+
+def measure_vars(m: dict) -> dict:
+    return {k: (_MEASURE_META[k][0], m[k], _MEASURE_META[k][1], _MEASURE_META[k][2]) for k in m}
+
+
+def series_vars(s: dict) -> dict:
+    return {k: (("t",), s[k], SERIES_VARS[k][0], SERIES_VARS[k][1]) for k in s}
+
+
+def _finite_or_none(v) -> float | None:
+    if v is None:
+        return None
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def analyse(m: dict, meta: dict, rig, spec) -> tuple[dict, dict]:
+    """Contract series on t (since t0, up to the open end) and the run summary."""
+    tp: TransitionParams = spec.transition_params()
+    length = float(meta["cell"]["length_cm"])
+    tv = np.asarray(m["t_video_s"], float)
+    if tv.size < 5:
+        raise AnalysisError(f"run has only {tv.size} analysed frames; at least 5 are needed")
+    tr = analyze_transition(tv, m["area"], m["X"], m["theta"], m["apex"], length_cm=length, params=tp)
+    t0 = tr.t0_video_s
+    t = tv - t0
+    end = tr.t_open_s if np.isfinite(tr.t_open_s) else np.inf
+    sel = (t >= 0) & (t <= end)
+    feed = meta["feed"]
+    apex = np.asarray(m["apex"], float)
+    notes = []
+    if feed["mode"] == "fixed":
+        if rig is not None:
+            container = rig.container_at(tv)
+        else:
+            container = apex + float(feed["h_cm"])
+            notes.append("no rig log: h is the nominal feed.h_cm")
+        h = container - apex
+    else:
+        h = float(feed["h0_cm"]) - apex
+    series = {"t": t[sel], "area": np.asarray(m["area"], float)[sel], "X": np.asarray(m["X"], float)[sel],
+              "theta": np.asarray(m["theta"], float)[sel], "apex": apex[sel], "h": h[sel]}
+    d = tr.to_dict()
+    t_c = d["t_c_s"]
+    cont_end = t_c if t_c is not None else (d["t_end_s"] if d.get("t_end_s") is not None else np.inf)
+    cont = (series["t"] >= 0) & (series["t"] <= cont_end) & np.isfinite(series["h"])
+    h_mean = _finite_or_none(np.mean(series["h"][cont])) if np.any(cont) else None
+    summary = {
+        "mode": feed["mode"],
+        "F_in_cm2_s": d["F_in_cm2_s"],
+        "h_cm": h_mean if feed["mode"] == "fixed" else None,
+        "h0_cm": float(feed["h0_cm"]) if feed["mode"] == "variable" else None,
+        "X_c_cm": d["X_c_cm"] if d["regime"] == "intermittent" else None,
+        "X_c_min_cm": d["X_c_min_cm"] if d["regime"] == "continuous" else None,
+        "t_c_s": t_c if d["regime"] == "intermittent" else None,
+        "theta_s_deg": d["theta_s_deg"],
+        "regime": d["regime"],
+        "n_avalanches": int(d["n_avalanches"]),
+        "t0_video_s": d["t0_video_s"],
+        "t_open_s": d["t_open_s"],
+        "analysis_end": "open end" if np.isfinite(end) else "video end",
+        "frames_analysed": int(np.count_nonzero(sel)),
+        "diagnostics": {k: d.get(k) for k in ("F_in_stderr", "F_fit_rms_cm2", "F_fit_n", "X_sigma_cm",
+                                              "plateau_s", "t_c_video_s", "t_end_s")},
+        "notes": notes,
+    }
+    if feed["mode"] == "variable" and t_c is not None:
+        k = int(np.searchsorted(series["t"], t_c))
+        summary["h_at_transition_cm"] = _finite_or_none(series["h"][min(k, len(series["h"]) - 1)]) if len(series["h"]) else None
+    return series, summary
