@@ -1,0 +1,77 @@
+"""Accuracy of the whole pipeline (synth -> ingest -> process) against synthetic truth.
+
+The matrix covers both modes, several (F_in, h) pairs, both lighting
+polarities, three codecs and two resolutions. Targets (issue #2):
+X_c within 3 %, t_c within 0.5 s, theta_s within 0.75 deg, F_in within 2 %,
+h_cm within 0.2 cm.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from heaparchive.ingest import ingest
+from heaparchive.pipeline.process import process
+from heaparchive.pipeline.spec import load_spec
+from heaparchive.synth import generate
+
+# (id, synth parameters)
+FAST = [
+    ("fixed-F2.68-h1.5-mjpeg-bright", dict(mode="fixed", F_cm2_s=2.68, h_cm=1.5, codec="mjpeg", polarity="bright", seed=11)),
+    ("fixed-F1.2-h4-mpeg4-dark", dict(mode="fixed", F_cm2_s=1.2, h_cm=4.0, codec="mpeg4", polarity="dark", seed=12)),
+    ("fixed-F2.0-h2.5-ffv1-bright", dict(mode="fixed", F_cm2_s=2.0, h_cm=2.5, codec="ffv1", polarity="bright", seed=13)),
+    ("variable-F2.0-h0_12-mjpeg-dark", dict(mode="variable", F_cm2_s=2.0, h0_cm=12.0, codec="mjpeg", polarity="dark", seed=14)),
+    ("variable-F1.5-h0_18-mpeg4-bright", dict(mode="variable", F_cm2_s=1.5, h0_cm=18.0, codec="mpeg4", polarity="bright", seed=15)),
+    ("fixed-F2.68-h1.5-right-wall", dict(mode="fixed", F_cm2_s=2.68, h_cm=1.5, codec="mjpeg", closed_wall="right", seed=16)),
+]
+SLOW = [
+    ("fixed-F2.68-h1.5-1024-mpeg4-dark", dict(mode="fixed", F_cm2_s=2.68, h_cm=1.5, codec="mpeg4", polarity="dark",
+                                              width_px=1024, height_px=768, seed=21)),
+    ("variable-F2.43-h0_23.5-1024-ffv1", dict(mode="variable", F_cm2_s=2.43, h0_cm=23.5, codec="ffv1",
+                                              width_px=1024, height_px=768, seed=22)),
+    ("fixed-F0.75-h8-1024-mjpeg-dark", dict(mode="fixed", F_cm2_s=0.75, h_cm=8.0, codec="mjpeg", polarity="dark",
+                                            width_px=1024, height_px=768, seed=23)),
+]
+
+TOL = {"X_c_rel": 0.03, "t_c_s": 0.5, "theta_s_deg": 0.75, "F_in_rel": 0.02, "h_cm": 0.2}
+
+
+def run_scene(tmp_path_factory, name: str, params: dict) -> tuple[dict, dict]:
+    d = tmp_path_factory.mktemp(name)
+    res = generate(d / "scene", stem="run", **params)
+    truth = json.loads(res.truth.read_text())["summary"]
+    ing = ingest(d / "arch", res.video, res.meta, res.rig_log)
+    [rep] = process(d / "arch", [ing.run_id], load_spec("standard"), keep_going=False)
+    return rep.summary, truth
+
+
+def errors(found: dict, truth: dict) -> dict:
+    e = {"regime": (found["regime"], truth["regime"])}
+    if truth["regime"] == "intermittent" and found["X_c_cm"] is not None:
+        e["X_c_rel"] = abs(found["X_c_cm"] / truth["X_c_cm"] - 1)
+        e["t_c_s"] = abs(found["t_c_s"] - truth["t_c_s"])
+        e["theta_s_deg"] = abs(found["theta_s_deg"] - truth["theta_s_deg"])
+    e["F_in_rel"] = abs(found["F_in_cm2_s"] / truth["F_in_cm2_s"] - 1)
+    if truth["mode"] == "fixed":
+        e["h_cm"] = abs(found["h_cm"] - truth["h_cm"])
+    return e
+
+
+def check(found: dict, truth: dict) -> None:
+    e = errors(found, truth)
+    assert found["regime"] == truth["regime"], e
+    bad = {k: v for k, v in e.items() if k in TOL and v > TOL[k]}
+    assert not bad, f"outside tolerance: {bad}; all errors: {e}"
+
+
+@pytest.mark.parametrize("name,params", FAST, ids=[n for n, _ in FAST])
+def test_accuracy_fast(tmp_path_factory, name, params):
+    check(*run_scene(tmp_path_factory, name, params))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,params", SLOW, ids=[n for n, _ in SLOW])
+def test_accuracy_full_size(tmp_path_factory, name, params):
+    check(*run_scene(tmp_path_factory, name, params))
