@@ -4,8 +4,10 @@ The generator's ground truth lives here, so it is written from the physics
 (see /work/shared/PHYSICS.md), not from what is easy to render:
 
 * t = 0 when the first grains touch the floor. The side-view area is F t
-  exactly until the toe reaches the open end at x = L; the heap is then
-  stationary (profile frozen, the excess leaves the cell).
+  exactly until the heap stops growing: when the toe reaches the open end at
+  x = L (the excess then leaves the cell), or, with a fixed container
+  (`ceiling_cm`), when the apex comes within reach of the outlet and chokes
+  the feed. The profile is frozen from then on.
 * Continuous regime: a wedge-like heap, apex at the closed wall (x = 0,
   slightly rounded where the jet lands), toe at X, the slope rising slowly
   from theta_s - 2 deg to theta_s + 0.5 deg as X -> X_c. X = sqrt(2 A / tan)
@@ -13,12 +15,16 @@ The generator's ground truth lives here, so it is written from the physics
 * Transition at X_c from the paper's law (`transition_length`); t_c follows
   from mass conservation. "X first stops growing" is exactly t_c.
 * Intermittent regime: a staircase. During a plateau X is fixed and mass
-  accumulates as a deposit that pivots about the toe; its upper edge is a
-  step-front that climbs uphill (fast at first, slower as the step grows).
-  The plateau lasts exactly the time the flux needs to steepen the heap from
-  theta_lo to theta_hi (~theta_s -+ 1 deg, seeded jitter). Then a downhill
-  avalanche (0.2-0.5 s, longer for longer heaps) rotates the surface back to
-  theta_lo, extending X, with a mass-neutral lobe running down the slope.
+  accumulates: the surface below a front at u is already at the steep final
+  line (theta_hi, pivoting about the toe); above it the old surface is raised
+  uniformly, ending in a small uphill-facing step (the jammed deposit is
+  thicker than the sheet flowing down to it, ~1 mm). The front climbs from
+  the toe to the apex as grains keep coming. The plateau lasts exactly the
+  time the flux needs to steepen the heap from theta_lo to theta_hi
+  (~theta_s -+ 1 deg, seeded jitter), so the mean slope rises through it.
+  Then a downhill avalanche (0.2-0.5 s, longer for longer heaps) rotates the
+  surface back to theta_lo, extending X, with a mass-neutral lobe running
+  down the slope.
 
 Every profile is built from one closed-form shape and then scaled in height by
 a factor within ~1e-3 of 1 so that its area on the x grid is exactly F t:
@@ -37,6 +43,7 @@ __all__ = [
     "HeapState",
     "Avalanche",
     "transition_length",
+    "first_crossing",
     "PHASE_EMPTY",
     "PHASE_CONTINUOUS",
     "PHASE_PLATEAU",
@@ -52,8 +59,13 @@ R_FRAC = 0.3
 D_LO_DEG, D_HI_DEG = -2.0, 0.5
 #: intermittent sawtooth: theta_hi ~ theta_s + SAW, theta_lo ~ theta_s - SAW, jitter std
 SAW_DEG, SAW_JITTER_DEG = 1.0, 0.2
-#: width of the step-front face (cm)
+#: the rise is slow while the front is below the fit window and fast near the
+#: apex, so the sawtooth is skewed; its extremes are shifted up by this much so
+#: that its time mean (the paper's theta_s) is theta_s
+SAW_BIAS_DEG = 0.45
+#: width of the step-front face and height of its step (cm)
 FRONT_WIDTH_CM = 0.15
+FRONT_STEP_CM = 0.08
 #: fine x grid of the truth profile (cm)
 DX_CM = 0.005
 
@@ -137,9 +149,11 @@ class Avalanche:
 class HeapState:
     """Parameters of the heap's shape at some times (arrays of one shape).
 
-    H(x) = tan_a G(x; X) + (tan_b - tan_a) G(x; X) ramp(x; u) + lobe(x), where
-    ramp rises from 0 at u - FRONT_WIDTH to 1 at u (the plateau's step-front)
-    and lobe is a mass-neutral bump of amplitude lobe_amp centred at lobe_pos.
+    H(x) = tan_a G + (tan_b - tan_a) [r G + (1 - r)(X - u)] - step (1 - r) + lobe,
+    with G = G(x; X) and r rising from 0 at u - FRONT_WIDTH to 1 at u: the
+    plateau's front at u (steep line below it, raised old surface above it,
+    an uphill-facing step of height `step`); lobe is a mass-neutral bump of
+    amplitude lobe_amp centred at lobe_pos (avalanches).
     flow_* describe the flowing layer for the renderer (cm; taper 1 = wedge).
     """
 
@@ -149,6 +163,7 @@ class HeapState:
     tan_a: np.ndarray
     tan_b: np.ndarray
     u: np.ndarray
+    step: np.ndarray
     lobe_amp: np.ndarray
     lobe_pos: np.ndarray
     lobe_sigma: np.ndarray
@@ -171,7 +186,8 @@ class HeapKinematics:
     """
 
     def __init__(self, *, F: float, X_c: float, theta_s_deg: float, length_cm: float,
-                 rng: np.random.Generator, max_events: int = 200_000) -> None:
+                 rng: np.random.Generator, ceiling_cm: float | None = None,
+                 max_events: int = 200_000) -> None:
         if F <= 0 or X_c <= 0 or length_cm <= 0:
             raise ValueError("F, X_c and length_cm must be > 0")
         self.F = float(F)
@@ -198,6 +214,42 @@ class HeapKinematics:
             self._sched = {k: np.zeros(0) for k in (
                 "tp0", "tp1", "Xp", "tlo", "thi", "ta1", "Xa1", "tlo_next")}
             self.avalanches: list[Avalanche] = []
+        #: when growth stops, and why ("open_end" or "choked")
+        self.t_stop = self.t_open
+        self.stop_reason = "open_end"
+        self.t_choke = math.inf
+        if ceiling_cm is not None:
+            hit = self._first_apex_at(ceiling_cm)
+            if hit is not None:
+                self.t_choke = hit
+                self.t_stop, self.stop_reason = hit, "choked"
+
+    def _first_apex_at(self, level: float) -> float | None:
+        """First time the apex reaches `level` before the open end. The apex
+        rises monotonically through the continuous regime and through every
+        plateau and drops in avalanches, so the first interval whose end
+        reaches the level is found from the schedule and bisected."""
+        sc = self._sched
+        starts = np.concatenate([[0.0], sc["tp0"]])
+        ends = np.concatenate([[self.t_c if self.t_c is not None else self.t_open], sc["tp1"]])
+        reach = np.flatnonzero(self.apex(ends) >= level)
+        if reach.size == 0:
+            return None
+        lo, hi = float(starts[reach[0]]), float(ends[reach[0]])
+        if float(self.apex(np.array([lo]))[0]) >= level:
+            return lo
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if float(self.apex(np.array([mid]))[0]) >= level:
+                hi = mid
+            else:
+                lo = mid
+        return hi
+
+    @property
+    def transition_before_stop(self) -> bool:
+        """True when the first plateau starts before the heap stops growing."""
+        return self.t_c is not None and self.t_c < self.t_stop
 
     # continuous regime ------------------------------------------------------
     def _cont_theta(self, X: np.ndarray) -> np.ndarray:
@@ -219,7 +271,7 @@ class HeapKinematics:
         self.avalanches = []
         self.t_open = math.inf
         for k in range(max_events):
-            th_hi = ts + SAW_DEG + SAW_JITTER_DEG * float(rng.standard_normal())
+            th_hi = ts + SAW_BIAS_DEG + SAW_DEG + SAW_JITTER_DEG * float(rng.standard_normal())
             th_hi = max(th_hi, th_lo + 0.3)
             tau_p = (math.tan(math.radians(th_hi)) - math.tan(math.radians(th_lo))) \
                 * float(_shape_area(np.array(X))) / F
@@ -227,7 +279,7 @@ class HeapKinematics:
             # avalanche duration: front crossing the slope at ~50-100 cm/s
             tau_a = min(max(0.1 + 0.012 * X, 0.2), 0.5) * (1.0 + 0.15 * float(rng.standard_normal()))
             tau_a = min(max(tau_a, 0.15), 0.6)
-            th_next = ts - SAW_DEG + SAW_JITTER_DEG * float(rng.standard_normal())
+            th_next = ts + SAW_BIAS_DEG - SAW_DEG + SAW_JITTER_DEG * float(rng.standard_normal())
             th_next = min(th_next, th_hi - 0.5)
             X_next = float(_shape_area_inv(F * (ta0 + tau_a) / math.tan(math.radians(th_next))))
             tp0.append(t); tp1.append(ta0); Xp.append(X); tlo.append(th_lo); thi.append(th_hi)
@@ -260,13 +312,14 @@ class HeapKinematics:
 
     # evaluation ---------------------------------------------------------------
     def state(self, t: np.ndarray | float) -> HeapState:
-        """Shape parameters at times t (any shape; frozen after t_open)."""
+        """Shape parameters at times t (any shape; frozen after t_stop)."""
         t_in = np.atleast_1d(np.asarray(t, dtype=float))
-        frozen = t_in > self.t_open
-        te = np.minimum(t_in, self.t_open)
+        frozen = t_in > self.t_stop
+        te = np.minimum(t_in, self.t_stop)
         n = te.shape
         phase = np.full(n, PHASE_EMPTY, dtype=np.int8)
         X = np.zeros(n); tan_a = np.zeros(n); tan_b = np.zeros(n); u = np.zeros(n)
+        step = np.zeros(n)
         la = np.zeros(n); lp = np.zeros(n); ls = np.ones(n)
         ftop = np.zeros(n); fend = np.zeros(n); ftap = np.zeros(n)
 
@@ -293,13 +346,13 @@ class HeapKinematics:
                 ti = te[inter]
                 k = np.clip(np.searchsorted(sc["tp0"], ti, side="right") - 1, 0, sc["tp0"].size - 1)
                 in_plateau = ti <= sc["tp1"][k]
-                # plateau: deposit pivoting on the toe, front climbing from X+w to 0
+                # plateau: the front climbs from the toe (u = X) to the apex (u = 0)
                 Xk = sc["Xp"][k]
                 tlo = np.tan(np.radians(sc["tlo"][k]))
                 thi = np.tan(np.radians(sc["thi"][k]))
                 dur = np.maximum(sc["tp1"][k] - sc["tp0"][k], 1e-12)
                 phi = np.clip((ti - sc["tp0"][k]) / dur, 0.0, 1.0)
-                u_p = _front_position(phi, Xk)
+                u_p, s_p = _front_position(phi, Xk, thi - tlo)
                 # avalanche
                 Xa, tha, s = self._avalanche_X(ti, sc["tp1"][k], sc["ta1"][k] - sc["tp1"][k],
                                                sc["thi"][k], sc["tlo_next"][k])
@@ -311,6 +364,7 @@ class HeapKinematics:
                 tan_a[idx] = np.where(in_plateau, tlo, tan_av)
                 tan_b[idx] = np.where(in_plateau, thi, tan_av)
                 u[idx] = np.where(in_plateau, u_p, 0.0)
+                step[idx] = np.where(in_plateau, s_p, 0.0)
                 sig = 0.6 + 0.03 * Xa
                 la[idx] = np.where(in_plateau, 0.0, (0.04 + 0.006 * Xa) * env)
                 lp[idx] = np.where(in_plateau, 0.0, s * Xa)
@@ -320,13 +374,13 @@ class HeapKinematics:
                 ftop[idx] = np.where(in_plateau, 0.08, 0.25)
                 fend[idx] = np.where(in_plateau, u_p, np.minimum(s * Xa + sig, Xa))
                 ftap[idx] = 0.0
-        # after the open end: frozen profile, excess flows over it and out
+        # stopped: frozen profile; past the open end the excess flows over it and out
         if np.any(frozen):
-            ftop[frozen] = 0.1
+            ftop[frozen] = 0.1 if self.stop_reason == "open_end" else 0.0
             fend[frozen] = X[frozen]
             ftap[frozen] = 0.0
             la[frozen] = 0.0
-        return HeapState(t=t_in, phase=phase, X=X, tan_a=tan_a, tan_b=tan_b, u=u,
+        return HeapState(t=t_in, phase=phase, X=X, tan_a=tan_a, tan_b=tan_b, u=u, step=step,
                          lobe_amp=la, lobe_pos=lp, lobe_sigma=ls, flow_top=ftop,
                          flow_end=fend, flow_taper=ftap, frozen=frozen)
 
@@ -336,8 +390,14 @@ class HeapKinematics:
         X = st.X[:, None]
         xx = np.asarray(x, dtype=float)[None, :]
         G = _shape(xx, X)
-        ramp = np.clip((xx - st.u[:, None]) / FRONT_WIDTH_CM + 1.0, 0.0, 1.0)
-        H = st.tan_a[:, None] * G + (st.tan_b - st.tan_a)[:, None] * G * ramp
+        u = st.u[:, None]
+        H = st.tan_a[:, None] * G
+        if np.any(st.tan_b != st.tan_a):
+            r = np.clip((xx - u) / FRONT_WIDTH_CM + 1.0, 0.0, 1.0)
+            inside = G > 0
+            raise_ = (st.tan_b - st.tan_a)[:, None] * (r * G + (1.0 - r) * (X - u)) \
+                - st.step[:, None] * (1.0 - r)
+            H = H + np.where(inside, np.maximum(raise_, 0.0), 0.0)
         if np.any(st.lobe_amp > 0):
             sig = st.lobe_sigma[:, None]
             z = (xx - st.lobe_pos[:, None]) / sig
@@ -346,9 +406,21 @@ class HeapKinematics:
             H = np.where(G > 0, np.maximum(H + lobe, 0.0), 0.0)
         return H
 
+    @staticmethod
+    def flow_depth(st: HeapState, x: np.ndarray) -> np.ndarray:
+        """Thickness (cm) of the flowing layer at x, (n, m): a wedge down to the
+        toe in the continuous regime, a uniform sheet down to the front or the
+        avalanche head otherwise (used by the renderer only)."""
+        xx = np.asarray(x, dtype=float)[None, :]
+        end = np.maximum(st.flow_end[:, None], 1e-9)
+        wedge = np.clip(1.0 - xx / end, 0.0, 1.0)
+        sheet = (xx < end).astype(float)
+        shape = np.where(st.flow_taper[:, None] > 0, wedge, sheet)
+        return np.where(xx >= 0, st.flow_top[:, None] * shape, 0.0)
+
     def area_target(self, t: np.ndarray) -> np.ndarray:
-        """F t until the open end, then F t_open (0 before t = 0)."""
-        return self.F * np.clip(np.asarray(t, dtype=float), 0.0, self.t_open)
+        """F t until growth stops, then F t_stop (0 before t = 0)."""
+        return self.F * np.clip(np.asarray(t, dtype=float), 0.0, self.t_stop)
 
     def profile(self, t: float, x: np.ndarray | None = None) -> tuple[np.ndarray, HeapState, float]:
         """Profile H(x) at time t on x (default: the fine truth grid), scaled so
@@ -370,17 +442,43 @@ class HeapKinematics:
         return self.shape(st, np.zeros(1))[:, 0]
 
 
-def _front_position(phi: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """Position u of the step-front when a fraction phi of the plateau's mass has
-    arrived: J(u) = phi J(0), J = integral of G ramp over the deposit (straight
-    heap approximation; the exact area is restored by the profile scaling).
-    u runs from X + w (no deposit) to 0 (deposit complete)."""
-    w = FRONT_WIDTH_CM
-    J0 = X * X / 2.0 + X * w / 2.0 + w * w / 6.0
-    J = phi * J0
-    small = J <= w * w / 6.0
-    a = np.cbrt(6.0 * w * np.maximum(J, 0.0))
-    u_small = X + w - a
-    z = -w / 2.0 + np.sqrt(np.maximum(2.0 * J - w * w / 12.0, 0.0))
-    u_big = X - z
-    return np.clip(np.where(small, u_small, u_big), 0.0, X + w)
+def first_crossing(f, t_from: float, t_end: float, level: float, *,
+                   dt: float = 1e-3) -> float | None:
+    """First time on the grid k*dt in [t_from, t_end] where f(t) >= level, or
+    None. f is vectorised; it is sampled in growing windows so a long quiet
+    stretch costs little and an early hit costs less."""
+    i0 = int(np.ceil(t_from / dt - 1e-9))
+    i_end = int(np.floor(t_end / dt + 1e-9))
+    n = 256
+    while i0 <= i_end:
+        i1 = min(i0 + n, i_end + 1)
+        tt = np.arange(i0, i1) * dt
+        hit = np.flatnonzero(f(tt) >= level)
+        if hit.size:
+            return float(tt[hit[0]])
+        i0 = i1
+        n = min(n * 2, 1 << 16)
+    return None
+
+
+def _front_position(phi: np.ndarray, X: np.ndarray, dtan: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Front position u and step height when a fraction phi of the plateau's
+    mass has arrived (straight-heap approximation; the exact area is restored
+    by the profile scaling).
+
+    Deposit area with the front at u: dtan (X - u)^2 / 2 while the step is
+    still growing (u > u1 = X - S/dtan), dtan (X^2 - u^2)/2 - S u after; the
+    total dtan X^2 / 2 is reached at u = 0. Both branches invert in closed form.
+    """
+    S = FRONT_STEP_CM
+    dtan = np.maximum(dtan, 1e-12)
+    A = np.clip(phi, 0.0, 1.0) * dtan * X * X / 2.0
+    u1 = np.maximum(X - S / dtan, 0.0)
+    A1 = dtan * (X - u1) ** 2 / 2.0
+    u_near = X - np.sqrt(2.0 * A / dtan)
+    disc = np.maximum(S * S - dtan * (2.0 * A - dtan * X * X), 0.0)
+    u_far = (-S + np.sqrt(disc)) / dtan
+    u = np.clip(np.where(A <= A1, u_near, u_far), 0.0, X)
+    step = np.minimum(S, dtan * (X - u))
+    return u, step

@@ -97,7 +97,8 @@ class SceneParams:
             loop) or "variable" (container fixed at h0_cm above the floor).
         F_cm2_s: input flux F_in = Q_in / w (side-view area per second).
         h_cm: nominal deposition height of a fixed run.
-        h0_cm: container height above the floor of a variable run.
+        h0_cm: container height above the floor of a variable run (if the
+            apex comes within 0.3 cm of it the feed chokes and growth stops).
         P_s_cm1_5: prefactor of the transition law X_c = P F sqrt(h).
         theta_s_deg: angle around which the intermittent sawtooth oscillates.
         length_cm, width_mm: cell floor length and plate gap.
@@ -105,15 +106,18 @@ class SceneParams:
         motor_step_cm: container rise per motor step.
         motor_speed_cm_s: speed of the container during a step.
         laser_offset_cm: height of the laser beam below the outlet; None means
-            h_cm - motor_step_cm / 2, which keeps the mean h at h_cm.
+            h_cm - motor_step_cm / 2, then corrected once against the heap so
+            the mean h over the continuous regime is h_cm (the value used is
+            in the truth's ``model.laser_offset_cm``).
     Video
         width_px, height_px (even), fps, duration_s (None: the transition plus
         ~15 s of the intermittent regime, or up to the open end + 2 s),
-        t0_video_s (video time of the first grains on the floor; earlier frames
-        show the empty cell), stop_at_open_end (end ~2 s after the toe reaches
-        the open end), codec ("mpeg4", "mjpeg", "ffv1", "png"), video_ext
-        (None: codec default; mpeg4 also allows "avi"), qscale (encoder
-        quantiser 1..31, lower is better; ignored by lossless codecs).
+        t0_video_s (video time of the first grains on the floor; earlier
+        frames show the empty cell; negative: the video starts mid-growth),
+        stop_at_open_end (end ~2 s after the heap stops growing: toe at the
+        open end, or choked outlet), codec ("mpeg4", "mjpeg", "ffv1", "png"),
+        video_ext (None: codec default; mpeg4 also allows "avi"), qscale
+        (encoder quantiser 1..31, lower is better; ignored by lossless codecs).
     Look
         polarity ("bright": front-lit sand on a dark back plate; "dark":
         back-lit sand darker than the background), noise (sensor noise std in
@@ -169,7 +173,7 @@ class SceneParams:
         s(self, "mode", _choice("mode", self.mode, ("fixed", "variable")))
         s(self, "F_cm2_s", _real("F_cm2_s", self.F_cm2_s, 0, 100, lo_open=True))
         s(self, "h_cm", _real("h_cm", self.h_cm, 0, 100, lo_open=True, hi_open=True))
-        s(self, "h0_cm", _real("h0_cm", self.h0_cm, 0, 100, lo_open=True))
+        s(self, "h0_cm", _real("h0_cm", self.h0_cm, 1, 100))
         s(self, "P_s_cm1_5", _real("P_s_cm1_5", self.P_s_cm1_5, 0, 100, lo_open=True))
         s(self, "theta_s_deg", _real("theta_s_deg", self.theta_s_deg, 10, 60))
         s(self, "length_cm", _real("length_cm", self.length_cm, 2, 200))
@@ -233,14 +237,6 @@ class SceneParams:
                 raise _err("motor_step_cm", f"a step smaller than 2 * h_cm = {2 * self.h_cm:g}"
                            " (the default laser offset h_cm - step/2 must be > 0)",
                            self.motor_step_cm)
-        else:
-            # the apex must stay below the outlet until the toe reaches the open end
-            apex_max = self.length_cm * math.tan(math.radians(self.theta_s_deg + 1.5))
-            need = apex_max + 0.5
-            if self.h0_cm <= need:
-                raise _err("h0_cm", f"a container height > {need:.1f} cm: the apex of a heap "
-                           f"{self.length_cm:g} cm long at theta_s reaches {apex_max:.1f} cm "
-                           "(lower length_cm for a low container)", self.h0_cm)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -262,7 +258,7 @@ class SceneParams:
         defaults, so two different scenes never share a run id."""
         if self.run_id is not None:
             return self.run_id
-        hpart = f"h{self.h_cm:g}" if self.mode == "fixed" else f"h0{self.h0_cm:g}"
+        hpart = f"h{self.h_cm:g}" if self.mode == "fixed" else f"h0_{self.h0_cm:g}"
         base = f"synth-{self.mode}-F{self.F_cm2_s:g}-{hpart}-s{self.seed}"
         named = {"mode", "F_cm2_s", "h_cm", "h0_cm", "seed", "run_id",
                  "h0_cm" if self.mode == "fixed" else "h_cm"}

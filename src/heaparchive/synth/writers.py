@@ -1,0 +1,194 @@
+"""Writing a scene to disk: the video (PyAV), a PNG frame folder (OpenCV),
+the JSON and CSV side files, all under temporary names until `commit()`.
+
+PyAV is used for every container because it controls what matters for a test
+oracle: exact frame rate (a rational time base), constant quantiser (realistic
+but bounded codec artefacts), single-threaded deterministic encoding, and the
+pixel range (MPEG-4 part 2 stores limited-range luma, so grey levels are
+mapped to 16..235 before encoding and decode back to the rendered values).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import shutil
+import uuid
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["VideoSink", "PngFolderSink", "open_sink", "StagedFiles", "json_bytes", "csv_bytes"]
+
+_CODECS = {
+    # codec -> (PyAV codec, pix_fmt, container format by extension)
+    "mpeg4": ("mpeg4", "yuv420p"),
+    "mjpeg": ("mjpeg", "yuvj420p"),
+    "ffv1": ("ffv1", "gray"),
+}
+_FORMATS = {"mp4": "mp4", "avi": "avi", "mkv": "matroska"}
+_TV_RANGE = np.round(16.0 + np.arange(256) * (219.0 / 255.0)).astype(np.uint8)
+
+
+def fps_fraction(fps: float) -> Fraction:
+    """The frame rate as a small rational (29.97 -> 2997/100, 30 -> 30)."""
+    return Fraction(fps).limit_denominator(1001)
+
+
+class VideoSink:
+    """Encodes grey uint8 frames into one video file with PyAV."""
+
+    def __init__(self, path: Path, codec: str, ext: str, fps: float, width: int, height: int,
+                 qscale: int) -> None:
+        import av  # local: keep `import heaparchive.synth` light
+
+        self.path = Path(path)
+        self._av = av
+        name, pix = _CODECS[codec]
+        self.pix = pix
+        self.c = av.open(str(self.path), "w", format=_FORMATS[ext])
+        rate = fps_fraction(fps)
+        s = self.c.add_stream(name, rate=rate)
+        s.width, s.height, s.pix_fmt = width, height, pix
+        cc = s.codec_context
+        cc.thread_count = 1
+        cc.time_base = 1 / rate
+        if codec in ("mpeg4", "mjpeg"):
+            cc.qscale = int(qscale)  # constant quantiser (sets the QSCALE flag)
+            cc.qmin = cc.qmax = int(qscale)
+        if codec == "mpeg4":
+            cc.gop_size = max(1, int(round(float(rate))))  # a keyframe every ~second
+            cc.max_b_frames = 0
+        self.s = s
+        self.h, self.w = height, width
+        self.n = 0
+        if pix != "gray":
+            self._buf = np.full((height * 3 // 2, width), 128, dtype=np.uint8)
+
+    def write(self, img: np.ndarray) -> None:
+        if self.pix == "gray":
+            frame = self._av.VideoFrame.from_ndarray(img, format="gray")
+        else:
+            y = _TV_RANGE[img] if self.pix == "yuv420p" else img
+            self._buf[: self.h] = y
+            frame = self._av.VideoFrame.from_ndarray(self._buf, format=self.pix)
+        frame.pts = self.n
+        for pkt in self.s.encode(frame):
+            self.c.mux(pkt)
+        self.n += 1
+
+    def close(self) -> None:
+        for pkt in self.s.encode():
+            self.c.mux(pkt)
+        self.c.close()
+
+    def abort(self) -> None:
+        try:
+            self.c.close()
+        except Exception:  # pragma: no cover - best effort on an error path
+            pass
+
+
+class PngFolderSink:
+    """Writes frame_000000.png, frame_000001.png, ... into a folder."""
+
+    def __init__(self, folder: Path) -> None:
+        import cv2
+
+        self._cv2 = cv2
+        self.path = Path(folder)
+        self.path.mkdir(parents=True, exist_ok=False)
+        self.n = 0
+
+    def write(self, img: np.ndarray) -> None:
+        name = self.path / f"frame_{self.n:06d}.png"
+        if not self._cv2.imwrite(str(name), img, [self._cv2.IMWRITE_PNG_COMPRESSION, 1]):
+            raise OSError(f"could not write {name}")
+        self.n += 1
+
+    def close(self) -> None:
+        pass
+
+    def abort(self) -> None:
+        shutil.rmtree(self.path, ignore_errors=True)
+
+
+def open_sink(path: Path, codec: str, ext: str, fps: float, width: int, height: int,
+              qscale: int) -> VideoSink | PngFolderSink:
+    if codec == "png":
+        return PngFolderSink(path)
+    return VideoSink(path, codec, ext, fps, width, height, qscale)
+
+
+class StagedFiles:
+    """Outputs written under hidden temporary names in the target folder and
+    renamed into place together by `commit()` (the truth file last, so its
+    presence means a complete scene). `discard()` removes the temporaries."""
+
+    def __init__(self, outdir: Path) -> None:
+        self.outdir = Path(outdir)
+        self.tag = uuid.uuid4().hex[:8]
+        self._pending: list[tuple[Path, Path]] = []
+
+    def temp_for(self, final: Path) -> Path:
+        tmp = final.with_name(f".{final.name}.tmp-{self.tag}")
+        self._pending.append((tmp, final))
+        return tmp
+
+    def write_bytes(self, final: Path, data: bytes) -> None:
+        tmp = self.temp_for(final)
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    def commit(self) -> None:
+        for tmp, final in self._pending:
+            if final.is_dir() and not final.is_symlink():
+                shutil.rmtree(final)
+            os.replace(tmp, final)
+        self._pending.clear()
+
+    def discard(self) -> None:
+        for tmp, _ in self._pending:
+            if tmp.is_dir():
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:
+                tmp.unlink(missing_ok=True)
+        self._pending.clear()
+
+
+def _clean(obj: Any) -> Any:
+    """JSON-safe copy: numpy scalars to Python, NaN/inf to None."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def json_bytes(obj: Any, *, indent: int | None = 2) -> bytes:
+    return (json.dumps(_clean(obj), indent=indent, allow_nan=False) + "\n").encode()
+
+
+def csv_bytes(header: list[str], rows: list[tuple]) -> bytes:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow([f"{v:.3f}" if isinstance(v, float) else v for v in r])
+    return buf.getvalue().encode()
