@@ -179,49 +179,104 @@ def _gray(frame) -> np.ndarray:
     return frame.to_ndarray(format="gray")
 
 
-def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | None = None, *,
-                step: int = 1, threads: int = 1) -> Iterator[tuple[int, np.ndarray]]:
-    """Yield (index, grey uint8 frame) for frames start, start+step, ... < stop.
+def is_intra(info: VideoInfo) -> bool:
+    """Every frame is a seek point (MJPEG, PNG folders, all-intra encodes): frames
+    can be skipped without decoding them."""
+    return bool(info.keyframe.all())
 
-    Seeks exactly: to the last keyframe at or before `start`, then decodes forward
-    and matches frames to indices by their timestamps."""
+
+def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | None = None, *,
+                step: int = 1, threads: int = 1, indices: np.ndarray | None = None,
+                crop: tuple[int, int, int, int] | None = None,
+                keyframes_only: bool = False, stats: dict | None = None) -> Iterator[tuple[int, np.ndarray]]:
+    """Yield (index, grey uint8 frame) for frames start, start+step, ... < stop,
+    or for the sorted frame `indices` when given.
+
+    Seeks exactly: to the last keyframe at or before the first wanted frame, then
+    decodes forward and matches frames to indices by their timestamps. Frames
+    that are not wanted are not decoded when the video is all-intra;
+    `keyframes_only` decodes only seek points (a cheap coarse pass over
+    inter-coded video). `crop` = (row0, row1, col0, col1) keeps only that part.
+    `stats["decoded"]` (when given) counts the frames actually decoded."""
     p = Path(path)
-    stop = info.n_frames if stop is None else min(stop, info.n_frames)
-    if start >= stop:
+    if indices is None:
+        stop = info.n_frames if stop is None else min(stop, info.n_frames)
+        if start >= stop:
+            return
+        wanted = np.arange(start, stop, step, dtype=np.int64)
+    else:
+        wanted = np.asarray(indices, dtype=np.int64)
+        wanted = wanted[(wanted >= 0) & (wanted < info.n_frames)]
+    if keyframes_only:
+        wanted = wanted[info.keyframe[wanted]]
+    if wanted.size == 0:
         return
+    r0, r1, c0, c1 = crop if crop is not None else (0, info.height, 0, info.width)
     if info.kind == "frames":
-        yield from _read_frame_files(p, start, stop, step)
+        for i, img in _read_frame_files(p, wanted):
+            if stats is not None:
+                stats["decoded"] = stats.get("decoded", 0) + 1
+            yield i, img[r0:r1, c0:c1]
         return
     av = _av()
+    want = np.zeros(info.n_frames, bool)
+    want[wanted] = True
+    last = int(wanted[-1])
     pts_to_idx = {int(v): i for i, v in enumerate(info.pts)}
-    key_idx = np.flatnonzero(info.keyframe[: start + 1])
+    key_idx = np.flatnonzero(info.keyframe[: int(wanted[0]) + 1])
     seek_from = int(key_idx[-1]) if len(key_idx) else 0
+    skip_packets = is_intra(info) or keyframes_only
     with av.open(str(p)) as container:
         stream = container.streams.video[0]
         if threads != 1:
             stream.thread_type = "AUTO"
             stream.codec_context.thread_count = threads
+        if keyframes_only and not is_intra(info):
+            stream.codec_context.skip_frame = "NONKEY"
         if seek_from > 0:
             container.seek(int(info.pts[seek_from]), stream=stream, backward=True, any_frame=False)
         counter = None  # fallback when a decoder drops pts
-        for packet in container.demux(stream):
-            for frame in packet.decode():
+
+        def emit(frames):
+            nonlocal counter
+            for frame in frames:
+                if stats is not None:
+                    stats["decoded"] = stats.get("decoded", 0) + 1
                 if frame.pts is not None and int(frame.pts) in pts_to_idx:
                     i = pts_to_idx[int(frame.pts)]
                 else:
                     counter = (seek_from if counter is None else counter + 1)
                     i = counter
-                if i >= stop:
+                if i > last:
+                    yield None
                     return
-                if i >= start and (i - start) % step == 0:
-                    yield i, _gray(frame)
+                if want[i]:
+                    yield i, _gray(frame)[r0:r1, c0:c1]
+
+        for packet in container.demux(stream):
+            if skip_packets and packet.size and packet.pts is not None:
+                k = pts_to_idx.get(int(packet.pts))
+                if k is not None and not want[k]:
+                    if k > last:
+                        break  # past the last wanted frame: flush what the decoder holds
+                    continue
+            for item in emit(packet.decode()):
+                if item is None:
+                    return
+                yield item
+        else:
+            return  # demux ended: its final empty packet already flushed the decoder
+        for item in emit(stream.codec_context.decode(None)):
+            if item is None:
+                return
+            yield item
 
 
-def _read_frame_files(folder: Path, start: int, stop: int, step: int) -> Iterator[tuple[int, np.ndarray]]:
+def _read_frame_files(folder: Path, indices: np.ndarray) -> Iterator[tuple[int, np.ndarray]]:
     import cv2
 
     files = list_frame_files(folder)
-    for i in range(start, stop, step):
+    for i in (int(k) for k in indices):
         img = cv2.imread(str(files[i]), cv2.IMREAD_GRAYSCALE)
         if img is None:
             raise VideoError(f"video: frame {files[i].name} is not a readable image")

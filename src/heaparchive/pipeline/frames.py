@@ -1,9 +1,10 @@
-"""The one decode pass: frame chunks measured in parallel by Dask.
+"""The decode passes: sets of frame indices measured in parallel by Dask.
 
 Each task opens the video itself, seeks exactly to its first frame, decodes its
-range and reduces every frame to a few numbers and two thin lines (surface
-heights per column, the wall pixel line). Only those small arrays travel back,
-so memory does not grow with the video's frame size, and results do not depend
+frames (skipping undecoded the ones it does not need when the codec allows)
+and reduces every frame to a few numbers and two thin lines (surface heights
+per column, the wall pixel line). Only those small arrays travel back, so
+memory does not grow with the frame count or size, and results do not depend
 on the number of workers or the scheduler: chunks are put back in frame order.
 """
 
@@ -20,57 +21,67 @@ from ..inputs.video import VideoInfo, read_frames
 from . import kernels
 
 ProgressFn = Callable[[int, int], None]  # (frames done, frames total)
+BATCH = 32
 
 
 @dataclass(frozen=True)
 class ChunkJob:
     path: str
     info: VideoInfo
-    start: int
-    stop: int
-    stride: int
+    indices: np.ndarray
     setup: kernels.MeasureSetup
     keep_surface: bool
     keep_wall: bool
     decoder_threads: int = 1
+    keyframes_only: bool = False
 
     @property
     def n_out(self) -> int:
-        return len(range(self.start, self.stop, self.stride))
+        return int(self.indices.size)
 
 
-def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, *, chunk_frames: int, stride: int,
-               start: int = 0, stop: int | None = None, keep_surface: bool = True, keep_wall: bool = True,
-               decoder_threads: int = 1) -> list[ChunkJob]:
-    stop = info.n_frames if stop is None else min(stop, info.n_frames)
-    span = max(stride, (chunk_frames // stride) * stride)  # chunk boundaries on the stride grid
-    return [ChunkJob(str(path), info, s, min(s + span, stop), stride, setup, keep_surface, keep_wall, decoder_threads)
-            for s in range(start, stop, span)]
+def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices: np.ndarray, *,
+               chunk_frames: int, keep_surface: bool = True, keep_wall: bool = True,
+               decoder_threads: int = 1, keyframes_only: bool = False) -> list[ChunkJob]:
+    """Split sorted frame indices into tasks of at most chunk_frames frames; a gap
+    of more than chunk_frames frames also starts a new task (its own seek)."""
+    indices = np.asarray(indices, dtype=np.int64)
+    jobs: list[ChunkJob] = []
+    start = 0
+    for k in range(1, indices.size + 1):
+        if k == indices.size or k - start >= chunk_frames or indices[k] - indices[k - 1] > chunk_frames:
+            jobs.append(ChunkJob(str(path), info, indices[start:k], setup, keep_surface, keep_wall,
+                                 decoder_threads, keyframes_only))
+            start = k
+    return jobs
 
 
 def run_chunk(job: ChunkJob) -> dict:
-    """Decode and measure one chunk (runs in a worker)."""
+    """Decode and measure one task's frames (runs in a worker)."""
     idx: list[int] = []
     batch: list[np.ndarray] = []
     outs: list[dict] = []
-    for i, frame in read_frames(job.path, job.info, job.start, job.stop, step=job.stride, threads=job.decoder_threads):
+    stats: dict = {}
+    for i, frame in read_frames(job.path, job.info, indices=job.indices, threads=job.decoder_threads,
+                                crop=job.setup.crop, keyframes_only=job.keyframes_only, stats=stats):
         idx.append(i)
         batch.append(frame)
-        if len(batch) == 32:
+        if len(batch) == BATCH:
             outs.append(kernels.measure(batch, job.setup, keep_surface=job.keep_surface, keep_wall=job.keep_wall))
             batch = []
     if batch:
         outs.append(kernels.measure(batch, job.setup, keep_surface=job.keep_surface, keep_wall=job.keep_wall))
     if len(idx) != job.n_out:
-        raise RuntimeError(f"decoded {len(idx)} frames of {job.n_out} in frames {job.start}..{job.stop}")
+        raise RuntimeError(f"decoded {len(idx)} of {job.n_out} frames in {job.indices[0]}..{job.indices[-1]}")
     res = kernels.concat(outs)
     res["index"] = np.asarray(idx, dtype=np.int64)
+    res["decoded"] = np.asarray([stats.get("decoded", 0)], dtype=np.int64)
     return res
 
 
 def run_jobs(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = None,
              progress: ProgressFn | None = None) -> dict:
-    """Run every chunk with Dask and concatenate in frame order.
+    """Run every task with Dask and concatenate in frame order.
 
     scheduler: None/"threads" (local threads), "processes", "sync", or the address
     of a Dask distributed scheduler ("tcp://host:8786")."""
@@ -96,7 +107,7 @@ def run_jobs(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = 
                 k = order[fut.key]
                 results[k] = fut.result()
                 tick(jobs[k])
-        return _cat(results)
+        return merge(results)
 
     import dask
     from dask.callbacks import Callback
@@ -112,14 +123,24 @@ def run_jobs(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = 
     sched = scheduler or ("sync" if workers <= 1 else "threads")
     with _Progress():
         results = dask.compute(*tasks, scheduler=sched, num_workers=max(1, workers))
-    return _cat(list(results))
+    return merge(list(results))
 
 
-def _cat(results: list[dict]) -> dict:
-    out = kernels.concat(results)
-    if "index" in out and len(out["index"]) > 1 and np.any(np.diff(out["index"]) <= 0):
-        raise RuntimeError("frame chunks came back out of order")
-    return out
+def merge(results: list[dict]) -> dict:
+    """Concatenate task results and sort by frame index; a frame measured twice
+    (coarse and fine pass) is kept once (the kernels are deterministic).
+    `decoded` (frames the decoders decoded) is summed."""
+    results = [r for r in results if r]
+    decoded = int(sum(int(np.sum(r.get("decoded", 0))) for r in results))
+    out = kernels.concat([{k: v for k, v in r.items() if k != "decoded"} for r in results])
+    out["decoded"] = decoded
+    if "index" not in out or out["index"].size == 0:
+        return out
+    order = np.argsort(out["index"], kind="stable")
+    idx = out["index"][order]
+    keep = np.concatenate([[True], np.diff(idx) > 0])
+    sel = order[keep]
+    return {k: (v if k == "decoded" else v[sel]) for k, v in out.items()}
 
 
 class ProgressPrinter:

@@ -31,23 +31,35 @@ class MeasureSetup:
     params: MeasureParams
     x_cm: np.ndarray
     y_cm: np.ndarray
+    crop: tuple[int, int, int, int] | None = None  # (row0, row1, col0, col1) applied at decode
+
+
+def roi_crop(geometry: CellGeometry, info: VideoInfo) -> tuple[tuple[int, int, int, int], CellGeometry]:
+    """The cell's bounding box in the frame, and the geometry of frames cropped to it."""
+    r = geometry.roi((info.height, info.width))
+    wall = 0 if geometry.closed_wall == "left" else (r.col1 - r.col0 - 1)
+    g = CellGeometry(geometry.px_per_cm, geometry.floor_row_px, wall, geometry.closed_wall, geometry.length_cm)
+    return (r.row0, r.row1, r.col0, r.col1), g
 
 
 def build_setup(path: Path, info: VideoInfo, meta: dict, spec) -> MeasureSetup:
     geometry = CellGeometry.from_metadata(meta)
+    crop = None
+    if spec.decode.roi_only:
+        crop, geometry = roi_crop(geometry, info)
     params: MeasureParams = spec.measure_params()
     n_bg = int(np.clip(round(spec.decode.background_s * info.fps), 1, 15))
     n_bg = min(n_bg, max(1, info.n_frames // 20))
-    first = [f for _, f in read_frames(path, info, 0, n_bg)]
+    first = [f for _, f in read_frames(path, info, 0, n_bg, crop=crop)]
     if not first:
         raise VideoError("video: no frame could be decoded for the background model")
     late_idx = max(n_bg, int(0.9 * (info.n_frames - 1)))
-    late = next((f for _, f in read_frames(path, info, late_idx, late_idx + 1)), None)
+    late = next((f for _, f in read_frames(path, info, late_idx, late_idx + 1, crop=crop)), None)
     bg = BackgroundModel.from_frames(np.stack(first), geometry, sand_frame=late)
     probe = measure_frames(np.stack(first[:1]), geometry, bg, params)
     nx = probe["height_cm"].shape[1]
     ny = probe["wall_line"].shape[1]
-    return MeasureSetup(geometry, bg, params, geometry.x_cm(nx), geometry.y_cm(ny))
+    return MeasureSetup(geometry, bg, params, geometry.x_cm(nx), geometry.y_cm(ny), crop)
 
 
 def measure(batch: list[np.ndarray], setup: MeasureSetup, *, keep_surface: bool, keep_wall: bool) -> dict:
@@ -60,8 +72,20 @@ def measure(batch: list[np.ndarray], setup: MeasureSetup, *, keep_surface: bool,
     return res
 
 
+def coarse_events(m: dict, meta: dict, spec) -> tuple[float | None, float | None]:
+    """Video times of t0 and of the transition seen in a coarse pass (None when not found)."""
+    try:
+        tr = analyze_transition(np.asarray(m["t_video_s"], float), m["area"], m["X"], m["theta"], m["apex"],
+                                length_cm=float(meta["cell"]["length_cm"]), params=spec.transition_params())
+    except (AnalysisError, ValueError):
+        return None, None
+    t0 = _finite_or_none(tr.t0_video_s)
+    tc = _finite_or_none(tr.t_c_video_s) if tr.regime == "intermittent" else None
+    return t0, tc
+
+
 def concat(parts: list[dict]) -> dict:
-    parts = [p for p in parts if p]
+    parts = [p for p in parts if p and len(p.get("area", ())) + len(p.get("index", ())) > 0]
     if not parts:
         return {"index": np.zeros(0, np.int64), **{k: np.zeros(0) for k in PER_FRAME}}
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

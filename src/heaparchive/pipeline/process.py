@@ -21,6 +21,7 @@ from ..errors import HeapArchiveError, NotFoundError
 from ..inputs.video import VideoInfo
 from . import frames as fr
 from . import kernels
+from . import passes
 from . import provenance as prov
 from .source import local_video
 from .spec import PipelineSpec
@@ -104,14 +105,10 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
         t = time.perf_counter()
         setup = kernels.build_setup(path, info, meta, spec)
         timings["setup_s"] = time.perf_counter() - t
-        jobs = fr.chunk_jobs(path, info, setup, chunk_frames=spec.decode.chunk_frames, stride=spec.decode.stride,
-                             keep_surface=spec.products.surface, keep_wall=spec.products.wall_line,
-                             decoder_threads=0 if workers <= 1 and not scheduler else 1)
-        t = time.perf_counter()
-        out = fr.run_jobs(jobs, workers=workers, scheduler=scheduler, progress=progress)
-        timings["frames_s"] = time.perf_counter() - t
+        out = _measure_passes(path, info, setup, meta, spec, workers, scheduler, progress, timings)
         measure = kernels.measure_products(out, info, setup)
-        timings["frames_decoded"] = int(len(out["index"]))
+        timings["frames_measured"] = int(len(out["index"]))
+        timings["frames_decoded"] = int(out["decoded"])
     else:
         measure = _read_measure(g)
         timings["frames_decoded"] = 0
@@ -121,6 +118,37 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
     timings["analysis_s"] = time.perf_counter() - t
     summary = {"run_id": run_id, **summary}
     return measure, series, summary, timings
+
+
+def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec, workers: int,
+                    scheduler: str | None, progress, timings: dict) -> dict:
+    """Coarse pass (when a skip strategy is on), then the full-rate pass it plans."""
+    d = spec.decode
+    threads = 0 if workers <= 1 and not scheduler else 1
+    keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line, decoder_threads=threads)
+    cp = passes.coarse_plan(info, d)
+    if cp is None:
+        fine = np.arange(0, info.n_frames, d.stride, dtype=np.int64)
+        return fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=d.chunk_frames, **keep),
+                           workers=workers, scheduler=scheduler, progress=progress)
+    t = time.perf_counter()
+    coarse = fr.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices, chunk_frames=d.chunk_frames,
+                                       keyframes_only=cp.keyframes_only, **keep),
+                         workers=workers, scheduler=scheduler)
+    timings["coarse_s"] = time.perf_counter() - t
+    t0v = tcv = None
+    if d.coarse_stride > 0:
+        t0v, tcv = kernels.coarse_events(kernels.measure_products(coarse, info, setup), meta, spec)
+    fine = passes.fine_indices(info, d, coarse, float(meta["cell"]["length_cm"]), tcv, t0v)
+    fine = np.setdiff1d(fine, coarse["index"])
+    timings["coarse_frames"] = int(coarse["index"].size)
+    out = fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=d.chunk_frames, **keep),
+                      workers=workers, scheduler=scheduler, progress=progress)
+    if d.stop_at_open_end and fine.size:
+        # coarse samples past the full-rate span add nothing the analysis keeps
+        last = int(fine[-1])
+        coarse = {k: (v if k == "decoded" else v[coarse["index"] <= last]) for k, v in coarse.items()}
+    return fr.merge([coarse, out])
 
 
 def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, measure: dict, series: dict,

@@ -7,13 +7,16 @@ Each stage's key hashes exactly what its output depends on:
              the analysis code version
 A changed transition threshold changes only the analysis key, so the video is
 not decoded again; a new video or a new segmentation changes both.
+
+Parameters are hashed by value: a float parameter written as `1` or `1.0` in
+a spec is the same parameter and gives the same key.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict
+from dataclasses import asdict, fields
 
 from .. import __version__
 from .spec import PipelineSpec
@@ -26,14 +29,42 @@ def _sha(obj) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str).encode()).hexdigest()
 
 
+def _by_type(cls, d: dict) -> dict:
+    """Parameters with float-typed fields as floats (an int given for a float field is that float)."""
+    types = {f.name: f.type for f in fields(cls)}
+    out = {}
+    for k, v in d.items():
+        t = types.get(k)
+        if (t is float or t == "float") and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        out[k] = v
+    return out
+
+
+def _measure_params(spec: PipelineSpec) -> dict:
+    from ..measure import MeasureParams
+
+    return _by_type(MeasureParams, spec.measure)
+
+
+def _transition_params(spec: PipelineSpec) -> dict:
+    from ..analysis.transition import TransitionParams
+
+    return _by_type(TransitionParams, spec.transition)
+
+
+def _decode_params(spec: PipelineSpec) -> dict:
+    return _by_type(type(spec.decode), asdict(spec.decode))
+
+
 def measure_key(spec: PipelineSpec, input_sha256: str, meta: dict) -> str:
     return _sha({"input": input_sha256, "camera": meta.get("camera"), "cell": meta.get("cell"),
-                 "decode": asdict(spec.decode), "measure": spec.measure, "products": asdict(spec.products),
-                 "version": STEP_VERSIONS["measure"]})
+                 "decode": _decode_params(spec), "measure": _measure_params(spec),
+                 "products": asdict(spec.products), "version": STEP_VERSIONS["measure"]})
 
 
 def analysis_key(spec: PipelineSpec, m_key: str, meta: dict, rig_sha256: str | None) -> str:
-    return _sha({"measure": m_key, "transition": spec.transition, "feed": meta.get("feed"),
+    return _sha({"measure": m_key, "transition": _transition_params(spec), "feed": meta.get("feed"),
                  "cell": meta.get("cell"), "rig": rig_sha256, "version": STEP_VERSIONS["analysis"]})
 
 

@@ -1,9 +1,13 @@
 """Raw video out of the archive, into a local cache file the decoder can seek.
 
 The archive keeps the bytes; FFmpeg wants a seekable file. A run's video is
-extracted once to `<archive>/cache/<sha256>/<name>`, written to a temporary
-name, checked against its sha256, then renamed: a crash never leaves a bad
-cache entry, and a second process finds the finished one.
+extracted once to `<cache>/<sha256>/<name>`, written into a scratch folder
+`<cache>/.tmp-*`, checked against its sha256, then renamed: a crash never
+leaves a bad cache entry, and a second process finds the finished one (or
+makes its own and the first rename wins). Scratch folders left by a kill are
+removed by the next extraction (see archive.location.clean_stale_scratch).
+An entry whose size does not match the archive (damaged or cut by hand) is
+extracted again.
 """
 
 from __future__ import annotations
@@ -16,8 +20,22 @@ from pathlib import Path
 import numpy as np
 
 from ..archive import layout
-from ..archive.location import Location, scratch_dir
+from ..archive.location import Location, scratch
 from ..errors import ArchiveError
+
+
+def _expected_size(raw, kind: str) -> int:
+    return int(raw["video"].shape[0]) if kind == "file" else int(raw["frames"].shape[0])
+
+
+def _cached_ok(final: Path, kind: str, expected: int, n_files: int | None) -> bool:
+    try:
+        if kind == "file":
+            return final.is_file() and final.stat().st_size == expected
+        files = [p for p in final.iterdir() if p.is_file()]
+        return len(files) == n_files and sum(p.stat().st_size for p in files) == expected
+    except OSError:
+        return False
 
 
 def local_video(loc: Location, run_group) -> Path:
@@ -25,14 +43,16 @@ def local_video(loc: Location, run_group) -> Path:
     ingest = dict(run_group.attrs["ingest"])
     sha = ingest["video_sha256"]
     name = ingest["video_name"]
+    kind = ingest.get("video_kind", "file")
+    raw = run_group["raw"]
+    expected = _expected_size(raw, kind)
+    names = None if kind == "file" else list(raw["frames"].attrs["names"])
     final = loc.cache_dir / sha / name
-    if final.exists():
+    if _cached_ok(final, kind, expected, None if names is None else len(names)):
         return final
-    tmp = scratch_dir(loc)
-    try:
-        raw = run_group["raw"]
-        if ingest.get("video_kind", "file") == "file":
-            out = tmp / name
+    with scratch(loc) as tmp:
+        out = tmp / name
+        if kind == "file":
             h = hashlib.sha256()
             with open(out, "wb") as fh:
                 for piece in layout.read_bytes(raw["video"]):
@@ -41,9 +61,7 @@ def local_video(loc: Location, run_group) -> Path:
             if h.hexdigest() != sha:
                 raise ArchiveError(f"archive: stored video of run {run_group.basename} fails its sha256 check")
         else:
-            out = tmp / name
             out.mkdir()
-            names = list(raw["frames"].attrs["names"])
             offsets = np.asarray(raw["frame_offsets"][:])
             arr = raw["frames"]
             for i, fname in enumerate(names):
@@ -53,11 +71,23 @@ def local_video(loc: Location, run_group) -> Path:
             if sha256_of(out) != sha:
                 raise ArchiveError(f"archive: stored frames of run {run_group.basename} fail their sha256 check")
         final.parent.mkdir(parents=True, exist_ok=True)
+        if final.exists() and not _cached_ok(final, kind, expected, None if names is None else len(names)):
+            _discard(final, tmp)  # a damaged entry: move it aside (atomic) and drop it
         try:
             os.rename(out, final)
         except OSError:
             if not final.exists():
                 raise
         return final
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _discard(path: Path, tmp: Path) -> None:
+    trash = tmp / ".damaged"
+    try:
+        os.rename(path, trash)
+    except OSError:
+        return
+    if trash.is_dir():
+        shutil.rmtree(trash, ignore_errors=True)
+    else:
+        trash.unlink(missing_ok=True)

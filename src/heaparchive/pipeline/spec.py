@@ -28,9 +28,17 @@ def _sha(obj: Any) -> str:
 
 @dataclass(frozen=True)
 class DecodeStep:
-    stride: int = 1
-    chunk_frames: int = 256
-    background_s: float = 0.5
+    """How frames are read. The skip strategies trade nothing (roi_only,
+    stop_at_open_end) or a small, measured error (coarse_stride) for speed."""
+
+    stride: int = 1                 # analyse every stride-th frame
+    chunk_frames: int = 256         # frames per Dask task
+    background_s: float = 0.5       # video time at the start that models the empty cell
+    roi_only: bool = True           # crop each decoded frame to the cell ROI before anything else
+    skip_before_t0: bool = True     # coarse look at the frames before the first grains, not a full pass
+    stop_at_open_end: bool = True   # stop decoding once the toe has reached the open end
+    coarse_stride: int = 0          # >0: coarse pass at this stride, full rate only around t0 and the transition
+    fine_window_s: float = 1.5      # half-width of each full-rate window of the coarse-to-fine pass
 
 
 @dataclass(frozen=True)
