@@ -7,7 +7,7 @@
 * Noise: the median over pixels of the temporal spread (MAD) of those frames
   (a spatial high-pass estimate when fewer than 3 frames are given).
 * Light drift: each frame is modelled as ``gain * reference + offset`` on a fixed
-  grid of ~1000 pixels in the upper half of the ROI, on the open-end side (far
+  grid of 400 pixels in the upper half of the ROI, on the open-end side (far
   from the container, the jet and, most of the time, from the heap). The offset
   is a median, the gain a least-squares fit on the inliers (only when those
   reference pixels span enough grey levels to pin a gain down).
@@ -16,10 +16,17 @@
   `with_sand_frame`) and look at the drift-corrected change in the band
   0.1-0.6 cm above the floor, 0.2-3 cm from the wall. Its median's sign is the
   polarity (+1 sand brighter than the background, -1 darker) and its magnitude
-  the contrast, when it stands clearly above the noise. Otherwise the sign of the
-  dominant significant change over the lower half of the ROI decides (more
-  pixels changed one way than the other). If neither is significant the polarity
-  stays 0 (unresolved) and the frame measures as "no sand".
+  the contrast, when it stands clearly above the noise and agrees with the
+  dominant significant change over the lower half of the ROI (more pixels
+  changed one way than the other; the median size of those changes is at most
+  twice the band's). Otherwise that dominant change decides (e.g. a video
+  starting after the first grains: sand in the reference already covers the
+  band). If nothing changed significantly the polarity stays 0 (unresolved)
+  and the frame measures as "no sand".
+* Reference repair: the same sand frame also repairs the reference where an
+  object that later moved (a container resting low before the run, an early
+  heap when the video starts late, a jet) was frozen into it (see
+  `_repaired_ref`).
 
 The model is a frozen dataclass of plain numpy arrays and numbers: picklable.
 """
@@ -31,13 +38,15 @@ from typing import Iterable
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from heaparchive.errors import AnalysisError, InputError
+from heaparchive.measure._columns import column_heights
 from heaparchive.measure.geometry import CellGeometry
 
 __all__ = ["BackgroundModel"]
 
-_N_DRIFT = 32  # drift sample grid is _N_DRIFT x _N_DRIFT
+_N_DRIFT = 20  # drift sample grid is _N_DRIFT x _N_DRIFT
 
 
 def _as_stack(frames: np.ndarray | Iterable[np.ndarray]) -> np.ndarray:
@@ -59,6 +68,30 @@ def _as_stack(frames: np.ndarray | Iterable[np.ndarray]) -> np.ndarray:
     return arr
 
 
+def _local_heap_median(C: np.ndarray, inside: np.ndarray, ppc: float) -> np.ndarray:
+    """Median of C over heap pixels within ~3 cm, per pixel (computed on 0.5 cm
+    cells, NaN-aware, upsampled; the global value where no heap is near)."""
+    ny, nx = C.shape
+    cell = max(1, int(round(0.5 * ppc)))
+    gy, gx = -(-ny // cell), -(-nx // cell)
+    pad = np.full((gy * cell, gx * cell), np.nan, np.float32)
+    pad[:ny, :nx] = np.where(inside, C, np.nan)
+    blocks = pad.reshape(gy, cell, gx, cell).transpose(0, 2, 1, 3).reshape(gy, gx, cell * cell)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        g = np.nanmedian(blocks, axis=2)
+        w = 6  # cells each side: ~3 cm
+        gp = np.pad(g, w, constant_values=np.nan)
+        win = np.lib.stride_tricks.sliding_window_view(gp, (2 * w + 1, 2 * w + 1))
+        loc = np.nanmedian(win.reshape(gy, gx, -1), axis=2)
+    glob = float(np.median(C[inside])) if inside.any() else 0.0
+    loc = np.where(np.isfinite(loc), loc, glob).astype(np.float32)
+    up = np.repeat(np.repeat(loc, cell, axis=0), cell, axis=1)[:ny, :nx]
+    return up
+
+
 @dataclass(frozen=True, eq=False)
 class BackgroundModel:
     """Reference image of the empty cell (oriented ROI, float32), noise, polarity
@@ -76,6 +109,8 @@ class BackgroundModel:
     drift_cols: np.ndarray = None  # type: ignore[assignment]
     drift_ref: np.ndarray = None  # type: ignore[assignment]
     drift_gain: bool = False
+    repaired_px: int = 0
+    contrast_map: np.ndarray | None = None
 
     # ---------------------------------------------------------------- build
     @classmethod
@@ -110,8 +145,10 @@ class BackgroundModel:
         rr, cc = np.meshgrid(rows, cols, indexing="ij")
         rr = rr.ravel()
         cc = cc.ravel()
-        dref = ref[rr, cc].astype(np.float32)
-        use_gain = bool(np.std(dref) > max(4.0, 3.0 * noise))
+        # the regressor of the gain fit must be nearly noise-free (else the gain
+        # is biased low): a 5x5 box mean of the reference
+        dref = cv2.blur(ref, (5, 5))[rr, cc].astype(np.float32)
+        use_gain = bool(np.std(dref) > max(3.0, 0.5 * noise))
         model = cls(
             geometry=geometry,
             frame_shape=(int(H), int(W)),
@@ -141,24 +178,28 @@ class BackgroundModel:
         v = roi[self.drift_rows, self.drift_cols].astype(np.float32)
         r = self.drift_ref
         d = v - r
-        o = float(np.median(d))
+        k = d.size // 2
+        o = float(np.partition(d, k)[k])
         if not self.drift_gain:
             return 1.0, o
-        res = d - o
-        s = max(1.4826 * float(np.median(np.abs(res))), self.noise)
-        ok = np.abs(res) < 3.0 * s
-        if np.count_nonzero(ok) < 16:
+        res = np.abs(d - o)
+        s = max(1.4826 * float(np.partition(res, k)[k]), self.noise)
+        ok = res < 3.0 * s
+        m = int(np.count_nonzero(ok))
+        if m < 16:
             return 1.0, o
         rv = r[ok]
         vv = v[ok]
-        rm = rv.mean()
-        var = float(np.sum((rv - rm) ** 2))
+        rm = float(rv.sum()) / m
+        vm = float(vv.sum()) / m
+        dr = rv - rm
+        var = float(np.dot(dr, dr))
         if var <= 0:
             return 1.0, o
-        g = float(np.sum((rv - rm) * (vv - vv.mean())) / var)
+        g = float(np.dot(dr, vv - vm)) / var
         if not 0.5 <= g <= 2.0:
             return 1.0, o
-        return g, float(vv.mean() - g * rm)
+        return g, vm - g * rm
 
     def corrected_diff(self, frame: np.ndarray, drift: bool = True) -> np.ndarray:
         """Drift-corrected change ``(roi - offset) / gain - ref`` (float32, oriented
@@ -191,18 +232,146 @@ class BackgroundModel:
         band = D[r0:r1, c0:c1]
         sig = max(4.0 * self.noise, 3.0)
         m = float(np.median(band))
-        if abs(m) > sig:
-            pol = 1 if m > 0 else -1
-            return replace(self, polarity=pol, contrast=abs(m))
+        # the dominant significant change over the lower half of the ROI
         low = D[ny // 2:]
         big = np.abs(low) > max(5.0 * self.noise, 4.0)
         npos = int(np.count_nonzero(big & (low > 0)))
         nneg = int(np.count_nonzero(big & (low < 0)))
-        if max(npos, nneg) < max(20, 0.005 * low.size):
+        dom = 0
+        c_dom = float("nan")
+        if max(npos, nneg) >= max(20, 0.005 * low.size):
+            dom = 1 if npos >= nneg else -1
+            c_dom = float(np.median(np.abs(low[big & (dom * low > 0)])))
+        if abs(m) > sig and (dom == 0 or (np.sign(m) == dom and abs(m) >= 0.5 * c_dom)):
+            pol = 1 if m > 0 else -1
+            c = abs(m)
+        elif dom != 0:
+            pol, c = dom, c_dom
+        else:
             return self
-        pol = 1 if npos >= nneg else -1
-        vals = low[big & (pol * low > 0)]
-        return replace(self, polarity=pol, contrast=float(np.median(np.abs(vals))))
+        ref, n_fixed, cmap = self._repaired_ref(D, pol, c, (slice(r0, r1), slice(c0, c1)))
+        return replace(self, polarity=pol, contrast=c, ref=ref, repaired_px=n_fixed, contrast_map=cmap)
+
+    def contrast_at(self) -> np.ndarray | float:
+        """The expected sand contrast per ROI pixel (map) or everywhere (number)."""
+        return self.contrast_map if self.contrast_map is not None else self.contrast
+
+    def _illum(self, ref: np.ndarray, band: tuple[slice, slice]) -> np.ndarray:
+        """Relative illumination from the (smoothed) reference, 1 in the band."""
+        kb = max(3, int(round(1.0 * self.geometry.px_per_cm)) | 1)
+        rs = cv2.blur(ref.astype(np.float32), (kb, kb))
+        rb = float(np.median(rs[band]))
+        if not rb > 1.0:
+            return np.ones_like(rs)
+        return np.clip(rs / rb, 0.3, 3.0).astype(np.float32)
+
+    def _repaired_ref(self, D: np.ndarray, pol: int, c: float, band: tuple[slice, slice]
+                      ) -> tuple[np.ndarray, int, np.ndarray | None]:
+        """Repair the reference where something that later moved away (a
+        container resting low before the run, an early heap when the video
+        starts late, a jet) was frozen into it: inside the heap of the sand
+        frame, blobs where the change (smoothed over 0.5 cm) is below 0.65 of
+        the smaller of the contrast and the heap's median change within ~3 cm
+        (closed, holes filled, grown by ~0.1 cm to take in outlines) are
+        inpainted from the reference around them (the hidden back plate).
+        Skipped when such pixels are a large part of the heap (then the
+        contrast is merely uneven, not the reference wrong). Where the object
+        stood above the sand frame's heap the change has the wrong sign
+        (revealed background): such blobs seed the object's extent in the
+        reference (connected pixels of similar grey level, in the heap or the
+        revealed part), which is inpainted too.
+
+        Contrast model: inside that heap the observed contrast is compared with
+        a uniform one and with one proportional to the illumination (the
+        smoothed reference, front- and back-lit sand both scale with the
+        light); the better one becomes the contrast map (None = uniform)."""
+        ppc = self.geometry.px_per_cm
+        ny, nx = D.shape
+        k = max(3, int(round(0.3 * ppc)) | 1)
+        Ds = cv2.blur(pol * D / c, (k, k))
+        # sand of the sand frame, with enclosed holes filled (background not
+        # connected to the top of the ROI is not air)
+        air_lab, _ = ndimage.label((Ds <= 0.25) & (Ds >= -0.15))
+        top_labels = np.unique(air_lab[0])
+        air = np.isin(air_lab, top_labels[top_labels > 0])
+        sand = np.where(air, 0, 255).astype(np.uint8)
+        hts = column_heights(sand, max(1, int(round(0.2 * ppc))), max(1, int(round(0.5 * ppc))))
+        kw = max(3, int(round(1.0 * ppc)) | 1)
+        if nx > 2 * kw:
+            hts = cv2.morphologyEx(hts.astype(np.float32)[None], cv2.MORPH_OPEN, np.ones((1, kw), np.uint8))[0]
+        margin = max(1, int(round(0.2 * ppc)))
+        top = ny - hts.astype(np.int64) + margin
+        inside = (np.arange(ny)[:, None] >= top[None, :]) & (hts > 2 * margin)[None, :]
+        n_in = int(np.count_nonzero(inside))
+        ks = max(3, int(round(0.5 * ppc)) | 1)
+        Cobs = cv2.blur((pol * D).astype(np.float32), (ks, ks))
+        Cloc = _local_heap_median(Cobs, inside, ppc)
+        weak = inside & (Cobs < 0.65 * np.clip(Cloc, 0.25 * c, c))
+        n_weak = int(np.count_nonzero(weak))
+        if n_weak > 0.5 * n_in:
+            weak[:] = False
+        # an object that moved away: where it stood above the sand frame's heap
+        # the change has the wrong sign (revealed background). Weak and
+        # wrong-sign blobs seed the object's extent in the reference (connected
+        # pixels of similar grey level), kept where it lies in the heap or in
+        # the seed itself
+        anti = Cobs < -0.4 * c
+        seeds = weak | anti
+        if seeds.any():
+            alab, na = ndimage.label(seeds)
+            asz = ndimage.sum(seeds, alab, index=np.arange(1, na + 1))
+            rsm = cv2.blur(self.ref, (3, 3))
+            tol = max(0.25 * c, 4.0 * self.noise)
+            for lab_i in 1 + np.flatnonzero(asz >= max(9, (0.3 * ppc) ** 2)):
+                seed = alab == lab_i
+                mref = float(np.median(rsm[seed]))
+                similar = np.abs(rsm - mref) < tol
+                slab, _ = ndimage.label(similar)
+                ids = np.unique(slab[seed])
+                grown = np.isin(slab, ids[ids > 0]) & (inside | seed)
+                # an object stands out from the reference around it; a seed in
+                # plain background would "grow" into the whole heap: not taken
+                rw = max(2, int(round(0.3 * ppc)))
+                ring = cv2.dilate(grown.astype(np.uint8), np.ones((2 * rw + 1, 2 * rw + 1), np.uint8)) > 0
+                ring &= ~grown
+                if ring.any() and abs(float(np.median(rsm[ring])) - mref) >= tol \
+                        and np.count_nonzero(grown) < 0.25 * grown.size:
+                    weak |= grown
+        # whole blobs: close the speckle (texture), fill holes, grow a little to
+        # take in the object's outline, keep blobs of some size only
+        kc = max(3, int(round(0.3 * ppc)) | 1)
+        m = cv2.morphologyEx(weak.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((kc, kc), np.uint8))
+        m = ndimage.binary_fill_holes(m > 0)
+        lab, nlab = ndimage.label(m)
+        if nlab == 0:
+            return self.ref, 0, self._contrast_model(self.ref, Cobs, inside, c, band)
+        sizes = ndimage.sum(m, lab, index=np.arange(1, nlab + 1))
+        min_px = max(9, int(round((0.2 * ppc) ** 2)))
+        keep = np.isin(lab, 1 + np.flatnonzero(sizes >= min_px))
+        if not keep.any():
+            return self.ref, 0, self._contrast_model(self.ref, Cobs, inside, c, band)
+        grow = max(2, int(round(0.1 * ppc)))
+        keep = cv2.dilate(keep.astype(np.uint8), np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)) > 0
+        # the hidden background: inpainted from the reference around the blob
+        ref = cv2.inpaint(self.ref.astype(np.float32), keep.astype(np.uint8), max(3, grow), cv2.INPAINT_TELEA)
+        ref = np.ascontiguousarray(ref, dtype=np.float32)
+        Cobs2 = cv2.blur((pol * (D + self.ref - ref)).astype(np.float32), (ks, ks))
+        cmap = self._contrast_model(ref, Cobs2, inside & ~keep, c, band)
+        return ref, int(np.count_nonzero(keep)), cmap
+
+    def _contrast_model(self, ref, Cobs, inside, c, band) -> np.ndarray | None:
+        """Uniform contrast (None) or one proportional to the illumination
+        (map), whichever fits the sand frame's heap better."""
+        sel = inside & (Cobs > 0.05 * c)
+        if np.count_nonzero(sel) <= 50:
+            return None
+        fmul = self._illum(ref, band)
+        co = Cobs[sel]
+        e_add = float(np.median(np.abs(np.log(co / c))))
+        e_mul = float(np.median(np.abs(np.log(co / (c * fmul[sel])))))
+        if e_mul < 0.8 * e_add:
+            return (c * fmul).astype(np.float32)
+        return None
 
     def require_resolved(self) -> None:
         if not self.resolved:

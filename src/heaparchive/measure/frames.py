@@ -13,7 +13,7 @@ from heaparchive.measure.geometry import CellGeometry
 from heaparchive.measure.params import MeasureParams
 from heaparchive.measure.quantities import series_from_heights
 from heaparchive.measure.spacetime import wall_column_index
-from heaparchive.measure.surface import clean_heights_px, make_plan, raw_height_px
+from heaparchive.measure.surface import clean_heights_px, make_plan, raw_heights_px
 
 __all__ = ["measure_frames", "MEASURE_KEYS"]
 
@@ -48,18 +48,24 @@ def measure_frames(
     plan = make_plan(bg, params)
     ny, nx = plan.ny, plan.nx
     n = len(seq)
-    raw = np.zeros((n, nx), np.float32)
-    wl = np.zeros((n, ny), np.uint8)
-    jw = wall_column_index(geometry, nx, params.wall_line_cm)
-    for i in range(n):
-        fr = seq[i]
-        if fr.shape != bg.frame_shape or fr.dtype != np.uint8:
-            raise InputError(
-                f"measure: frame {i}: expected uint8 {bg.frame_shape}, got {fr.dtype} {fr.shape}"
-            )
-        roi = geometry.orient(fr)
-        raw[i] = raw_height_px(roi, bg, params, plan)
-        wl[i] = roi[:, jw]
+    if n == 0:
+        return _empty(nx, ny)
+    if isinstance(seq, np.ndarray):
+        if seq.shape[1:] != bg.frame_shape or seq.dtype != np.uint8:
+            raise InputError(f"measure: expected uint8 frames (n, {bg.frame_shape[0]}, {bg.frame_shape[1]}), got {seq.dtype} {seq.shape}")
+        rois = geometry.orient(seq)
+        jw = wall_column_index(geometry, nx, params.wall_line_cm)
+        wl = np.ascontiguousarray(rois[:, :, jw])
+    else:
+        for i, fr in enumerate(seq):
+            if fr.shape != bg.frame_shape or fr.dtype != np.uint8:
+                raise InputError(
+                    f"measure: frame {i}: expected uint8 {bg.frame_shape}, got {fr.dtype} {fr.shape}"
+                )
+        rois = [geometry.orient(fr) for fr in seq]  # views, no copy
+        jw = wall_column_index(geometry, nx, params.wall_line_cm)
+        wl = np.stack([r[:, jw] for r in rois]).astype(np.uint8, copy=False)
+    raw = raw_heights_px(rois, bg, params, plan)
     h_px = clean_heights_px(raw, geometry.px_per_cm, params)
     h_cm = (h_px / np.float32(geometry.px_per_cm)).astype(np.float32)
     x = geometry.x_cm(nx)
@@ -67,3 +73,9 @@ def measure_frames(
     out["height_cm"] = h_cm
     out["wall_line"] = wl
     return out
+
+
+def _empty(nx: int, ny: int) -> dict[str, np.ndarray]:
+    z = np.zeros(0)
+    return {"height_cm": np.zeros((0, nx), np.float32), "area": z, "X": z.copy(), "theta": z.copy(),
+            "apex": z.copy(), "wall_line": np.zeros((0, ny), np.uint8)}

@@ -20,6 +20,7 @@ class MeasureParams:
     max_factor      largest downsampling factor (power of two)
     gap_cm          minimum background gap above the free surface: sand above a
                     thinner gap (grains touching the surface) counts as heap
+    floor_tol_cm    the heap's lowest sand pixel must be within this of the floor
     vsmooth_px      vertical box smoothing (full-resolution px) before the
                     sub-pixel half-level crossing
     jet_filter_cm   width of the morphological open/close filter on the height
@@ -39,6 +40,7 @@ class MeasureParams:
     coarse_cell_cm: float = 0.125
     max_factor: int = 4
     gap_cm: float = 0.2
+    floor_tol_cm: float = 0.5
     vsmooth_px: int = 3
     jet_filter_cm: float = 1.0
     hsmooth_px: int = 3
@@ -69,7 +71,7 @@ class MeasureParams:
             raise InputError(f"measure.threshold: expected a number in [0.05, 0.95], got {self.threshold}")
         if self.max_factor not in (1, 2, 4, 8):
             raise InputError(f"measure.max_factor: expected 1, 2, 4 or 8, got {self.max_factor}")
-        for name in ("coarse_cell_cm", "gap_cm", "apex_fit_cm", "toe_hi_cm", "toe_hi_px", "wall_line_cm"):
+        for name in ("coarse_cell_cm", "gap_cm", "floor_tol_cm", "apex_fit_cm", "toe_hi_cm", "toe_hi_px", "wall_line_cm"):
             if getattr(self, name) <= 0:
                 raise InputError(f"measure.{name}: expected a positive number, got {getattr(self, name)}")
         for name in ("jet_filter_cm", "toe_lo_cm", "toe_lo_px"):

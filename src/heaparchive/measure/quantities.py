@@ -14,9 +14,8 @@ undefined.
   and a least-squares line x(l) is extrapolated to l = 0.
 * theta: `heaparchive.definitions.mean_slope_deg` (least squares over
   [0.2 X, 0.8 X]) evaluated for all frames at once (same numbers).
-* apex: the wall intercept of a least-squares line fitted to the surface over
-  [0, apex_fit_cm] (the jet edge zone was already replaced by the extrapolated
-  line in `surface`).
+* apex: the height of the cleaned profile at the wall column (`surface`
+  already replaced a jet or a hole there by the line fitted just outside).
 """
 
 from __future__ import annotations
@@ -62,8 +61,10 @@ def base_length_cm(
     frac = np.linspace(0.0, 1.0, _N_LEVELS)
     levels = bot[:, None] + (top - bot)[:, None] * frac[None, :]  # (n, L)
     # soft count of columns above each level, one pixel (dx) of softness
-    soft = np.clip((H[:, None, :] - levels[:, :, None]) / dx + 0.5, 0.0, 1.0)
-    xl = soft.sum(axis=2) * dx  # (n, L)
+    H32 = H.astype(np.float32) * np.float32(1.0 / dx)
+    soft = H32[:, None, :] - (levels / dx - 0.5).astype(np.float32)[:, :, None]
+    np.clip(soft, 0.0, 1.0, out=soft)
+    xl = soft.sum(axis=2, dtype=np.float64) * dx  # (n, L)
     lm = levels.mean(axis=1, keepdims=True)
     xm = xl.mean(axis=1, keepdims=True)
     sll = ((levels - lm) ** 2).sum(axis=1)
@@ -80,10 +81,41 @@ def base_length_cm(
 
 
 def mean_slope_deg_batch(height_cm: np.ndarray, x_cm: np.ndarray, X_cm: np.ndarray) -> np.ndarray:
-    """`definitions.mean_slope_deg` for every frame (same definition, vectorised)."""
+    """`definitions.mean_slope_deg` for every frame (same definition, vectorised:
+    the fit range [0.2 X, 0.8 X] is a contiguous run of columns, so prefix sums
+    give each frame's least-squares slope in O(1))."""
     H = _2d(height_cm)
     x = np.asarray(x_cm, dtype=np.float64)
     X = np.atleast_1d(np.asarray(X_cm, dtype=np.float64))
+    n, nx = H.shape
+    if not np.all(np.isfinite(H)) or nx == 0 or np.any(np.diff(x) <= 0):
+        return _mean_slope_masked(H, x, X)
+    lo, hi = THETA_FIT_RANGE
+    okX = np.isfinite(X) & (X > 0)
+    Xs = np.where(okX, X, 0.0)
+    j0 = np.searchsorted(x, lo * Xs, side="left")
+    j1 = np.searchsorted(x, hi * Xs, side="right")  # columns j0 .. j1-1
+    z = np.zeros(1)
+    cx = np.concatenate([z, np.cumsum(x)])
+    cxx = np.concatenate([z, np.cumsum(x * x)])
+    ch = np.concatenate([np.zeros((n, 1)), np.cumsum(H, axis=1)], axis=1)
+    cxh = np.concatenate([np.zeros((n, 1)), np.cumsum(H * x[None, :], axis=1)], axis=1)
+    r = np.arange(n)
+    cnt = (j1 - j0).astype(np.float64)
+    sx = cx[j1] - cx[j0]
+    sxx = cxx[j1] - cxx[j0]
+    sh = ch[r, j1] - ch[r, j0]
+    sxh = cxh[r, j1] - cxh[r, j0]
+    c1 = np.maximum(cnt, 1.0)
+    Sxx = sxx - sx * sx / c1
+    Sxy = sxh - sx * sh / c1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slope = Sxy / Sxx
+        th = np.degrees(np.arctan(-slope))
+    return np.where(okX & (cnt >= 3) & (Sxx > 0), th, np.nan)
+
+
+def _mean_slope_masked(H: np.ndarray, x: np.ndarray, X: np.ndarray) -> np.ndarray:
     lo, hi = THETA_FIT_RANGE
     okX = np.isfinite(X) & (X > 0)
     Xs = np.where(okX, X, 0.0)
@@ -104,27 +136,13 @@ def mean_slope_deg_batch(height_cm: np.ndarray, x_cm: np.ndarray, X_cm: np.ndarr
     return np.where((cnt >= 3) & (sxx > 0), th, np.nan)
 
 
-def apex_cm(height_cm: np.ndarray, x_cm: np.ndarray, fit_cm: float = 1.0) -> np.ndarray:
-    """Heap height at the wall per frame: intercept at x = 0 of a least-squares
-    line over x in [0, fit_cm] (columns with sand only); 0 without sand."""
+def apex_cm(height_cm: np.ndarray, x_cm: np.ndarray | None = None) -> np.ndarray:
+    """Heap height at the wall per frame: the profile extrapolated from its two
+    first column centres to x = 0 (cm)."""
     H = _2d(height_cm)
-    x = np.asarray(x_cm, dtype=np.float64)
-    sel = x <= max(fit_cm, x[min(2, x.size - 1)])
-    xs = x[sel]
-    ys = H[:, sel]
-    w = (ys > 0).astype(np.float64)
-    cnt = w.sum(axis=1)
-    c1 = np.maximum(cnt, 1.0)
-    xm = (w * xs).sum(axis=1) / c1
-    ym = (w * ys).sum(axis=1) / c1
-    dxm = (xs[None, :] - xm[:, None]) * w
-    sxx = (dxm * dxm).sum(axis=1)
-    sxy = (dxm * (ys - ym[:, None])).sum(axis=1)
-    slope = np.where(sxx > 1e-12, sxy / np.maximum(sxx, 1e-12), 0.0)
-    slope = np.minimum(slope, 0.0)
-    a = ym - slope * xm
-    a = np.where(cnt >= 3, a, H[:, 0])
-    return np.maximum(a, 0.0)
+    if H.shape[1] < 2:
+        return np.maximum(H[:, 0], 0.0) if H.shape[1] else np.zeros(H.shape[0])
+    return np.maximum(1.5 * H[:, 0] - 0.5 * H[:, 1], 0.0)
 
 
 def series_from_heights(
@@ -137,5 +155,5 @@ def series_from_heights(
         "area": area_cm2(height_cm, 1.0 / px_per_cm),
         "X": X,
         "theta": mean_slope_deg_batch(height_cm, x_cm, X),
-        "apex": apex_cm(height_cm, x_cm, p.apex_fit_cm),
+        "apex": apex_cm(height_cm),
     }

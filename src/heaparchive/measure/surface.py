@@ -5,21 +5,30 @@ Method (per frame, all vectorised over columns):
 
 1. Coarse search on the ROI box-downsampled by f = 1, 2 or 4 (``cv2.resize``
    INTER_AREA with power-of-two factors, which is fast and averages out texture
-   and noise): drift-corrected (LUT) and compared with a threshold map
+   and noise; a 3x3 box is added when f <= 2): drift-corrected (LUT) and compared with a threshold map
    ``ref + polarity * threshold * contrast``. In each column the surface is the
-   lowest background gap at least ``gap_cm`` tall that has sand below it.
-   Background just above the floor (a floor band, sand frozen into the
-   reference) is thus skipped, and anything above a real gap (container, grains
-   in flight, jet above a gap) is ignored.
-2. Refinement at full resolution: a window of ~2f+4 rows around the coarse
-   boundary is gathered per column, normalised to the sand contrast
-   (0 = background, 1 = sand), box-smoothed vertically, and the half-level
-   crossing closest to the coarse boundary is interpolated linearly.
-3. Profile clean-up, batched over frames: a morphological opening then closing
-   with a flat element ``jet_filter_cm`` wide removes spikes (the falling jet,
-   contiguous with the heap) and holes (a jet frozen into the reference)
-   narrower than that; monotone stretches of the surface are left exactly as
-   they are. The edge zone next to the wall (half the filter width) is replaced
+   lowest background gap at least ``gap_cm`` tall above the lowest sand pixel,
+   provided that pixel is within ``floor_tol_cm`` of the floor (sand standing on
+   the floor). A thin background band at the floor (floor band, ROI a little
+   off) is thus skipped; anything above a real gap (container, grains in flight,
+   jet above a gap) and anything floating (a container not yet moved) is
+   ignored.
+2. Refinement at full resolution: a window of ~2f+6 rows around the coarse
+   boundary is gathered per column, box-smoothed vertically (``vsmooth_px``
+   rows) and compared with the same box of the threshold map
+   ``ref + polarity * threshold * contrast`` (drift applied); the first
+   background-to-sand crossing from the top of the window (the gap above the
+   coarse boundary keeps grains in flight out of it) is interpolated linearly.
+3. Profile clean-up, batched over frames: a morphological opening and a
+   closing with a flat element ``jet_filter_cm`` wide flag the columns of spikes
+   (the falling jet, contiguous with the heap) and holes (a jet frozen into the
+   reference) narrower than that (monotone stretches of the surface are their
+   own opening and closing, so they are never flagged); flagged columns are
+   interpolated linearly from their good neighbours. In the edge zone next to
+   the wall (half the filter width, which the opening flattens) the profile is
+   judged against the line fitted just outside it instead: columns above it
+   (the jet) or far below it (a hole) are interpolated from good columns on
+   both sides, or take that line between the wall and the first good column. The edge zone next to the wall (half the filter width) is replaced
    by the line fitted just outside it, then a light horizontal box smoothing.
 """
 
@@ -32,10 +41,11 @@ import cv2
 import numpy as np
 
 from heaparchive.errors import InputError
+from heaparchive.measure._columns import column_heights_stack
 from heaparchive.measure.background import BackgroundModel
 from heaparchive.measure.params import MeasureParams
 
-__all__ = ["SurfacePlan", "surface_height_px", "surface_heights_px", "raw_height_px", "clean_heights_px"]
+__all__ = ["SurfacePlan", "surface_height_px", "surface_heights_px", "raw_height_px", "raw_heights_px", "clean_heights_px", "make_plan"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,12 +61,16 @@ class SurfacePlan:
     thr_map: np.ndarray  # uint8 (nyc, nxc) coarse threshold (drift-free)
     cmp_op: int
     gap_rows: int
+    floor_tol_rows: int
     half: int  # refinement window half height (full-res rows)
     gain_a: float  # polarity / contrast
     ref: np.ndarray  # float32 (ny, nx)
     resolved: bool
     coarse_col: np.ndarray  # (nx,) coarse column of every full-res column
     ppc: float
+    thr_sum: np.ndarray  # float32 (ny, nx): vs-row box sum of the full-res threshold
+    vs: int  # vertical smoothing (rows)
+    pol: int
 
 
 def _downsample(img: np.ndarray, f: int) -> np.ndarray:
@@ -93,9 +107,16 @@ def _build_plan(bg: BackgroundModel, params: MeasureParams) -> SurfacePlan:
     nyc, nxc = ny // f, nx // f
     row_off = ny - nyc * f
     ref_c = _downsample(np.ascontiguousarray(bg.ref[row_off:, : nxc * f]), f)
+    if f <= 2:
+        ref_c = cv2.blur(ref_c, (3, 3))
     resolved = bg.resolved
     if resolved:
-        t = ref_c + bg.polarity * params.threshold * bg.contrast
+        cm = bg.contrast_map
+        if cm is not None:
+            cm_c = _downsample(np.ascontiguousarray(cm[row_off:, : nxc * f]), f)
+        else:
+            cm_c = bg.contrast
+        t = ref_c + bg.polarity * params.threshold * cm_c
         if bg.polarity > 0:
             thr = np.clip(np.floor(t), 0, 255).astype(np.uint8)
             op = cv2.CMP_GT
@@ -108,99 +129,175 @@ def _build_plan(bg: BackgroundModel, params: MeasureParams) -> SurfacePlan:
         op = cv2.CMP_GT
         gain_a = 0.0
     gap_rows = max(1, int(round(params.gap_cm * ppc / f)))
-    half = f + params.vsmooth_px // 2 + 3
-    half = max(2, min(half, ny // 2))
+    k = params.vsmooth_px
+    half = f + k // 2 + 1
+    half = max(k + 1, min(half, ny // 2))
+    if resolved:
+        t_full = bg.ref + bg.polarity * params.threshold * (bg.contrast_map if bg.contrast_map is not None else bg.contrast)
+        # k-row box sums centred on each row (edges replicated)
+        thr_sum = cv2.boxFilter(t_full.astype(np.float32), -1, (1, k), normalize=False,
+                                borderType=cv2.BORDER_REPLICATE)
+    else:
+        thr_sum = np.zeros((ny, nx), np.float32)
     ccol = np.minimum(np.arange(nx) // f, nxc - 1).astype(np.intp)
     return SurfacePlan(
         ny=ny, nx=nx, factor=f, nyc=nyc, nxc=nxc, row_off=row_off, thr_map=np.ascontiguousarray(thr),
-        cmp_op=op, gap_rows=gap_rows, half=half, gain_a=float(gain_a), ref=bg.ref, resolved=resolved,
-        coarse_col=ccol, ppc=ppc,
+        cmp_op=op, gap_rows=gap_rows, floor_tol_rows=max(1, int(round(params.floor_tol_cm * ppc / f))), half=half, gain_a=float(gain_a), ref=bg.ref, resolved=resolved,
+        coarse_col=ccol, ppc=ppc, thr_sum=np.ascontiguousarray(thr_sum, dtype=np.float32), vs=k,
+        pol=int(bg.polarity),
     )
 
 
 def raw_height_px(roi: np.ndarray, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan | None = None) -> np.ndarray:
     """Steps 1-2 (no profile clean-up) for one oriented ROI frame: float32 (nx,)."""
+    return raw_heights_px(roi[None], bg, params, plan)[0]
+
+
+_BATCH = 64
+
+
+def raw_heights_px(rois, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan | None = None) -> np.ndarray:
+    """Steps 1-2 (no profile clean-up) for oriented ROI frames: an array
+    (n, ny, nx) or a sequence of (ny, nx) arrays, any strides (e.g.
+    ``geometry.orient(frame)`` views, never copied): float32 (n, nx)."""
     if plan is None:
         plan = make_plan(bg, params)
+    ny, nx = plan.ny, plan.nx
+    if isinstance(rois, np.ndarray):
+        if rois.ndim != 3 or rois.shape[1:] != (ny, nx):
+            raise InputError(f"surface: expected ROI frames of shape (n, {ny}, {nx}), got {rois.shape}")
+        if rois.dtype != np.uint8:
+            raise InputError(f"surface: expected uint8 ROI frames, got {rois.dtype}")
+        seq = [rois[i] for i in range(rois.shape[0])]
+    else:
+        seq = list(rois)
+        for i, r in enumerate(seq):
+            if r.shape != (ny, nx) or r.dtype != np.uint8:
+                raise InputError(f"surface: ROI frame {i}: expected uint8 {(ny, nx)}, got {r.dtype} {r.shape}")
+    n = len(seq)
+    out = np.zeros((n, nx), np.float32)
+    if not plan.resolved or n == 0:
+        return out
+    for b0 in range(0, n, _BATCH):
+        out[b0:b0 + _BATCH] = _raw_batch(seq[b0:b0 + _BATCH], bg, params, plan)
+    return out
+
+
+def _flat_root(a: np.ndarray) -> tuple[np.ndarray, int] | None:
+    """(1-D view of the C-contiguous uint8 array `a` is a view of, element
+    offset of a's first element in it) or None."""
+    root = a
+    while isinstance(root.base, np.ndarray):
+        root = root.base
+    if root.dtype != np.uint8 or not root.flags.c_contiguous:
+        return None
+    off = a.__array_interface__["data"][0] - root.__array_interface__["data"][0]
+    if off < 0 or off >= root.size:
+        return None
+    return root.reshape(-1), int(off)
+
+
+def _gather_windows(base: np.ndarray, w0: np.ndarray, nr: int, bcols: np.ndarray, out: np.ndarray) -> None:
+    """out[r, j] = base[w0[j] + r, bcols[j]] for r < nr (one frame)."""
+    fr = _flat_root(base)
+    if fr is not None:
+        flat, off = fr
+        s1, s2 = base.strides
+        lin = off + w0.astype(np.int64) * s1 + bcols.astype(np.int64) * s2
+        np.take(flat, lin[None, :] + (np.arange(nr, dtype=np.int64) * s1)[:, None], out=out)
+    else:
+        out[...] = base[w0[None, :] + np.arange(nr)[:, None], bcols[None, :]]
+
+
+def _raw_batch(rois: list, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan) -> np.ndarray:
+    n = len(rois)
     ny, nx, f = plan.ny, plan.nx, plan.factor
-    if roi.shape != (ny, nx):
-        raise InputError(f"surface: expected an ROI of shape {(ny, nx)}, got {roi.shape}")
-    if roi.dtype != np.uint8:
-        raise InputError(f"surface: expected a uint8 ROI, got {roi.dtype}")
-    if not plan.resolved:
-        return np.zeros(nx, np.float32)
-    mirrored = roi.strides[1] < 0
-    base = roi[:, ::-1] if mirrored else roi
     nyc, nxc = plan.nyc, plan.nxc
-    if mirrored:
-        crop = base[plan.row_off:, nx - nxc * f:]
-    else:
-        crop = base[plan.row_off:, : nxc * f]
-    if f > 1:
-        small = _downsample(crop, f)
-    else:
-        small = np.ascontiguousarray(crop)
-    if mirrored:
-        small = cv2.flip(small, 1)
-    g, o = bg.drift_roi(roi, params.drift)
-    lut = np.clip(np.rint((np.arange(256, dtype=np.float32) - o) / g), 0, 255).astype(np.uint8)
-    s2 = cv2.LUT(small, lut)
-    sand = cv2.compare(s2, plan.thr_map, plan.cmp_op)
+    mirrored = [r.strides[1] < 0 for r in rois]
+    bases = [r[:, ::-1] if m else r for r, m in zip(rois, mirrored)]  # image-space column order
     G = plan.gap_rows
-    bgm = cv2.bitwise_not(sand)
-    if G > 1:
-        gap = cv2.erode(bgm, np.ones((G, 1), np.uint8), anchor=(0, G - 1),
-                        borderType=cv2.BORDER_CONSTANT, borderValue=255)
-    else:
-        gap = bgm
-    sT = cv2.transpose(sand)[:, ::-1]  # (nxc, nyc), index 0 = bottom row
-    ar = np.arange(nxc)
-    i_low = np.argmax(sT, axis=1)  # distance (rows) of the lowest sand pixel from the bottom
-    has = sT[ar, i_low] > 0
-    gT = cv2.transpose(gap)[:, ::-1]
-    gT = gT * (np.arange(nyc, dtype=np.intp)[None, :] > i_low[:, None])
-    i_gap = np.argmax(gT, axis=1)
-    has_gap = gT[ar, i_gap] > 0
-    # coarse height in coarse rows: the gap's lowest row is i_gap rows above the bottom
-    hc = np.where(has, np.where(has_gap, i_gap, nyc), 0)
-    hcf = hc[plan.coarse_col]  # (nx,)
-    # full-res boundary estimate (edge between rows rb-1 and rb)
+    # coarse, drift-corrected sand masks, each with G background rows on top so
+    # the stacked erosion does not bleed from one frame into the next
+    sand = np.zeros((n, G + nyc, nxc), np.uint8)
+    gains = np.empty(n, np.float32)
+    offs = np.empty(n, np.float32)
+    ramp = np.arange(256, dtype=np.float32)
+    for i in range(n):
+        b = bases[i]
+        crop = b[plan.row_off:, nx - nxc * f:] if mirrored[i] else b[plan.row_off:, : nxc * f]
+        small = _downsample(crop, f) if f > 1 else np.ascontiguousarray(crop)
+        if f <= 2:  # little or no averaging from the downsampling: a 3x3 box
+            small = cv2.blur(small, (3, 3))
+        if mirrored[i]:
+            small = cv2.flip(small, 1)
+        g, o = bg.drift_roi(rois[i], params.drift)
+        gains[i] = g
+        offs[i] = o
+        if g != 1.0 or o != 0.0:
+            lut = np.clip(np.rint((ramp - o) / g), 0, 255).astype(np.uint8)
+            small = cv2.LUT(small, lut)
+        cv2.compare(small, plan.thr_map, plan.cmp_op, dst=sand[i, G:])
+    hc = column_heights_stack(sand, G, plan.floor_tol_rows)  # (n, nxc) coarse rows
+    hcf = hc[:, plan.coarse_col]  # (n, nx)
+    # full-res window around the coarse boundary (edge between rows rb-1 and rb)
     rb = ny - hcf * f
     m = plan.half
-    w0 = np.clip(rb - m, 0, ny - 2 * m)
-    rows = w0[None, :] + np.arange(2 * m)[:, None]  # (2m, nx)
+    k = plan.vs
+    w0 = np.clip(rb - m, 0, ny - 2 * m)  # (n, nx)
+    nr = 2 * m
+    ns_rows = nr - k + 1
     cols = np.arange(nx)
-    bcols = (nx - 1 - cols) if mirrored else cols
-    v = base[rows, bcols[None, :]].astype(np.float32)
-    nrm = ((v - o) * (1.0 / g) - plan.ref[rows, cols[None, :]]) * plan.gain_a
-    k = params.vsmooth_px
-    if k > 1:
-        c = np.cumsum(nrm, axis=0, dtype=np.float32)
-        c = np.concatenate([np.zeros((1, nx), np.float32), c], axis=0)
-        ns = (c[k:] - c[:-k]) / k  # row i <-> window centre i + (k-1)/2
-        off = (k - 1) / 2.0
-    else:
-        ns = nrm
-        off = 0.0
-    thr = params.threshold
-    a = ns[:-1]
-    b = ns[1:]
-    cross = (a < thr) & (b >= thr)
-    # crossing i lies between smoothed rows i and i+1 -> window coordinate i + off + 0.5
-    exp = (m - 0.5) - off - 0.5
-    idx = np.arange(cross.shape[0], dtype=np.float32)[:, None]
-    dist = np.where(cross, np.abs(idx - exp), np.float32(1e9))
-    ib = np.argmin(dist, axis=0)
-    found = cross[ib, cols]
-    ai = a[ib, cols]
-    bi = b[ib, cols]
-    frac = (thr - ai) / np.maximum(bi - ai, 1e-6)
-    y = w0 + ib + off + frac  # ROI row-centre coordinate of the crossing
-    h = (ny - 0.5) - y
-    h = np.where(found, h, hcf * f).astype(np.float32)
+    v = np.empty((n, nr, nx), np.uint8)
+    for i in range(n):
+        _gather_windows(bases[i], w0[i], nr, (nx - 1 - cols) if mirrored[i] else cols, v[i])
+    # vertical box sum of k rows (int16: k * 255 fits)
+    vs = v[:, : ns_rows].astype(np.int16)
+    for j in range(1, k):
+        vs += v[:, j : ns_rows + j]
+    # threshold (k-row box sum of ref + polarity*threshold*contrast), drift applied
+    toff = (w0 + (k - 1) // 2) * nx + cols[None, :]  # (n, nx) flat offsets into thr_sum
+    Tw = np.take(plan.thr_sum.reshape(-1), toff[:, None, :] + (np.arange(ns_rows) * nx)[None, :, None])
+    Tw *= gains[:, None, None]
+    Tw += (k * offs)[:, None, None]
+    d = np.subtract(vs, Tw, dtype=np.float32) if plan.pol > 0 else np.subtract(Tw, vs, dtype=np.float32)
+    # d > 0: sand. The surface is the first background->sand crossing from the top
+    pos = d >= 0
+    cross = ~pos[:, :-1] & pos[:, 1:]
+    ib = np.argmax(cross, axis=1)  # (n, nx)
+    fr = np.arange(n)[:, None]
+    cc = cols[None, :]
+    found = cross[fr, ib, cc]
+    da = d[fr, ib, cc]
+    db = d[fr, ib + 1, cc]
+    frac = -da / np.maximum(db - da, 1e-6)
+    off = (k - 1) / 2.0
+    h = (ny - 0.5) - (w0 + ib + off + frac)
+    h = np.where(found, h, hcf * f)
     h = np.where(hcf <= 0, 0.0, h)
     h = np.where(hcf >= nyc, float(ny), h)
     return np.clip(h, 0.0, float(ny)).astype(np.float32)
+
+
+def _fill_bad(H: np.ndarray, bad: np.ndarray) -> np.ndarray:
+    """Linear interpolation (per row) over the columns flagged `bad` from the
+    nearest good columns on either side (constant beyond the last good one)."""
+    n, nx = H.shape
+    if not bad.any():
+        return H
+    cols = np.arange(nx)
+    good = ~bad
+    li = np.maximum.accumulate(np.where(good, cols, -1), axis=1)
+    ri = np.minimum.accumulate(np.where(good, cols, nx)[:, ::-1], axis=1)[:, ::-1]
+    has_l = li >= 0
+    has_r = ri < nx
+    rows = np.arange(n)[:, None]
+    hl = H[rows, np.clip(li, 0, nx - 1)]
+    hr = H[rows, np.clip(ri, 0, nx - 1)]
+    span = np.maximum(ri - li, 1)
+    wgt = (cols[None, :] - li) / span
+    interp = np.where(has_l & has_r, hl + (hr - hl) * wgt, np.where(has_l, hl, hr))
+    interp = np.where(has_l | has_r, interp, H)
+    return np.where(bad, interp, H).astype(np.float32)
 
 
 def clean_heights_px(h: np.ndarray, px_per_cm: float, params: MeasureParams) -> np.ndarray:
@@ -213,13 +310,20 @@ def clean_heights_px(h: np.ndarray, px_per_cm: float, params: MeasureParams) -> 
     kw = kw + 1 if kw % 2 == 0 else kw
     if kw >= 3 and nx > 2 * kw:
         ker = np.ones((1, kw), np.uint8)
-        H = cv2.morphologyEx(H, cv2.MORPH_OPEN, ker)
-        H = cv2.morphologyEx(H, cv2.MORPH_CLOSE, ker)
+        O = cv2.morphologyEx(H, cv2.MORPH_OPEN, ker)
+        C = cv2.morphologyEx(H, cv2.MORPH_CLOSE, ker)
+        tol = max(0.08 * px_per_cm, 1.5)
+        bad = ((H - O) > tol) | ((C - H) > tol)
         x1 = kw // 2 + 1
+        # the wall edge zone [0, x1) is judged against the line fitted just
+        # outside it (the opening flattens it): a jet above it or a hole well
+        # below it is replaced by the line, a rounded cap just below it is kept
+        bad[:, :x1] = False
+        H = _fill_bad(H, bad)
         nfit = max(3, int(round(params.apex_fit_cm * px_per_cm)))
         x2 = min(nx, x1 + nfit)
         if x2 - x1 >= 3:
-            xs = np.arange(x1, x2, dtype=np.float64)
+            xs = np.arange(x1, x2, dtype=np.float64) + 0.5
             ys = H[:, x1:x2].astype(np.float64)
             w = (ys > 0).astype(np.float64)
             sw = w.sum(axis=1)
@@ -231,10 +335,20 @@ def clean_heights_px(h: np.ndarray, px_per_cm: float, params: MeasureParams) -> 
             sxy = (w * (xs - xm[:, None]) * (ys - ym[:, None])).sum(axis=1)
             slope = np.where(sxx > 0, sxy / np.maximum(sxx, 1e-12), 0.0)
             slope = np.minimum(slope, 0.0)  # the surface does not rise away from the wall
-            xe = np.arange(x1, dtype=np.float64)
-            fill = ym[:, None] + slope[:, None] * (xe[None, :] - xm[:, None])
-            fill = np.maximum(fill, 0.0)
-            H[:, :x1] = np.where(ok[:, None], fill, H[:, x1:x1 + 1]).astype(np.float32)
+            xe = np.arange(x1, dtype=np.float64) + 0.5
+            line = np.maximum(ym[:, None] + slope[:, None] * (xe[None, :] - xm[:, None]), 0.0)
+            zone = H[:, :x1].astype(np.float64)
+            deep = max(0.3 * px_per_cm, 3.0)
+            zbad = ((zone > line + tol) | (zone < line - deep)) & ok[:, None]
+            # bad columns between good ones (a jet landing off the wall, the
+            # wall side still visible) are interpolated; those between the wall
+            # and the first good column take the line
+            ext = np.concatenate([zbad, np.zeros((n, x2 - x1), bool)], axis=1)
+            filled = _fill_bad(H[:, :x2], ext)[:, :x1].astype(np.float64)
+            first_good = np.argmax(~zbad, axis=1)
+            first_good = np.where(zbad.all(axis=1), x1, first_good)
+            before = np.arange(x1)[None, :] < first_good[:, None]
+            H[:, :x1] = np.where(before, line, filled).astype(np.float32)
     hs = params.hsmooth_px
     if hs > 1:
         H = cv2.blur(H, (hs, 1), borderType=cv2.BORDER_REPLICATE)
@@ -254,7 +368,7 @@ def surface_heights_px(roi_frames, bg: BackgroundModel, params: MeasureParams | 
     iterable of them: float32 (n, nx)."""
     params = params or MeasureParams()
     plan = make_plan(bg, params)
-    rows = [raw_height_px(r, bg, params, plan) for r in roi_frames]
-    if not rows:
-        return np.zeros((0, plan.nx), np.float32)
-    return clean_heights_px(np.stack(rows), bg.geometry.px_per_cm, params)
+    if not isinstance(roi_frames, np.ndarray):
+        roi_frames = list(roi_frames)
+    raw = raw_heights_px(roi_frames, bg, params, plan)
+    return clean_heights_px(raw, bg.geometry.px_per_cm, params)

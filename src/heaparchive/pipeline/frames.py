@@ -21,7 +21,7 @@ from ..inputs.video import VideoInfo, read_frames
 from . import kernels
 
 ProgressFn = Callable[[int, int], None]  # (frames done, frames total)
-BATCH = 32
+BATCH = 16  # frames measured together: small enough to stay in cache
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,100 @@
+"""Small robust fits on per-frame series (pure numpy)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["LineFit", "robust_line", "median_smooth", "noise_sigma"]
+
+
+@dataclass(frozen=True)
+class LineFit:
+    """y = intercept + slope * x over the inliers."""
+
+    slope: float
+    intercept: float
+    slope_stderr: float
+    rms: float
+    n_used: int
+    n_total: int
+
+    def at(self, x):
+        return self.intercept + self.slope * np.asarray(x, dtype=float)
+
+
+def _ls(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float, float]:
+    xm = x.mean()
+    ym = y.mean()
+    sxx = float(np.sum((x - xm) ** 2))
+    if sxx <= 0:
+        return float("nan"), float(ym), float("nan"), float("nan")
+    b = float(np.sum((x - xm) * (y - ym)) / sxx)
+    a = float(ym - b * xm)
+    r = y - (a + b * x)
+    dof = max(x.size - 2, 1)
+    s2 = float(np.sum(r * r) / dof)
+    return b, a, float(np.sqrt(s2 / sxx)), float(np.sqrt(np.mean(r * r)))
+
+
+def robust_line(x: np.ndarray, y: np.ndarray, k: float = 3.0, iterations: int = 4,
+                min_points: int = 3) -> LineFit | None:
+    """Least-squares line with residual-based outlier rejection: points whose
+    residual exceeds k robust sigmas (1.4826 MAD, floored at a tiny fraction of
+    the data scale) are dropped and the line refitted, a few times. None when
+    fewer than `min_points` finite points."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    n_total = int(np.count_nonzero(ok))
+    if n_total < min_points:
+        return None
+    use = ok.copy()
+    b, a, se, rms = _ls(x[use], y[use])
+    for _ in range(iterations):
+        if not np.isfinite(b):
+            break
+        r = y - (a + b * x)
+        s = 1.4826 * float(np.median(np.abs(r[use])))
+        s = max(s, 1e-9 * (float(np.ptp(y[ok])) + 1e-12))
+        new = ok & (np.abs(r) <= k * s)
+        if np.count_nonzero(new) < min_points or np.array_equal(new, use):
+            break
+        use = new
+        b, a, se, rms = _ls(x[use], y[use])
+    if not np.isfinite(b):
+        return None
+    return LineFit(b, a, se, rms, int(np.count_nonzero(use)), n_total)
+
+
+def median_smooth(y: np.ndarray, width: int) -> np.ndarray:
+    """Running median over `width` samples (odd; edges use the samples there),
+    NaN-aware."""
+    y = np.asarray(y, dtype=float)
+    w = int(width)
+    if w <= 1 or y.size < 3:
+        return y.copy()
+    if w % 2 == 0:
+        w += 1
+    h = w // 2
+    pad = np.pad(y, h, mode="constant", constant_values=np.nan)
+    win = np.lib.stride_tricks.sliding_window_view(pad, w)
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            out = np.nanmedian(win, axis=1)
+    return out
+
+
+def noise_sigma(y: np.ndarray) -> float:
+    """Noise of a slowly varying series from its second differences
+    (1.4826 MAD / sqrt(6)); steps affect only a few differences."""
+    y = np.asarray(y, dtype=float)
+    y = y[np.isfinite(y)]
+    if y.size < 5:
+        return 0.0
+    d2 = y[2:] - 2 * y[1:-1] + y[:-2]
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
