@@ -44,7 +44,7 @@ def synth(
     fps: Annotated[float, typer.Option("--fps")] = 30.0,
     duration: Annotated[Optional[float], typer.Option("--duration", help="Video length, s (default: transition + 15 s, or open end + 2 s).")] = None,
     t0: Annotated[float, typer.Option("--t0", help="Video time of the first grains on the floor, s.")] = 1.0,
-    codec: Annotated[Codec, typer.Option("--codec")] = Codec.mjpeg,
+    codec: Annotated[Codec, typer.Option("--codec")] = Codec.mpeg4,
     polarity: Annotated[Polarity, typer.Option("--polarity", help="bright sand on dark, or dark sand on bright.")] = Polarity.bright,
     noise: Annotated[float, typer.Option("--noise", help="Sensor noise std, grey levels.")] = 4.0,
     light_drift: Annotated[float, typer.Option("--light-drift", help="Relative brightness drift per minute.")] = 0.0,
