@@ -3,7 +3,14 @@
 Decide, then act: `plan_ingest` reads and checks everything (metadata schema,
 rig log, a full demux of the video, sha256) without touching the archive;
 `ingest` commits only a plan that passed. A video already in the archive (same
-sha256) is reported and nothing is written.
+sha256) is reported and nothing is written; that check needs only the
+metadata and the sha256, not the full demux, so re-scanning a folder of runs
+that are already archived (the nightly batch ingest) stays cheap.
+
+The commit happens under the archive's lock (local) or with a retry on
+conflicts (object stores), and the duplicate checks (sha256, run id) are made
+again on the tip of main inside it: two ingests of the same video at once
+store it once.
 """
 
 from __future__ import annotations
@@ -16,8 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from .archive import layout
+from .archive.location import parse_location
 from .archive.repo import Archive
-from .errors import InputError
+from .errors import InputError, NotFoundError
 from .inputs import metadata as md
 from .inputs import video as vid
 from .inputs.riglog import RigLog, load_rig_log
@@ -51,9 +59,10 @@ class IngestResult:
                 "fps": self.fps, "snapshot": self.snapshot, "warnings": self.warnings}
 
 
-def plan_ingest(video_path: str | Path, meta_path: str | Path, rig_log_path: str | Path | None = None) -> IngestPlan:
+def plan_ingest(video_path: str | Path, meta_path: str | Path, rig_log_path: str | Path | None = None, *,
+                sha256: str | None = None, meta: dict | None = None) -> IngestPlan:
     """Read and check every input; raise an InputError naming the first problem."""
-    meta = md.load_metadata(meta_path)
+    meta = md.load_metadata(meta_path) if meta is None else meta
     vpath = Path(video_path)
     info = vid.probe(vpath, meta.get("camera", {}).get("fps"))
     md.check_against_video(meta, info.width, info.height)
@@ -64,7 +73,7 @@ def plan_ingest(video_path: str | Path, meta_path: str | Path, rig_log_path: str
         rig_name = Path(rig_log_path).name
     elif meta["feed"]["mode"] == "fixed":
         warnings.append("fixed-h run without a rig log: h will be taken as the nominal feed.h_cm")
-    sha = vid.sha256_of(vpath)
+    sha = sha256 or vid.sha256_of(vpath)
     run_id = md.derive_run_id(meta, vpath.name, sha)
     return IngestPlan(vpath, meta, info, sha, run_id, rig, rig_bytes, rig_name, warnings)
 
@@ -96,18 +105,56 @@ def _raw_writer(plan: IngestPlan):
     return write
 
 
+def _nominal_warnings(meta: dict, rig_log_path) -> list[str]:
+    if rig_log_path is None and meta["feed"]["mode"] == "fixed":
+        return ["fixed-h run without a rig log: h will be taken as the nominal feed.h_cm"]
+    return []
+
+
+def _existing(arch: Archive, sha: str, warnings: list[str]) -> IngestResult | None:
+    root = arch.read().root
+    rid = layout.sha_index(root).get(sha)
+    if rid is None or not layout.has_run(root, rid):
+        return None
+    v = dict(layout.run_group(root, rid).attrs.get("video", {}))
+    return IngestResult(rid, "exists", sha, int(v.get("n_frames", 0)), float(v.get("fps", 0.0)), None, warnings)
+
+
+def _open_existing(archive) -> Archive | None:
+    loc = parse_location(archive)
+    if loc.local is not None and not loc.exists():
+        return None
+    try:
+        return Archive.open(loc)
+    except NotFoundError:
+        return None
+
+
 def ingest(archive: str | Path | None, video_path: str | Path, meta_path: str | Path,
            rig_log_path: str | Path | None = None) -> IngestResult:
     """Validate, then store the run's raw inputs, frame index and parsed rig log in one commit."""
-    plan = plan_ingest(video_path, meta_path, rig_log_path)
+    meta = md.load_metadata(meta_path)
+    vpath = Path(video_path)
+    sha = None
+    arch = _open_existing(archive)
+    if arch is not None and (vpath.is_dir() or (vpath.is_file() and vpath.stat().st_size > 0)):
+        try:
+            sha = vid.sha256_of(vpath)
+        except (OSError, InputError):
+            sha = None  # let the full check name the problem
+        if sha is not None:
+            found = _existing(arch, sha, _nominal_warnings(meta, rig_log_path))
+            if found is not None:
+                return found
+    plan = plan_ingest(vpath, meta_path, rig_log_path, sha256=sha, meta=meta)
     arch = Archive.open(archive, create=True)
     return commit_plan(arch, plan)
 
 
 def commit_plan(arch: Archive, plan: IngestPlan) -> IngestResult:
     info = plan.info
-    with arch.transaction(f"ingest {plan.run_id}", command="ingest", run_id=plan.run_id,
-                          input_sha256=plan.sha256) as root:
+
+    def body(root) -> IngestResult:
         existing = layout.sha_index(root).get(plan.sha256)
         if existing is not None:
             return IngestResult(existing, "exists", plan.sha256, info.n_frames, info.fps, None, plan.warnings)
@@ -123,4 +170,10 @@ def commit_plan(arch: Archive, plan: IngestPlan) -> IngestResult:
         layout.write_run_inputs(root, plan.run_id, meta=plan.meta, ingest=ingest_attrs, video=info.to_attrs(),
                                 t_video_s=info.t_video_s, pts=info.pts, keyframe=info.keyframe,
                                 raw_writer=_raw_writer(plan), rig=plan.rig, rig_bytes=plan.rig_bytes)
-    return IngestResult(plan.run_id, "ingested", plan.sha256, info.n_frames, info.fps, arch.last_commit, plan.warnings)
+        return IngestResult(plan.run_id, "ingested", plan.sha256, info.n_frames, info.fps, None, plan.warnings)
+
+    res = arch.write(f"ingest {plan.run_id}", body, command="ingest", run_id=plan.run_id, input_sha256=plan.sha256,
+                     video_name=plan.video_path.name)
+    if res.status == "ingested":
+        res.snapshot = arch.last_commit
+    return res

@@ -1,7 +1,10 @@
 """Scheduled reprocessing helpers: one reprocess at a time per archive.
 
 Overlapping cron runs must not double the work: the second finds the
-`reprocess.lock` taken and exits 0 saying so (it does not wait).
+`reprocess.lock` taken and exits 0 saying so (it does not wait). The lock is
+an flock (dropped when its holder dies). For an s3:// archive it is a file
+in the local cache, so it keeps apart reprocess runs of one machine only;
+their commits are safe anyway (see pipeline.process.commit_products).
 """
 
 from __future__ import annotations

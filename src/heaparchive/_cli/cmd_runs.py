@@ -21,32 +21,29 @@ def ingest(
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Validate a run's inputs and store them (bit-exact, sha256) in the archive as one commit."""
-    from ..errors import HeapArchiveError
     from ..ingest import ingest as do_ingest
 
     if meta is None:
+        if not video.exists():
+            fail(f"ingest: {video} not found")
         if not video.is_dir():
             fail("ingest: --meta META.json is required for a single video (or give a folder of runs)", 2)
-        from ..batch import find_runs
+        from ..batch import ingest_folder
 
-        reports, failed = [], 0
-        for c in find_runs(video):
-            try:
-                if c.video is None:
-                    raise HeapArchiveError(f"no video found for {c.meta.name}")
-                r = do_ingest(archive, c.video, c.meta, c.rig_log).to_dict()
-            except HeapArchiveError as e:
-                r = {"stem": c.stem, "status": "failed", "error": str(e)}
-                failed += 1
-            reports.append(r)
+        def report(r: dict) -> None:
             if not json_out:
-                line = f"{r.get('run_id', c.stem)}: {r['status']}" + (f" ({r['error']})" if r.get("error") else "")
+                line = f"{r.get('run_id') or r['stem']}: {r['status']}" + (f" ({r['error']})" if r.get("error") else "")
                 typer.echo(line, err=r["status"] == "failed")
+
+        res = ingest_folder(archive, video, on_run=report)
         if json_out:
-            emit_json({"runs": reports, "failed": failed})
-        if not reports and not json_out:
-            typer.echo(f"no runs found in {video}", err=True)
-        raise typer.Exit(1 if failed else 0)
+            emit_json(res)
+        elif not res["runs"]:
+            typer.echo(f"no runs found in {video} (expected <stem>.json beside a video <stem>.mp4/.avi/...)", err=True)
+        else:
+            c = res["counts"]
+            typer.echo(f"{c['ingested']} ingested, {c['exists']} already in the archive, {c['failed']} failed")
+        raise typer.Exit(1 if res["failed"] else 0)
     res = do_ingest(archive, video, meta, rig_log)
     if json_out:
         emit_json(res.to_dict())
@@ -181,9 +178,9 @@ def reprocess(
         fail("reprocess: --stale-only and --force contradict each other", 2)
     spec = load_spec(pipeline)
     arch = Archive.open(archive)
-    plans = plan(arch, None, spec, force=force)
-    todo = [p for p in plans if p.analysis]
     if dry_run:
+        plans = plan(arch, None, spec, force=force)
+        todo = [p for p in plans if p.analysis]
         if json_out:
             emit_json({"dry_run": True, "pipeline": spec.name, "pipeline_sha256": spec.sha256,
                        "plan": [{"run_id": p.run_id, "action": p.action} for p in plans]})
@@ -197,10 +194,16 @@ def reprocess(
             msg = "another heaparchive reprocess is running on this archive; nothing done"
             emit_json({"runs": [], "failed": [], "skipped": msg}) if json_out else typer.echo(msg)
             return
+        plans = plan(arch, None, spec, force=force)  # planned under the lock: a reprocess before us may have done some
+        todo = [p for p in plans if p.analysis]
         if not todo:
             msg = f"all {len(plans)} runs are current with pipeline {spec.name}; no commit made"
             emit_json({"runs": [], "failed": [], "message": msg}) if json_out else typer.echo(msg)
             return
         reports = do_process(arch.location, [p.run_id for p in todo], spec, workers=workers, scheduler=scheduler,
                              force=force, progress_factory=default_progress(not json_out and sys.stderr.isatty()))
-    raise typer.Exit(_print_reports(reports, json_out))
+    code = _print_reports(reports, json_out, {"pipeline": spec.name, "pipeline_sha256": spec.sha256})
+    if not json_out:
+        n = {k: sum(r.status == k for r in reports) for k in ("processed", "current", "failed")}
+        typer.echo(f"{n['processed']} processed, {len(plans) - len(todo) + n['current']} current, {n['failed']} failed")
+    raise typer.Exit(code)

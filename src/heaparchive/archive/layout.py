@@ -15,6 +15,8 @@
             series/         contract series on t (s since t0): t, area, X, theta, apex, h
 Every product array carries `units` and `long_name` and zarr dimension_names,
 so `xarray.open_zarr(store, group=...)` opens each product group as a Dataset.
+The full description (files beside the repository, provenance, commits, how
+writes stay whole): docs/archive-layout.md.
 """
 
 from __future__ import annotations

@@ -1,9 +1,12 @@
 """The archive: an icechunk repository of Zarr v3 groups, one commit per action.
 
 This is the only module that imports icechunk. Writers go through
-`Archive.transaction`, which takes the commit lock, opens a session on the tip
-of `main`, hands the caller the root group, and commits only if the caller
-returned normally: an exception (or a kill) leaves the archive as it was.
+`Archive.write` (or the `Archive.transaction` block it is built on), which
+takes the commit lock, opens a session on the tip of `main`, hands the caller
+the root group, and commits only if the caller returned normally: an
+exception (or a kill) leaves the archive as it was. On object stores, where
+there is no lock, `write` runs the caller again on the new tip when its
+commit conflicts with a concurrent one. See docs/archive-layout.md.
 """
 
 from __future__ import annotations
@@ -11,10 +14,13 @@ from __future__ import annotations
 import datetime as dt
 import getpass
 import os
+import random
+import shutil
 import socket
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator, TypeVar
 
 import zarr
 
@@ -25,12 +31,50 @@ from .location import Location, check_creatable, parse_location
 
 BRANCH = "main"
 LAYOUT_VERSION = 1
+T = TypeVar("T")
+
+
+def _lock_timeout() -> float:
+    """How long a writer waits for the commit lock ($HEAPARCHIVE_LOCK_TIMEOUT seconds, default 600)."""
+    raw = os.environ.get("HEAPARCHIVE_LOCK_TIMEOUT", "")
+    try:
+        return float(raw) if raw else 600.0
+    except ValueError:
+        raise ArchiveError(f"HEAPARCHIVE_LOCK_TIMEOUT: expected a number of seconds. Got {raw!r} instead.") from None
+
+
+def _empty_root() -> zarr.Group:
+    """The root of an archive that has no commit beyond the repository's first one."""
+    root = zarr.open_group(zarr.storage.MemoryStore(), mode="w")
+    root.require_group("runs")
+    return root
+
+
+_SETTLE = {"registered": False}
+
+
+def _let_icechunk_threads_settle() -> None:
+    """At exit, give icechunk's tokio threads a moment to finish their last call into Python.
+
+    A worker thread that completes a store call wakes zarr's event loop with
+    `call_soon_threadsafe`, which releases the GIL inside `socket.send`; if the
+    main thread meanwhile returns and the interpreter starts finalising, the
+    worker cannot take the GIL back and the process dies with SIGABRT (exit
+    134) after all its work is done — about one CLI run in ten here. Sleeping
+    briefly in an atexit handler (which runs before finalisation, and before
+    zarr's own loop cleanup, atexit being last-in first-out) lets it finish."""
+    time.sleep(0.05)
 
 
 def _icechunk():
     import icechunk
 
     icechunk.set_logs_filter(os.environ.get("HEAPARCHIVE_ICECHUNK_LOG", "error"))
+    if not _SETTLE["registered"]:
+        import atexit
+
+        atexit.register(_let_icechunk_threads_settle)
+        _SETTLE["registered"] = True
     return icechunk
 
 
@@ -66,6 +110,11 @@ class Archive:
     # ---- opening -------------------------------------------------------------
     @classmethod
     def open(cls, where: str | os.PathLike | Location | None = None, *, create: bool = False) -> "Archive":
+        """Open the archive at `where`; with create=True make it (and its layout) when missing.
+
+        A creation killed half-way (a repository folder without refs: nothing was
+        ever committed) is cleared and done again; a repository whose first
+        heaparchive commit never happened gets it now."""
         loc = where if isinstance(where, Location) else parse_location(where)
         ic = _icechunk()
         if loc.local is not None and not loc.exists():
@@ -73,38 +122,77 @@ class Archive:
                 raise NotFoundError(f"no archive at {loc.local} (ingest a run to create one, or pass --archive)")
             check_creatable(loc)
             loc.local.mkdir(exist_ok=True)
-            with _lock.exclusive(loc.lock_path, what=str(loc.local)):
+            with _lock.exclusive(loc.lock_path, _lock_timeout(), what=str(loc.local)):
                 if not loc.exists():
-                    loc.local.mkdir(exist_ok=True)
-                    repo = ic.Repository.create(loc.storage())
+                    if loc.repo_path.exists():
+                        _clear_interrupted_creation(loc.repo_path)
+                    try:
+                        repo = ic.Repository.create(loc.storage())
+                    except Exception as e:
+                        raise ArchiveError(f"archive: cannot create {loc.url}: {_first_line(e)}") from None
                     arch = cls(loc, repo)
-                    arch._init_layout()
+                    arch._init_layout_locked()
                     return arch
         try:
-            repo = ic.Repository.open_or_create(loc.storage()) if (create and loc.local is None) else \
-                ic.Repository.open(loc.storage())
+            storage = loc.storage()
+            if loc.local is None and not create and not ic.Repository.exists(storage):
+                raise NotFoundError(f"no archive at {loc.url} (ingest a run to create one, or check the bucket, "
+                                    "prefix and AWS_* settings)")
+            repo = cls._open_or_create_remote(ic, storage) if (create and loc.local is None) else \
+                ic.Repository.open(storage)
+        except NotFoundError:
+            raise
         except Exception as e:  # icechunk raises its own error types
-            raise ArchiveError(f"archive: cannot open {loc.url}: {str(e).splitlines()[0][:200]}") from None
+            hint = "" if loc.local is not None else \
+                " (check that the bucket exists, the AWS_* credentials and AWS_ENDPOINT_URL)"
+            raise ArchiveError(f"archive: cannot open {loc.url}: {_first_line(e)}{hint}") from None
         arch = cls(loc, repo)
-        if create and loc.local is None:
+        if create:
             arch._init_layout_if_missing()
         return arch
 
-    def _init_layout(self) -> None:
+    @staticmethod
+    def _open_or_create_remote(ic, storage, attempts: int = 5):
+        """Two writers creating the same object-store archive at once: one creates, the other opens."""
+        for attempt in range(attempts):
+            try:
+                return ic.Repository.open_or_create(storage)
+            except Exception:
+                if attempt == attempts - 1:
+                    raise
+                time.sleep(random.uniform(0.05, 0.2))
+                if ic.Repository.exists(storage):
+                    try:
+                        return ic.Repository.open(storage)
+                    except Exception:
+                        continue
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    @staticmethod
+    def _layout_attrs() -> dict:
+        return {"heaparchive": {"layout_version": LAYOUT_VERSION, "created_by": __version__}, "sha256_index": {}}
+
+    def _init_layout_locked(self) -> None:
+        """First heaparchive commit of a new local repository (the caller holds the lock)."""
         session = self._repo.writable_session(BRANCH)
         root = zarr.open_group(session.store, mode="a")
-        root.attrs.update({"heaparchive": {"layout_version": LAYOUT_VERSION, "created_by": __version__},
-                           "sha256_index": {}})
+        root.attrs.update(self._layout_attrs())
         root.require_group("runs")
         session.commit("Create heaparchive archive", metadata=self._commit_meta("init"))
 
+    def has_layout(self) -> bool:
+        return "heaparchive" in self.read().root.attrs
+
     def _init_layout_if_missing(self) -> None:
-        view = self.read()
-        if "heaparchive" not in view.root.attrs:
-            with self.transaction("Create heaparchive archive", command="init") as root:
-                root.attrs.update({"heaparchive": {"layout_version": LAYOUT_VERSION, "created_by": __version__},
-                                   "sha256_index": {}})
+        if self.has_layout():
+            return
+
+        def init(root: zarr.Group) -> None:
+            if "heaparchive" not in root.attrs:
+                root.attrs.update(self._layout_attrs())
                 root.require_group("runs")
+
+        self.write("Create heaparchive archive", init, command="init")
 
     # ---- reading -------------------------------------------------------------
     def resolve(self, ref: str | None = None) -> tuple[str, dict]:
@@ -124,7 +212,11 @@ class Archive:
     def read(self, ref: str | None = None) -> View:
         sid, kw = self.resolve(ref)
         session = self._repo.readonly_session(**kw)
-        return View(zarr.open_group(session.store, mode="r"), sid, ref or BRANCH)
+        try:
+            root = zarr.open_group(session.store, mode="r")
+        except zarr.errors.GroupNotFoundError:  # a repository with no heaparchive commit yet
+            root = _empty_root()
+        return View(root, sid, ref or BRANCH)
 
     def head(self) -> str:
         return self._repo.lookup_branch(BRANCH)
@@ -138,6 +230,16 @@ class Archive:
             if limit and len(out) >= limit:
                 break
         return out
+
+    def diff(self, old: str, new: str | None = None) -> dict[str, set[str]]:
+        """Paths changed between two versions (REFs): new/updated/deleted groups and arrays, chunks."""
+        a, _ = self.resolve(old)
+        b, _ = self.resolve(new)
+        d = self._repo.diff(from_snapshot_id=a, to_snapshot_id=b)
+        return {"new_groups": set(d.new_groups), "new_arrays": set(d.new_arrays),
+                "updated_groups": set(d.updated_groups), "updated_arrays": set(d.updated_arrays),
+                "deleted_groups": set(d.deleted_groups), "deleted_arrays": set(d.deleted_arrays),
+                "updated_chunks": set(d.updated_chunks)}
 
     def tags(self) -> dict[str, str]:
         return {t: self._repo.lookup_tag(t) for t in sorted(self._repo.list_tags())}
@@ -164,43 +266,110 @@ class Archive:
         meta.update({k: v for k, v in extra.items() if v is not None})
         return meta
 
+    def _commit(self, session, message: str, meta: dict) -> str:
+        ic = _icechunk()
+        if self.location.local is None:
+            return session.commit(message, metadata=meta, rebase_with=ic.BasicConflictSolver())
+        return session.commit(message, metadata=meta)
+
     @contextmanager
-    def transaction(self, message: str, *, command: str, lock_timeout_s: float = 600.0,
+    def transaction(self, message: str, *, command: str, lock_timeout_s: float | None = None,
                     **metadata: Any) -> Iterator[zarr.Group]:
         """Write on the tip of main and commit once, under the cross-process lock.
 
         The caller writes into the yielded root group. Nothing is committed if it
         raises or if it changed nothing; the commit's snapshot id is then in
-        `self.last_commit` (None when nothing was written)."""
+        `self.last_commit` (None when nothing was written). On object storage a
+        conflicting concurrent commit raises ArchiveError: use `write` there,
+        which runs the body again on the new tip."""
         self.last_commit: str | None = None
         ic = _icechunk()
-        with _lock.exclusive(self.location.lock_path, lock_timeout_s, what=str(self.location.url)):
+        timeout = _lock_timeout() if lock_timeout_s is None else lock_timeout_s
+        with _lock.exclusive(self.location.lock_path, timeout, what=str(self.location.url)):
             session = self._repo.writable_session(BRANCH)
             root = zarr.open_group(session.store, mode="a")
             yield root
             if not session.has_uncommitted_changes:
                 return
-            meta = self._commit_meta(command, **metadata)
             try:
-                if self.location.local is None:
-                    self.last_commit = session.commit(message, metadata=meta, rebase_with=ic.BasicConflictSolver())
-                else:
-                    self.last_commit = session.commit(message, metadata=meta)
-            except ic.ConflictError as e:
-                raise ArchiveError(f"commit conflict on {self.location.url}: {e}") from None
+                self.last_commit = self._commit(session, message, self._commit_meta(command, **metadata))
+            except (ic.ConflictError, ic.RebaseFailedError) as e:
+                raise ArchiveError(f"commit conflict on {self.location.url}: {_first_line(e)}") from None
+
+    def write(self, message: str, body: Callable[[zarr.Group], T], *, command: str, attempts: int = 8,
+              **metadata: Any) -> T:
+        """Run `body(root)` on the tip of main and commit what it wrote; return what it returned.
+
+        Local archives: once, under the cross-process lock. Object stores: a
+        concurrent commit that cannot be rebased (e.g. both touched the root
+        attributes) makes us run `body` again on the new tip, up to `attempts`
+        times, so `body` must decide from what it finds (it is given the tip)."""
+        ic = _icechunk()
+        for attempt in range(attempts):
+            try:
+                with self.transaction(message, command=command, **metadata) as root:
+                    out = body(root)
+                return out
+            except ArchiveError as e:
+                if self.location.local is not None or "commit conflict" not in str(e) or attempt == attempts - 1:
+                    raise
+                time.sleep(random.uniform(0.05, 0.3) * (attempt + 1))
+        raise AssertionError("unreachable")  # pragma: no cover
 
     # ---- maintenance -----------------------------------------------------------
+    def _reachable(self) -> dict[str, Version]:
+        """Every snapshot reachable from a branch or a tag."""
+        out: dict[str, Version] = {}
+        tips = [self._repo.lookup_branch(b) for b in self._repo.list_branches()] + list(self.tags().values())
+        for tip in tips:
+            for info in self._repo.ancestry(snapshot_id=tip):
+                if info.id in out:
+                    break
+                out[info.id] = Version(info.id, info.message, info.written_at.astimezone(dt.timezone.utc).isoformat(),
+                                       dict(info.metadata or {}))
+        return out
+
     def expire_and_gc(self, older_than: dt.datetime, *, dry_run: bool) -> dict:
-        """Expire snapshots older than `older_than` that no tag or branch needs, then GC."""
-        tagged = set(self.tags().values())
-        with _lock.exclusive(self.location.lock_path, what=str(self.location.url)):
+        """Expire snapshots older than `older_than` that no tag or branch points at, then GC.
+
+        Tagged snapshots and branch tips stay readable with all their data; the
+        history of main keeps its tip and the repository's first snapshot. Runs
+        under the commit lock, so no writer's uncommitted chunks can be collected."""
+        with _lock.exclusive(self.location.lock_path, _lock_timeout(), what=str(self.location.url)):
+            before = self._reachable()
+            keep = set(self.tags().values()) | {self._repo.lookup_branch(b) for b in self._repo.list_branches()}
+            roots = {v.id for v in before.values() if not v.metadata and v.message == "Repository initialized"}
             if dry_run:
-                candidates = [v.id for v in self.history() if dt.datetime.fromisoformat(v.time) < older_than
-                              and v.id not in tagged]
+                candidates = sorted(i for i, v in before.items() if dt.datetime.fromisoformat(v.time) < older_than
+                                    and i not in keep and i not in roots)
                 summary = self._repo.garbage_collect(older_than, dry_run=True)
-                return {"dry_run": True, "expire_candidates": candidates,
-                        "chunks_deleted": summary.chunks_deleted, "bytes_deleted": summary.bytes_deleted}
-            expired = self._repo.expire_snapshots(older_than)
+                return {"dry_run": True, "expire_candidates": candidates, "kept_tags": self.tags(),
+                        "chunks_deleted": summary.chunks_deleted, "bytes_deleted": summary.bytes_deleted,
+                        "note": "chunk and byte counts are for data unreferenced now, before expiring"}
+            self._repo.expire_snapshots(older_than)
             summary = self._repo.garbage_collect(older_than)
-        return {"dry_run": False, "expired": sorted(expired), "chunks_deleted": summary.chunks_deleted,
-                "bytes_deleted": summary.bytes_deleted}
+            after = self._reachable()
+        return {"dry_run": False, "expired": sorted(set(before) - set(after)), "kept_tags": self.tags(),
+                "chunks_deleted": summary.chunks_deleted, "bytes_deleted": summary.bytes_deleted}
+
+
+def _clear_interrupted_creation(repo_path) -> None:
+    """Remove what a killed `Repository.create` left (no refs yet, at most the initial snapshot).
+
+    Anything more (chunks, several snapshots) without refs is a damaged
+    archive, not an unfinished one: refuse to touch it."""
+    files = [p for p in repo_path.rglob("*") if p.is_file()]
+    unfinished = all(p.parent.name == "snapshots" and p.parent.parent == repo_path for p in files) and len(files) <= 1
+    if not unfinished:
+        raise ArchiveError(f"archive: {repo_path} holds data but no refs (damaged, or not an icechunk repository); "
+                           "not touching it — restore it from a backup or move it away")
+    shutil.rmtree(repo_path)
+
+
+def _first_line(e: BaseException) -> str:
+    text = str(e).strip()
+    for line in text.splitlines():
+        line = line.strip(" |x`-")
+        if line:
+            return line[:200]
+    return type(e).__name__

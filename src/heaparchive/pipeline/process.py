@@ -4,6 +4,14 @@ For each run: compute the provenance keys, compare with the stored ones, and
 run only the stale stages (measure = the decode pass; analysis = transition,
 series, summary). Computation happens outside the archive lock; the products
 of one run are written in one commit under it, on the tip of main.
+
+Other writers may commit between our plan and our commit (another `process`
+of the same run, with the same or another pipeline). So a reused measure
+group is checked against its key when it is read, and at commit time the
+stored keys on the tip decide: products another writer already made current
+are not written again, and a measure group that changed meanwhile is replaced
+by the one our series were computed from, so products and provenance always
+agree.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ class RunPlan:
     analysis: bool
     m_key: str
     a_key: str
+    forced: bool = False
 
     @property
     def action(self) -> str:
@@ -73,7 +82,7 @@ def plan_run(root, run_id: str, spec: PipelineSpec, *, force: bool = False) -> R
     a_key = prov.analysis_key(spec, m_key, meta, ingest.get("rig_log_sha256"))
     stored = dict(g["products"].attrs).get("provenance") if "products" in g else None
     m_stale, a_stale = (True, True) if force else prov.stale_stages(stored, m_key, a_key)
-    return RunPlan(run_id, m_stale, a_stale, m_key, a_key)
+    return RunPlan(run_id, m_stale, a_stale, m_key, a_key, forced=force)
 
 
 def plan(arch: Archive, run_ids: list[str] | None, spec: PipelineSpec, *, force: bool = False) -> list[RunPlan]:
@@ -83,6 +92,12 @@ def plan(arch: Archive, run_ids: list[str] | None, spec: PipelineSpec, *, force:
         if not layout.has_run(root, rid):
             raise NotFoundError(f"no run {rid!r} in the archive")
     return [plan_run(root, rid, spec, force=force) for rid in ids]
+
+
+def _stored_keys(g) -> tuple[str | None, str | None]:
+    prov_d = dict(g["products"].attrs).get("provenance") if "products" in g else None
+    steps = (prov_d or {}).get("steps", {})
+    return steps.get("measure", {}).get("key"), steps.get("analysis", {}).get("key")
 
 
 def _read_measure(g) -> dict:
@@ -97,6 +112,8 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
     g = layout.run_group(view.root, run_id)
     meta = dict(g.attrs["metadata"])
     timings: dict = {}
+    if not rp.measure and (_stored_keys(g)[0] != rp.m_key or "products/measure" not in g):
+        rp.measure = True  # the stored measure changed since the plan: decode again
     if rp.measure:
         info = video_info(g)
         t = time.perf_counter()
@@ -153,15 +170,24 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
 
 def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, measure: dict, series: dict,
                     summary: dict, input_snapshot: str) -> str | None:
-    with arch.transaction(f"process {run_id} with pipeline {spec.name}", command="process", run_id=run_id,
-                          pipeline=spec.name, pipeline_sha256=spec.sha256) as root:
+    """Write one run's products in one commit; None when the tip already has them (another writer)."""
+
+    def body(root) -> bool:
         g = layout.run_group(root, run_id)
+        m_tip, a_tip = _stored_keys(g)
+        if not rp.forced and (m_tip, a_tip) == (rp.m_key, rp.a_key):
+            return False
+        write_measure = rp.measure or m_tip != rp.m_key or "products/measure" not in g
         sha = g.attrs["ingest"]["video_sha256"]
         p = prov.build(spec, input_sha256=sha, m_key=rp.m_key, a_key=rp.a_key, input_snapshot=input_snapshot,
-                       measure_reused=not rp.measure)
-        layout.write_products(g, measure=kernels.measure_vars(measure) if rp.measure else None,
+                       measure_reused=not write_measure)
+        layout.write_products(g, measure=kernels.measure_vars(measure) if write_measure else None,
                               series=kernels.series_vars(series), summary=summary, provenance=p, coords={})
-    return arch.last_commit
+        return True
+
+    wrote = arch.write(f"process {run_id} with pipeline {spec.name}", body, command="process", run_id=run_id,
+                       pipeline=spec.name, pipeline_sha256=spec.sha256, action=rp.action)
+    return arch.last_commit if wrote else None
 
 
 def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: int = 1, scheduler: str | None = None,
@@ -182,10 +208,14 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
             measure, series, summary, timings = compute_run(arch, rp.run_id, spec, rp, workers=workers,
                                                             scheduler=scheduler, progress=progress)
             sid = commit_products(arch, rp.run_id, spec, rp, measure, series, summary, snap)
+            if sid is None:  # another writer committed the same products meanwhile
+                reports.append(RunReport(rp.run_id, "current", "current", summary, None, None,
+                                         time.perf_counter() - t0, timings.get("frames_decoded", 0), timings))
+                continue
             reports.append(RunReport(rp.run_id, "processed", rp.action, summary, sid, None,
                                      time.perf_counter() - t0, timings.get("frames_decoded", 0), timings))
-        except Exception as e:  # a failed run is named and the others go on
-            if not keep_going or not isinstance(e, (HeapArchiveError, ArithmeticError, ValueError, OSError, RuntimeError)):
+        except Exception as e:  # a failed run is named and the others go on (KeyboardInterrupt is not caught)
+            if not keep_going:
                 raise
             msg = str(e) if isinstance(e, HeapArchiveError) else f"{type(e).__name__}: {e}"
             reports.append(RunReport(rp.run_id, "failed", rp.action, None, None, msg, time.perf_counter() - t0))

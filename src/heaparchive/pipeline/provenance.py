@@ -9,7 +9,11 @@ A changed transition threshold changes only the analysis key, so the video is
 not decoded again; a new video or a new segmentation changes both.
 
 Parameters are hashed by value: a float parameter written as `1` or `1.0` in
-a spec is the same parameter and gives the same key.
+a spec is the same parameter and gives the same key. `decode.chunk_frames`
+(frames per Dask task) is left out: it decides how the work is split, not
+what comes out (chunks are decoded with exact seeks and put back in frame
+order, so the products are bit-identical for any chunking, worker count or
+scheduler; tests/pipeline/test_reprocess_scheduler.py checks it).
 """
 
 from __future__ import annotations
@@ -53,8 +57,13 @@ def _transition_params(spec: PipelineSpec) -> dict:
     return _by_type(TransitionParams, spec.transition)
 
 
+#: decode parameters that change how the work is split, not its result
+EXECUTION_ONLY = ("chunk_frames",)
+
+
 def _decode_params(spec: PipelineSpec) -> dict:
-    return _by_type(type(spec.decode), asdict(spec.decode))
+    d = _by_type(type(spec.decode), asdict(spec.decode))
+    return {k: v for k, v in d.items() if k not in EXECUTION_ONLY}
 
 
 def measure_key(spec: PipelineSpec, input_sha256: str, meta: dict) -> str:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..archive import layout
-from ..archive.location import Location, scratch
+from ..archive.location import Location, clean_stale_scratch, scratch
 from ..errors import ArchiveError
 
 
@@ -48,6 +48,8 @@ def local_video(loc: Location, run_group) -> Path:
     expected = _expected_size(raw, kind)
     names = None if kind == "file" else list(raw["frames"].attrs["names"])
     final = loc.cache_dir / sha / name
+    if loc.cache_dir.is_dir():
+        clean_stale_scratch(loc.cache_dir)  # leftovers of killed runs: one listing, cheap
     if _cached_ok(final, kind, expected, None if names is None else len(names)):
         return final
     with scratch(loc) as tmp:
