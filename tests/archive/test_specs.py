@@ -91,8 +91,6 @@ def test_step_keys_treat_int_and_float_alike():
     assert prov.analysis_key(a, ma, {}, None) == prov.analysis_key(b, mb, {}, None)
 
 
-@pytest.mark.xfail(strict=True, reason="spec.py hashes `1` and `1.0` for a float parameter differently "
-                                       "(the provenance step keys do not); fix in PipelineSpec.to_dict")
 def test_pipeline_sha256_treats_int_and_float_alike():
     a = parse_spec({"name": "x", "transition": {"min_fit_s": 1.0}})
     b = parse_spec({"name": "x", "transition": {"min_fit_s": 1}})

@@ -82,12 +82,19 @@ class PipelineSpec:
         return TransitionParams.from_dict(self.transition)
 
 
+def _floats(cls, d: dict) -> dict:
+    """Spell whole numbers given for float fields as floats: `1` and `1.0` are one spec."""
+    ftypes = {f.name: str(f.type) for f in fields(cls)}
+    return {k: (float(v) if ftypes.get(k, "").startswith("float") and isinstance(v, int)
+                and not isinstance(v, bool) else v) for k, v in d.items()}
+
+
 def _sub(cls, d: dict, section: str):
     names = {f.name for f in fields(cls)}
     unknown = sorted(set(d) - names)
     if unknown:
         raise SpecError(f"pipeline: [{section}] has unknown key(s) {', '.join(unknown)}")
-    return cls(**d)
+    return cls(**_floats(cls, d))
 
 
 def _normalise_params(section: str, d: dict) -> dict:
@@ -96,7 +103,7 @@ def _normalise_params(section: str, d: dict) -> dict:
             from ..measure import MeasureParams as P
         else:
             from ..analysis.transition import TransitionParams as P
-        return P.from_dict(d).to_dict()
+        return _floats(P, P.from_dict(d).to_dict())
     except SpecError:
         raise
     except (TypeError, ValueError, KeyError) as e:
