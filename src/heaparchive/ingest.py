@@ -67,7 +67,7 @@ def plan_ingest(video_path: str | Path, meta_path: str | Path, rig_log_path: str
     info = vid.probe(vpath, meta.get("camera", {}).get("fps"))
     md.check_against_video(meta, info.width, info.height)
     rig = rig_bytes = rig_name = None
-    warnings: list[str] = []
+    warnings: list[str] = list(info.notes)
     if rig_log_path is not None:
         rig, rig_bytes = load_rig_log(rig_log_path)
         rig_name = Path(rig_log_path).name

@@ -38,6 +38,7 @@ class VideoInfo:
     t_video_s: np.ndarray
     pts: np.ndarray  # int64 presentation timestamps (file) or frame numbers (frames)
     keyframe: np.ndarray  # bool per frame: a seek can start here
+    notes: tuple[str, ...] = ()  # things the user should know (e.g. timestamps overridden)
 
     def to_attrs(self) -> dict:
         return {"kind": self.kind, "n_frames": self.n_frames, "width": self.width, "height": self.height,
@@ -128,9 +129,14 @@ def _probe_file(path: Path, fps: float | None) -> VideoInfo:
     keys_a = np.asarray(keys, dtype=bool)[order]
     keys_a[0] = True
     n = len(pts_a)
+    notes: list[str] = []
     if fps is not None:
         t = np.arange(n) / float(fps)
         fps_used, src = float(fps), "metadata"
+        steps = np.diff(pts_a)
+        if n > 2 and steps.size and np.median(steps) > 0 and steps.max() > 1.5 * np.median(steps):
+            notes.append("the video's timestamps show gaps (dropped frames?) but camera.fps overrides them; "
+                         "leave camera.fps out to use the true frame times")
     else:
         if tb is None or not rate:
             raise VideoError(f"video: {path.name} has no frame rate; give camera.fps in the metadata")
@@ -138,7 +144,7 @@ def _probe_file(path: Path, fps: float | None) -> VideoInfo:
         fps_used, src = float(rate), "container"
         if n > 1 and np.any(np.diff(t) <= 0):
             t = np.arange(n) / fps_used  # broken timestamps: fall back to the nominal rate
-    info = VideoInfo("file", n, int(width), int(height), fps_used, src, codec, t, pts_a, keys_a)
+    info = VideoInfo("file", n, int(width), int(height), fps_used, src, codec, t, pts_a, keys_a, tuple(notes))
     _check_tail_decodes(path, info)
     return info
 

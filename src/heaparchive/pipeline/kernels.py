@@ -158,6 +158,9 @@ def analyse(m: dict, meta: dict, rig, spec) -> tuple[dict, dict]:
               "theta": np.asarray(m["theta"], float)[sel], "apex": apex[sel], "h": h[sel]}
     d = tr.to_dict()
     t_c = d["t_c_s"]
+    if d["regime"] == "intermittent" and (t_c is None or t_c <= 0):
+        raise AnalysisError(f"transition found at t = {t_c} s, not after the first grains landed: the background "
+                            "or lighting model failed for this video (see docs/stress.md)")
     cont_end = t_c if t_c is not None else (d["t_end_s"] if d.get("t_end_s") is not None else np.inf)
     cont = (series["t"] >= 0) & (series["t"] <= cont_end) & np.isfinite(series["h"])
     h_mean = _finite_or_none(np.mean(series["h"][cont])) if np.any(cont) else None
