@@ -1,0 +1,361 @@
+"""Run the benchmark: scenes x settings, each measurement in its own process.
+
+For every scene the runner generates (or reuses) the synthetic run, ingests it
+into a bench archive inside the cache folder, extracts its video once (so the
+timed runs find it in the archive's local cache), then, `repeat` times, for
+each setting: a decode-only pass of the same file, then the setting's
+`compute_run`. Decode-only passes are thereby interleaved with the runs they
+are compared with, which keeps the wall/decode ratio honest on a noisy machine.
+Nothing is committed to the archive by a measurement.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from .. import __version__
+from ..errors import InputError
+from . import suite as S
+
+__all__ = ["run_bench", "errors_against_truth", "measure"]
+
+LogFn = Callable[[str], None]
+TIMEOUT_S = 3600.0
+
+
+def _log_stderr(msg: str) -> None:
+    sys.stderr.write(msg + "\n")
+    sys.stderr.flush()
+
+
+# ------------------------------------------------------------- measurements
+def measure(job: dict, timeout_s: float = TIMEOUT_S) -> dict:
+    """Run one job in `python -m heaparchive.bench.worker` and return its JSON."""
+    cmd = [sys.executable, "-m", "heaparchive.bench.worker", json.dumps(job)]
+    try:
+        cp = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        return {"kind": job["kind"], "error": f"timed out after {timeout_s:g} s"}
+    lines = [ln for ln in cp.stdout.splitlines() if ln.strip()]
+    try:
+        out = json.loads(lines[-1])
+    except (IndexError, json.JSONDecodeError):
+        tail = (cp.stderr or "").strip().splitlines()[-3:]
+        return {"kind": job["kind"], "error": f"worker exited {cp.returncode}: " + " | ".join(tail)}
+    if cp.returncode != 0 and "error" not in out:
+        out["error"] = f"worker exited {cp.returncode}"
+    return out
+
+
+@dataclass
+class _Prepared:
+    cached: S.CachedScene
+    run_id: str
+
+
+def _prepare(scene: S.Scene, cache: Path, archive: Path, log: LogFn) -> _Prepared:
+    from ..archive import layout
+    from ..archive.repo import Archive
+    from ..ingest import ingest
+    from ..pipeline.source import local_video
+
+    cs = S.ensure_scene(scene, cache / "scenes", log)
+    res = ingest(archive, cs.video, cs.meta, cs.rig_log)
+    arch = Archive.open(archive)
+    local_video(arch.location, layout.run_group(arch.read().root, res.run_id))  # warm the extraction cache
+    return _Prepared(cs, res.run_id)
+
+
+# -------------------------------------------------------------------- errors
+def _num(v) -> float | None:
+    if v is None or isinstance(v, bool):
+        return None
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _rel(found, truth) -> float | None:
+    f, t = _num(found), _num(truth)
+    if f is None or t is None or t == 0:
+        return None
+    return abs(f / t - 1.0)
+
+
+def _abs(found, truth) -> float | None:
+    f, t = _num(found), _num(truth)
+    return None if f is None or t is None else abs(f - t)
+
+
+def errors_against_truth(found: dict | None, truth: dict) -> tuple[dict, bool | None]:
+    """Absolute errors of a run summary against the truth summary, and whether
+    the regimes agree. An error is None when it does not apply (no transition
+    in the truth, e.g. a continuous run) or the pipeline gave no value."""
+    keys = ("X_c_rel", "t_c_s", "theta_s_deg", "F_in_rel", "h_cm", "X_c_min_rel")
+    if not found:
+        return {k: None for k in keys}, None
+    err = {
+        "X_c_rel": _rel(found.get("X_c_cm"), truth.get("X_c_cm")),
+        "t_c_s": _abs(found.get("t_c_s"), truth.get("t_c_s")),
+        "theta_s_deg": _abs(found.get("theta_s_deg"), truth.get("theta_s_deg")),
+        "F_in_rel": _rel(found.get("F_in_cm2_s"), truth.get("F_in_cm2_s")),
+        "h_cm": _abs(found.get("h_cm"), truth.get("h_cm")) if truth.get("mode") == "fixed" else None,
+        "X_c_min_rel": _rel(found.get("X_c_min_cm"), truth.get("X_c_min_cm")),
+    }
+    return err, found.get("regime") == truth.get("regime")
+
+
+# ---------------------------------------------------------------- the run
+def _median(xs: list) -> float | None:
+    xs = [x for x in xs if x is not None]
+    return float(statistics.median(xs)) if xs else None
+
+
+def _truth_brief(t: dict) -> dict:
+    return {k: t.get(k) for k in ("mode", "regime", "F_in_cm2_s", "h_cm", "h0_cm", "X_c_cm", "X_c_min_cm", "t_c_s",
+                                  "theta_s_deg", "t0_video_s", "t_open_s")}
+
+
+def _found_brief(s: dict | None) -> dict | None:
+    if not s:
+        return None
+    return {k: _num(s.get(k)) if k not in ("regime",) else s.get(k)
+            for k in ("regime", "F_in_cm2_s", "h_cm", "X_c_cm", "X_c_min_cm", "t_c_s", "theta_s_deg", "t0_video_s")}
+
+
+def _result_row(prep: _Prepared, setting: S.Setting, runs: list[dict], decodes_paired: list[dict],
+                decode_scene_s: float | None, decode_cpu_s: float | None = None) -> dict:
+    cs = prep.cached
+    ok = [r for r in runs if "error" not in r]
+    wall = _median([r.get("wall_s") for r in ok])
+    summary = ok[-1]["summary"] if ok else None
+    err, regime_ok = errors_against_truth(summary, cs.truth)
+    row: dict[str, Any] = {
+        "scene": cs.scene.name, "setting": setting.name, "workers": setting.workers,
+        "frames": cs.n_frames,
+        "frames_decoded": ok[-1]["frames_decoded"] if ok else None,
+        "wall_s": wall, "decode_only_s": decode_scene_s,
+        "decode_only_paired_s": _median([d.get("wall_s") for d in decodes_paired if "error" not in d]),
+        "ratio_to_decode": (wall / decode_scene_s) if wall is not None and decode_scene_s else None,
+        "cpu_s": _median([r.get("cpu_s") for r in ok]),
+        "decode_only_cpu_s": decode_cpu_s,
+        "cpu_ratio_to_decode": None,
+        "peak_rss_mb": _median([r.get("peak_rss_mb") for r in ok]),
+        "rss_base_mb": _median([r.get("rss_base_mb") for r in ok]),
+        "err": {k: err[k] for k in ("X_c_rel", "t_c_s", "theta_s_deg", "F_in_rel")},
+        "err_extra": {k: err[k] for k in ("h_cm", "X_c_min_rel")},
+        "regime": summary.get("regime") if summary else None,
+        "regime_truth": cs.truth.get("regime"),
+        "regime_ok": regime_ok,
+        "width": cs.width, "height": cs.height,
+        "wall_s_runs": [r.get("wall_s") for r in ok],
+        "timings": ok[-1].get("timings") if ok else None,
+        "found": _found_brief(summary),
+        "repeat": len(runs),
+    }
+    if row["cpu_s"] is not None and decode_cpu_s:
+        row["cpu_ratio_to_decode"] = row["cpu_s"] / decode_cpu_s
+    errs = [r["error"] for r in runs if "error" in r]
+    if errs:
+        row["error"] = errs[-1]
+    return row
+
+
+def _run_matrix(preps: list[_Prepared], settings: tuple[S.Setting, ...], specs: dict[str, dict], repeat: int,
+                archive: Path, log: LogFn, label: str) -> list[dict]:
+    total = len(preps) * len(settings) * repeat
+    k = 0
+    rows = []
+    for prep in preps:
+        runs: dict[str, list[dict]] = {s.name: [] for s in settings}
+        dec: dict[str, list[dict]] = {s.name: [] for s in settings}
+        for _ in range(repeat):
+            for s in settings:
+                k += 1
+                d = measure({"kind": "decode", "archive": str(archive), "run_id": prep.run_id})
+                r = measure({"kind": "process", "archive": str(archive), "run_id": prep.run_id,
+                             "spec": specs[s.name], "workers": s.workers})
+                dec[s.name].append(d)
+                runs[s.name].append(r)
+                msg = (f"[{label} {k}/{total}] {prep.cached.scene.name} / {s.name}: "
+                       f"wall {_fmt_s(r.get('wall_s'))}, decode-only {_fmt_s(d.get('wall_s'))}")
+                if "error" in r:
+                    msg += f"  FAILED: {r['error']}"
+                log(msg)
+        decode_scene = _median([d.get("wall_s") for ds in dec.values() for d in ds if "error" not in d])
+        decode_cpu = _median([d.get("cpu_s") for ds in dec.values() for d in ds if "error" not in d])
+        for s in settings:
+            rows.append(_result_row(prep, s, runs[s.name], dec[s.name], decode_scene, decode_cpu))
+    return rows
+
+
+def _fmt_s(v) -> str:
+    return "-" if v is None else f"{v:.2f} s"
+
+
+def _scaling_rows(matrix: list[dict]) -> list[dict]:
+    out = []
+    for r in matrix:
+        px = r["width"] * r["height"]
+        wall = r["wall_s"]
+        n = r["frames"]
+        out.append({"scene": r["scene"], "width": r["width"], "height": r["height"], "frames": n,
+                    "frames_decoded": r["frames_decoded"], "wall_s": wall, "decode_only_s": r["decode_only_s"],
+                    "ratio_to_decode": r["ratio_to_decode"], "cpu_s": r["cpu_s"],
+                    "cpu_ratio_to_decode": r["cpu_ratio_to_decode"], "peak_rss_mb": r["peak_rss_mb"],
+                    "ms_per_frame": (1e3 * wall / n) if wall else None,
+                    "ns_per_pixel": (1e9 * wall / (n * px)) if wall else None,
+                    **({"error": r["error"]} if "error" in r else {})})
+    return out
+
+
+def _profile(name: str, quick: bool, cache: Path, archive: Path, out: Path, spec: dict, log: LogFn) -> dict:
+    """One pyinstrument-profiled `standard` run (1 worker) of the scene `name`."""
+    try:
+        import pyinstrument  # noqa: F401
+    except ImportError:
+        raise InputError("bench --profile needs pyinstrument (pip install pyinstrument, or the [dev] extra)") from None
+    known = S.FULL_SCENES + S.TINY_SCENES + S.scaling_scenes(quick)
+    scene = S.select(known, [name], "scene")[0]
+    prep = _prepare(scene, cache, archive, log)
+    target = out / f"profile-{scene.name}.txt"
+    r = measure({"kind": "process", "archive": str(archive), "run_id": prep.run_id, "spec": spec, "workers": 1,
+                 "profile": str(target)})
+    log(f"[profile] {scene.name} / standard: wall {_fmt_s(r.get('wall_s'))} (profiled) -> {target}")
+    doc = {"scene": scene.name, "setting": "standard", "workers": 1, "frames": prep.cached.n_frames,
+           "wall_s_profiled": r.get("wall_s"), "text": str(target) if target.is_file() else None,
+           "timings": r.get("timings")}
+    if "error" in r:
+        doc["error"] = r["error"]
+    return doc
+
+
+def _machine() -> dict:
+    import psutil
+
+    return {"cpus": os.cpu_count(), "memory_gb": round(psutil.virtual_memory().total / 2**30, 1),
+            "platform": platform.platform(), "python": platform.python_version(), "heaparchive": __version__,
+            "code": _code_state(), "load_avg_1m": _load()}
+
+
+def _load() -> float | None:
+    try:
+        return round(os.getloadavg()[0], 2)
+    except OSError:
+        return None
+
+
+def _code_state() -> dict | None:
+    """The git commit of the source tree and whether it has uncommitted changes (None outside a checkout)."""
+    src = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=src, capture_output=True, text=True,
+                              timeout=10)
+        if head.returncode != 0:
+            return None
+        st = subprocess.run(["git", "status", "--porcelain", "--", "."], cwd=src, capture_output=True, text=True,
+                            timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    changed = [ln[3:] for ln in st.stdout.splitlines() if ln.strip()]
+    return {"commit": head.stdout.strip(), "uncommitted_files": len(changed)}
+
+
+def run_bench(out: str | Path = "bench-out", *, scenes: list[str] | None = None, settings: list[str] | None = None,
+              quick_suite: bool = False, repeat: int = 1, scaling: bool = False, suite: bool = True,
+              cache: str | Path | None = None, profile: str | None = None,
+              log: LogFn | None = _log_stderr) -> dict:
+    """Run the suite (and optionally the scaling table, and a pyinstrument
+    profile of `standard` on the scene named `profile`); write bench.json,
+    bench.txt and bench.png (and profile-<scene>.txt) into `out`; return the
+    JSON document."""
+    from . import report
+
+    if repeat < 1:
+        raise InputError(f"bench: --repeat must be >= 1, got {repeat}")
+    log = log or (lambda _m: None)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"bench: --out {str(out)!r} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    cache = Path(cache) if cache is not None else out / "cache"
+    archive = cache / "archive"
+
+    all_scenes = S.TINY_SCENES if quick_suite else S.FULL_SCENES
+    the_scenes = S.select(all_scenes, scenes, "scene") if suite else ()
+    default_settings = [s for s in S.SETTINGS if s.name in S.TINY_SETTINGS] if quick_suite else list(S.SETTINGS)
+    the_settings = S.select(S.SETTINGS, settings, "setting") if settings else tuple(default_settings)
+    specs = {s.name: S.spec_dict(s) for s in the_settings}
+    std = S.select(S.SETTINGS, ["standard"], "setting")
+    specs.setdefault("standard", S.spec_dict(std[0]))
+    for s in the_settings:  # validate every spec before any work
+        S.build_spec(s)
+
+    t_start = time.perf_counter()
+    load_start = _load()
+    started = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+    results: list[dict] = []
+    suite_preps = [_prepare(sc, cache, archive, log) for sc in the_scenes] if the_settings else []
+    if suite_preps:
+        results = _run_matrix(suite_preps, the_settings, specs, repeat, archive, log, "suite")
+
+    profile_doc = None
+    if profile:
+        profile_doc = _profile(profile, quick_suite, cache, archive, out, specs["standard"], log)
+
+    scaling_rows = None
+    if scaling:
+        sc_scenes = S.scaling_scenes(quick_suite)
+        preps = [_prepare(sc, cache, archive, log) for sc in sc_scenes]
+        scaling_rows = _scaling_rows(_run_matrix(preps, std, specs, repeat, archive, log, "scaling"))
+
+    doc: dict[str, Any] = {
+        "results": results,
+        "scaling": scaling_rows,
+        "profile": profile_doc,
+        "settings": [{"name": s.name, "base": s.base, "changes": s.changes, "workers": s.workers, "note": s.note}
+                     for s in the_settings],
+        "scenes": [{"name": p.cached.scene.name, "params": p.cached.scene.params, "note": p.cached.scene.note,
+                    "frames": p.cached.n_frames, "run_id": p.run_id, "truth": _truth_brief(p.cached.truth)}
+                   for p in suite_preps],
+        "repeat": repeat, "quick_suite": quick_suite,
+        "decode_only": {"function": "heaparchive.inputs.video.read_frames", "output": "grey uint8",
+                        "threads": _decode_threads()},
+        "machine": _machine(), "started": started,
+        "elapsed_s": None,
+    }
+    doc["machine"]["load_avg_1m_start"] = load_start
+    doc["targets"] = report.targets(doc)
+    doc["elapsed_s"] = round(time.perf_counter() - t_start, 1)
+    doc = report.clean(doc)
+    files = {"json": out / "bench.json", "table": out / "bench.txt"}
+    if results:
+        files["plot"] = out / "bench.png"
+    if profile_doc and profile_doc.get("text"):
+        files["profile"] = Path(profile_doc["text"])
+    doc["files"] = {k: str(v) for k, v in files.items()}
+    if results:
+        report.plot(doc, files["plot"])
+    files["table"].write_text(report.format_text(doc) + "\n")
+    files["json"].write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    return doc
+
+
+def _decode_threads() -> int:
+    from .worker import DECODE_THREADS
+
+    return DECODE_THREADS
+
