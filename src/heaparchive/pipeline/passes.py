@@ -20,6 +20,8 @@ SAND_X_CM = 0.3        # a coarse sample "has sand" when X exceeds this...
 SAND_AREA_CM2 = 0.05   # ...and the area this
 OPEN_MARGIN_CM = 0.5   # the toe "is at the open end" within this of the cell length
 MAX_KEY_GAP_S = 3.0    # seek points sparser than this make a keyframe pass too coarse
+MAX_KEY_GAP_FINE_S = 0.35  # ...and sparser than this too coarse to see a plateau (coarse-to-fine)
+BACK_FRAC = 0.25       # the transition window reaches back this fraction of t_c (a missed short first plateau)
 
 
 @dataclass(frozen=True)
@@ -40,9 +42,14 @@ def coarse_plan(info: VideoInfo, decode) -> CoarsePlan | None:
         return CoarsePlan(idx, False)
     keys = np.flatnonzero(info.keyframe)
     gaps = np.diff(info.t_video_s[keys]) if keys.size > 1 else np.array([np.inf])
-    if keys.size < 3 or np.median(gaps) > MAX_KEY_GAP_S:
-        return None
-    return CoarsePlan(keys.astype(np.int64), True)
+    limit = MAX_KEY_GAP_FINE_S if decode.coarse_stride > 0 else MAX_KEY_GAP_S
+    if keys.size >= 3 and np.median(gaps) <= limit:
+        return CoarsePlan(keys.astype(np.int64), True)
+    if decode.coarse_stride > 0:
+        # inter-coded with sparse seek points: decode everything, measure every k-th frame
+        idx = np.unique(np.r_[np.arange(0, n, decode.coarse_stride), n - 1]).astype(np.int64)
+        return CoarsePlan(idx, False)
+    return None
 
 
 def _first(cond: np.ndarray) -> int | None:
@@ -51,8 +58,9 @@ def _first(cond: np.ndarray) -> int | None:
 
 
 def fine_indices(info: VideoInfo, decode, coarse: dict, length_cm: float, transition_video_s: float | None,
-                 t0_video_s: float | None) -> np.ndarray:
-    """Frames of the full-rate pass given the coarse measurements (index, X, area)."""
+                 t0_video_s: float | None) -> tuple[np.ndarray, int]:
+    """Frames of the full-rate pass given the coarse measurements (index, X, area),
+    and the frame where analysis can stop (the open end, or the frame count)."""
     n = info.n_frames
     stride = decode.stride
     ci = coarse["index"]
@@ -63,7 +71,7 @@ def fine_indices(info: VideoInfo, decode, coarse: dict, length_cm: float, transi
     if decode.skip_before_t0:
         j = _first(sand)
         if j is None:
-            return np.arange(0, n, stride, dtype=np.int64)  # no sand seen: do not trust the coarse pass
+            return np.arange(0, n, stride, dtype=np.int64), n  # no sand seen: do not trust the coarse pass
         start = int(ci[j - 1]) if j > 0 else 0
         start = max(0, start - int(round(0.25 * info.fps)))
     if decode.stop_at_open_end:
@@ -74,15 +82,19 @@ def fine_indices(info: VideoInfo, decode, coarse: dict, length_cm: float, transi
             nxt = int(ci[j + 1]) if j + 1 < ci.size else n
             stop = min(n, nxt + int(round(0.5 * info.fps)))
     if decode.coarse_stride <= 0:
-        return np.arange(start, stop, stride, dtype=np.int64)
+        return np.arange(start, stop, stride, dtype=np.int64), stop
     # coarse-to-fine: full rate only in windows around t0 and the transition
     tv = info.t_video_s
     w = decode.fine_window_s
     sel = np.zeros(n, bool)
-    for centre in (t0_video_s, transition_video_s):
-        if centre is not None and np.isfinite(centre):
-            sel |= (tv >= centre - w) & (tv <= centre + w)
+    if t0_video_s is not None and np.isfinite(t0_video_s):
+        sel |= (tv >= t0_video_s - w) & (tv <= t0_video_s + w)
+    if transition_video_s is not None and np.isfinite(transition_video_s):
+        back = max(w, BACK_FRAC * (transition_video_s - (t0_video_s or tv[0])))
+        sel |= (tv >= transition_video_s - back) & (tv <= transition_video_s + w)
+    else:
+        sel[start:stop] = True  # the coarse pass saw no transition: look at every frame
     sel[:start] = False
     sel[stop:] = False
     idx = np.flatnonzero(sel)
-    return idx[(idx - idx[0]) % stride == 0] if idx.size else idx.astype(np.int64)
+    return (idx[(idx - idx[0]) % stride == 0] if idx.size else idx.astype(np.int64)), stop

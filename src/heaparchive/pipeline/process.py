@@ -156,15 +156,13 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     t0v = tcv = None
     if d.coarse_stride > 0:
         t0v, tcv = kernels.coarse_events(kernels.measure_products(coarse, info, setup), meta, spec)
-    fine = passes.fine_indices(info, d, coarse, float(meta["cell"]["length_cm"]), tcv, t0v)
+    fine, stop = passes.fine_indices(info, d, coarse, float(meta["cell"]["length_cm"]), tcv, t0v)
     fine = np.setdiff1d(fine, coarse["index"])
     timings["coarse_frames"] = int(coarse["index"].size)
     out = fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=d.chunk_frames, **keep),
                       workers=workers, scheduler=scheduler, progress=progress)
-    if d.stop_at_open_end and fine.size:
-        # coarse samples past the full-rate span add nothing the analysis keeps
-        last = int(fine[-1])
-        coarse = {k: (v if k == "decoded" else v[coarse["index"] <= last]) for k, v in coarse.items()}
+    # coarse samples past the open end add nothing the analysis keeps
+    coarse = {k: (v if k == "decoded" else v[coarse["index"] < stop]) for k, v in coarse.items()}
     return fr.merge([coarse, out])
 
 
