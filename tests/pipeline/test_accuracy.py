@@ -75,3 +75,26 @@ def test_accuracy_fast(tmp_path_factory, name, params):
 @pytest.mark.parametrize("name,params", SLOW, ids=[n for n, _ in SLOW])
 def test_accuracy_full_size(tmp_path_factory, name, params):
     check(*run_scene(tmp_path_factory, name, params))
+
+
+QUICK = [
+    ("quick-fixed-mjpeg", dict(mode="fixed", F_cm2_s=2.68, h_cm=1.5, codec="mjpeg", seed=31)),
+    ("quick-fixed-mpeg4-dark-late-t0", dict(mode="fixed", F_cm2_s=1.2, h_cm=4.0, codec="mpeg4", polarity="dark",
+                                            t0_video_s=4.0, seed=32)),
+    ("quick-variable-ffv1", dict(mode="variable", F_cm2_s=2.0, h0_cm=12.0, codec="ffv1", seed=33)),
+]
+
+
+@pytest.mark.parametrize("name,params", QUICK, ids=[n for n, _ in QUICK])
+def test_quick_pipeline_accuracy(tmp_path_factory, name, params):
+    """The quick pipeline trades a known, small error: X_c within 5 %, t_c within 1 s (issue #6)."""
+    d = tmp_path_factory.mktemp(name)
+    res = generate(d / "scene", stem="run", **params)
+    truth = json.loads(res.truth.read_text())["summary"]
+    ing = ingest(d / "arch", res.video, res.meta, res.rig_log)
+    [rep] = process(d / "arch", [ing.run_id], load_spec("quick"), keep_going=False)
+    found = rep.summary
+    assert found["regime"] == truth["regime"]
+    assert abs(found["X_c_cm"] / truth["X_c_cm"] - 1) < 0.05
+    assert abs(found["t_c_s"] - truth["t_c_s"]) < 1.0
+    assert rep.frames_decoded > 0

@@ -10,10 +10,12 @@ on the number of workers or the scheduler: chunks are put back in frame order.
 
 from __future__ import annotations
 
+import queue
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -56,14 +58,52 @@ def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices
     return jobs
 
 
+def _decoded(job: ChunkJob, stats: dict) -> Iterator[tuple[int, np.ndarray]]:
+    """The task's frames, decoded in a helper thread a few batches ahead.
+
+    FFmpeg releases the GIL while it decodes, so decoding the next frames overlaps
+    with measuring the current batch: the task costs about max(decode, measure)
+    instead of their sum, with a single-threaded decoder."""
+    q: queue.Queue = queue.Queue(maxsize=4 * BATCH)
+    done = object()
+    failure: list[BaseException] = []
+    stop = threading.Event()
+
+    def produce() -> None:
+        try:
+            for item in read_frames(job.path, job.info, indices=job.indices, threads=job.decoder_threads,
+                                    crop=job.setup.crop, keyframes_only=job.keyframes_only, stats=stats):
+                if stop.is_set():
+                    return
+                q.put(item)
+        except BaseException as e:  # handed to the consumer
+            failure.append(e)
+        finally:
+            q.put(done)
+
+    t = threading.Thread(target=produce, name="heaparchive-decode", daemon=True)
+    t.start()
+    try:
+        while (item := q.get()) is not done:
+            yield item
+    finally:
+        stop.set()
+        while t.is_alive():  # unblock a producer waiting on a full queue
+            try:
+                q.get_nowait()
+            except queue.Empty:
+                t.join(0.01)
+    if failure:
+        raise failure[0]
+
+
 def run_chunk(job: ChunkJob) -> dict:
     """Decode and measure one task's frames (runs in a worker)."""
     idx: list[int] = []
     batch: list[np.ndarray] = []
     outs: list[dict] = []
     stats: dict = {}
-    for i, frame in read_frames(job.path, job.info, indices=job.indices, threads=job.decoder_threads,
-                                crop=job.setup.crop, keyframes_only=job.keyframes_only, stats=stats):
+    for i, frame in _decoded(job, stats):
         idx.append(i)
         batch.append(frame)
         if len(batch) == BATCH:

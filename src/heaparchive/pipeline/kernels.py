@@ -48,7 +48,7 @@ def build_setup(path: Path, info: VideoInfo, meta: dict, spec) -> MeasureSetup:
     if spec.decode.roi_only:
         crop, geometry = roi_crop(geometry, info)
     params: MeasureParams = spec.measure_params()
-    n_bg = int(np.clip(round(spec.decode.background_s * info.fps), 1, 15))
+    n_bg = int(np.clip(round(spec.decode.background_s * info.fps), 1, 9))
     n_bg = min(n_bg, max(1, info.n_frames // 20))
     first = [f for _, f in read_frames(path, info, 0, n_bg, crop=crop)]
     if not first:

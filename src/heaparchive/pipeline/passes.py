@@ -21,7 +21,7 @@ SAND_AREA_CM2 = 0.05   # ...and the area this
 OPEN_MARGIN_CM = 0.5   # the toe "is at the open end" within this of the cell length
 MAX_KEY_GAP_S = 3.0    # seek points sparser than this make a keyframe pass too coarse
 MAX_KEY_GAP_FINE_S = 0.35  # ...and sparser than this too coarse to see a plateau (coarse-to-fine)
-BACK_FRAC = 0.25       # the transition window reaches back this fraction of t_c (a missed short first plateau)
+BACK_FRAC = 0.4       # the transition window reaches back this fraction of t_c (a missed short first plateau)
 
 
 @dataclass(frozen=True)

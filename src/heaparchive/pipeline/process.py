@@ -141,15 +141,17 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
                     scheduler: str | None, progress, timings: dict) -> dict:
     """Coarse pass (when a skip strategy is on), then the full-rate pass it plans."""
     d = spec.decode
-    threads = 0 if workers <= 1 and not scheduler else 1
-    keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line, decoder_threads=threads)
+    # one single-threaded decoder per task (it overlaps with measuring, see frames._decoded);
+    # with one worker, bigger tasks save re-opening and seeking the file
+    keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line, decoder_threads=1)
+    chunk = d.chunk_frames if (workers > 1 or scheduler) else max(d.chunk_frames, 1024)
     cp = passes.coarse_plan(info, d)
     if cp is None:
         fine = np.arange(0, info.n_frames, d.stride, dtype=np.int64)
-        return fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=d.chunk_frames, **keep),
+        return fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk, **keep),
                            workers=workers, scheduler=scheduler, progress=progress)
     t = time.perf_counter()
-    coarse = fr.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices, chunk_frames=d.chunk_frames,
+    coarse = fr.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices, chunk_frames=chunk,
                                        keyframes_only=cp.keyframes_only, **keep),
                          workers=workers, scheduler=scheduler)
     timings["coarse_s"] = time.perf_counter() - t
@@ -159,7 +161,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     fine, stop = passes.fine_indices(info, d, coarse, float(meta["cell"]["length_cm"]), tcv, t0v)
     fine = np.setdiff1d(fine, coarse["index"])
     timings["coarse_frames"] = int(coarse["index"].size)
-    out = fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=d.chunk_frames, **keep),
+    out = fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk, **keep),
                       workers=workers, scheduler=scheduler, progress=progress)
     # coarse samples past the open end add nothing the analysis keeps
     coarse = {k: (v if k == "decoded" else v[coarse["index"] < stop]) for k, v in coarse.items()}
