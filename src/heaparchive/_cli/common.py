@@ -11,6 +11,7 @@ from typing import Annotated, Any, Callable, Optional
 import typer
 
 from ..errors import HeapArchiveError
+from .._json import json_default as _default
 
 ArchiveOpt = Annotated[Optional[str], typer.Option("--archive", help="Archive folder or s3://bucket/prefix "
                                                    "(default: $HEAPARCHIVE_ARCHIVE, else ./heap-archive).",
@@ -26,14 +27,6 @@ def emit_json(obj: Any) -> None:
     sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False, default=_default) + "\n")
 
 
-def _default(o):
-    import numpy as np
-
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 def fail(message: str, code: int = 1) -> None:

@@ -26,6 +26,7 @@ import re
 from typing import Any
 
 import numpy as np
+from .._json import json_default as _default
 
 CONVENTIONS = "CF-1.10"
 
@@ -83,12 +84,6 @@ def dumps(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False, default=_default)
 
 
-def _default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 def encoding(ds, *, compress: dict | None = None) -> dict:
