@@ -34,6 +34,7 @@ from .fits import (
 )
 from .model import PAPER, P_PAPER_S_CM1_5, P_PAPER_STDERR_S_CM1_5, alpha_from_P
 from .predict import UNCERTAINTIES, VariableRun, predict_run
+from .._json import finite_or_none
 
 __all__ = ["compare", "format_table", "parse_rows"]
 
@@ -43,14 +44,7 @@ __all__ = ["compare", "format_table", "parse_rows"]
 
 def _num(row: Mapping[str, Any], key: str) -> float | None:
     """Finite float or None (missing, None, NaN, inf, bool or not a number)."""
-    v = row.get(key)
-    if v is None or isinstance(v, bool):
-        return None
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return None
-    return f if math.isfinite(f) else None
+    return finite_or_none(row.get(key))
 
 
 def _pos(f: float | None) -> float | None:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import math
 import os
 import platform
 import statistics
@@ -27,6 +26,7 @@ from typing import Any, Callable
 from .. import __version__
 from ..errors import InputError
 from . import suite as S
+from .._json import finite_or_none
 
 __all__ = ["run_bench", "errors_against_truth", "measure"]
 
@@ -78,14 +78,7 @@ def _prepare(scene: S.Scene, cache: Path, archive: Path, log: LogFn) -> _Prepare
 
 
 # -------------------------------------------------------------------- errors
-def _num(v) -> float | None:
-    if v is None or isinstance(v, bool):
-        return None
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return None
-    return f if math.isfinite(f) else None
+_num = finite_or_none
 
 
 def _rel(found, truth) -> float | None:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._json import finite_or_none
 from ..definitions import SERIES_VARS
 from ..errors import AnalysisError, VideoError
 from ..inputs.video import VideoInfo, read_frames
@@ -123,11 +124,7 @@ def series_vars(s: dict) -> dict:
     return {k: (("t",), s[k], SERIES_VARS[k][0], SERIES_VARS[k][1]) for k in s}
 
 
-def _finite_or_none(v) -> float | None:
-    if v is None:
-        return None
-    v = float(v)
-    return v if np.isfinite(v) else None
+_finite_or_none = finite_or_none
 
 
 def analyse(m: dict, meta: dict, rig, spec) -> tuple[dict, dict]:
