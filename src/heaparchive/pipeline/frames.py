@@ -162,25 +162,48 @@ def run_jobs(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = 
 
     sched = scheduler or ("sync" if workers <= 1 else "threads")
     with _Progress():
-        results = dask.compute(*tasks, scheduler=sched, num_workers=max(1, workers))
-    return merge(list(results))
+        parts = list(dask.compute(*tasks, scheduler=sched, num_workers=max(1, workers)))
+    del tasks
+    return merge(parts)
 
 
 def merge(results: list[dict]) -> dict:
-    """Concatenate task results and sort by frame index; a frame measured twice
-    (coarse and fine pass) is kept once (the kernels are deterministic).
-    `decoded` (frames the decoders decoded) is summed."""
-    results = [r for r in results if r]
+    """Task results in frame order; a frame measured twice (coarse and fine pass)
+    is kept once (the kernels are deterministic). `decoded` (frames the decoders
+    decoded) is summed. Each output array is allocated once and filled part by
+    part, and the parts are released as they are copied: the peak stays near
+    one copy of the products rather than three."""
+    results = [r for r in results if r and len(r.get("index", ())) > 0]
     decoded = int(sum(int(np.sum(r.get("decoded", 0))) for r in results))
-    out = kernels.concat([{k: v for k, v in r.items() if k != "decoded"} for r in results])
-    out["decoded"] = decoded
-    if "index" not in out or out["index"].size == 0:
+    if not results:
+        out = kernels.concat([])
+        out["decoded"] = decoded
         return out
-    order = np.argsort(out["index"], kind="stable")
-    idx = out["index"][order]
-    keep = np.concatenate([[True], np.diff(idx) > 0])
-    sel = order[keep]
-    return {k: (v if k == "decoded" else v[sel]) for k, v in out.items()}
+    index = np.concatenate([r["index"] for r in results])
+    order = np.argsort(index, kind="stable")
+    sorted_idx = index[order]
+    keep = np.concatenate([[True], np.diff(sorted_idx) > 0])
+    src = order[keep]                     # position in the concatenation of each output row
+    dest = np.empty(index.size, np.int64)  # output row of each concatenated row (-1: dropped duplicate)
+    dest[:] = -1
+    dest[src] = np.arange(src.size)
+    keys = [k for k in results[0] if k not in ("decoded", "index")]
+    out: dict = {"index": sorted_idx[keep]}
+    for k in keys:
+        first = results[0][k]
+        out[k] = np.empty((src.size,) + first.shape[1:], dtype=first.dtype)
+    offset = 0
+    while results:
+        r = results.pop(0)
+        n = r["index"].size
+        d = dest[offset:offset + n]
+        ok = d >= 0
+        for k in keys:
+            out[k][d[ok]] = r[k][ok]
+        offset += n
+        del r
+    out["decoded"] = decoded
+    return out
 
 
 class ProgressPrinter:

@@ -165,7 +165,9 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
                       workers=workers, scheduler=scheduler, progress=progress)
     # coarse samples past the open end add nothing the analysis keeps
     coarse = {k: (v if k == "decoded" else v[coarse["index"] < stop]) for k, v in coarse.items()}
-    return fr.merge([coarse, out])
+    parts = [coarse, out]
+    del coarse, out
+    return fr.merge(parts)
 
 
 def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, measure: dict, series: dict,
