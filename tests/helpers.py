@@ -53,3 +53,13 @@ def write_frames(folder: Path, n: int = 5, size=(64, 48), odd: int | None = None
         s = (size[1] + 4, size[0]) if i == odd else (size[1], size[0])
         cv2.imwrite(str(folder / f"frame_{i:04d}.png"), np.full(s, 10 * i, np.uint8))
     return folder
+
+
+def one_error_line(res, match: str) -> str:
+    """A refused CLI call: exit 1, exactly one stderr line containing `match`, no traceback."""
+    assert res.exit_code == 1, res.output
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, lines
+    assert match in lines[0], lines[0]
+    assert "Traceback" not in res.output
+    return lines[0]

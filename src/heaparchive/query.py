@@ -123,7 +123,7 @@ def show_run(view, run_id: str) -> dict:
     out = {
         "run_id": run_id, "mode": feed.get("mode"),
         "F_in_cm2_s": summ.get("F_in_cm2_s"),
-        "h_cm": summ.get("h_cm", feed.get("h_cm") if not summ else None), "h0_cm": feed.get("h0_cm"),
+        "h_cm": summ.get("h_cm") if summ else feed.get("h_cm"), "h0_cm": feed.get("h0_cm"),
         "X_c_cm": summ.get("X_c_cm"), "X_c_min_cm": summ.get("X_c_min_cm"), "t_c_s": summ.get("t_c_s"),
         "theta_s_deg": summ.get("theta_s_deg"), "regime": summ.get("regime"),
         "n_avalanches": summ.get("n_avalanches"), "t0_video_s": summ.get("t0_video_s"),

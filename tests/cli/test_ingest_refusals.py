@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from heaparchive._cli.app import app
 from heaparchive.archive.repo import Archive
 from heaparchive.archive import layout
-from helpers import RIG, write_frames, write_meta, write_video
+from helpers import one_error_line, write_frames, write_meta, write_video
 
 runner = CliRunner()
 
@@ -32,13 +32,9 @@ def _state(arch):
 def _refused(arch, args, match):
     before = _state(arch)
     res = runner.invoke(app, ["ingest", *map(str, args), "--archive", str(arch)])
-    assert res.exit_code == 1, res.output
-    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, lines
-    assert match in lines[0], lines[0]
-    assert "Traceback" not in res.output
+    line = one_error_line(res, match)
     assert _state(arch) == before
-    return lines[0]
+    return line
 
 
 def test_ingest_then_same_video_again_writes_nothing(archive_with_run, tiny_run):

@@ -14,6 +14,7 @@ from heaparchive._cli.app import app
 from heaparchive.archive.repo import Archive
 from heaparchive.archive import layout
 from heaparchive.resources import data_dir
+from helpers import one_error_line
 
 runner = CliRunner()
 
@@ -22,13 +23,6 @@ def _sha(p):
     return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
-def _one_error_line(res, match):
-    assert res.exit_code == 1, res.output
-    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, lines
-    assert match in lines[0], lines[0]
-    assert "Traceback" not in res.output
-    return lines[0]
 
 
 @pytest.mark.parametrize("fmt", ["netcdf", "csv", "zarr"])
@@ -105,22 +99,22 @@ def test_verify_changed_byte(copy):
     b = bytearray(p.read_bytes())
     b[len(b) // 2] ^= 0xFF
     p.write_bytes(bytes(b))
-    _one_error_line(runner.invoke(app, ["verify", str(copy)]), "runs/tiny-run.nc has changed")
+    one_error_line(runner.invoke(app, ["verify", str(copy)]), "runs/tiny-run.nc has changed")
 
 
 def test_verify_truncated(copy):
     p = copy / "summary.nc"
     p.write_bytes(p.read_bytes()[:-1])
-    _one_error_line(runner.invoke(app, ["verify", str(copy)]), "summary.nc has")
+    one_error_line(runner.invoke(app, ["verify", str(copy)]), "summary.nc has")
 
 
 def test_verify_missing_and_extra(copy):
     (copy / "schemas" / "pipeline.schema.json").unlink()
-    _one_error_line(runner.invoke(app, ["verify", str(copy)]), "missing file schemas/pipeline.schema.json")
+    one_error_line(runner.invoke(app, ["verify", str(copy)]), "missing file schemas/pipeline.schema.json")
     shutil.copyfile(data_dir("schemas") / "pipeline.schema.json", copy / "schemas" / "pipeline.schema.json")
     assert runner.invoke(app, ["verify", str(copy)]).exit_code == 0
     (copy / "runs" / "notes.txt").write_text("mine")
-    _one_error_line(runner.invoke(app, ["verify", str(copy)]), "unexpected file runs/notes.txt")
+    one_error_line(runner.invoke(app, ["verify", str(copy)]), "unexpected file runs/notes.txt")
 
 
 def test_verify_symlink_and_escape(copy, tmp_path):
@@ -129,16 +123,16 @@ def test_verify_symlink_and_escape(copy, tmp_path):
     m = json.loads((copy / "manifest.json").read_text())
     m["files"].append({"path": "../outside.txt", "size": 1, "sha256": _sha(outside)})
     (copy / "manifest.json").write_text(json.dumps(m))
-    _one_error_line(runner.invoke(app, ["verify", str(copy)]), "not a safe relative path")
+    one_error_line(runner.invoke(app, ["verify", str(copy)]), "not a safe relative path")
     m["files"][-1]["path"] = "link.txt"
     (copy / "manifest.json").write_text(json.dumps(m))
     (copy / "link.txt").symlink_to(outside)
-    _one_error_line(runner.invoke(app, ["verify", str(copy)]), "link.txt is a symbolic link")
+    one_error_line(runner.invoke(app, ["verify", str(copy)]), "link.txt is a symbolic link")
 
 
 def test_verify_not_a_bundle(tmp_path, copy):
-    _one_error_line(runner.invoke(app, ["verify", str(tmp_path / "nope")]), "is not a folder")
+    one_error_line(runner.invoke(app, ["verify", str(tmp_path / "nope")]), "is not a folder")
     (tmp_path / "empty").mkdir()
-    _one_error_line(runner.invoke(app, ["verify", str(tmp_path / "empty")]), "no manifest.json")
+    one_error_line(runner.invoke(app, ["verify", str(tmp_path / "empty")]), "no manifest.json")
     (copy / "manifest.json").write_text("{not json")
-    _one_error_line(runner.invoke(app, ["verify", str(copy)]), "manifest.json cannot be read")
+    one_error_line(runner.invoke(app, ["verify", str(copy)]), "manifest.json cannot be read")

@@ -14,16 +14,11 @@ from heaparchive.archive.repo import Archive
 from heaparchive.errors import InputError
 from heaparchive.export import export_bundle, verify_bundle
 from heaparchive.export.names import check_file_name, check_run_id
+from helpers import one_error_line
 
 runner = CliRunner()
 
 
-def _one_error_line(res, match):
-    assert res.exit_code == 1, res.output
-    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, lines
-    assert match in lines[0], lines[0]
-    assert "Traceback" not in res.output
 
 
 def _export(env, out, *args):
@@ -35,9 +30,9 @@ def _no_partial(parent):
 
 
 def test_unprocessed_run_named_is_refused(archive_env, tmp_path):
-    _one_error_line(_export(archive_env, tmp_path / "b", "--runs", "raw-only"),
+    one_error_line(_export(archive_env, tmp_path / "b", "--runs", "raw-only"),
                     "run 'raw-only' is not processed yet")
-    _one_error_line(_export(archive_env, tmp_path / "b", "--runs", "tiny-run", "--runs", "nope"), "no run 'nope'")
+    one_error_line(_export(archive_env, tmp_path / "b", "--runs", "tiny-run", "--runs", "nope"), "no run 'nope'")
     assert not (tmp_path / "b").exists()
     _no_partial(tmp_path)
 
@@ -47,8 +42,8 @@ def test_where_selects(archive_env, tmp_path):
                               "--archive", str(archive_env["archive"])])
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["runs"] == ["frames-run"]
-    _one_error_line(_export(archive_env, tmp_path / "c", "--where", 'F_in_cm2_s > 100'), "nothing to export")
-    _one_error_line(_export(archive_env, tmp_path / "c", "--where", 'nonsense > 1'), "unknown column")
+    one_error_line(_export(archive_env, tmp_path / "c", "--where", 'F_in_cm2_s > 100'), "nothing to export")
+    one_error_line(_export(archive_env, tmp_path / "c", "--where", 'nonsense > 1'), "unknown column")
     res = _export(archive_env, tmp_path / "d", "--format", "xls")
     assert res.exit_code == 2
 
@@ -68,7 +63,7 @@ def test_non_empty_outdir_refused_then_forced(archive_env, tmp_path):
     out = tmp_path / "b"
     out.mkdir()
     (out / "keep.txt").write_text("mine")
-    _one_error_line(_export(archive_env, out, "--runs", "tiny-run"), "is not empty (pass --force")
+    one_error_line(_export(archive_env, out, "--runs", "tiny-run"), "is not empty (pass --force")
     assert (out / "keep.txt").read_text() == "mine"
     res = _export(archive_env, out, "--runs", "tiny-run", "--force")
     assert res.exit_code == 0, res.output
@@ -76,7 +71,7 @@ def test_non_empty_outdir_refused_then_forced(archive_env, tmp_path):
     verify_bundle(out)
     _no_partial(tmp_path)
     (tmp_path / "afile").write_text("x")
-    _one_error_line(_export(archive_env, tmp_path / "afile", "--force"), "is not a folder")
+    one_error_line(_export(archive_env, tmp_path / "afile", "--force"), "is not a folder")
 
 
 def test_empty_outdir_is_fine(archive_env, tmp_path):
@@ -151,10 +146,10 @@ def test_force_never_replaces_the_archive(tmp_path):
     (tmp_path / "box").mkdir()
     _mini_archive(tmp_path / "box" / "arch", "r1")
     res = runner.invoke(app, ["export", str(tmp_path / "box"), "--force", "--archive", str(tmp_path / "box" / "arch")])
-    _one_error_line(res, "holds the archive")
+    one_error_line(res, "holds the archive")
     assert Archive.open(tmp_path / "box" / "arch").read().root["runs/r1"] is not None
     res = runner.invoke(app, ["export", str(tmp_path / "box" / "arch" / "b"), "--archive", str(tmp_path / "box" / "arch")])
-    _one_error_line(res, "inside the archive")
+    one_error_line(res, "inside the archive")
 
 
 @pytest.mark.parametrize("bad", ["../x", "a/b", ".hidden", "", "x" * 65, "con", "a b", "a\\b"])

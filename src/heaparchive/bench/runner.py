@@ -78,18 +78,17 @@ def _prepare(scene: S.Scene, cache: Path, archive: Path, log: LogFn) -> _Prepare
 
 
 # -------------------------------------------------------------------- errors
-_num = finite_or_none
 
 
 def _rel(found, truth) -> float | None:
-    f, t = _num(found), _num(truth)
+    f, t = finite_or_none(found), finite_or_none(truth)
     if f is None or t is None or t == 0:
         return None
     return abs(f / t - 1.0)
 
 
 def _abs(found, truth) -> float | None:
-    f, t = _num(found), _num(truth)
+    f, t = finite_or_none(found), finite_or_none(truth)
     return None if f is None or t is None else abs(f - t)
 
 
@@ -125,7 +124,7 @@ def _truth_brief(t: dict) -> dict:
 def _found_brief(s: dict | None) -> dict | None:
     if not s:
         return None
-    return {k: _num(s.get(k)) if k not in ("regime",) else s.get(k)
+    return {k: finite_or_none(s.get(k)) if k not in ("regime",) else s.get(k)
             for k in ("regime", "F_in_cm2_s", "h_cm", "X_c_cm", "X_c_min_cm", "t_c_s", "theta_s_deg", "t0_video_s")}
 
 

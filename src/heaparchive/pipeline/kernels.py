@@ -57,9 +57,7 @@ def build_setup(path: Path, info: VideoInfo, meta: dict, spec) -> MeasureSetup:
     late_idx = max(n_bg, int(0.9 * (info.n_frames - 1)))
     late = next((f for _, f in read_frames(path, info, late_idx, late_idx + 1, crop=crop)), None)
     bg = BackgroundModel.from_frames(np.stack(first), geometry, sand_frame=late)
-    probe = measure_frames(np.stack(first[:1]), geometry, bg, params)
-    nx = probe["height_cm"].shape[1]
-    ny = probe["wall_line"].shape[1]
+    ny, nx = bg.ref.shape  # the oriented ROI: one surface height per column, one wall pixel per row
     return MeasureSetup(geometry, bg, params, geometry.x_cm(nx), geometry.y_cm(ny), crop)
 
 
@@ -80,8 +78,8 @@ def coarse_events(m: dict, meta: dict, spec) -> tuple[float | None, float | None
                                 length_cm=float(meta["cell"]["length_cm"]), params=spec.transition_params())
     except (AnalysisError, ValueError):
         return None, None
-    t0 = _finite_or_none(tr.t0_video_s)
-    tc = _finite_or_none(tr.t_c_video_s) if tr.regime == "intermittent" else None
+    t0 = finite_or_none(tr.t0_video_s)
+    tc = finite_or_none(tr.t_c_video_s) if tr.regime == "intermittent" else None
     return t0, tc
 
 
@@ -124,7 +122,6 @@ def series_vars(s: dict) -> dict:
     return {k: (("t",), s[k], SERIES_VARS[k][0], SERIES_VARS[k][1]) for k in s}
 
 
-_finite_or_none = finite_or_none
 
 
 def analyse(m: dict, meta: dict, rig, spec) -> tuple[dict, dict]:
@@ -160,7 +157,7 @@ def analyse(m: dict, meta: dict, rig, spec) -> tuple[dict, dict]:
                             "or lighting model failed for this video (see docs/stress.md)")
     cont_end = t_c if t_c is not None else (d["t_end_s"] if d.get("t_end_s") is not None else np.inf)
     cont = (series["t"] >= 0) & (series["t"] <= cont_end) & np.isfinite(series["h"])
-    h_mean = _finite_or_none(np.mean(series["h"][cont])) if np.any(cont) else None
+    h_mean = finite_or_none(np.mean(series["h"][cont])) if np.any(cont) else None
     summary = {
         "mode": feed["mode"],
         "F_in_cm2_s": d["F_in_cm2_s"],
@@ -182,5 +179,5 @@ def analyse(m: dict, meta: dict, rig, spec) -> tuple[dict, dict]:
     }
     if feed["mode"] == "variable" and t_c is not None:
         k = int(np.searchsorted(series["t"], t_c))
-        summary["h_at_transition_cm"] = _finite_or_none(series["h"][min(k, len(series["h"]) - 1)]) if len(series["h"]) else None
+        summary["h_at_transition_cm"] = finite_or_none(series["h"][min(k, len(series["h"]) - 1)]) if len(series["h"]) else None
     return series, summary
