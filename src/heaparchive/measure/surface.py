@@ -41,7 +41,7 @@ import cv2
 import numpy as np
 
 from heaparchive.errors import InputError
-from heaparchive.measure._columns import column_heights_stack
+from heaparchive.measure import _scan
 from heaparchive.measure.background import BackgroundModel
 from heaparchive.measure.params import MeasureParams
 
@@ -58,8 +58,7 @@ class SurfacePlan:
     nyc: int
     nxc: int
     row_off: int  # full-res rows above the coarse grid
-    thr_map: np.ndarray  # uint8 (nyc, nxc) coarse threshold (drift-free)
-    cmp_op: int
+    thr_c: np.ndarray  # float32 (nyc, nxc) coarse threshold ref + polarity*threshold*contrast (drift-free)
     gap_rows: int
     floor_tol_rows: int
     half: int  # refinement window half height (full-res rows)
@@ -116,17 +115,10 @@ def _build_plan(bg: BackgroundModel, params: MeasureParams) -> SurfacePlan:
             cm_c = _downsample(np.ascontiguousarray(cm[row_off:, : nxc * f]), f)
         else:
             cm_c = bg.contrast
-        t = ref_c + bg.polarity * params.threshold * cm_c
-        if bg.polarity > 0:
-            thr = np.clip(np.floor(t), 0, 255).astype(np.uint8)
-            op = cv2.CMP_GT
-        else:
-            thr = np.clip(np.ceil(t), 0, 255).astype(np.uint8)
-            op = cv2.CMP_LT
+        thr = (ref_c + bg.polarity * params.threshold * cm_c).astype(np.float32)
         gain_a = bg.polarity / bg.contrast
     else:
-        thr = np.zeros((nyc, nxc), np.uint8)
-        op = cv2.CMP_GT
+        thr = np.zeros((nyc, nxc), np.float32)
         gain_a = 0.0
     gap_rows = max(1, int(round(params.gap_cm * ppc / f)))
     k = params.vsmooth_px
@@ -141,8 +133,8 @@ def _build_plan(bg: BackgroundModel, params: MeasureParams) -> SurfacePlan:
         thr_sum = np.zeros((ny, nx), np.float32)
     ccol = np.minimum(np.arange(nx) // f, nxc - 1).astype(np.intp)
     return SurfacePlan(
-        ny=ny, nx=nx, factor=f, nyc=nyc, nxc=nxc, row_off=row_off, thr_map=np.ascontiguousarray(thr),
-        cmp_op=op, gap_rows=gap_rows, floor_tol_rows=max(1, int(round(params.floor_tol_cm * ppc / f))), half=half, gain_a=float(gain_a), ref=bg.ref, resolved=resolved,
+        ny=ny, nx=nx, factor=f, nyc=nyc, nxc=nxc, row_off=row_off, thr_c=np.ascontiguousarray(thr),
+        gap_rows=gap_rows, floor_tol_rows=max(1, int(round(params.floor_tol_cm * ppc / f))), half=half, gain_a=float(gain_a), ref=bg.ref, resolved=resolved,
         coarse_col=ccol, ppc=ppc, thr_sum=np.ascontiguousarray(thr_sum, dtype=np.float32), vs=k,
         pol=int(bg.polarity),
     )
@@ -151,9 +143,6 @@ def _build_plan(bg: BackgroundModel, params: MeasureParams) -> SurfacePlan:
 def raw_height_px(roi: np.ndarray, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan | None = None) -> np.ndarray:
     """Steps 1-2 (no profile clean-up) for one oriented ROI frame: float32 (nx,)."""
     return raw_heights_px(roi[None], bg, params, plan)[0]
-
-
-_BATCH = 64
 
 
 def raw_heights_px(rois, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan | None = None) -> np.ndarray:
@@ -178,104 +167,30 @@ def raw_heights_px(rois, bg: BackgroundModel, params: MeasureParams, plan: Surfa
     out = np.zeros((n, nx), np.float32)
     if not plan.resolved or n == 0:
         return out
-    for b0 in range(0, n, _BATCH):
-        out[b0:b0 + _BATCH] = _raw_batch(seq[b0:b0 + _BATCH], bg, params, plan)
-    return out
-
-
-def _flat_root(a: np.ndarray) -> tuple[np.ndarray, int] | None:
-    """(1-D view of the C-contiguous uint8 array `a` is a view of, element
-    offset of a's first element in it) or None."""
-    root = a
-    while isinstance(root.base, np.ndarray):
-        root = root.base
-    if root.dtype != np.uint8 or not root.flags.c_contiguous:
-        return None
-    off = a.__array_interface__["data"][0] - root.__array_interface__["data"][0]
-    if off < 0 or off >= root.size:
-        return None
-    return root.reshape(-1), int(off)
-
-
-def _gather_windows(base: np.ndarray, w0: np.ndarray, nr: int, bcols: np.ndarray, out: np.ndarray) -> None:
-    """out[r, j] = base[w0[j] + r, bcols[j]] for r < nr (one frame)."""
-    fr = _flat_root(base)
-    if fr is not None:
-        flat, off = fr
-        s1, s2 = base.strides
-        lin = off + w0.astype(np.int64) * s1 + bcols.astype(np.int64) * s2
-        np.take(flat, lin[None, :] + (np.arange(nr, dtype=np.int64) * s1)[:, None], out=out)
-    else:
-        out[...] = base[w0[None, :] + np.arange(nr)[:, None], bcols[None, :]]
+    return _raw_batch(seq, bg, params, plan)
 
 
 def _raw_batch(rois: list, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan) -> np.ndarray:
     n = len(rois)
-    ny, nx, f = plan.ny, plan.nx, plan.factor
-    nyc, nxc = plan.nyc, plan.nxc
-    mirrored = [r.strides[1] < 0 for r in rois]
-    bases = [r[:, ::-1] if m else r for r, m in zip(rois, mirrored)]  # image-space column order
-    G = plan.gap_rows
-    # coarse, drift-corrected sand masks, each with G background rows on top so
-    # the stacked erosion does not bleed from one frame into the next
-    sand = np.zeros((n, G + nyc, nxc), np.uint8)
-    gains = np.empty(n, np.float32)
-    offs = np.empty(n, np.float32)
-    ramp = np.arange(256, dtype=np.float32)
+    nx, f = plan.nx, plan.factor
+    nxc = plan.nxc
+    out = np.empty((n, nx), np.float32)
+    hc = np.empty(nxc, np.int64)
     for i in range(n):
-        b = bases[i]
-        crop = b[plan.row_off:, nx - nxc * f:] if mirrored[i] else b[plan.row_off:, : nxc * f]
+        roi = rois[i]
+        mirrored = roi.strides[1] < 0
+        b = roi[:, ::-1] if mirrored else roi  # image-space column order (positive strides for cv2)
+        crop = b[plan.row_off:, nx - nxc * f:] if mirrored else b[plan.row_off:, : nxc * f]
         small = _downsample(crop, f) if f > 1 else np.ascontiguousarray(crop)
         if f <= 2:  # little or no averaging from the downsampling: a 3x3 box
             small = cv2.blur(small, (3, 3))
-        if mirrored[i]:
+        if mirrored:
             small = cv2.flip(small, 1)
-        g, o = bg.drift_roi(rois[i], params.drift)
-        gains[i] = g
-        offs[i] = o
-        if g != 1.0 or o != 0.0:
-            lut = np.clip(np.rint((ramp - o) / g), 0, 255).astype(np.uint8)
-            small = cv2.LUT(small, lut)
-        cv2.compare(small, plan.thr_map, plan.cmp_op, dst=sand[i, G:])
-    hc = column_heights_stack(sand, G, plan.floor_tol_rows)  # (n, nxc) coarse rows
-    hcf = hc[:, plan.coarse_col]  # (n, nx)
-    # full-res window around the coarse boundary (edge between rows rb-1 and rb)
-    rb = ny - hcf * f
-    m = plan.half
-    k = plan.vs
-    w0 = np.clip(rb - m, 0, ny - 2 * m)  # (n, nx)
-    nr = 2 * m
-    ns_rows = nr - k + 1
-    cols = np.arange(nx)
-    v = np.empty((n, nr, nx), np.uint8)
-    for i in range(n):
-        _gather_windows(bases[i], w0[i], nr, (nx - 1 - cols) if mirrored[i] else cols, v[i])
-    # vertical box sum of k rows (int16: k * 255 fits)
-    vs = v[:, : ns_rows].astype(np.int16)
-    for j in range(1, k):
-        vs += v[:, j : ns_rows + j]
-    # threshold (k-row box sum of ref + polarity*threshold*contrast), drift applied
-    toff = (w0 + (k - 1) // 2) * nx + cols[None, :]  # (n, nx) flat offsets into thr_sum
-    Tw = np.take(plan.thr_sum.reshape(-1), toff[:, None, :] + (np.arange(ns_rows) * nx)[None, :, None])
-    Tw *= gains[:, None, None]
-    Tw += (k * offs)[:, None, None]
-    d = np.subtract(vs, Tw, dtype=np.float32) if plan.pol > 0 else np.subtract(Tw, vs, dtype=np.float32)
-    # d > 0: sand. The surface is the first background->sand crossing from the top
-    pos = d >= 0
-    cross = ~pos[:, :-1] & pos[:, 1:]
-    ib = np.argmax(cross, axis=1)  # (n, nx)
-    fr = np.arange(n)[:, None]
-    cc = cols[None, :]
-    found = cross[fr, ib, cc]
-    da = d[fr, ib, cc]
-    db = d[fr, ib + 1, cc]
-    frac = -da / np.maximum(db - da, 1e-6)
-    off = (k - 1) / 2.0
-    h = (ny - 0.5) - (w0 + ib + off + frac)
-    h = np.where(found, h, hcf * f)
-    h = np.where(hcf <= 0, 0.0, h)
-    h = np.where(hcf >= nyc, float(ny), h)
-    return np.clip(h, 0.0, float(ny)).astype(np.float32)
+        g, o = bg.drift_roi(roi, params.drift)
+        _scan.coarse_heights(small, plan.thr_c, plan.pol, g, o, plan.gap_rows, plan.floor_tol_rows, hc)
+        _scan.refine_heights(roi, hc, plan.coarse_col, f, plan.nyc, plan.thr_sum, g, o, plan.pol,
+                             plan.vs, plan.half, out[i])
+    return out
 
 
 def _fill_bad(H: np.ndarray, bad: np.ndarray) -> np.ndarray:

@@ -62,7 +62,7 @@ def build_setup(path: Path, info: VideoInfo, meta: dict, spec) -> MeasureSetup:
 
 
 def measure(batch: list[np.ndarray], setup: MeasureSetup, *, keep_surface: bool, keep_wall: bool) -> dict:
-    out = measure_frames(np.stack(batch), setup.geometry, setup.bg, setup.params)
+    out = measure_frames(batch, setup.geometry, setup.bg, setup.params)  # views: no stacking copy
     res = {k: out[k] for k in PER_FRAME}
     if keep_surface:
         res["surface"] = out["height_cm"]
