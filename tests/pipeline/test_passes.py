@@ -35,8 +35,11 @@ def test_inter_uses_seek_points_or_gives_up():
     cp = passes.coarse_plan(info(300, key_every=30), DecodeStep())
     assert cp.keyframes_only and list(cp.indices[:2]) == [0, 30]
     assert passes.coarse_plan(info(3000, key_every=300), DecodeStep()) is None  # 10 s GOP
-    # coarse-to-fine needs a plateau-resolving pass: all frames decoded, every k-th measured
+    # coarse-to-fine starts from seek points up to ~1 s apart (the window is verified
+    # afterwards); sparser ones: all frames decoded, every k-th measured
     cp = passes.coarse_plan(info(300, key_every=30), DecodeStep(coarse_stride=10))
+    assert cp.keyframes_only and list(cp.indices[:2]) == [0, 30]
+    cp = passes.coarse_plan(info(600, key_every=60), DecodeStep(coarse_stride=10))
     assert not cp.keyframes_only and list(cp.indices[:2]) == [0, 10]
 
 
@@ -54,17 +57,54 @@ def test_fine_no_sand_seen_means_every_frame():
     assert fine.size == 300 and stop == 300
 
 
-def test_coarse_to_fine_windows_cover_t0_and_reach_back_before_the_transition():
+def test_coarse_to_fine_window_reaches_back_before_the_transition():
     vi = info(900)
     idx = np.arange(0, 900, 10)
     X = np.r_[np.zeros(3), np.linspace(0.5, 20, idx.size - 3)]
     d = DecodeStep(coarse_stride=10, fine_window_s=1.0)
     fine, _ = passes.fine_indices(vi, d, coarse(idx, X), 28.0, transition_video_s=20.0, t0_video_s=1.0)
     t = fine / 30.0
-    assert t.min() <= 20 / 30.0 and np.any(np.isclose(t, 2.0))  # from the last empty coarse sample, around t0
-    back = max(1.0, passes.BACK_FRAC * 19.0)
-    assert np.isclose(t[t > 3].min(), 20.0 - back, atol=0.05) and np.isclose(t.max(), 21.0, atol=0.05)
-    assert fine.size < 0.4 * 900
+    back = 1.0 + passes.BACK_SPACINGS * 10 / 30.0
+    assert np.all(np.diff(fine) == 1)  # one full-rate window, nothing around t0 (the area fit gives t0)
+    assert np.isclose(t.min(), 20.0 - back, atol=0.05) and np.isclose(t.max(), 21.0, atol=0.05)
+    assert fine.size < 0.2 * 900
+
+
+def _widen(measured, t_c, attempt=0, n=3000, start=30, stop=3000):
+    return passes.widen_transition_window(info(n), DecodeStep(coarse_stride=10, fine_window_s=1.5), np.asarray(measured),
+                                          t_c, start, stop, 1.0, attempt)
+
+
+def test_transition_inside_full_rate_frames_is_accepted():
+    measured = np.r_[np.arange(0, 3000, 30), np.arange(1200, 1500)]  # coarse + full rate 40-50 s
+    assert _widen(measured, 45.0).size == 0
+    assert _widen(measured, None).size == 0
+
+
+def test_transition_at_the_window_edge_widens_back_twice_as_far_each_time():
+    measured = np.r_[np.arange(0, 3000, 30), np.arange(1200, 1500)]
+    margin = 3.0  # max(2 x 1.5 s, 3 coarse spacings of 1 s)
+    extra = _widen(measured, 40.1)  # right at the start of the full-rate run
+    t = extra / 30.0
+    assert np.isclose(t.min(), 40.1 - 2 * margin, atol=0.05) and t.max() < 40.0
+    assert not np.isin(extra, measured).any()
+    extra2 = _widen(measured, 40.1, attempt=1)
+    assert np.isclose(extra2.min() / 30.0, 40.1 - 4 * margin, atol=0.05)
+
+
+def test_transition_in_coarse_only_frames_gets_a_window_and_never_before_start():
+    measured = np.r_[np.arange(0, 3000, 30), np.arange(1200, 1500)]
+    extra = _widen(measured, 10.0, attempt=3)
+    assert extra.min() == 31 and extra.max() / 30.0 <= 11.5 + 1e-9  # from start (frame 30 is measured) to fine_window_s past it
+    # a window that cannot grow further (it starts at `start`) is accepted
+    measured = np.r_[measured, np.arange(30, 400)]
+    assert _widen(measured, 10.0).size == 0
+
+
+def test_transition_too_close_to_the_end_of_the_window_extends_forward():
+    measured = np.r_[np.arange(0, 3000, 30), np.arange(1200, 1500)]
+    extra = _widen(measured, 49.5)
+    assert extra.size and extra.min() >= 1500 and np.isclose(extra.max() / 30.0, 51.0, atol=0.05)
 
 
 def test_coarse_to_fine_without_a_transition_looks_at_everything():

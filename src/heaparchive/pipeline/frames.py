@@ -121,13 +121,19 @@ def run_chunk(job: ChunkJob) -> dict:
 
 def run_jobs(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = None,
              progress: ProgressFn | None = None) -> dict:
-    """Run every task with Dask and concatenate in frame order.
+    """Run every task with Dask and concatenate in frame order (see `run_job_parts`)."""
+    return merge(run_job_parts(jobs, workers=workers, scheduler=scheduler, progress=progress))
+
+
+def run_job_parts(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = None,
+                  progress: ProgressFn | None = None) -> list[dict]:
+    """Run every task with Dask: the task results, in task order (for `merge`).
 
     scheduler: None/"threads" (local threads), "processes", "sync", or the address
     of a Dask distributed scheduler ("tcp://host:8786")."""
     total = sum(j.n_out for j in jobs)
     if not jobs:
-        return kernels.concat([])
+        return []
     done = 0
 
     def tick(job: ChunkJob) -> None:
@@ -147,7 +153,7 @@ def run_jobs(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = 
                 k = order[fut.key]
                 results[k] = fut.result()
                 tick(jobs[k])
-        return merge(results)
+        return results
 
     import dask
     from dask.callbacks import Callback
@@ -164,17 +170,18 @@ def run_jobs(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = 
     with _Progress():
         parts = list(dask.compute(*tasks, scheduler=sched, num_workers=max(1, workers)))
     del tasks
-    return merge(parts)
+    return parts
 
 
 def merge(results: list[dict]) -> dict:
     """Task results in frame order; a frame measured twice (coarse and fine pass)
     is kept once (the kernels are deterministic). `decoded` (frames the decoders
     decoded) is summed. Each output array is allocated once and filled part by
-    part, and the parts are released as they are copied: the peak stays near
-    one copy of the products rather than three."""
-    results = [r for r in results if r and len(r.get("index", ())) > 0]
-    decoded = int(sum(int(np.sum(r.get("decoded", 0))) for r in results))
+    part, and the parts are released as they are copied (`results` is emptied:
+    pass a copy of a list you still need): the peak stays near one copy of the
+    products plus one task's part."""
+    decoded = int(sum(int(np.sum(r.get("decoded", 0))) for r in results if r))
+    results[:] = [r for r in results if r and len(r.get("index", ())) > 0]
     if not results:
         out = kernels.concat([])
         out["decoded"] = decoded

@@ -5,7 +5,11 @@ points of an inter-coded one) finds where the first grains land and where the
 toe reaches the open end. The full-rate pass then covers only that span
 (`skip_before_t0`, `stop_at_open_end`), or — with `coarse_stride` — only
 windows around t0 and the transition, the coarse samples standing in for the
-rest. Pure: frame indices and coarse series in, frame indices out.
+rest. The coarse pass can miss a short first plateau (it then sees a later
+one): so the transition found in the merged coarse + full-rate series is only
+accepted when full-rate frames surround it (`widen_transition_window`),
+otherwise the window grows back toward t0 and the analysis runs again.
+Pure: frame indices and coarse series in, frame indices out.
 """
 
 from __future__ import annotations
@@ -20,8 +24,9 @@ SAND_X_CM = 0.3        # a coarse sample "has sand" when X exceeds this...
 SAND_AREA_CM2 = 0.05   # ...and the area this
 OPEN_MARGIN_CM = 0.5   # the toe "is at the open end" within this of the cell length
 MAX_KEY_GAP_S = 3.0    # seek points sparser than this make a keyframe pass too coarse
-MAX_KEY_GAP_FINE_S = 0.35  # ...and sparser than this too coarse to see a plateau (coarse-to-fine)
-BACK_FRAC = 0.4       # the transition window reaches back this fraction of t_c (a missed short first plateau)
+MAX_KEY_GAP_FINE_S = 1.1  # ...and sparser than this too coarse a start for coarse-to-fine
+BACK_SPACINGS = 3.0   # the first transition window reaches back this many coarse spacings (+ fine_window_s)
+MAX_WIDEN = 8         # coarse-to-fine: at most this many widenings of the transition window
 
 
 @dataclass(frozen=True)
@@ -83,14 +88,13 @@ def fine_indices(info: VideoInfo, decode, coarse: dict, length_cm: float, transi
             stop = min(n, nxt + int(round(0.5 * info.fps)))
     if decode.coarse_stride <= 0:
         return np.arange(start, stop, stride, dtype=np.int64), stop
-    # coarse-to-fine: full rate only in windows around t0 and the transition
+    # coarse-to-fine: full rate only in a window around the transition (t0 comes
+    # from the line fit of the area, which the coarse samples pin down)
     tv = info.t_video_s
     w = decode.fine_window_s
     sel = np.zeros(n, bool)
-    if t0_video_s is not None and np.isfinite(t0_video_s):
-        sel |= (tv >= t0_video_s - w) & (tv <= t0_video_s + w)
     if transition_video_s is not None and np.isfinite(transition_video_s):
-        back = max(w, BACK_FRAC * (transition_video_s - (t0_video_s or tv[0])))
+        back = w + BACK_SPACINGS * coarse_spacing_s(info, ci)
         sel |= (tv >= transition_video_s - back) & (tv <= transition_video_s + w)
     else:
         sel[start:stop] = True  # the coarse pass saw no transition: look at every frame
@@ -98,3 +102,51 @@ def fine_indices(info: VideoInfo, decode, coarse: dict, length_cm: float, transi
     sel[stop:] = False
     idx = np.flatnonzero(sel)
     return (idx[(idx - idx[0]) % stride == 0] if idx.size else idx.astype(np.int64)), stop
+
+
+def coarse_spacing_s(info: VideoInfo, coarse_index: np.ndarray) -> float:
+    """Median time between coarse samples (s)."""
+    t = info.t_video_s[np.asarray(coarse_index, dtype=np.int64)]
+    return float(np.median(np.diff(t))) if t.size > 1 else 1.0 / info.fps
+
+
+def widen_transition_window(info: VideoInfo, decode, measured: np.ndarray, t_c_video_s: float | None,
+                            start: int, stop: int, spacing_s: float, attempt: int = 0) -> np.ndarray:
+    """Frames to add at full rate before the transition `t_c_video_s` found in the
+    merged series can be trusted (empty: accept it).
+
+    It is trusted when it lies in a full-rate run of `measured` frames (steps of
+    at most `decode.stride`) that starts at least ``margin = max(2 fine_window_s,
+    3 coarse spacings)`` before it (or at `start`) and reaches `fine_window_s`
+    past it (or to `stop`). Otherwise the window grows back from it by
+    ``2 margin * 2**attempt`` (the coarse pass typically saw a later plateau:
+    each retry reaches twice as far) and forward to `fine_window_s` past it."""
+    if t_c_video_s is None or not np.isfinite(t_c_video_s):
+        return np.zeros(0, np.int64)
+    n = info.n_frames
+    tv = info.t_video_s
+    w = decode.fine_window_s
+    stride = max(1, int(decode.stride))
+    margin = max(2.0 * w, BACK_SPACINGS * spacing_s)
+    m = np.unique(np.asarray(measured, dtype=np.int64))
+    ic = int(np.clip(np.searchsorted(tv, t_c_video_s), 0, n - 1))
+    k = int(np.searchsorted(m, ic))
+    pos = min(k, m.size - 1)
+    in_run = m.size > 0 and abs(int(m[pos]) - ic) <= stride
+    if in_run:
+        brk = np.flatnonzero(np.diff(m) > stride)  # run boundaries
+        a = int(m[0] if not np.any(brk < pos) else m[brk[brk < pos][-1] + 1])
+        after = brk[brk >= pos]
+        b = int(m[after[0]] if after.size else m[-1])
+        back_ok = a <= start or tv[ic] - tv[a] >= margin
+        fwd_ok = b >= stop - 1 or tv[b] - tv[ic] >= w
+        if back_ok and fwd_ok:
+            return np.zeros(0, np.int64)
+    lo_t = tv[a] if in_run and back_ok else tv[ic] - 2.0 * margin * 2.0 ** attempt
+    sel = (tv >= lo_t) & (tv <= tv[ic] + w)
+    sel[:start] = False
+    sel[stop:] = False
+    idx = np.flatnonzero(sel)
+    if idx.size:
+        idx = idx[(idx - idx[0]) % stride == 0]
+    return np.setdiff1d(idx, m)

@@ -161,13 +161,36 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     fine, stop = passes.fine_indices(info, d, coarse, float(meta["cell"]["length_cm"]), tcv, t0v)
     fine = np.setdiff1d(fine, coarse["index"])
     timings["coarse_frames"] = int(coarse["index"].size)
-    out = fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk, **keep),
-                      workers=workers, scheduler=scheduler, progress=progress)
     # coarse samples past the open end add nothing the analysis keeps
     coarse = {k: (v if k == "decoded" else v[coarse["index"] < stop]) for k, v in coarse.items()}
-    parts = [coarse, out]
-    del coarse, out
+    parts = [coarse, *fr.run_job_parts(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk, **keep),
+                                       workers=workers, scheduler=scheduler, progress=progress)]
+    del coarse
+    if d.coarse_stride > 0:
+        _widen_until_trusted(parts, path, info, setup, meta, spec, t0v, stop, chunk, keep, workers, scheduler,
+                             timings)
     return fr.merge(parts)
+
+
+def _widen_until_trusted(parts: list, path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec, t0v, stop: int,
+                         chunk: int, keep: dict, workers: int, scheduler, timings: dict) -> None:
+    """Coarse-to-fine: analyse the merged series; while its transition is not
+    surrounded by full-rate frames, decode more before it (appended to `parts`)."""
+    d = spec.decode
+    spacing = passes.coarse_spacing_s(info, parts[0]["index"])
+    start = int(np.searchsorted(info.t_video_s, t0v)) if t0v is not None else 0
+    widened = 0
+    for attempt in range(passes.MAX_WIDEN):
+        merged = fr.merge(list(parts))
+        _, tcv = kernels.coarse_events(kernels.measure_products(merged, info, setup), meta, spec)
+        extra = passes.widen_transition_window(info, d, merged["index"], tcv, start, stop, spacing, attempt)
+        del merged
+        if extra.size == 0:
+            break
+        widened += int(extra.size)
+        parts.extend(fr.run_job_parts(fr.chunk_jobs(path, info, setup, extra, chunk_frames=chunk, **keep),
+                                      workers=workers, scheduler=scheduler))
+    timings["widened_frames"] = widened
 
 
 def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, measure: dict, series: dict,
