@@ -42,6 +42,7 @@ from scipy import ndimage
 
 from heaparchive.errors import AnalysisError, InputError
 from heaparchive.measure._columns import column_heights
+from heaparchive.measure._median import median_and_mad
 from heaparchive.measure.geometry import CellGeometry
 
 __all__ = ["BackgroundModel"]
@@ -126,12 +127,10 @@ class BackgroundModel:
         H, W = stack.shape[1:]
         roi = geometry.orient(stack)  # (n, ny, nx) view
         if roi.shape[0] == 1:
-            ref = roi[0].astype(np.float32)
+            ref = np.ascontiguousarray(roi[0], dtype=np.float32)
         else:
-            ref = np.median(roi, axis=0).astype(np.float32)
-        ref = np.ascontiguousarray(ref)
+            ref, mad = median_and_mad(roi)
         if roi.shape[0] >= 3:
-            mad = np.median(np.abs(roi.astype(np.float32) - ref[None]), axis=0)
             noise = float(1.4826 * np.median(mad)) * 1.1
         else:
             hp = ref - cv2.blur(ref, (3, 3))
