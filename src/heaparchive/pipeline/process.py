@@ -141,10 +141,14 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
                     scheduler: str | None, progress, timings: dict) -> dict:
     """Coarse pass (when a skip strategy is on), then the full-rate pass it plans."""
     d = spec.decode
-    # one single-threaded decoder per task (it overlaps with measuring, see frames._decoded);
-    # with one worker, bigger tasks save re-opening and seeking the file
-    keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line, decoder_threads=1)
-    chunk = d.chunk_frames if (workers > 1 or scheduler) else max(d.chunk_frames, 1024)
+    # the decoder runs in a helper thread that overlaps with measuring (frames._decoded).
+    # With one worker, FFmpeg's own frame threads (threads=0: FFmpeg's choice) use the
+    # CPU the measuring leaves (-10 % wall at 1024x768 MPEG-4), and bigger tasks save
+    # re-opening and seeking the file; with more workers each task decodes single-threaded
+    single = workers <= 1 and not scheduler
+    keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line,
+                decoder_threads=0 if single else 1)
+    chunk = max(d.chunk_frames, 1024) if single else d.chunk_frames
     cp = passes.coarse_plan(info, d)
     if cp is None:
         fine = np.arange(0, info.n_frames, d.stride, dtype=np.int64)
