@@ -98,3 +98,16 @@ def test_quick_pipeline_accuracy(tmp_path_factory, name, params):
     assert abs(found["X_c_cm"] / truth["X_c_cm"] - 1) < 0.05
     assert abs(found["t_c_s"] - truth["t_c_s"]) < 1.0
     assert rep.frames_decoded > 0
+
+
+def test_a_container_frozen_into_the_reference_does_not_bias_the_slope(tmp_path_factory):
+    """Low container (h = 2 cm) resting over the wall when the reference frames
+    are taken: its footprint is repaired out of the reference, outline included,
+    so the near-wall surface and theta_s match the truth. (Before the smooth fill
+    replaced gradient inpainting, a dark rim leaked into the footprint and theta_s
+    came out 0.7 deg low.)"""
+    found, truth = run_scene(tmp_path_factory, "container-footprint",
+                             dict(mode="fixed", F_cm2_s=2.0, h_cm=2.0, codec="mpeg4", polarity="dark", seed=2))
+    assert found["regime"] == "intermittent"
+    assert abs(found["theta_s_deg"] - truth["theta_s_deg"]) < 0.25
+    assert abs(found["X_c_cm"] / truth["X_c_cm"] - 1) < 0.01

@@ -93,6 +93,51 @@ def _local_heap_median(C: np.ndarray, inside: np.ndarray, ppc: float) -> np.ndar
     return up
 
 
+def _fill_from_surroundings(img: np.ndarray, hole: np.ndarray) -> np.ndarray:
+    """`img` with the `hole` pixels replaced by a smooth interpolation of the
+    pixels around it (`_smooth_fill`).
+
+    Unlike inpainting by gradient extrapolation (Telea, Navier-Stokes), an edge
+    on the hole's rim is not continued into it: the back plate behind an object
+    is smooth (uneven light, not structure), so a smooth fill is the right prior.
+    Thin structures hugging the hole (the object's outline, a shadow line) are
+    not the plate either: known pixels next to the hole that stand out of a 7x7
+    median of a first fill are left out of the second."""
+    out = np.ascontiguousarray(img, dtype=np.float32).copy()
+    if not hole.any() or hole.all():
+        return out
+    known = ~hole
+    first = _smooth_fill(out, hole, known)
+    ring = (cv2.dilate(hole.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0) & known
+    med = cv2.medianBlur(np.clip(first, 0, 255).astype(np.uint8), 7).astype(np.float32)
+    odd = ring & (np.abs(out - med) > 15.0)
+    return _smooth_fill(out, hole, known & ~odd) if odd.any() else first
+
+
+def _smooth_fill(img: np.ndarray, hole: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """Normalised Gaussian convolution of the `known` pixels at growing scales;
+    each hole pixel takes the finest scale at which enough of them reach it."""
+    out = img.copy()
+    w = known.astype(np.float32)
+    if not known.any():
+        return out
+    val = img * w
+    todo = hole.copy()
+    sigma = 2.0
+    while todo.any():
+        k = int(2 * round(3 * sigma) + 1)
+        num = cv2.GaussianBlur(val, (k, k), sigma, borderType=cv2.BORDER_REFLECT)
+        den = cv2.GaussianBlur(w, (k, k), sigma, borderType=cv2.BORDER_REFLECT)
+        ok = todo & (den > 0.05)
+        out[ok] = num[ok] / den[ok]
+        todo &= ~ok
+        if sigma > 4 * max(img.shape):
+            out[todo] = float(np.mean(img[known]))
+            break
+        sigma *= 2.0
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class BackgroundModel:
     """Reference image of the empty cell (oriented ROI, float32), noise, polarity
@@ -272,7 +317,7 @@ class BackgroundModel:
         frame, blobs where the change (smoothed over 0.5 cm) is below 0.65 of
         the smaller of the contrast and the heap's median change within ~3 cm
         (closed, holes filled, grown by ~0.1 cm to take in outlines) are
-        inpainted from the reference around them (the hidden back plate).
+        interpolated smoothly from the reference around them (the hidden back plate).
         Skipped when such pixels are a large part of the heap (then the
         contrast is merely uneven, not the reference wrong). Where the object
         stood above the sand frame's heap the change has the wrong sign
@@ -349,11 +394,12 @@ class BackgroundModel:
         keep = np.isin(lab, 1 + np.flatnonzero(sizes >= min_px))
         if not keep.any():
             return self.ref, 0, self._contrast_model(self.ref, Cobs, inside, c, band)
-        grow = max(2, int(round(0.1 * ppc)))
+        # grown by ~0.25 cm: an object's outline or shadow (a dark rim of a few px)
+        # must not be taken as the background around it
+        grow = max(2, int(round(0.25 * ppc)))
         keep = cv2.dilate(keep.astype(np.uint8), np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)) > 0
-        # the hidden background: inpainted from the reference around the blob
-        ref = cv2.inpaint(self.ref.astype(np.float32), keep.astype(np.uint8), max(3, grow), cv2.INPAINT_TELEA)
-        ref = np.ascontiguousarray(ref, dtype=np.float32)
+        # the hidden background: interpolated from the reference around the blob
+        ref = _fill_from_surroundings(self.ref, keep)
         Cobs2 = cv2.blur((pol * (D + self.ref - ref)).astype(np.float32), (ks, ks))
         cmap = self._contrast_model(ref, Cobs2, inside & ~keep, c, band)
         return ref, int(np.count_nonzero(keep)), cmap
