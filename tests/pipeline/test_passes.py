@@ -107,9 +107,25 @@ def test_transition_too_close_to_the_end_of_the_window_extends_forward():
     assert extra.size and extra.min() >= 1500 and np.isclose(extra.max() / 30.0, 51.0, atol=0.05)
 
 
-def test_coarse_to_fine_without_a_transition_looks_at_everything():
+def test_coarse_to_fine_without_a_transition_looks_at_the_late_part_at_full_rate():
     vi = info(300)
     idx = np.arange(0, 300, 10)
-    fine, _ = passes.fine_indices(vi, DecodeStep(coarse_stride=10), coarse(idx, np.linspace(0, 5, idx.size)),
-                                  28.0, transition_video_s=None, t0_video_s=0.5)
-    assert fine.size >= 300 - 20 and np.all(np.diff(fine) == 1)  # every frame after the first sand
+    fine, stop = passes.fine_indices(vi, DecodeStep(coarse_stride=10), coarse(idx, np.linspace(0, 5, idx.size)),
+                                     28.0, transition_video_s=None, t0_video_s=0.5)
+    start = 20 - int(round(0.25 * 30))  # the last coarse sample without sand (X 0.34 cm, area < 0.05), minus 0.25 s
+    assert np.all(np.diff(fine) == 1) and fine[-1] == stop - 1 == 299
+    assert abs(fine.size - passes.LATE_FRAC * (stop - start)) <= 1
+
+
+def test_slope_drop_onset_finds_the_first_avalanche_drop_and_ignores_smooth_drift():
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 60.0, 1.0)
+    theta = 32.0 + 0.05 * t + rng.normal(0, 0.03, t.size)  # continuous: smooth drift
+    assert passes.slope_drop_onset(t, theta) is None
+    saw = theta.copy()
+    for k in range(30, 60, 3):  # staircase from t = 30 s: a 1.5 deg drop every 3 s
+        saw[k:] -= 1.5
+        saw[k:k + 3] += np.linspace(0, 1.4, 3)
+    onset = passes.slope_drop_onset(t, saw)
+    assert onset is not None and 27.0 <= onset <= 30.0
+    assert passes.slope_drop_onset(t[:5], saw[:5]) is None  # too few samples

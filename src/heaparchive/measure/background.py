@@ -124,10 +124,22 @@ def _smooth_fill(img: np.ndarray, hole: np.ndarray, known: np.ndarray) -> np.nda
     val = img * w
     todo = hole.copy()
     sigma = 2.0
+    ny, nx = img.shape
     while todo.any():
-        k = int(2 * round(3 * sigma) + 1)
-        num = cv2.GaussianBlur(val, (k, k), sigma, borderType=cv2.BORDER_REFLECT)
-        den = cv2.GaussianBlur(w, (k, k), sigma, borderType=cv2.BORDER_REFLECT)
+        # scales beyond 4 px are computed on a grid 1/f as fine (the result is
+        # smooth at that scale anyway), then interpolated back
+        f = int(min(8, 2 ** int(np.log2(sigma / 2.0)))) if sigma >= 8 else 1
+        if f > 1 and ny // f >= 4 and nx // f >= 4:
+            sz = (nx // f, ny // f)
+            vs, ws, sg = cv2.resize(val, sz, interpolation=cv2.INTER_AREA), cv2.resize(w, sz, interpolation=cv2.INTER_AREA), sigma / f
+        else:
+            f, vs, ws, sg = 1, val, w, sigma
+        k = int(2 * round(3 * sg) + 1)
+        num = cv2.GaussianBlur(vs, (k, k), sg, borderType=cv2.BORDER_REFLECT)
+        den = cv2.GaussianBlur(ws, (k, k), sg, borderType=cv2.BORDER_REFLECT)
+        if f > 1:
+            num = cv2.resize(num, (nx, ny), interpolation=cv2.INTER_LINEAR)
+            den = cv2.resize(den, (nx, ny), interpolation=cv2.INTER_LINEAR)
         ok = todo & (den > 0.05)
         out[ok] = num[ok] / den[ok]
         todo &= ~ok

@@ -25,7 +25,8 @@ SAND_AREA_CM2 = 0.05   # ...and the area this
 OPEN_MARGIN_CM = 0.5   # the toe "is at the open end" within this of the cell length
 MAX_KEY_GAP_S = 3.0    # seek points sparser than this make a keyframe pass too coarse
 MAX_KEY_GAP_FINE_S = 1.1  # ...and sparser than this too coarse a start for coarse-to-fine
-BACK_SPACINGS = 3.0   # the first transition window reaches back this many coarse spacings (+ fine_window_s)
+BACK_SPACINGS = 3.0   # a trusted transition has at least this many coarse spacings of full rate before it
+LATE_FRAC = 0.3       # coarse-to-fine without a coarse transition: full rate over this last part of the run
 MAX_WIDEN = 8         # coarse-to-fine: at most this many widenings of the transition window
 
 
@@ -94,14 +95,50 @@ def fine_indices(info: VideoInfo, decode, coarse: dict, length_cm: float, transi
     w = decode.fine_window_s
     sel = np.zeros(n, bool)
     if transition_video_s is not None and np.isfinite(transition_video_s):
-        back = w + BACK_SPACINGS * coarse_spacing_s(info, ci)
+        back = trusted_margin_s(decode, coarse_spacing_s(info, ci)) + w
         sel |= (tv >= transition_video_s - back) & (tv <= transition_video_s + w)
     else:
-        sel[start:stop] = True  # the coarse pass saw no transition: look at every frame
+        # the coarse pass saw no transition: look at full rate where a staircase
+        # shows best, the last LATE_FRAC of the run before the open end (its steps
+        # are the longest there); a plateau found in it is traced back to the
+        # first one by widen_transition_window
+        sel[start + int((1.0 - LATE_FRAC) * (stop - start)):stop] = True
     sel[:start] = False
     sel[stop:] = False
     idx = np.flatnonzero(sel)
     return (idx[(idx - idx[0]) % stride == 0] if idx.size else idx.astype(np.int64)), stop
+
+
+def slope_drop_onset(t: np.ndarray, theta: np.ndarray, min_drop_deg: float = 0.5) -> float | None:
+    """Time of the sample before the first avalanche-like drop of the mean slope
+    (s), or None.
+
+    A hint for placing the first coarse-to-fine window: at ~1 sample/s a
+    staircase of 1-2 s steps hides between samples, so the transition analysis
+    sees no plateau, but every avalanche still drops the slope by 1-2 deg,
+    while in the continuous regime it drifts smoothly. A drop is a step
+    ``theta[i] - theta[i-1]`` below ``-max(min_drop_deg, 5 robust spreads of the
+    steps before it)``. The window this places is verified afterwards
+    (`widen_transition_window`), so a false hint costs time, not accuracy."""
+    t = np.asarray(t, float)
+    th = np.asarray(theta, float)
+    ok = np.isfinite(th) & np.isfinite(t)
+    t, th = t[ok], th[ok]
+    if th.size < 8:
+        return None
+    d = np.diff(th)
+    for i in range(6, d.size):
+        prev = d[:i]
+        spread = 1.4826 * float(np.median(np.abs(prev - np.median(prev))))
+        if d[i] < -max(min_drop_deg, 5.0 * spread):
+            return float(t[i])  # d[i] = th[i+1] - th[i]: the sample before the drop
+    return None
+
+
+def trusted_margin_s(decode, spacing_s: float) -> float:
+    """Full-rate time needed before a transition to trust it:
+    max(fine_window_s, BACK_SPACINGS coarse spacings)."""
+    return max(decode.fine_window_s, BACK_SPACINGS * spacing_s)
 
 
 def coarse_spacing_s(info: VideoInfo, coarse_index: np.ndarray) -> float:
@@ -116,8 +153,8 @@ def widen_transition_window(info: VideoInfo, decode, measured: np.ndarray, t_c_v
     merged series can be trusted (empty: accept it).
 
     It is trusted when it lies in a full-rate run of `measured` frames (steps of
-    at most `decode.stride`) that starts at least ``margin = max(2 fine_window_s,
-    3 coarse spacings)`` before it (or at `start`) and reaches `fine_window_s`
+    at most `decode.stride`) that starts at least `trusted_margin_s` before it
+    (or at `start`) and reaches `fine_window_s`
     past it (or to `stop`). Otherwise the window grows back from it by
     ``2 margin * 2**attempt`` (the coarse pass typically saw a later plateau:
     each retry reaches twice as far) and forward to `fine_window_s` past it."""
@@ -127,7 +164,7 @@ def widen_transition_window(info: VideoInfo, decode, measured: np.ndarray, t_c_v
     tv = info.t_video_s
     w = decode.fine_window_s
     stride = max(1, int(decode.stride))
-    margin = max(2.0 * w, BACK_SPACINGS * spacing_s)
+    margin = trusted_margin_s(decode, spacing_s)
     m = np.unique(np.asarray(measured, dtype=np.int64))
     ic = int(np.clip(np.searchsorted(tv, t_c_video_s), 0, n - 1))
     k = int(np.searchsorted(m, ic))

@@ -161,7 +161,14 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     timings["coarse_s"] = time.perf_counter() - t
     t0v = tcv = None
     if d.coarse_stride > 0:
-        t0v, tcv = kernels.coarse_events(kernels.measure_products(coarse, info, setup), meta, spec)
+        cm = kernels.measure_products(coarse, info, setup)
+        t0v, tcv = kernels.coarse_events(cm, meta, spec)
+        # coarse samples often miss the first plateaus (a 1-2 s staircase hides between
+        # samples 1/3-1 s apart): the first avalanche-like drop of the slope is the earlier hint
+        onset = passes.slope_drop_onset(cm["t_video_s"], cm["theta"])
+        if onset is not None and (tcv is None or onset < tcv):
+            tcv = onset
+        del cm
     fine, stop = passes.fine_indices(info, d, coarse, float(meta["cell"]["length_cm"]), tcv, t0v)
     fine = np.setdiff1d(fine, coarse["index"])
     timings["coarse_frames"] = int(coarse["index"].size)
