@@ -91,3 +91,13 @@ def test_real_rig_full_size_all_stresses(tmp_path, seed):
               "seed": seed}
     found, truth = run_case(params, tmp_path, pts=True)
     check(scene_errors(found, truth))
+
+
+def test_high_noise_with_the_container_frozen_into_the_reference(tmp_path):
+    """Noise 24 grey levels (4-10 x a real sensor) with the container in view
+    when the reference frames are taken. Until measure step version 3 the
+    reference repair failed from ~15 (docs/stress.md): the grey-level tolerance
+    that grows the container's extent scaled with the per-frame noise, not with
+    the noise of the median reference."""
+    found, truth = run_case({**FULL, "noise": 24.0, "seed": 0}, tmp_path)
+    check(scene_errors(found, truth))

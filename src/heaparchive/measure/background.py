@@ -169,6 +169,7 @@ class BackgroundModel:
     drift_gain: bool = False
     repaired_px: int = 0
     contrast_map: np.ndarray | None = None
+    n_ref: int = 1  # frames the reference is the median of
 
     # ---------------------------------------------------------------- build
     @classmethod
@@ -214,6 +215,7 @@ class BackgroundModel:
             drift_cols=cc,
             drift_ref=dref,
             drift_gain=use_gain,
+            n_ref=int(roi.shape[0]),
         )
         if sand_frame is not None:
             model = model.with_sand_frame(sand_frame)
@@ -377,7 +379,8 @@ class BackgroundModel:
             alab, na = ndimage.label(seeds)
             asz = ndimage.sum(seeds, alab, index=np.arange(1, na + 1))
             rsm = cv2.blur(self.ref, (3, 3))
-            tol = max(0.25 * c, 4.0 * self.noise)
+            # the reference is a median of n_ref frames: its noise is ~1.25 noise / sqrt(n_ref)
+            tol = max(0.25 * c, 5.0 * self.noise / np.sqrt(max(1, self.n_ref)))
             for lab_i in 1 + np.flatnonzero(asz >= max(9, (0.3 * ppc) ** 2)):
                 seed = alab == lab_i
                 mref = float(np.median(rsm[seed]))
