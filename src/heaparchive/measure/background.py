@@ -42,6 +42,7 @@ from scipy import ndimage
 
 from heaparchive.errors import AnalysisError, InputError
 from heaparchive.measure._columns import column_heights
+from heaparchive.measure._drift import drift_fit
 from heaparchive.measure._median import median_and_mad
 from heaparchive.measure.geometry import CellGeometry
 
@@ -233,31 +234,8 @@ class BackgroundModel:
         pixels, for one oriented ROI frame."""
         if not enabled or self.drift_rows is None or self.drift_rows.size < 8:
             return 1.0, 0.0
-        v = roi[self.drift_rows, self.drift_cols].astype(np.float32)
-        r = self.drift_ref
-        d = v - r
-        k = d.size // 2
-        o = float(np.partition(d, k)[k])
-        if not self.drift_gain:
-            return 1.0, o
-        res = np.abs(d - o)
-        s = max(1.4826 * float(np.partition(res, k)[k]), self.noise)
-        ok = res < 3.0 * s
-        m = int(np.count_nonzero(ok))
-        if m < 16:
-            return 1.0, o
-        rv = r[ok]
-        vv = v[ok]
-        rm = float(rv.sum()) / m
-        vm = float(vv.sum()) / m
-        dr = rv - rm
-        var = float(np.dot(dr, dr))
-        if var <= 0:
-            return 1.0, o
-        g = float(np.dot(dr, vv - vm)) / var
-        if not 0.5 <= g <= 2.0:
-            return 1.0, o
-        return g, vm - g * rm
+        return drift_fit(roi, self.drift_rows, self.drift_cols, self.drift_ref, bool(self.drift_gain),
+                         float(self.noise))
 
     def corrected_diff(self, frame: np.ndarray, drift: bool = True) -> np.ndarray:
         """Drift-corrected change ``(roi - offset) / gain - ref`` (float32, oriented
