@@ -59,13 +59,19 @@ def sha_index(root: zarr.Group) -> dict[str, str]:
 
 def _array(group: zarr.Group, name: str, data: np.ndarray, dims: tuple[str, ...], *, units: str | None = None,
            long_name: str | None = None, chunks: tuple[int, ...] | None = None, compress: bool = True, **attrs) -> zarr.Array:
-    data = np.asarray(data)
+    blocks = hasattr(data, "read_block")  # rows on disk (pipeline.spill.RowFile): copied block by block
+    if not blocks:
+        data = np.asarray(data)
     kw: dict[str, Any] = {}
     if not compress:
         kw["compressors"] = None
     arr = group.create_array(name, shape=data.shape, dtype=data.dtype, chunks=chunks or data.shape or (1,),
                              dimension_names=list(dims), overwrite=True, **kw)
-    if data.size:
+    if blocks:
+        step = arr.chunks[0] * max(1, 4096 // max(1, arr.chunks[0]))
+        for r0 in range(0, data.shape[0], step):
+            arr[r0:r0 + step] = data.read_block(r0, r0 + step)
+    elif data.size:
         arr[...] = data
     meta = {k: v for k, v in {"units": units, "long_name": long_name, **attrs}.items() if v is not None}
     if meta:
@@ -158,7 +164,8 @@ def write_products(g: zarr.Group, *, measure: dict | None, series: dict | None, 
         grp = p.create_group(stage, overwrite=True)
         for name, (dims, data, units, long_name) in {**coords.get(stage, {}), **content}.items():
             chunks = None
-            data = np.asarray(data)
+            if not hasattr(data, "read_block"):
+                data = np.asarray(data)
             if data.ndim == 2:
                 chunks = (min(256, max(1, data.shape[0])), data.shape[1])
             elif data.ndim == 1 and data.shape[0] > 65536:

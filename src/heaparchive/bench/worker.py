@@ -94,6 +94,7 @@ def run_decode(job: dict) -> dict:
 
 
 def run_process(job: dict) -> dict:
+    from heaparchive.archive.location import scratch
     from heaparchive.pipeline.process import compute_run, plan_run
     from heaparchive.pipeline.spec import parse_spec
 
@@ -111,7 +112,8 @@ def run_process(job: dict) -> dict:
     if profiler is not None:
         profiler.start()
     t = time.perf_counter()
-    _, _, summary, timings = compute_run(arch, job["run_id"], spec, rp, workers=workers)
+    with scratch(arch.location) as tmp:  # as `process` does: space-time products spilled to files
+        _, _, summary, timings = compute_run(arch, job["run_id"], spec, rp, workers=workers, spill_dir=tmp)
     wall = time.perf_counter() - t
     cpu = _cpu_s() - c
     if profiler is not None:

@@ -36,6 +36,8 @@ class ChunkJob:
     keep_wall: bool
     decoder_threads: int = 1
     keyframes_only: bool = False
+    spill: dict | None = None  # name -> spill.RowFile: 2-D outputs written there, not returned
+    dest_rows: np.ndarray | None = None  # each frame's row in those files
 
     @property
     def n_out(self) -> int:
@@ -44,16 +46,19 @@ class ChunkJob:
 
 def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices: np.ndarray, *,
                chunk_frames: int, keep_surface: bool = True, keep_wall: bool = True,
-               decoder_threads: int = 1, keyframes_only: bool = False) -> list[ChunkJob]:
+               decoder_threads: int = 1, keyframes_only: bool = False, spill: dict | None = None,
+               rows: np.ndarray | None = None) -> list[ChunkJob]:
     """Split sorted frame indices into tasks of at most chunk_frames frames; a gap
-    of more than chunk_frames frames also starts a new task (its own seek)."""
+    of more than chunk_frames frames also starts a new task (its own seek).
+    With `spill` (name -> RowFile), frame indices[i] writes its 2-D outputs to row rows[i]."""
     indices = np.asarray(indices, dtype=np.int64)
     jobs: list[ChunkJob] = []
     start = 0
     for k in range(1, indices.size + 1):
         if k == indices.size or k - start >= chunk_frames or indices[k] - indices[k - 1] > chunk_frames:
             jobs.append(ChunkJob(str(path), info, indices[start:k], setup, keep_surface, keep_wall,
-                                 decoder_threads, keyframes_only))
+                                 decoder_threads, keyframes_only, spill,
+                                 None if rows is None else np.asarray(rows[start:k], dtype=np.int64)))
             start = k
     return jobs
 
@@ -114,8 +119,14 @@ def run_chunk(job: ChunkJob) -> dict:
     if len(idx) != job.n_out:
         raise RuntimeError(f"decoded {len(idx)} of {job.n_out} frames in {job.indices[0]}..{job.indices[-1]}")
     res = kernels.concat(outs)
+    del outs
     res["index"] = np.asarray(idx, dtype=np.int64)
     res["decoded"] = np.asarray([stats.get("decoded", 0)], dtype=np.int64)
+    if job.spill:
+        rows = job.dest_rows[np.searchsorted(job.indices, res["index"])]
+        for name, rf in job.spill.items():
+            if name in res:
+                rf.write_rows(rows, res.pop(name))
     return res
 
 

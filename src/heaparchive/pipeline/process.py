@@ -19,11 +19,13 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from ..archive import layout
+from ..archive.location import scratch
 from ..archive.repo import Archive
 from ..errors import HeapArchiveError, NotFoundError
 from ..inputs.video import VideoInfo
@@ -106,8 +108,13 @@ def _read_measure(g) -> dict:
 
 
 def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, workers: int = 1,
-                scheduler: str | None = None, progress: fr.ProgressFn | None = None) -> tuple[dict, dict, dict | None, dict]:
-    """Compute products for one run (no archive writes). Returns (measure, series, summary, timings)."""
+                scheduler: str | None = None, progress: fr.ProgressFn | None = None,
+                spill_dir: Path | None = None) -> tuple[dict, dict, dict | None, dict]:
+    """Compute products for one run (no archive writes). Returns (measure, series, summary, timings).
+
+    With `spill_dir` (a scratch folder that outlives the commit) the space-time
+    products are written there as the tasks make them (`spill.RowFile`) and
+    `measure` holds those files: memory does not grow with the frame count."""
     view = arch.read()
     g = layout.run_group(view.root, run_id)
     meta = dict(g.attrs["metadata"])
@@ -122,7 +129,7 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
         t = time.perf_counter()
         setup = kernels.build_setup(path, info, meta, spec)
         timings["setup_s"] = time.perf_counter() - t
-        out = _measure_passes(path, info, setup, meta, spec, workers, scheduler, progress, timings)
+        out = _measure_passes(path, info, setup, meta, spec, workers, scheduler, progress, timings, spill_dir)
         measure = kernels.measure_products(out, info, setup)
         timings["frames_measured"] = int(len(out["index"]))
         timings["frames_decoded"] = int(out["decoded"])
@@ -138,7 +145,7 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
 
 
 def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec, workers: int,
-                    scheduler: str | None, progress, timings: dict) -> dict:
+                    scheduler: str | None, progress, timings: dict, spill_dir: Path | None = None) -> dict:
     """Coarse pass (when a skip strategy is on), then the full-rate pass it plans."""
     d = spec.decode
     # the decoder runs in a helper thread that overlaps with measuring (frames._decoded).
@@ -150,10 +157,17 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
                 decoder_threads=0 if single else 1)
     chunk = max(d.chunk_frames, 1024) if single else d.chunk_frames
     cp = passes.coarse_plan(info, d)
+    # the space-time products go to files as the tasks make them (memory stays flat),
+    # unless a distributed cluster's workers do not share this machine's disk
+    spill = (spill_dir is not None and (spec.products.surface or spec.products.wall_line)
+             and not (scheduler and "://" in scheduler))
     if cp is None:
         fine = np.arange(0, info.n_frames, d.stride, dtype=np.int64)
-        return fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk, **keep),
-                           workers=workers, scheduler=scheduler, progress=progress)
+        files = _spill_files(fine.size, setup, spec, spill_dir) if spill else None
+        out = fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk, spill=files,
+                                        rows=np.arange(fine.size) if files else None, **keep),
+                          workers=workers, scheduler=scheduler, progress=progress)
+        return {**out, **(files or {})}
     t = time.perf_counter()
     coarse = fr.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices, chunk_frames=chunk,
                                        keyframes_only=cp.keyframes_only, **keep),
@@ -174,13 +188,36 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     timings["coarse_frames"] = int(coarse["index"].size)
     # coarse samples past the open end add nothing the analysis keeps
     coarse = {k: (v if k == "decoded" else v[coarse["index"] < stop]) for k, v in coarse.items()}
-    parts = [coarse, *fr.run_job_parts(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk, **keep),
+    files = rows = None
+    if spill and d.coarse_stride <= 0:  # every frame to measure is known now: rows can be assigned
+        final = np.union1d(coarse["index"], fine)
+        files = _spill_files(final.size, setup, spec, spill_dir)
+        crow = np.searchsorted(final, coarse["index"])
+        for name, rf in files.items():
+            rf.write_rows(crow, coarse.pop(name))
+        rows = np.searchsorted(final, fine)
+    parts = [coarse, *fr.run_job_parts(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk, spill=files,
+                                                     rows=rows, **keep),
                                        workers=workers, scheduler=scheduler, progress=progress)]
     del coarse
     if d.coarse_stride > 0:
         _widen_until_trusted(parts, path, info, setup, meta, spec, t0v, stop, chunk, keep, workers, scheduler,
                              timings)
-    return fr.merge(parts)
+    out = fr.merge(parts)
+    return {**out, **(files or {})}
+
+
+def _spill_files(n: int, setup, spec: PipelineSpec, directory: Path) -> dict:
+    """RowFiles for the space-time products of n frames in `directory`."""
+    from .spill import RowFile
+
+    ny, nx = setup.bg.ref.shape
+    files = {}
+    if spec.products.surface:
+        files["surface"] = RowFile(n, (nx,), np.float32, directory=str(directory))
+    if spec.products.wall_line:
+        files["wall_line"] = RowFile(n, (ny,), np.uint8, directory=str(directory))
+    return files
 
 
 def _widen_until_trusted(parts: list, path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec, t0v, stop: int,
@@ -241,9 +278,13 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
         try:
             snap = arch.head()
             progress = progress_factory(rp.run_id) if progress_factory else None
-            measure, series, summary, timings = compute_run(arch, rp.run_id, spec, rp, workers=workers,
-                                                            scheduler=scheduler, progress=progress)
-            sid = commit_products(arch, rp.run_id, spec, rp, measure, series, summary, snap)
+            # a scratch folder in the cache holds the spilled space-time products until the
+            # commit; removed after it (or, after a kill, by the next scratch user)
+            with scratch(arch.location) as tmp:
+                measure, series, summary, timings = compute_run(arch, rp.run_id, spec, rp, workers=workers,
+                                                                scheduler=scheduler, progress=progress, spill_dir=tmp)
+                sid = commit_products(arch, rp.run_id, spec, rp, measure, series, summary, snap)
+                del measure
             if sid is None:  # another writer committed the same products meanwhile
                 reports.append(RunReport(rp.run_id, "current", "current", summary, None, None,
                                          time.perf_counter() - t0, timings.get("frames_decoded", 0), timings))

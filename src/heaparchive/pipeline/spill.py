@@ -1,0 +1,108 @@
+"""Space-time products spilled to a local file as the tasks produce them.
+
+The surface heights (frames x columns) and the wall line (frames x rows) grow
+with the video; everything else per frame is a few numbers. Each task writes
+its rows of these two arrays straight into a raw row-major file at rows known
+before the tasks run, and returns only the small per-frame series, so the
+measuring process holds one task's rows at a time whatever the frame count.
+The commit then copies the file into the archive block by block
+(`archive.layout` accepts anything with `read_block`).
+
+Plain `os.pwrite` of disjoint row ranges: safe from several threads or
+processes of one machine. (A distributed cluster's workers do not share the
+file: the pipeline keeps the arrays in memory there.) The file is removed when
+the owning `RowFile` is closed or garbage-collected.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import weakref
+
+import numpy as np
+
+__all__ = ["RowFile"]
+
+
+def _unlink(path: str) -> None:
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+
+
+class RowFile:
+    """A (n_rows, *row_shape) array of `dtype` in a temporary file."""
+
+    def __init__(self, n_rows: int, row_shape: tuple[int, ...], dtype, *, directory: str | None = None,
+                 path: str | None = None) -> None:
+        self.shape = (int(n_rows), *(int(s) for s in row_shape))
+        self.dtype = np.dtype(dtype)
+        self.row_bytes = int(np.prod(self.shape[1:], dtype=np.int64)) * self.dtype.itemsize
+        self._owner = path is None
+        if path is None:
+            fd, path = tempfile.mkstemp(prefix="heaparchive-rows-", suffix=".bin", dir=directory)
+            os.ftruncate(fd, self.row_bytes * self.shape[0])
+            os.close(fd)
+            self._finalizer = weakref.finalize(self, _unlink, path)
+        self.path = path
+
+    # a task in another process reopens the same file (and never deletes it)
+    def __reduce__(self):
+        return (_reopen, (self.shape, self.dtype.str, self.path))
+
+    @property
+    def ndim(self) -> int:
+        return len(self.shape)
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape, dtype=np.int64))
+
+    def write_rows(self, rows: np.ndarray, data: np.ndarray) -> None:
+        """data[i] goes to row rows[i] (rows increasing; one write per contiguous run)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        data = np.ascontiguousarray(data, dtype=self.dtype)
+        if rows.size == 0:
+            return
+        if data.shape != (rows.size, *self.shape[1:]):
+            raise ValueError(f"rows: expected data of shape {(rows.size, *self.shape[1:])}, got {data.shape}")
+        if rows.min() < 0 or rows.max() >= self.shape[0]:
+            raise ValueError(f"rows outside 0..{self.shape[0] - 1}")
+        breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+        fd = os.open(self.path, os.O_WRONLY)
+        try:
+            for a, b in zip(np.r_[0, breaks], np.r_[breaks, rows.size]):
+                buf = memoryview(data[a:b]).cast("B")
+                off = int(rows[a]) * self.row_bytes
+                while buf:
+                    n = os.pwrite(fd, buf, off)
+                    buf, off = buf[n:], off + n
+        finally:
+            os.close(fd)
+
+    def read_block(self, r0: int, r1: int) -> np.ndarray:
+        """Rows r0..r1-1 as an array."""
+        r0, r1 = max(0, int(r0)), min(self.shape[0], int(r1))
+        n = max(0, r1 - r0)
+        with open(self.path, "rb") as fh:
+            fh.seek(r0 * self.row_bytes)
+            a = np.fromfile(fh, dtype=self.dtype, count=n * (self.row_bytes // self.dtype.itemsize))
+        return a.reshape((n, *self.shape[1:]))
+
+    def __array__(self, dtype=None, copy=None):
+        a = self.read_block(0, self.shape[0])
+        return a.astype(dtype, copy=False) if dtype is not None else a
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def close(self) -> None:
+        """Remove the file (owner only)."""
+        if self._owner:
+            self._finalizer()
+
+
+def _reopen(shape, dtype, path) -> RowFile:
+    return RowFile(shape[0], shape[1:], dtype, path=path)
