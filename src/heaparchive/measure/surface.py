@@ -5,7 +5,7 @@ Method (per frame, all vectorised over columns):
 
 1. Coarse search on the ROI box-downsampled by f = 1, 2 or 4 (``cv2.resize``
    INTER_AREA with power-of-two factors, which is fast and averages out texture
-   and noise; a 3x3 box is added when f <= 2): drift-corrected (LUT) and compared with a threshold map
+   and noise; a 3x3 box is added when f <= 2) and compared with a threshold map
    ``gain * (ref + polarity * threshold * contrast) + offset`` (the frame's light
    drift applied). In each column the surface is the
    lowest background gap at least ``gap_cm`` tall above the lowest sand pixel,
