@@ -13,7 +13,6 @@ closed wall is on the right is read in place).
 from __future__ import annotations
 
 import numba as nb
-import numpy as np
 
 __all__ = ["coarse_heights", "refine_heights"]
 
