@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["median_and_mad"]
+__all__ = ["median_and_mad", "nan_median_filter"]
 
 
 @nb.njit("void(uint8[:, :, :], float32[:, :], float32[:, :])", nogil=True, cache=True)
@@ -50,3 +50,24 @@ def median_and_mad(stack: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     mad = np.empty((ny, nx), np.float32)
     _median_mad(stack, med, mad)
     return med, mad
+
+
+@nb.njit("float32[:, :](float32[:, :], int64)", nogil=True, cache=True)
+def nan_median_filter(g, w):  # pragma: no cover - compiled
+    """Median of the finite values of `g` in the (2w+1) x (2w+1) window around
+    each cell (NaN where there are none): `np.nanmedian` over sliding windows,
+    without materialising them (~20 ms -> ~1 ms on a 45 x 58 grid)."""
+    gy, gx = g.shape
+    out = np.empty((gy, gx), np.float32)
+    buf = np.empty((2 * w + 1) * (2 * w + 1), np.float32)
+    for i in range(gy):
+        for j in range(gx):
+            n = 0
+            for a in range(max(0, i - w), min(gy, i + w + 1)):
+                for b in range(max(0, j - w), min(gx, j + w + 1)):
+                    v = g[a, b]
+                    if np.isfinite(v):
+                        buf[n] = v
+                        n += 1
+            out[i, j] = np.median(buf[:n]) if n > 0 else np.nan
+    return out

@@ -43,7 +43,7 @@ from scipy import ndimage
 from heaparchive.errors import AnalysisError, InputError
 from heaparchive.measure._columns import column_heights
 from heaparchive.measure._drift import drift_fit
-from heaparchive.measure._median import median_and_mad
+from heaparchive.measure._median import median_and_mad, nan_median_filter
 from heaparchive.measure.geometry import CellGeometry
 
 __all__ = ["BackgroundModel"]
@@ -83,11 +83,8 @@ def _local_heap_median(C: np.ndarray, inside: np.ndarray, ppc: float) -> np.ndar
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        g = np.nanmedian(blocks, axis=2)
-        w = 6  # cells each side: ~3 cm
-        gp = np.pad(g, w, constant_values=np.nan)
-        win = np.lib.stride_tricks.sliding_window_view(gp, (2 * w + 1, 2 * w + 1))
-        loc = np.nanmedian(win.reshape(gy, gx, -1), axis=2)
+        g = np.nanmedian(blocks, axis=2).astype(np.float32)
+    loc = nan_median_filter(np.ascontiguousarray(g), 6)  # 6 cells each side: ~3 cm
     glob = float(np.median(C[inside])) if inside.any() else 0.0
     loc = np.where(np.isfinite(loc), loc, glob).astype(np.float32)
     up = np.repeat(np.repeat(loc, cell, axis=0), cell, axis=1)[:ny, :nx]
