@@ -34,6 +34,7 @@ from . import kernels
 from . import passes
 from . import provenance as prov
 from .source import local_video
+from .spill import RowFile
 from .spec import PipelineSpec
 
 
@@ -209,8 +210,6 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
 
 def _spill_files(n: int, setup, spec: PipelineSpec, directory: Path) -> dict:
     """RowFiles for the space-time products of n frames in `directory`."""
-    from .spill import RowFile
-
     ny, nx = setup.bg.ref.shape
     files = {}
     if spec.products.surface:
