@@ -46,6 +46,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from heaparchive._json import finite_or_none
 from heaparchive.errors import AnalysisError, InputError
 
 from .model import t_c_triangular_s
@@ -155,13 +156,6 @@ def _sort_key(r: FixedRun):
 
 
 # --------------------------------------------------------------------------- results
-
-
-def _none_if_bad(x) -> float | None:
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 @dataclass(frozen=True)
@@ -340,7 +334,7 @@ def _fit_origin(x: np.ndarray, y: np.ndarray, weighting: str, what: str) -> Orig
     resid = tuple(float(v) for v in (y - k * x))
     if not math.isfinite(k) or k <= 0:
         raise AnalysisError(f"{what}: fit gave a non-finite or non-positive slope ({k!r})")
-    return OriginFit(k=k, k_stderr=_none_if_bad(se), n=n, weighting=weighting, residuals=resid)
+    return OriginFit(k=k, k_stderr=finite_or_none(se), n=n, weighting=weighting, residuals=resid)
 
 
 def per_run_P(F_in_cm2_s, h_cm, X_c_cm) -> np.ndarray:
@@ -396,7 +390,7 @@ def fit_quadratic(h_cm, X_c_cm, *, weighting: str = "relative") -> QuadFit:
     a_se = None if f.k_stderr is None else 2.0 * f.k_stderr / c ** 3
     if not math.isfinite(a) or a <= 0:
         raise AnalysisError(f"quadratic fit h = a X_c^2 gave a non-finite a ({a!r})")
-    return QuadFit(a_cm_1=a, a_stderr=_none_if_bad(a_se), c_cm0_5=c, c_stderr=f.k_stderr,
+    return QuadFit(a_cm_1=a, a_stderr=finite_or_none(a_se), c_cm0_5=c, c_stderr=f.k_stderr,
                    n=f.n, weighting=weighting, residuals_cm=f.residuals,
                    residuals_h_cm=tuple(float(v) for v in (h - a * X * X)))
 
@@ -462,7 +456,7 @@ def tc_consistency(runs: Sequence[FixedRun]) -> list[float | None]:
             out.append(None)
             continue
         tri = float(t_c_triangular_s(r.X_c_cm, r.theta_s_deg, r.F_in_cm2_s))
-        out.append(_none_if_bad(r.t_c_s / tri) if tri > 0 else None)
+        out.append(finite_or_none(r.t_c_s / tri) if tri > 0 else None)
     return out
 
 
@@ -555,7 +549,7 @@ def check_censored(censored: Iterable[FixedRun], P_s_cm1_5: float | None, *,
             pred, ok, src = None, None, None
         else:
             pred = float(P_s_cm1_5 * r.F_in_cm2_s * math.sqrt(r.h_cm))
-            pred = _none_if_bad(pred)
+            pred = finite_or_none(pred)
             ok = None if pred is None else bool(pred >= r.X_c_min_cm)
             src = P_source
         out.append(CensoredCheck(run_id=r.run_id, F_in_cm2_s=r.F_in_cm2_s, h_cm=r.h_cm,

@@ -46,6 +46,8 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from heaparchive.analysis.series_fit import LineFit, median_smooth, noise_sigma, robust_line
+from heaparchive._json import finite_or_none
+from heaparchive._tables import params_from_table
 from heaparchive.errors import AnalysisError, InputError
 
 __all__ = ["TransitionParams", "TransitionResult", "analyze_transition"]
@@ -98,24 +100,7 @@ class TransitionParams:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "TransitionParams":
-        if d is None:
-            return cls()
-        if not isinstance(d, dict):
-            raise InputError(f"transition: expected a table of parameters, got {type(d).__name__}")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise InputError(
-                f"transition: unknown parameter(s) {', '.join(unknown)}; expected some of {', '.join(sorted(known))}"
-            )
-        return cls(**d)
-
-
-def _clean(v: float | None) -> float | None:
-    if v is None:
-        return None
-    v = float(v)
-    return v if math.isfinite(v) else None
+        return params_from_table(cls, d, "transition")
 
 
 @dataclass(frozen=True)
@@ -149,13 +134,13 @@ class TransitionResult:
         for f in fields(self):
             v = getattr(self, f.name)
             if isinstance(v, tuple):
-                d[f.name] = [_clean(x) for x in v]
+                d[f.name] = [finite_or_none(x) for x in v]
             elif isinstance(v, str):
                 d[f.name] = v
             elif f.name in ("n_avalanches", "F_fit_n", "n_frames", "n_rejected_stalls"):
                 d[f.name] = int(v)
             else:
-                d[f.name] = _clean(v)
+                d[f.name] = finite_or_none(v)
         return d
 
 

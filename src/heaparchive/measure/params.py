@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
+from heaparchive._tables import params_from_table
 from heaparchive.errors import InputError
 
 __all__ = ["MeasureParams"]
@@ -88,12 +89,4 @@ class MeasureParams:
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "MeasureParams":
-        if d is None:
-            return cls()
-        if not isinstance(d, dict):
-            raise InputError(f"measure: expected a table of parameters, got {type(d).__name__}")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise InputError(f"measure: unknown parameter(s) {', '.join(unknown)}; expected some of {', '.join(sorted(known))}")
-        return cls(**d)
+        return params_from_table(cls, d, "measure")

@@ -56,10 +56,6 @@ class RowFile:
     def ndim(self) -> int:
         return len(self.shape)
 
-    @property
-    def size(self) -> int:
-        return int(np.prod(self.shape, dtype=np.int64))
-
     def write_rows(self, rows: np.ndarray, data: np.ndarray) -> None:
         """data[i] goes to row rows[i] (rows increasing; one write per contiguous run)."""
         rows = np.asarray(rows, dtype=np.int64)
