@@ -151,7 +151,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     d = spec.decode
     # the decoder runs in a helper thread that overlaps with measuring (frames._decoded).
     # With one worker, FFmpeg's own frame threads (threads=0: FFmpeg's choice) use the
-    # CPU the measuring leaves (-10 % wall at 1024x768 MPEG-4), and bigger tasks save
+    # CPU the measuring leaves, and bigger tasks save
     # re-opening and seeking the file; with more workers each task decodes single-threaded
     single = workers <= 1 and not scheduler
     keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line,
