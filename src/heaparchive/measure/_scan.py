@@ -1,25 +1,101 @@
-"""Compiled per-column scans of the surface search (numba, GIL released).
+"""Compiled per-frame surface search (numba, GIL released).
 
-The surface search walks every column from the floor up to the first gap, then
-looks for one crossing in a short window: branchy, per-column work that numpy
-can only do as many full-array passes with temporaries. Compiled, each pixel is
-read about once, no temporary is allocated, and the GIL is released, so the
-decoder thread and other workers run alongside (see docs/dependencies.md).
+One call per frame does the whole raw search of `surface`: the light-drift fit,
+the box-downsampled coarse image, the floor-up gap search per column and the
+sub-pixel refinement in a short window. Compiled, each pixel is read about once,
+no temporary is allocated, and the GIL is held only for the call itself (a few
+microseconds), so the decoder thread and other worker threads run alongside
+(see docs/dependencies.md). Before, the same work was a dozen OpenCV/numpy calls
+per frame, each handing the GIL back and forth.
 
-Both kernels take any strides (a ROI view with a negative column stride when the
-closed wall is on the right is read in place).
+The frame is passed in memory order (`phys`: positive column stride) with
+`mirrored` telling that its columns run away from the closed wall right to left;
+the kernels map columns themselves, so the inner loops read contiguous rows.
 """
 
 from __future__ import annotations
 
 import numba as nb
+import numpy as np
 
-__all__ = ["coarse_heights", "refine_heights"]
+from heaparchive.measure._drift import drift_fit
+
+__all__ = ["raw_frame", "coarse_heights", "refine_heights", "block_mean"]
+
+
+@nb.njit("void(uint8[:, :], boolean, int64, int64, float32[:, ::1])", nogil=True, cache=True)
+def block_mean(phys, mirrored, row_off, f, small):  # pragma: no cover - compiled
+    """`small` (nyc, nxc) = the mean of each f x f block of the oriented ROI
+    below `row_off` rows (oriented coarse column c = oriented columns
+    c*f .. c*f+f-1; the columns beyond nxc*f, at the open end, are left out)."""
+    nyc, nxc = small.shape
+    nx = phys.shape[1]
+    p0 = nx - nxc * f if mirrored else 0
+    w = nxc * f
+    acc = np.empty(w, np.uint16)  # f <= 8: at most 64 * 255
+    inv = np.float32(1.0 / (f * f))
+    for r in range(nyc):
+        acc[:] = 0
+        for a in range(f):
+            row = phys[row_off + r * f + a, p0:p0 + w]
+            for x in range(w):
+                acc[x] += row[x]
+        out = small[r, ::-1] if mirrored else small[r, :]
+        if f == 1:
+            for cp in range(nxc):
+                out[cp] = acc[cp]
+        elif f == 2:
+            for cp in range(nxc):
+                out[cp] = (np.uint32(acc[2 * cp]) + acc[2 * cp + 1]) * inv
+        elif f == 4:
+            for cp in range(nxc):
+                k = 4 * cp
+                out[cp] = (np.uint32(acc[k]) + acc[k + 1] + acc[k + 2] + acc[k + 3]) * inv
+        else:
+            for cp in range(nxc):
+                t = np.uint32(0)
+                for b in range(f):
+                    t += acc[cp * f + b]
+                out[cp] = t * inv
+
+
+@nb.njit(nogil=True, cache=True)
+def _r101(i, n):  # pragma: no cover - compiled
+    """Index i reflected into [0, n) without repeating the edge (OpenCV's default border)."""
+    if n == 1:
+        return 0
+    if i < 0:
+        return -i
+    if i >= n:
+        return 2 * n - 2 - i
+    return i
+
+
+@nb.njit("void(float32[:, ::1], float32[:, ::1])", nogil=True, cache=True)
+def box3(img, tmp):  # pragma: no cover - compiled
+    """In place 3x3 box mean of `img` (reflect-101 border), `tmp` a scratch array of its shape."""
+    ny, nx = img.shape
+    for r in range(ny):
+        a = img[r]
+        t = tmp[r]
+        t[0] = a[_r101(-1, nx)] + a[0] + a[_r101(1, nx)]
+        for c in range(1, nx - 1):
+            t[c] = a[c - 1] + a[c] + a[c + 1]
+        if nx > 1:
+            t[nx - 1] = a[nx - 2] + a[nx - 1] + a[_r101(nx, nx)]
+    ninth = np.float32(1.0 / 9.0)
+    for r in range(ny):
+        t0 = tmp[_r101(r - 1, ny)]
+        t1 = tmp[r]
+        t2 = tmp[_r101(r + 1, ny)]
+        a = img[r]
+        for c in range(nx):
+            a[c] = (t0[c] + t1[c] + t2[c]) * ninth
 
 
 # explicit signatures ("A" layout: any strides): compiled once, cached on disk by
 # numba, and never recompiled for another layout or scalar type
-@nb.njit("void(uint8[:, :], float32[:, :], int64, float64, float64, int64, int64, int64[:])",
+@nb.njit("void(float32[:, ::1], float32[:, ::1], int64, float64, float64, int64, int64, int64[:])",
          nogil=True, cache=True)
 def coarse_heights(small, thr, pol, gain, offset, gap_rows, floor_tol_rows, out):  # pragma: no cover - compiled
     """Heap height (coarse rows) per column of the coarse image `small` (nyc, nxc)
@@ -59,7 +135,7 @@ def coarse_heights(small, thr, pol, gain, offset, gap_rows, floor_tol_rows, out)
         out[c] = h
 
 
-@nb.njit("void(uint8[:, :], int64[:], intp[:], int64, int64, float32[:, :], float64, float64, int64, int64, int64, "
+@nb.njit("void(uint8[:, :], int64[:], intp[:], int64, int64, float32[:, ::1], float64, float64, int64, int64, int64, "
          "float32[:])", nogil=True, cache=True)
 def refine_heights(roi, hc, coarse_col, factor, nyc, thr_sum, gain, offset, pol, k, half, out):  # pragma: no cover
     """Sub-pixel surface height (full-resolution px above the floor) per ROI
@@ -104,3 +180,25 @@ def refine_heights(roi, hc, coarse_col, factor, nyc, thr_sum, gain, offset, pol,
             prev_pos = pos
             s -= roi[w0 + r, j]
         out[j] = min(max(h, 0.0), float(ny))
+
+
+@nb.njit("void(uint8[:, :], boolean, int64, int64, boolean, float32[:, ::1], intp[:], intp[:], float32[:], int64, "
+         "float64, int64, int64, int64, intp[:], float32[:, ::1], int64, int64, float32[:, ::1], float32[:, ::1], int64[:], "
+         "float32[:])", nogil=True, cache=True)
+def raw_frame(phys, mirrored, row_off, f, blur3, thr_c, d_rows, d_cols, d_ref, d_mode, noise, pol, gap_rows,
+              floor_tol_rows, coarse_col, thr_sum, vs, half, small, tmp, hc, out):  # pragma: no cover - compiled
+    """Raw surface heights (px) of one frame into `out` (nx,): drift fit
+    (`d_mode` 0 off, 1 offset, 2 gain and offset; sample columns `d_cols` in
+    memory order), coarse image (f x f block means, plus a 3x3 box when
+    `blur3`), coarse gap search, refinement. `small`, `tmp` (nyc, nxc) and `hc`
+    (nxc,) are scratch arrays."""
+    if d_mode == 0:
+        g, o = 1.0, 0.0
+    else:
+        g, o = drift_fit(phys, d_rows, d_cols, d_ref, d_mode == 2, noise)
+    block_mean(phys, mirrored, row_off, f, small)
+    if blur3:
+        box3(small, tmp)
+    coarse_heights(small, thr_c, pol, g, o, gap_rows, floor_tol_rows, hc)
+    roi = phys[:, ::-1] if mirrored else phys[:, :]
+    refine_heights(roi, hc, coarse_col, f, small.shape[0], thr_sum, g, o, pol, vs, half, out)

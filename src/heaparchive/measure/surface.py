@@ -1,12 +1,12 @@
 """Free-surface height per ROI column, sub-pixel, robust to texture, noise,
 codec blocks, the falling jet, the container, grains in flight, floor/wall bands.
 
-Method (per frame, all vectorised over columns):
+Method (per frame; steps 1-2 are one compiled call per frame, `_scan.raw_frame`,
+step 3 one per batch, `_profile.clean_rows`; both release the GIL):
 
-1. Coarse search on the ROI box-downsampled by f = 1, 2 or 4 (``cv2.resize``
-   INTER_AREA with power-of-two factors, which is fast and averages out texture
-   and noise; a 3x3 box is added when f <= 2) and compared with a threshold map
-   ``gain * (ref + polarity * threshold * contrast) + offset`` (the frame's light
+1. Coarse search on the ROI averaged over f x f blocks, f = 1, 2 or 4 (which
+   averages out texture and noise; a 3x3 box is added when f <= 2) and compared
+   with a threshold map ``gain * (ref + polarity * threshold * contrast) + offset`` (the frame's light
    drift applied). In each column the surface is the
    lowest background gap at least ``gap_cm`` tall above the lowest sand pixel,
    provided that pixel is within ``floor_tol_cm`` of the floor (sand standing on
@@ -29,8 +29,8 @@ Method (per frame, all vectorised over columns):
    the wall (half the filter width, which the opening flattens) the profile is
    judged against the line fitted just outside it instead: columns above it
    (the jet) or far below it (a hole) are interpolated from good columns on
-   both sides, or take that line between the wall and the first good column. The edge zone next to the wall (half the filter width) is replaced
-   by the line fitted just outside it, then a light horizontal box smoothing.
+   both sides, or take that line between the wall and the first good column.
+   Then a light horizontal box smoothing.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ import cv2
 import numpy as np
 
 from heaparchive.errors import InputError
-from heaparchive.measure import _scan
+from heaparchive.measure import _profile, _scan
 from heaparchive.measure.background import BackgroundModel
 from heaparchive.measure.params import MeasureParams
 
@@ -71,6 +71,13 @@ class SurfacePlan:
     thr_sum: np.ndarray  # float32 (ny, nx): vs-row box sum of the full-res threshold
     vs: int  # vertical smoothing (rows)
     pol: int
+    blur3: bool  # a 3x3 box on the coarse image (f <= 2: little averaging from the downsampling)
+    d_mode: int  # drift fit: 0 none, 1 offset, 2 gain and offset
+    d_rows: np.ndarray  # intp drift sample rows / columns (oriented, and in memory order when mirrored)
+    d_cols: np.ndarray
+    d_cols_mirrored: np.ndarray
+    d_ref: np.ndarray  # float32 reference at the samples
+    noise: float
 
 
 def _downsample(img: np.ndarray, f: int) -> np.ndarray:
@@ -133,11 +140,19 @@ def _build_plan(bg: BackgroundModel, params: MeasureParams) -> SurfacePlan:
     else:
         thr_sum = np.zeros((ny, nx), np.float32)
     ccol = np.minimum(np.arange(nx) // f, nxc - 1).astype(np.intp)
+    if bg.drift_rows is None or bg.drift_rows.size < 8:
+        d_mode, d_rows, d_cols, d_ref = 0, np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, np.float32)
+    else:
+        d_mode = 2 if bg.drift_gain else 1
+        d_rows = np.ascontiguousarray(bg.drift_rows, dtype=np.intp)
+        d_cols = np.ascontiguousarray(bg.drift_cols, dtype=np.intp)
+        d_ref = np.ascontiguousarray(bg.drift_ref, dtype=np.float32)
     return SurfacePlan(
         ny=ny, nx=nx, factor=f, nyc=nyc, nxc=nxc, row_off=row_off, thr_c=np.ascontiguousarray(thr),
         gap_rows=gap_rows, floor_tol_rows=max(1, int(round(params.floor_tol_cm * ppc / f))), half=half, gain_a=float(gain_a), ref=bg.ref, resolved=resolved,
         coarse_col=ccol, ppc=ppc, thr_sum=np.ascontiguousarray(thr_sum, dtype=np.float32), vs=k,
-        pol=int(bg.polarity),
+        pol=int(bg.polarity), blur3=f <= 2, d_mode=d_mode, d_rows=d_rows, d_cols=d_cols,
+        d_cols_mirrored=np.ascontiguousarray(nx - 1 - d_cols), d_ref=d_ref, noise=float(bg.noise),
     )
 
 
@@ -173,101 +188,33 @@ def raw_heights_px(rois, bg: BackgroundModel, params: MeasureParams, plan: Surfa
 
 def _raw_batch(rois: list, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan) -> np.ndarray:
     n = len(rois)
-    nx, f = plan.nx, plan.factor
-    nxc = plan.nxc
-    out = np.empty((n, nx), np.float32)
-    hc = np.empty(nxc, np.int64)
+    out = np.empty((n, plan.nx), np.float32)
+    small = np.empty((plan.nyc, plan.nxc), np.float32)
+    tmp = np.empty_like(small) if plan.blur3 else small
+    hc = np.empty(plan.nxc, np.int64)
+    d_mode = plan.d_mode if params.drift else 0
+    raw = _scan.raw_frame
     for i in range(n):
         roi = rois[i]
         mirrored = roi.strides[1] < 0
-        b = roi[:, ::-1] if mirrored else roi  # image-space column order (positive strides for cv2)
-        crop = b[plan.row_off:, nx - nxc * f:] if mirrored else b[plan.row_off:, : nxc * f]
-        small = _downsample(crop, f) if f > 1 else np.ascontiguousarray(crop)
-        if f <= 2:  # little or no averaging from the downsampling: a 3x3 box
-            small = cv2.blur(small, (3, 3))
-        if mirrored:
-            small = cv2.flip(small, 1)
-        g, o = bg.drift_roi(roi, params.drift)
-        _scan.coarse_heights(small, plan.thr_c, plan.pol, g, o, plan.gap_rows, plan.floor_tol_rows, hc)
-        _scan.refine_heights(roi, hc, plan.coarse_col, f, plan.nyc, plan.thr_sum, g, o, plan.pol,
-                             plan.vs, plan.half, out[i])
+        raw(roi[:, ::-1] if mirrored else roi, mirrored, plan.row_off, plan.factor, plan.blur3, plan.thr_c,
+            plan.d_rows, plan.d_cols_mirrored if mirrored else plan.d_cols, plan.d_ref, d_mode, plan.noise, plan.pol,
+            plan.gap_rows, plan.floor_tol_rows, plan.coarse_col, plan.thr_sum, plan.vs, plan.half, small, tmp, hc,
+            out[i])
     return out
-
-
-def _fill_bad(H: np.ndarray, bad: np.ndarray) -> np.ndarray:
-    """Linear interpolation (per row) over the columns flagged `bad` from the
-    nearest good columns on either side (constant beyond the last good one)."""
-    n, nx = H.shape
-    if not bad.any():
-        return H
-    cols = np.arange(nx)
-    good = ~bad
-    li = np.maximum.accumulate(np.where(good, cols, -1), axis=1)
-    ri = np.minimum.accumulate(np.where(good, cols, nx)[:, ::-1], axis=1)[:, ::-1]
-    has_l = li >= 0
-    has_r = ri < nx
-    rows = np.arange(n)[:, None]
-    hl = H[rows, np.clip(li, 0, nx - 1)]
-    hr = H[rows, np.clip(ri, 0, nx - 1)]
-    span = np.maximum(ri - li, 1)
-    wgt = (cols[None, :] - li) / span
-    interp = np.where(has_l & has_r, hl + (hr - hl) * wgt, np.where(has_l, hl, hr))
-    interp = np.where(has_l | has_r, interp, H)
-    return np.where(bad, interp, H).astype(np.float32)
 
 
 def clean_heights_px(h: np.ndarray, px_per_cm: float, params: MeasureParams) -> np.ndarray:
     """Step 3 on heights (n, nx) or (nx,) in px: jet open/close filter, wall
-    edge zone, horizontal smoothing. float32, same shape."""
+    edge zone, horizontal smoothing (`_profile.clean_rows`). float32, same shape."""
     one = h.ndim == 1
-    H = np.ascontiguousarray(np.atleast_2d(h), dtype=np.float32)
-    n, nx = H.shape
+    H = np.array(np.atleast_2d(h), dtype=np.float32, order="C", copy=True)
     kw = int(round(params.jet_filter_cm * px_per_cm))
     kw = kw + 1 if kw % 2 == 0 else kw
-    if kw >= 3 and nx > 2 * kw:
-        ker = np.ones((1, kw), np.uint8)
-        O = cv2.morphologyEx(H, cv2.MORPH_OPEN, ker)
-        C = cv2.morphologyEx(H, cv2.MORPH_CLOSE, ker)
-        tol = max(0.08 * px_per_cm, 1.5)
-        bad = ((H - O) > tol) | ((C - H) > tol)
-        x1 = kw // 2 + 1
-        # the wall edge zone [0, x1) is judged against the line fitted just
-        # outside it (the opening flattens it): a jet above it or a hole well
-        # below it is replaced by the line, a rounded cap just below it is kept
-        bad[:, :x1] = False
-        H = _fill_bad(H, bad)
-        nfit = max(3, int(round(params.apex_fit_cm * px_per_cm)))
-        x2 = min(nx, x1 + nfit)
-        if x2 - x1 >= 3:
-            xs = np.arange(x1, x2, dtype=np.float64) + 0.5
-            ys = H[:, x1:x2].astype(np.float64)
-            w = (ys > 0).astype(np.float64)
-            sw = w.sum(axis=1)
-            ok = sw >= 3
-            sw = np.maximum(sw, 1)
-            xm = (w * xs).sum(axis=1) / sw
-            ym = (w * ys).sum(axis=1) / sw
-            sxx = (w * (xs - xm[:, None]) ** 2).sum(axis=1)
-            sxy = (w * (xs - xm[:, None]) * (ys - ym[:, None])).sum(axis=1)
-            slope = np.where(sxx > 0, sxy / np.maximum(sxx, 1e-12), 0.0)
-            slope = np.minimum(slope, 0.0)  # the surface does not rise away from the wall
-            xe = np.arange(x1, dtype=np.float64) + 0.5
-            line = np.maximum(ym[:, None] + slope[:, None] * (xe[None, :] - xm[:, None]), 0.0)
-            zone = H[:, :x1].astype(np.float64)
-            deep = max(0.3 * px_per_cm, 3.0)
-            zbad = ((zone > line + tol) | (zone < line - deep)) & ok[:, None]
-            # bad columns between good ones (a jet landing off the wall, the
-            # wall side still visible) are interpolated; those between the wall
-            # and the first good column take the line
-            ext = np.concatenate([zbad, np.zeros((n, x2 - x1), bool)], axis=1)
-            filled = _fill_bad(H[:, :x2], ext)[:, :x1].astype(np.float64)
-            first_good = np.argmax(~zbad, axis=1)
-            first_good = np.where(zbad.all(axis=1), x1, first_good)
-            before = np.arange(x1)[None, :] < first_good[:, None]
-            H[:, :x1] = np.where(before, line, filled).astype(np.float32)
-    hs = params.hsmooth_px
-    if hs > 1:
-        H = cv2.blur(H, (hs, 1), borderType=cv2.BORDER_REPLICATE)
+    tol = max(0.08 * px_per_cm, 1.5)
+    nfit = max(3, int(round(params.apex_fit_cm * px_per_cm)))
+    deep = max(0.3 * px_per_cm, 3.0)
+    _profile.clean_rows(H, kw, tol, nfit, deep, int(params.hsmooth_px))
     return H[0] if one else H
 
 

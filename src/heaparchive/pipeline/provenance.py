@@ -26,7 +26,7 @@ from .. import __version__
 from .spec import PipelineSpec
 
 #: Bump a stage's version when its algorithm changes its output.
-STEP_VERSIONS = {"measure": "3", "analysis": "2"}
+STEP_VERSIONS = {"measure": "4", "analysis": "2"}
 
 
 def _sha(obj) -> str:
