@@ -2,8 +2,9 @@
 
 `np.median(stack, axis=0)` partitions along the slow axis of a (n, H, W)
 stack: ~25 ms for nine 446x576 frames, and as much again for the MAD. The
-background model needs both once per run; a compiled per-pixel insertion sort
-of the n (<= a few dozen) values gives the same numbers in a few ms.
+background model needs both once per run; a compiled sorting network over the
+n (<= a few dozen) values, one image row at a time so each step is a vector
+min/max across the columns, gives the same numbers in a few ms.
 """
 
 from __future__ import annotations
@@ -11,34 +12,55 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["median_and_mad", "nan_median_filter"]
+__all__ = ["median_and_mad", "nan_median_filter", "nan_block_median"]
 
 
-@nb.njit("void(uint8[:, :, :], float32[:, :], float32[:, :])", nogil=True, cache=True)
+@nb.njit(nogil=True, cache=True)
+def _sort_rows(v):  # pragma: no cover - compiled
+    """Sort v (n, nx) along axis 0 in place: an insertion-sort network of
+    compare-exchanges of whole rows, so every step is a vector min/max over the
+    columns (no per-pixel branches)."""
+    n, nx = v.shape
+    for k in range(1, n):
+        for j in range(k, 0, -1):
+            a = v[j - 1]
+            b = v[j]
+            for c in range(nx):
+                lo = min(a[c], b[c])
+                hi = max(a[c], b[c])
+                a[c] = lo
+                b[c] = hi
+
+
+@nb.njit("void(uint8[:, :, :], float32[:, ::1], float32[:, ::1])", nogil=True, cache=True)
 def _median_mad(stack, med, mad):  # pragma: no cover - compiled
     n, ny, nx = stack.shape
-    v = np.empty(n, np.float32)
-    d = np.empty(n, np.float32)
+    v = np.empty((n, nx), np.float32)
+    d = np.empty((n, nx), np.float32)
     h = n // 2
     for r in range(ny):
-        for c in range(nx):
-            for k in range(n):
-                x = np.float32(stack[k, r, c])
-                j = k
-                while j > 0 and v[j - 1] > x:
-                    v[j] = v[j - 1]
-                    j -= 1
-                v[j] = x
-            m = v[h] if n % 2 == 1 else np.float32(0.5) * (v[h - 1] + v[h])
-            med[r, c] = m
-            for k in range(n):
-                x = abs(v[k] - m)
-                j = k
-                while j > 0 and d[j - 1] > x:
-                    d[j] = d[j - 1]
-                    j -= 1
-                d[j] = x
-            mad[r, c] = d[h] if n % 2 == 1 else np.float32(0.5) * (d[h - 1] + d[h])
+        for k in range(n):
+            src = stack[k, r]
+            vk = v[k]
+            for c in range(nx):
+                vk[c] = src[c]
+        _sort_rows(v)
+        m = med[r]
+        if n % 2 == 1:
+            m[:] = v[h]
+        else:
+            for c in range(nx):
+                m[c] = np.float32(0.5) * (v[h - 1, c] + v[h, c])
+        for k in range(n):
+            for c in range(nx):
+                d[k, c] = abs(v[k, c] - m[c])
+        _sort_rows(d)
+        out = mad[r]
+        if n % 2 == 1:
+            out[:] = d[h]
+        else:
+            for c in range(nx):
+                out[c] = np.float32(0.5) * (d[h - 1, c] + d[h, c])
 
 
 def median_and_mad(stack: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -66,6 +88,28 @@ def nan_median_filter(g, w):  # pragma: no cover - compiled
             for a in range(max(0, i - w), min(gy, i + w + 1)):
                 for b in range(max(0, j - w), min(gx, j + w + 1)):
                     v = g[a, b]
+                    if np.isfinite(v):
+                        buf[n] = v
+                        n += 1
+            out[i, j] = np.median(buf[:n]) if n > 0 else np.nan
+    return out
+
+
+@nb.njit("float32[:, :](float32[:, :], int64)", nogil=True, cache=True)
+def nan_block_median(img, cell):  # pragma: no cover - compiled
+    """Median of the finite values of each `cell` x `cell` block of `img` (the
+    last blocks may be partial; NaN where a block has none): `np.nanmedian` over
+    the blocks without padding and reshaping the image."""
+    ny, nx = img.shape
+    gy, gx = -(-ny // cell), -(-nx // cell)
+    out = np.empty((gy, gx), np.float32)
+    buf = np.empty(cell * cell, np.float32)
+    for i in range(gy):
+        for j in range(gx):
+            n = 0
+            for a in range(i * cell, min(ny, (i + 1) * cell)):
+                for b in range(j * cell, min(nx, (j + 1) * cell)):
+                    v = img[a, b]
                     if np.isfinite(v):
                         buf[n] = v
                         n += 1

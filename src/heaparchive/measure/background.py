@@ -43,7 +43,7 @@ from scipy import ndimage
 from heaparchive.errors import AnalysisError, InputError
 from heaparchive.measure._columns import column_heights
 from heaparchive.measure._drift import drift_fit
-from heaparchive.measure._median import median_and_mad, nan_median_filter
+from heaparchive.measure._median import median_and_mad, nan_block_median, nan_median_filter
 from heaparchive.measure.geometry import CellGeometry
 
 __all__ = ["BackgroundModel"]
@@ -70,20 +70,21 @@ def _as_stack(frames: np.ndarray | Iterable[np.ndarray]) -> np.ndarray:
     return arr
 
 
+def _label_mask(lab: np.ndarray, n_labels: int, ids) -> np.ndarray:
+    """Pixels whose label is one of `ids` (label 0, the background, never): a
+    lookup table, instead of `np.isin` sorting the whole label image."""
+    lut = np.zeros(n_labels + 1, bool)
+    lut[np.asarray(ids, dtype=np.intp)] = True
+    lut[0] = False
+    return lut[lab]
+
+
 def _local_heap_median(C: np.ndarray, inside: np.ndarray, ppc: float) -> np.ndarray:
     """Median of C over heap pixels within ~3 cm, per pixel (computed on 0.5 cm
     cells, NaN-aware, upsampled; the global value where no heap is near)."""
     ny, nx = C.shape
     cell = max(1, int(round(0.5 * ppc)))
-    gy, gx = -(-ny // cell), -(-nx // cell)
-    pad = np.full((gy * cell, gx * cell), np.nan, np.float32)
-    pad[:ny, :nx] = np.where(inside, C, np.nan)
-    blocks = pad.reshape(gy, cell, gx, cell).transpose(0, 2, 1, 3).reshape(gy, gx, cell * cell)
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        g = np.nanmedian(blocks, axis=2).astype(np.float32)
+    g = nan_block_median(np.where(inside, C, np.nan).astype(np.float32), cell)
     loc = nan_median_filter(np.ascontiguousarray(g), 6)  # 6 cells each side: ~3 cm
     glob = float(np.median(C[inside])) if inside.any() else 0.0
     loc = np.where(np.isfinite(loc), loc, glob).astype(np.float32)
@@ -107,8 +108,16 @@ def _fill_from_surroundings(img: np.ndarray, hole: np.ndarray) -> np.ndarray:
     known = ~hole
     first = _smooth_fill(out, hole, known)
     ring = (cv2.dilate(hole.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0) & known
-    med = cv2.medianBlur(np.clip(first, 0, 255).astype(np.uint8), 7).astype(np.float32)
-    odd = ring & (np.abs(out - med) > 15.0)
+    odd = np.zeros_like(ring)
+    rows, cols = np.flatnonzero(ring.any(axis=1)), np.flatnonzero(ring.any(axis=0))
+    if rows.size:
+        # the 7x7 median only where it is used: around the ring (3 px margin, so
+        # the windows there are whole; at the image edge the border is the same)
+        r0, r1 = max(0, rows[0] - 3), min(ring.shape[0], rows[-1] + 4)
+        c0, c1 = max(0, cols[0] - 3), min(ring.shape[1], cols[-1] + 4)
+        box = np.ascontiguousarray(np.clip(first[r0:r1, c0:c1], 0, 255).astype(np.uint8))
+        med = cv2.medianBlur(box, 7).astype(np.float32)
+        odd[r0:r1, c0:c1] = ring[r0:r1, c0:c1] & (np.abs(out[r0:r1, c0:c1] - med) > 15.0)
     return _smooth_fill(out, hole, known & ~odd) if odd.any() else first
 
 
@@ -324,9 +333,8 @@ class BackgroundModel:
         Ds = cv2.blur(pol * D / c, (k, k))
         # sand of the sand frame, with enclosed holes filled (background not
         # connected to the top of the ROI is not air)
-        air_lab, _ = ndimage.label((Ds <= 0.25) & (Ds >= -0.15))
-        top_labels = np.unique(air_lab[0])
-        air = np.isin(air_lab, top_labels[top_labels > 0])
+        air_lab, n_air = ndimage.label((Ds <= 0.25) & (Ds >= -0.15))
+        air = _label_mask(air_lab, n_air, air_lab[0])
         sand = np.where(air, 0, 255).astype(np.uint8)
         hts = column_heights(sand, max(1, int(round(0.2 * ppc))), max(1, int(round(0.5 * ppc))))
         kw = max(3, int(round(1.0 * ppc)) | 1)
@@ -352,7 +360,7 @@ class BackgroundModel:
         seeds = weak | anti
         if seeds.any():
             alab, na = ndimage.label(seeds)
-            asz = ndimage.sum(seeds, alab, index=np.arange(1, na + 1))
+            asz = np.bincount(alab.ravel(), minlength=na + 1)[1:]  # blob sizes
             rsm = cv2.blur(self.ref, (3, 3))
             # the reference is a median of n_ref frames: its noise is ~1.25 noise / sqrt(n_ref)
             tol = max(0.25 * c, 5.0 * self.noise / np.sqrt(max(1, self.n_ref)))
@@ -360,9 +368,8 @@ class BackgroundModel:
                 seed = alab == lab_i
                 mref = float(np.median(rsm[seed]))
                 similar = np.abs(rsm - mref) < tol
-                slab, _ = ndimage.label(similar)
-                ids = np.unique(slab[seed])
-                grown = np.isin(slab, ids[ids > 0]) & (inside | seed)
+                slab, n_sim = ndimage.label(similar)
+                grown = _label_mask(slab, n_sim, slab[seed]) & (inside | seed)
                 # an object stands out from the reference around it; a seed in
                 # plain background would "grow" into the whole heap: not taken
                 rw = max(2, int(round(0.3 * ppc)))
@@ -379,9 +386,9 @@ class BackgroundModel:
         lab, nlab = ndimage.label(m)
         if nlab == 0:
             return self.ref, 0, self._contrast_model(self.ref, Cobs, inside, c, band)
-        sizes = ndimage.sum(m, lab, index=np.arange(1, nlab + 1))
+        sizes = np.bincount(lab.ravel(), minlength=nlab + 1)[1:]
         min_px = max(9, int(round((0.2 * ppc) ** 2)))
-        keep = np.isin(lab, 1 + np.flatnonzero(sizes >= min_px))
+        keep = _label_mask(lab, nlab, 1 + np.flatnonzero(sizes >= min_px))
         if not keep.any():
             return self.ref, 0, self._contrast_model(self.ref, Cobs, inside, c, band)
         # grown by ~0.25 cm: an object's outline or shadow (a dark rim of a few px)

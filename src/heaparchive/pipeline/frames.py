@@ -38,6 +38,7 @@ class ChunkJob:
     keyframes_only: bool = False
     spill: dict | None = None  # name -> spill.RowFile: 2-D outputs written there, not returned
     dest_rows: np.ndarray | None = None  # each frame's row in those files
+    decode_ahead: bool = True  # decode in a helper thread (one worker); else in the task's own thread
 
     @property
     def n_out(self) -> int:
@@ -47,7 +48,7 @@ class ChunkJob:
 def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices: np.ndarray, *,
                chunk_frames: int, keep_surface: bool = True, keep_wall: bool = True,
                decoder_threads: int = 1, keyframes_only: bool = False, spill: dict | None = None,
-               rows: np.ndarray | None = None) -> list[ChunkJob]:
+               rows: np.ndarray | None = None, decode_ahead: bool = True) -> list[ChunkJob]:
     """Split sorted frame indices into tasks of at most chunk_frames frames; a gap
     of more than chunk_frames frames also starts a new task (its own seek).
     With `spill` (name -> RowFile), frame indices[i] writes its 2-D outputs to row rows[i]."""
@@ -58,7 +59,8 @@ def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices
         if k == indices.size or k - start >= chunk_frames or indices[k] - indices[k - 1] > chunk_frames:
             jobs.append(ChunkJob(str(path), info, indices[start:k], setup, keep_surface, keep_wall,
                                  decoder_threads, keyframes_only, spill,
-                                 None if rows is None else np.asarray(rows[start:k], dtype=np.int64)))
+                                 None if rows is None else np.asarray(rows[start:k], dtype=np.int64),
+                                 decode_ahead))
             start = k
     return jobs
 
@@ -66,9 +68,9 @@ def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices
 def _decoded(job: ChunkJob, stats: dict) -> Iterator[tuple[int, np.ndarray]]:
     """The task's frames, decoded in a helper thread a few batches ahead.
 
-    FFmpeg releases the GIL while it decodes, so decoding the next frames overlaps
-    with measuring the current batch: the task costs about max(decode, measure)
-    instead of their sum, with a single-threaded decoder."""
+    FFmpeg and the measure kernels release the GIL, so decoding the next frames
+    overlaps with measuring the current batch: the task costs about
+    max(decode, measure) instead of their sum."""
     q: queue.Queue = queue.Queue(maxsize=4 * BATCH)
     done = object()
     failure: list[BaseException] = []
@@ -76,8 +78,7 @@ def _decoded(job: ChunkJob, stats: dict) -> Iterator[tuple[int, np.ndarray]]:
 
     def produce() -> None:
         try:
-            for item in read_frames(job.path, job.info, indices=job.indices, threads=job.decoder_threads,
-                                    crop=job.setup.crop, keyframes_only=job.keyframes_only, stats=stats):
+            for item in _read(job, stats):
                 if stop.is_set():
                     return
                 q.put(item)
@@ -102,13 +103,23 @@ def _decoded(job: ChunkJob, stats: dict) -> Iterator[tuple[int, np.ndarray]]:
         raise failure[0]
 
 
+def _read(job: ChunkJob, stats: dict) -> Iterator[tuple[int, np.ndarray]]:
+    return read_frames(job.path, job.info, indices=job.indices, threads=job.decoder_threads, crop=job.setup.crop,
+                       keyframes_only=job.keyframes_only, stats=stats)
+
+
 def run_chunk(job: ChunkJob) -> dict:
-    """Decode and measure one task's frames (runs in a worker)."""
+    """Decode and measure one task's frames (runs in a worker).
+
+    With one worker the decoder runs a few batches ahead in a helper thread
+    (`_decoded`). With several, each task decodes in its own thread: the other
+    workers keep the cores busy, and a frame is measured on the core that just
+    decoded it (no hand-over between threads, the frame still in cache)."""
     idx: list[int] = []
     batch: list[np.ndarray] = []
     outs: list[dict] = []
     stats: dict = {}
-    for i, frame in _decoded(job, stats):
+    for i, frame in (_decoded(job, stats) if job.decode_ahead else _read(job, stats)):
         idx.append(i)
         batch.append(frame)
         if len(batch) == BATCH:

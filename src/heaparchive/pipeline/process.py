@@ -149,14 +149,21 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
                     scheduler: str | None, progress, timings: dict, spill_dir: Path | None = None) -> dict:
     """Coarse pass (when a skip strategy is on), then the full-rate pass it plans."""
     d = spec.decode
-    # the decoder runs in a helper thread that overlaps with measuring (frames._decoded).
-    # With one worker, FFmpeg's own frame threads (threads=0: FFmpeg's choice) use the
-    # CPU the measuring leaves, and bigger tasks save
-    # re-opening and seeking the file; with more workers each task decodes single-threaded
+    # one worker: the decoder runs in a helper thread that overlaps with measuring
+    # (frames._decoded), FFmpeg's own frame threads (threads=0: FFmpeg's choice) use
+    # the CPU the measuring leaves, and bigger tasks save re-opening and seeking the
+    # file. Several local workers: each task decodes single-threaded in its own
+    # thread, in tasks big enough that seeking costs little (two per worker per pass)
     single = workers <= 1 and not scheduler
+    local = not (scheduler and "://" in scheduler)
     keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line,
-                decoder_threads=0 if single else 1)
-    chunk = max(d.chunk_frames, 1024) if single else d.chunk_frames
+                decoder_threads=0 if single else 1, decode_ahead=single)
+
+    def chunk(n: int) -> int:
+        if single:
+            return max(d.chunk_frames, 1024)
+        return max(d.chunk_frames, -(-n // (2 * max(1, workers)))) if local else d.chunk_frames
+
     cp = passes.coarse_plan(info, d)
     # the space-time products go to files as the tasks make them (memory stays flat),
     # unless a distributed cluster's workers do not share this machine's disk
@@ -165,12 +172,12 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     if cp is None:
         fine = np.arange(0, info.n_frames, d.stride, dtype=np.int64)
         files = _spill_files(fine.size, setup, spec, spill_dir) if spill else None
-        out = fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk, spill=files,
+        out = fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files,
                                         rows=np.arange(fine.size) if files else None, **keep),
                           workers=workers, scheduler=scheduler, progress=progress)
         return {**out, **(files or {})}
     t = time.perf_counter()
-    coarse = fr.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices, chunk_frames=chunk,
+    coarse = fr.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices, chunk_frames=chunk(cp.indices.size),
                                        keyframes_only=cp.keyframes_only, **keep),
                          workers=workers, scheduler=scheduler)
     timings["coarse_s"] = time.perf_counter() - t
@@ -197,9 +204,8 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
         for name, rf in files.items():
             rf.write_rows(crow, coarse.pop(name))
         rows = np.searchsorted(final, fine)
-    parts = [coarse, *fr.run_job_parts(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk, spill=files,
-                                                     rows=rows, **keep),
-                                       workers=workers, scheduler=scheduler, progress=progress)]
+    fine_jobs = fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files, rows=rows, **keep)
+    parts = [coarse, *fr.run_job_parts(fine_jobs, workers=workers, scheduler=scheduler, progress=progress)]
     del coarse
     if d.coarse_stride > 0:
         _widen_until_trusted(parts, path, info, setup, meta, spec, t0v, stop, chunk, keep, workers, scheduler,
@@ -220,7 +226,7 @@ def _spill_files(n: int, setup, spec: PipelineSpec, directory: Path) -> dict:
 
 
 def _widen_until_trusted(parts: list, path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec, t0v, stop: int,
-                         chunk: int, keep: dict, workers: int, scheduler, timings: dict) -> None:
+                         chunk: Callable[[int], int], keep: dict, workers: int, scheduler, timings: dict) -> None:
     """Coarse-to-fine: analyse the merged series; while its transition is not
     surrounded by full-rate frames, decode more before it (appended to `parts`)."""
     d = spec.decode
@@ -235,7 +241,7 @@ def _widen_until_trusted(parts: list, path, info: VideoInfo, setup, meta: dict, 
         if extra.size == 0:
             break
         widened += int(extra.size)
-        parts.extend(fr.run_job_parts(fr.chunk_jobs(path, info, setup, extra, chunk_frames=chunk, **keep),
+        parts.extend(fr.run_job_parts(fr.chunk_jobs(path, info, setup, extra, chunk_frames=chunk(extra.size), **keep),
                                       workers=workers, scheduler=scheduler))
     timings["widened_frames"] = widened
 
