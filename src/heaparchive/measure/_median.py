@@ -32,12 +32,23 @@ def _sort_rows(v):  # pragma: no cover - compiled
                 b[c] = hi
 
 
+@nb.njit(nogil=True, cache=True)
+def _middle(v, out):  # pragma: no cover - compiled
+    """out = the median of each column of the column-sorted v (n, nx)."""
+    n, nx = v.shape
+    h = n // 2
+    if n % 2 == 1:
+        out[:] = v[h]
+    else:
+        for c in range(nx):
+            out[c] = np.float32(0.5) * (v[h - 1, c] + v[h, c])
+
+
 @nb.njit("void(uint8[:, :, :], float32[:, ::1], float32[:, ::1])", nogil=True, cache=True)
 def _median_mad(stack, med, mad):  # pragma: no cover - compiled
     n, ny, nx = stack.shape
     v = np.empty((n, nx), np.float32)
     d = np.empty((n, nx), np.float32)
-    h = n // 2
     for r in range(ny):
         for k in range(n):
             src = stack[k, r]
@@ -46,21 +57,12 @@ def _median_mad(stack, med, mad):  # pragma: no cover - compiled
                 vk[c] = src[c]
         _sort_rows(v)
         m = med[r]
-        if n % 2 == 1:
-            m[:] = v[h]
-        else:
-            for c in range(nx):
-                m[c] = np.float32(0.5) * (v[h - 1, c] + v[h, c])
+        _middle(v, m)
         for k in range(n):
             for c in range(nx):
                 d[k, c] = abs(v[k, c] - m[c])
         _sort_rows(d)
-        out = mad[r]
-        if n % 2 == 1:
-            out[:] = d[h]
-        else:
-            for c in range(nx):
-                out[c] = np.float32(0.5) * (d[h - 1, c] + d[h, c])
+        _middle(d, mad[r])
 
 
 def median_and_mad(stack: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
