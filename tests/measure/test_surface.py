@@ -172,8 +172,12 @@ def test_measure_frames_outputs_and_iterables():
     frames = [sc.render(sc.triangle(X, 32.0), rng) for X in (4.0, 8.0, 12.0)]
     a = measure_frames(np.stack(frames), geo, bg)
     b = measure_frames(iter(frames), geo, bg)
+    ro = np.stack(frames)
+    ro.flags.writeable = False  # as from np.load(mmap_mode="r") or a Zarr read
+    c = measure_frames(ro, geo, bg)
     for k in ("height_cm", "area", "X", "theta", "apex", "wall_line"):
         assert np.array_equal(a[k], b[k], equal_nan=True)
+        assert np.array_equal(a[k], c[k], equal_nan=True)
     n, ny, nx = 3, sc.floor_row_px, 280
     assert a["height_cm"].shape == (n, nx) and a["height_cm"].dtype == np.float32
     assert a["wall_line"].shape == (n, ny) and a["wall_line"].dtype == np.uint8

@@ -11,13 +11,15 @@ sigma at least the noise), kept when 16+ inliers give a gain in [0.5, 2].
 from __future__ import annotations
 
 import numba as nb
+from numba import types as nt
 import numpy as np
 
 __all__ = ["drift_fit"]
 
 
-@nb.njit("UniTuple(float64, 2)(uint8[:, :], intp[:], intp[:], float32[:], boolean, float64)",
-         nogil=True, cache=True)
+@nb.njit(nt.UniTuple(nt.float64, 2)(nt.Array(nt.uint8, 2, "A", readonly=True), nt.Array(nt.intp, 1, "A", readonly=True),
+                                    nt.Array(nt.intp, 1, "A", readonly=True), nt.Array(nt.float32, 1, "A", readonly=True),
+                                    nt.boolean, nt.float64), nogil=True, cache=True)
 def drift_fit(roi, rows, cols, dref, use_gain, noise):  # pragma: no cover - compiled
     """(gain, offset) with ``roi ~ gain * ref + offset`` at the sample pixels."""
     n = rows.size

@@ -10,6 +10,7 @@ min/max across the columns, gives the same numbers in a few ms.
 from __future__ import annotations
 
 import numba as nb
+from numba import types as nt
 import numpy as np
 
 __all__ = ["median_and_mad", "nan_median_filter", "nan_block_median"]
@@ -44,7 +45,8 @@ def _middle(v, out):  # pragma: no cover - compiled
             out[c] = np.float32(0.5) * (v[h - 1, c] + v[h, c])
 
 
-@nb.njit("void(uint8[:, :, :], float32[:, ::1], float32[:, ::1])", nogil=True, cache=True)
+@nb.njit(nt.void(nt.Array(nt.uint8, 3, "A", readonly=True), nt.float32[:, ::1], nt.float32[:, ::1]), nogil=True,
+         cache=True)
 def _median_mad(stack, med, mad):  # pragma: no cover - compiled
     n, ny, nx = stack.shape
     v = np.empty((n, nx), np.float32)
@@ -76,7 +78,7 @@ def median_and_mad(stack: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return med, mad
 
 
-@nb.njit("float32[:, :](float32[:, :], int64)", nogil=True, cache=True)
+@nb.njit(nt.float32[:, :](nt.Array(nt.float32, 2, "A", readonly=True), nt.int64), nogil=True, cache=True)
 def nan_median_filter(g, w):  # pragma: no cover - compiled
     """Median of the finite values of `g` in the (2w+1) x (2w+1) window around
     each cell (NaN where there are none): `np.nanmedian` over sliding windows,
@@ -97,7 +99,7 @@ def nan_median_filter(g, w):  # pragma: no cover - compiled
     return out
 
 
-@nb.njit("float32[:, :](float32[:, :], int64)", nogil=True, cache=True)
+@nb.njit(nt.float32[:, :](nt.Array(nt.float32, 2, "A", readonly=True), nt.int64), nogil=True, cache=True)
 def nan_block_median(img, cell):  # pragma: no cover - compiled
     """Median of the finite values of each `cell` x `cell` block of `img` (the
     last blocks may be partial; NaN where a block has none): `np.nanmedian` over

@@ -17,13 +17,22 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+from numba import types as nt
 
 from heaparchive.measure._drift import drift_fit
+
+# inputs are typed read-only ("A": any strides), so read-only arrays (frames
+# from np.load(mmap_mode="r"), Zarr reads) are accepted as well as writable ones
+_U8 = nt.Array(nt.uint8, 2, "A", readonly=True)
+_F32C = nt.Array(nt.float32, 2, "C", readonly=True)
+_IDX = nt.Array(nt.intp, 1, "A", readonly=True)
+_F32V = nt.Array(nt.float32, 1, "A", readonly=True)
+_W32C = nt.float32[:, ::1]
 
 __all__ = ["raw_frame", "coarse_heights", "refine_heights", "block_mean"]
 
 
-@nb.njit("void(uint8[:, :], boolean, int64, int64, float32[:, ::1])", nogil=True, cache=True)
+@nb.njit(nt.void(_U8, nt.boolean, nt.int64, nt.int64, _W32C), nogil=True, cache=True)
 def block_mean(phys, mirrored, row_off, f, small):  # pragma: no cover - compiled
     """`small` (nyc, nxc) = the mean of each f x f block of the oriented ROI
     below `row_off` rows (oriented coarse column c = oriented columns
@@ -95,7 +104,7 @@ def box3(img, tmp):  # pragma: no cover - compiled
 
 # explicit signatures ("A" layout: any strides): compiled once, cached on disk by
 # numba, and never recompiled for another layout or scalar type
-@nb.njit("void(float32[:, ::1], float32[:, ::1], int64, float64, float64, int64, int64, int64[:])",
+@nb.njit(nt.void(_W32C, _F32C, nt.int64, nt.float64, nt.float64, nt.int64, nt.int64, nt.int64[:]),
          nogil=True, cache=True)
 def coarse_heights(small, thr, pol, gain, offset, gap_rows, floor_tol_rows, out):  # pragma: no cover - compiled
     """Heap height (coarse rows) per column of the coarse image `small` (nyc, nxc)
@@ -135,8 +144,8 @@ def coarse_heights(small, thr, pol, gain, offset, gap_rows, floor_tol_rows, out)
         out[c] = h
 
 
-@nb.njit("void(uint8[:, :], int64[:], intp[:], int64, int64, float32[:, ::1], float64, float64, int64, int64, int64, "
-         "float32[:])", nogil=True, cache=True)
+@nb.njit(nt.void(_U8, nt.int64[:], _IDX, nt.int64, nt.int64, _F32C, nt.float64, nt.float64, nt.int64, nt.int64,
+                 nt.int64, nt.float32[:]), nogil=True, cache=True)
 def refine_heights(roi, hc, coarse_col, factor, nyc, thr_sum, gain, offset, pol, k, half, out):  # pragma: no cover
     """Sub-pixel surface height (full-resolution px above the floor) per ROI
     column into `out` (nx,) float32.
@@ -182,9 +191,9 @@ def refine_heights(roi, hc, coarse_col, factor, nyc, thr_sum, gain, offset, pol,
         out[j] = min(max(h, 0.0), float(ny))
 
 
-@nb.njit("void(uint8[:, :], boolean, int64, int64, boolean, float32[:, ::1], intp[:], intp[:], float32[:], int64, "
-         "float64, int64, int64, int64, intp[:], float32[:, ::1], int64, int64, float32[:, ::1], float32[:, ::1], int64[:], "
-         "float32[:])", nogil=True, cache=True)
+@nb.njit(nt.void(_U8, nt.boolean, nt.int64, nt.int64, nt.boolean, _F32C, _IDX, _IDX, _F32V, nt.int64, nt.float64,
+                 nt.int64, nt.int64, nt.int64, _IDX, _F32C, nt.int64, nt.int64, _W32C, _W32C, nt.int64[:],
+                 nt.float32[:]), nogil=True, cache=True)
 def raw_frame(phys, mirrored, row_off, f, blur3, thr_c, d_rows, d_cols, d_ref, d_mode, noise, pol, gap_rows,
               floor_tol_rows, coarse_col, thr_sum, vs, half, small, tmp, hc, out):  # pragma: no cover - compiled
     """Raw surface heights (px) of one frame into `out` (nx,): drift fit

@@ -9,13 +9,19 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+from numba import types as nt
+
+# inputs typed read-only: read-only arrays (Zarr reads, memory maps) are accepted too
+_H = nt.Array(nt.float64, 2, "C", readonly=True)
+_X = nt.Array(nt.float64, 1, "C", readonly=True)
+_V = nt.Array(nt.float64, 1, "A", readonly=True)
 
 __all__ = ["toe_rows", "theta_rows", "series_rows"]
 
 N_LEVELS = 6
 
 
-@nb.njit("void(float64[:, ::1], float64, float64, float64, float64[:])", nogil=True, cache=True)
+@nb.njit(nt.void(_H, nt.float64, nt.float64, nt.float64, nt.float64[:]), nogil=True, cache=True)
 def toe_rows(H, dx, lo, hi, out):  # pragma: no cover - compiled
     """Toe X (cm) per profile of H (n, nx) cm: the soft column count above
     N_LEVELS levels in [min(lo, top / 2), top], top = min(hi, max / 2),
@@ -56,7 +62,7 @@ def toe_rows(H, dx, lo, hi, out):  # pragma: no cover - compiled
         out[i] = X if hmax > 0.5 * dx else 0.0
 
 
-@nb.njit("void(float64[:, ::1], float64[::1], float64[:], float64, float64, float64[:])", nogil=True, cache=True)
+@nb.njit(nt.void(_H, _X, _V, nt.float64, nt.float64, nt.float64[:]), nogil=True, cache=True)
 def theta_rows(H, x, X, lo, hi, out):  # pragma: no cover - compiled
     """Mean slope (deg) per profile: least squares over the finite heights at
     lo * X <= x <= hi * X; NaN without a positive X or with fewer than 3 points."""
@@ -91,8 +97,8 @@ def theta_rows(H, x, X, lo, hi, out):  # pragma: no cover - compiled
             out[i] = np.degrees(np.arctan(-sxy / sxx))
 
 
-@nb.njit("void(float64[:, ::1], float64[::1], float64, float64, float64, float64, float64, "
-         "float64[:], float64[:], float64[:], float64[:])", nogil=True, cache=True)
+@nb.njit(nt.void(_H, _X, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64[:], nt.float64[:],
+                 nt.float64[:], nt.float64[:]), nogil=True, cache=True)
 def series_rows(H, x, dx, lo, hi, th_lo, th_hi, area, X, theta, apex):  # pragma: no cover - compiled
     """area (cm2), X (cm), theta (deg) and apex (cm) per profile of H (n, nx) cm."""
     n, nx = H.shape
