@@ -119,25 +119,30 @@ def run_chunk(job: ChunkJob) -> dict:
     batch: list[np.ndarray] = []
     outs: list[dict] = []
     stats: dict = {}
+
+    def measure_batch() -> None:
+        out = kernels.measure(batch, job.setup, keep_surface=job.keep_surface, keep_wall=job.keep_wall)
+        if job.spill:  # 2-D outputs go to their rows now: no task-sized array is built
+            rows = job.dest_rows[np.searchsorted(job.indices, idx[-len(batch):])]
+            for name, rf in job.spill.items():
+                if name in out:
+                    rf.write_rows(rows, out.pop(name))
+        outs.append(out)
+        batch.clear()
+
     for i, frame in (_decoded(job, stats) if job.decode_ahead else _read(job, stats)):
         idx.append(i)
         batch.append(frame)
         if len(batch) == BATCH:
-            outs.append(kernels.measure(batch, job.setup, keep_surface=job.keep_surface, keep_wall=job.keep_wall))
-            batch = []
+            measure_batch()
     if batch:
-        outs.append(kernels.measure(batch, job.setup, keep_surface=job.keep_surface, keep_wall=job.keep_wall))
+        measure_batch()
     if len(idx) != job.n_out:
         raise RuntimeError(f"decoded {len(idx)} of {job.n_out} frames in {job.indices[0]}..{job.indices[-1]}")
     res = kernels.concat(outs)
     del outs
     res["index"] = np.asarray(idx, dtype=np.int64)
     res["decoded"] = np.asarray([stats.get("decoded", 0)], dtype=np.int64)
-    if job.spill:
-        rows = job.dest_rows[np.searchsorted(job.indices, res["index"])]
-        for name, rf in job.spill.items():
-            if name in res:
-                rf.write_rows(rows, res.pop(name))
     return res
 
 
