@@ -16,6 +16,9 @@ from . import cmd_bench  # noqa: E402,F401
 
 
 def main() -> None:
+    from .._malloc import limit_arenas
+
+    limit_arenas()  # before any thread starts (see heaparchive._malloc)
     app()
 
 

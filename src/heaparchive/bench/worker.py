@@ -130,6 +130,9 @@ def run_process(job: dict) -> dict:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     job = json.loads(argv[0] if argv else sys.stdin.read())
+    from heaparchive._malloc import limit_arenas
+
+    limit_arenas()  # as the CLI does, before any thread starts
     try:
         _warm_imports()
         fn = {"decode": run_decode, "process": run_process}[job["kind"]]

@@ -19,6 +19,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from .. import _malloc
 from ..inputs.video import VideoInfo, read_frames
 from . import kernels
 
@@ -143,6 +144,7 @@ def run_chunk(job: ChunkJob) -> dict:
     del outs
     res["index"] = np.asarray(idx, dtype=np.int64)
     res["decoded"] = np.asarray([stats.get("decoded", 0)], dtype=np.int64)
+    _malloc.trim()  # the task's decoder buffers are freed now (see heaparchive._malloc)
     return res
 
 
