@@ -66,42 +66,53 @@ def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices
     return jobs
 
 
-def _decoded(job: ChunkJob, stats: dict) -> Iterator[tuple[int, np.ndarray]]:
-    """The task's frames, decoded in a helper thread a few batches ahead.
+class DecodeAhead:
+    """Frames decoded in a helper thread a few batches ahead, from the moment it
+    is made (so decoding can start while the caller is still busy, e.g. with the
+    background model). Iterate it once; `close` (also at the end of the
+    iteration) stops the thread.
 
     FFmpeg and the measure kernels release the GIL, so decoding the next frames
-    overlaps with measuring the current batch: the task costs about
-    max(decode, measure) instead of their sum."""
-    q: queue.Queue = queue.Queue(maxsize=4 * BATCH)
-    done = object()
-    failure: list[BaseException] = []
-    stop = threading.Event()
+    overlaps with measuring the current batch: a task costs about
+    max(decode, measure) instead of their sum. `stats` is the dict the frame
+    reader counts its decoded frames in."""
 
-    def produce() -> None:
+    def __init__(self, frames: Iterator[tuple[int, np.ndarray]], stats: dict, depth: int = 4 * BATCH):
+        self.stats = stats
+        self._q: queue.Queue = queue.Queue(maxsize=depth)
+        self._done = object()
+        self._failure: list[BaseException] = []
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._produce, args=(frames,), name="heaparchive-decode", daemon=True)
+        self._t.start()
+
+    def _produce(self, frames) -> None:
         try:
-            for item in _read(job, stats):
-                if stop.is_set():
+            for item in frames:
+                if self._stop.is_set():
                     return
-                q.put(item)
+                self._q.put(item)
         except BaseException as e:  # handed to the consumer
-            failure.append(e)
+            self._failure.append(e)
         finally:
-            q.put(done)
+            self._q.put(self._done)
 
-    t = threading.Thread(target=produce, name="heaparchive-decode", daemon=True)
-    t.start()
-    try:
-        while (item := q.get()) is not done:
-            yield item
-    finally:
-        stop.set()
-        while t.is_alive():  # unblock a producer waiting on a full queue
+    def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
+        try:
+            while (item := self._q.get()) is not self._done:
+                yield item
+        finally:
+            self.close()
+        if self._failure:
+            raise self._failure[0]
+
+    def close(self) -> None:
+        self._stop.set()
+        while self._t.is_alive():  # unblock a producer waiting on a full queue
             try:
-                q.get_nowait()
+                self._q.get_nowait()
             except queue.Empty:
-                t.join(0.01)
-    if failure:
-        raise failure[0]
+                self._t.join(0.01)
 
 
 def _read(job: ChunkJob, stats: dict) -> Iterator[tuple[int, np.ndarray]]:
@@ -109,17 +120,30 @@ def _read(job: ChunkJob, stats: dict) -> Iterator[tuple[int, np.ndarray]]:
                        keyframes_only=job.keyframes_only, stats=stats)
 
 
-def run_chunk(job: ChunkJob) -> dict:
+def start_decoding(path: str | Path, info: VideoInfo, indices: np.ndarray, *, crop, threads: int,
+                   keyframes_only: bool = False) -> DecodeAhead:
+    """Start decoding these frames now, in a helper thread; hand the result to
+    `run_chunk` with a job of the same frames (see `DecodeAhead`)."""
+    stats: dict = {}
+    return DecodeAhead(read_frames(path, info, indices=indices, threads=threads, crop=crop,
+                                   keyframes_only=keyframes_only, stats=stats), stats)
+
+
+def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
     """Decode and measure one task's frames (runs in a worker).
 
     With one worker the decoder runs a few batches ahead in a helper thread
-    (`_decoded`). With several, each task decodes in its own thread: the other
+    (`DecodeAhead`; `ahead` when the caller started it already, see
+    `start_decoding`). With several, each task decodes in its own thread: the other
     workers keep the cores busy, and a frame is measured on the core that just
     decoded it (no hand-over between threads, the frame still in cache)."""
     idx: list[int] = []
     batch: list[np.ndarray] = []
     outs: list[dict] = []
-    stats: dict = {}
+    if ahead is None and job.decode_ahead:
+        ahead = start_decoding(job.path, job.info, job.indices, crop=job.setup.crop, threads=job.decoder_threads,
+                               keyframes_only=job.keyframes_only)
+    stats: dict = ahead.stats if ahead is not None else {}
 
     def measure_batch() -> None:
         out = kernels.measure(batch, job.setup, keep_surface=job.keep_surface, keep_wall=job.keep_wall)
@@ -131,7 +155,7 @@ def run_chunk(job: ChunkJob) -> dict:
         outs.append(out)
         batch.clear()
 
-    for i, frame in (_decoded(job, stats) if job.decode_ahead else _read(job, stats)):
+    for i, frame in (ahead if ahead is not None else _read(job, stats)):
         idx.append(i)
         batch.append(frame)
         if len(batch) == BATCH:

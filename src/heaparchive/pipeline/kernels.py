@@ -43,11 +43,16 @@ def roi_crop(geometry: CellGeometry, info: VideoInfo) -> tuple[tuple[int, int, i
     return (r.row0, r.row1, r.col0, r.col1), g
 
 
-def build_setup(path: Path, info: VideoInfo, meta: dict, spec) -> MeasureSetup:
+def decode_crop(info: VideoInfo, meta: dict, spec) -> tuple[tuple[int, int, int, int] | None, CellGeometry]:
+    """The crop applied at decode (None: whole frames) and the geometry of the decoded frames."""
     geometry = CellGeometry.from_metadata(meta)
-    crop = None
     if spec.decode.roi_only:
-        crop, geometry = roi_crop(geometry, info)
+        return roi_crop(geometry, info)
+    return None, geometry
+
+
+def build_setup(path: Path, info: VideoInfo, meta: dict, spec) -> MeasureSetup:
+    crop, geometry = decode_crop(info, meta, spec)
     params: MeasureParams = spec.measure_params()
     n_bg = int(np.clip(round(spec.decode.background_s * info.fps), 1, 9))
     n_bg = min(n_bg, max(1, info.n_frames // 20))

@@ -128,9 +128,20 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
         path = local_video(arch.location, g)
         timings["extract_s"] = time.perf_counter() - t
         t = time.perf_counter()
-        setup = kernels.build_setup(path, info, meta, spec)
-        timings["setup_s"] = time.perf_counter() - t
-        out = _measure_passes(path, info, setup, meta, spec, workers, scheduler, progress, timings, spill_dir)
+        cp = passes.coarse_plan(info, spec.decode)
+        ahead = None
+        if cp is not None and _one_worker(workers, scheduler):
+            # one worker: the coarse pass starts decoding while the background model is built
+            crop, _ = kernels.decode_crop(info, meta, spec)
+            ahead = fr.start_decoding(path, info, cp.indices, crop=crop, threads=0, keyframes_only=cp.keyframes_only)
+        try:
+            setup = kernels.build_setup(path, info, meta, spec)
+            timings["setup_s"] = time.perf_counter() - t
+            out = _measure_passes(path, info, setup, meta, spec, cp, workers, scheduler, progress, timings,
+                                  spill_dir, ahead)
+        finally:
+            if ahead is not None:
+                ahead.close()
         measure = kernels.measure_products(out, info, setup)
         timings["frames_measured"] = int(len(out["index"]))
         timings["frames_decoded"] = int(out["decoded"])
@@ -145,16 +156,23 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
     return measure, series, summary, timings
 
 
-def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec, workers: int,
-                    scheduler: str | None, progress, timings: dict, spill_dir: Path | None = None) -> dict:
-    """Coarse pass (when a skip strategy is on), then the full-rate pass it plans."""
+def _one_worker(workers: int, scheduler: str | None) -> bool:
+    """One local worker: tasks run one at a time, each decoding ahead in a helper thread."""
+    return workers <= 1 and not scheduler
+
+
+def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec, cp: passes.CoarsePlan | None,
+                    workers: int, scheduler: str | None, progress, timings: dict, spill_dir: Path | None = None,
+                    coarse_ahead: fr.DecodeAhead | None = None) -> dict:
+    """Coarse pass `cp` (when a skip strategy is on), then the full-rate pass it plans.
+    `coarse_ahead`: the coarse frames already being decoded (one worker)."""
     d = spec.decode
     # one worker: the decoder runs in a helper thread that overlaps with measuring
-    # (frames._decoded), FFmpeg's own frame threads (threads=0: FFmpeg's choice) use
+    # (frames.DecodeAhead), FFmpeg's own frame threads (threads=0: FFmpeg's choice) use
     # the CPU the measuring leaves, and bigger tasks save re-opening and seeking the
     # file. Several local workers: each task decodes single-threaded in its own
     # thread, in tasks big enough that seeking costs little (two per worker per pass)
-    single = workers <= 1 and not scheduler
+    single = _one_worker(workers, scheduler)
     local = not (scheduler and "://" in scheduler)
     keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line,
                 decoder_threads=0 if single else 1, decode_ahead=single)
@@ -164,7 +182,6 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
             return max(d.chunk_frames, 1024)
         return max(d.chunk_frames, -(-n // (2 * max(1, workers)))) if local else d.chunk_frames
 
-    cp = passes.coarse_plan(info, d)
     # the space-time products go to files as the tasks make them (memory stays flat),
     # unless a distributed cluster's workers do not share this machine's disk
     spill = (spill_dir is not None and (spec.products.surface or spec.products.wall_line)
@@ -177,9 +194,14 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
                           workers=workers, scheduler=scheduler, progress=progress)
         return {**out, **(files or {})}
     t = time.perf_counter()
-    coarse = fr.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices, chunk_frames=chunk(cp.indices.size),
-                                       keyframes_only=cp.keyframes_only, **keep),
-                         workers=workers, scheduler=scheduler)
+    if coarse_ahead is not None:  # one task, the frames the caller started decoding
+        job = fr.ChunkJob(str(path), info, cp.indices, setup, spec.products.surface, spec.products.wall_line,
+                          keep["decoder_threads"], cp.keyframes_only)
+        coarse = fr.merge([fr.run_chunk(job, coarse_ahead)])
+    else:
+        coarse = fr.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices, chunk_frames=chunk(cp.indices.size),
+                                           keyframes_only=cp.keyframes_only, **keep),
+                             workers=workers, scheduler=scheduler)
     timings["coarse_s"] = time.perf_counter() - t
     t0v = tcv = None
     if d.coarse_stride > 0:
