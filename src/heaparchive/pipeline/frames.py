@@ -77,7 +77,7 @@ class DecodeAhead:
     max(decode, measure) instead of their sum. `stats` is the dict the frame
     reader counts its decoded frames in."""
 
-    def __init__(self, frames: Iterator[tuple[int, np.ndarray]], stats: dict, depth: int = 4 * BATCH):
+    def __init__(self, frames: Iterator[tuple[int, np.ndarray]], stats: dict, depth: int = 2 * BATCH):
         self.stats = stats
         self._q: queue.Queue = queue.Queue(maxsize=depth)
         self._done = object()
