@@ -167,3 +167,14 @@ def test_theta_equals_the_definition_per_frame_nan_included():
     assert s["theta"][0] == pytest.approx(mean_slope_deg(x, H[0], s["X"][0]), rel=1e-9)
     assert s["X"][0] == pytest.approx(12.0, abs=0.3)  # the toe of 6 - 0.5 x
     assert s["area"][0] == pytest.approx(float(np.sum(H[0])) / 10.0, rel=1e-12)
+
+
+def test_area_and_apex_equal_their_formulas():
+    from heaparchive.measure.quantities import apex_cm, area_cm2
+
+    rng = np.random.default_rng(9)
+    H = rng.random((5, 40)) * 3
+    np.testing.assert_allclose(area_cm2(H, 0.1), H.sum(axis=1) * 0.1, rtol=1e-12)
+    np.testing.assert_allclose(apex_cm(H), np.maximum(1.5 * H[:, 0] - 0.5 * H[:, 1], 0.0), rtol=1e-12)
+    assert apex_cm(np.array([[-1.0]]))[0] == 0.0 and apex_cm(np.array([[2.0]]))[0] == 2.0  # one column
+    assert apex_cm(np.zeros((3, 0))).tolist() == [0.0, 0.0, 0.0]  # no column

@@ -78,6 +78,19 @@ def median_and_mad(stack: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return med, mad
 
 
+@nb.njit(nogil=True, cache=True)
+def _finite_median(g, r0, r1, c0, c1, buf):  # pragma: no cover - compiled
+    """Median of the finite values of g[r0:r1, c0:c1] (NaN when there are none); `buf` scratch."""
+    n = 0
+    for a in range(r0, r1):
+        for b in range(c0, c1):
+            v = g[a, b]
+            if np.isfinite(v):
+                buf[n] = v
+                n += 1
+    return np.median(buf[:n]) if n > 0 else np.nan
+
+
 @nb.njit(nt.float32[:, :](nt.Array(nt.float32, 2, "A", readonly=True), nt.int64), nogil=True, cache=True)
 def nan_median_filter(g, w):  # pragma: no cover - compiled
     """Median of the finite values of `g` in the (2w+1) x (2w+1) window around
@@ -88,14 +101,7 @@ def nan_median_filter(g, w):  # pragma: no cover - compiled
     buf = np.empty((2 * w + 1) * (2 * w + 1), np.float32)
     for i in range(gy):
         for j in range(gx):
-            n = 0
-            for a in range(max(0, i - w), min(gy, i + w + 1)):
-                for b in range(max(0, j - w), min(gx, j + w + 1)):
-                    v = g[a, b]
-                    if np.isfinite(v):
-                        buf[n] = v
-                        n += 1
-            out[i, j] = np.median(buf[:n]) if n > 0 else np.nan
+            out[i, j] = _finite_median(g, max(0, i - w), min(gy, i + w + 1), max(0, j - w), min(gx, j + w + 1), buf)
     return out
 
 
@@ -110,12 +116,5 @@ def nan_block_median(img, cell):  # pragma: no cover - compiled
     buf = np.empty(cell * cell, np.float32)
     for i in range(gy):
         for j in range(gx):
-            n = 0
-            for a in range(i * cell, min(ny, (i + 1) * cell)):
-                for b in range(j * cell, min(nx, (j + 1) * cell)):
-                    v = img[a, b]
-                    if np.isfinite(v):
-                        buf[n] = v
-                        n += 1
-            out[i, j] = np.median(buf[:n]) if n > 0 else np.nan
+            out[i, j] = _finite_median(img, i * cell, min(ny, (i + 1) * cell), j * cell, min(nx, (j + 1) * cell), buf)
     return out

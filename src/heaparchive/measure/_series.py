@@ -16,7 +16,7 @@ _H = nt.Array(nt.float64, 2, "C", readonly=True)
 _X = nt.Array(nt.float64, 1, "C", readonly=True)
 _V = nt.Array(nt.float64, 1, "A", readonly=True)
 
-__all__ = ["toe_rows", "theta_rows", "series_rows"]
+__all__ = ["toe_rows", "theta_rows", "area_apex_rows", "series_rows"]
 
 N_LEVELS = 6
 
@@ -97,13 +97,11 @@ def theta_rows(H, x, X, lo, hi, out):  # pragma: no cover - compiled
             out[i] = np.degrees(np.arctan(-sxy / sxx))
 
 
-@nb.njit(nt.void(_H, _X, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64[:], nt.float64[:],
-                 nt.float64[:], nt.float64[:]), nogil=True, cache=True)
-def series_rows(H, x, dx, lo, hi, th_lo, th_hi, area, X, theta, apex):  # pragma: no cover - compiled
-    """area (cm2), X (cm), theta (deg) and apex (cm) per profile of H (n, nx) cm."""
+@nb.njit(nt.void(_H, nt.float64, nt.float64[:], nt.float64[:]), nogil=True, cache=True)
+def area_apex_rows(H, dx, area, apex):  # pragma: no cover - compiled
+    """Area (sum of height x column width, cm2) and apex (the profile extrapolated
+    from its two first column centres to the wall, cm) per profile."""
     n, nx = H.shape
-    toe_rows(H, dx, lo, hi, X)
-    theta_rows(H, x, X, th_lo, th_hi, theta)
     for i in range(n):
         s = 0.0
         for j in range(nx):
@@ -115,3 +113,12 @@ def series_rows(H, x, dx, lo, hi, th_lo, th_hi, area, X, theta, apex):  # pragma
             apex[i] = max(H[i, 0], 0.0)
         else:
             apex[i] = 0.0
+
+
+@nb.njit(nt.void(_H, _X, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64[:], nt.float64[:],
+                 nt.float64[:], nt.float64[:]), nogil=True, cache=True)
+def series_rows(H, x, dx, lo, hi, th_lo, th_hi, area, X, theta, apex):  # pragma: no cover - compiled
+    """area (cm2), X (cm), theta (deg) and apex (cm) per profile of H (n, nx) cm."""
+    toe_rows(H, dx, lo, hi, X)
+    theta_rows(H, x, X, th_lo, th_hi, theta)
+    area_apex_rows(H, dx, area, apex)

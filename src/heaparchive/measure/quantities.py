@@ -39,9 +39,16 @@ def _toe_band(px_per_cm: float, p: MeasureParams) -> tuple[float, float, float]:
     return dx, max(p.toe_lo_cm, p.toe_lo_px * dx), max(p.toe_hi_cm, p.toe_hi_px * dx)
 
 
+def _area_apex(height_cm: np.ndarray, dx_cm: float) -> tuple[np.ndarray, np.ndarray]:
+    H = _2d(height_cm)
+    area, apex = np.empty(H.shape[0]), np.empty(H.shape[0])
+    _series.area_apex_rows(H, float(dx_cm), area, apex)
+    return area, apex
+
+
 def area_cm2(height_cm: np.ndarray, dx_cm: float) -> np.ndarray:
     """Side-view area (cm^2) per frame."""
-    return _2d(height_cm).sum(axis=1) * dx_cm
+    return _area_apex(height_cm, dx_cm)[0]
 
 
 def base_length_cm(
@@ -75,10 +82,7 @@ def mean_slope_deg_batch(height_cm: np.ndarray, x_cm: np.ndarray, X_cm: np.ndarr
 def apex_cm(height_cm: np.ndarray, x_cm: np.ndarray | None = None) -> np.ndarray:
     """Heap height at the wall per frame: the profile extrapolated from its two
     first column centres to x = 0 (cm)."""
-    H = _2d(height_cm)
-    if H.shape[1] < 2:
-        return np.maximum(H[:, 0], 0.0) if H.shape[1] else np.zeros(H.shape[0])
-    return np.maximum(1.5 * H[:, 0] - 0.5 * H[:, 1], 0.0)
+    return _area_apex(height_cm, 1.0)[1]
 
 
 def series_from_heights(

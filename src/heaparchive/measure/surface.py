@@ -63,11 +63,8 @@ class SurfacePlan:
     gap_rows: int
     floor_tol_rows: int
     half: int  # refinement window half height (full-res rows)
-    gain_a: float  # polarity / contrast
-    ref: np.ndarray  # float32 (ny, nx)
     resolved: bool
     coarse_col: np.ndarray  # (nx,) coarse column of every full-res column
-    ppc: float
     thr_sum: np.ndarray  # float32 (ny, nx): vs-row box sum of the full-res threshold
     vs: int  # vertical smoothing (rows)
     pol: int
@@ -124,10 +121,8 @@ def _build_plan(bg: BackgroundModel, params: MeasureParams) -> SurfacePlan:
         else:
             cm_c = bg.contrast
         thr = (ref_c + bg.polarity * params.threshold * cm_c).astype(np.float32)
-        gain_a = bg.polarity / bg.contrast
     else:
         thr = np.zeros((nyc, nxc), np.float32)
-        gain_a = 0.0
     gap_rows = max(1, int(round(params.gap_cm * ppc / f)))
     k = params.vsmooth_px
     half = f + k // 2 + 1
@@ -149,8 +144,8 @@ def _build_plan(bg: BackgroundModel, params: MeasureParams) -> SurfacePlan:
         d_ref = np.ascontiguousarray(bg.drift_ref, dtype=np.float32)
     return SurfacePlan(
         ny=ny, nx=nx, factor=f, nyc=nyc, nxc=nxc, row_off=row_off, thr_c=np.ascontiguousarray(thr),
-        gap_rows=gap_rows, floor_tol_rows=max(1, int(round(params.floor_tol_cm * ppc / f))), half=half, gain_a=float(gain_a), ref=bg.ref, resolved=resolved,
-        coarse_col=ccol, ppc=ppc, thr_sum=np.ascontiguousarray(thr_sum, dtype=np.float32), vs=k,
+        gap_rows=gap_rows, floor_tol_rows=max(1, int(round(params.floor_tol_cm * ppc / f))), half=half, resolved=resolved,
+        coarse_col=ccol, thr_sum=np.ascontiguousarray(thr_sum, dtype=np.float32), vs=k,
         pol=int(bg.polarity), blur3=f <= 2, d_mode=d_mode, d_rows=d_rows, d_cols=d_cols,
         d_cols_mirrored=np.ascontiguousarray(nx - 1 - d_cols), d_ref=d_ref, noise=float(bg.noise),
     )

@@ -140,10 +140,10 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
     idx: list[int] = []
     batch: list[np.ndarray] = []
     outs: list[dict] = []
-    if ahead is None and job.decode_ahead:
-        ahead = start_decoding(job.path, job.info, job.indices, crop=job.setup.crop, threads=job.decoder_threads,
-                               keyframes_only=job.keyframes_only)
     stats: dict = ahead.stats if ahead is not None else {}
+    frames = ahead if ahead is not None else _read(job, stats)
+    if ahead is None and job.decode_ahead:
+        frames = DecodeAhead(frames, stats)
 
     def measure_batch() -> None:
         out = kernels.measure(batch, job.setup, keep_surface=job.keep_surface, keep_wall=job.keep_wall)
@@ -155,7 +155,7 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
         outs.append(out)
         batch.clear()
 
-    for i, frame in (ahead if ahead is not None else _read(job, stats)):
+    for i, frame in frames:
         idx.append(i)
         batch.append(frame)
         if len(batch) == BATCH:

@@ -133,7 +133,8 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
         if cp is not None and _one_worker(workers, scheduler):
             # one worker: the coarse pass starts decoding while the background model is built
             crop, _ = kernels.decode_crop(info, meta, spec)
-            ahead = fr.start_decoding(path, info, cp.indices, crop=crop, threads=0, keyframes_only=cp.keyframes_only)
+            ahead = fr.start_decoding(path, info, cp.indices, crop=crop, threads=ONE_WORKER_DECODER_THREADS,
+                                      keyframes_only=cp.keyframes_only)
         try:
             setup = kernels.build_setup(path, info, meta, spec)
             timings["setup_s"] = time.perf_counter() - t
@@ -156,6 +157,10 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
     return measure, series, summary, timings
 
 
+#: FFmpeg threads of the decoder with one worker (0: FFmpeg's choice); several workers decode single-threaded
+ONE_WORKER_DECODER_THREADS = 0
+
+
 def _one_worker(workers: int, scheduler: str | None) -> bool:
     """One local worker: tasks run one at a time, each decoding ahead in a helper thread."""
     return workers <= 1 and not scheduler
@@ -175,7 +180,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     single = _one_worker(workers, scheduler)
     local = not (scheduler and "://" in scheduler)
     keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line,
-                decoder_threads=0 if single else 1, decode_ahead=single)
+                decoder_threads=ONE_WORKER_DECODER_THREADS if single else 1, decode_ahead=single)
 
     def chunk(n: int) -> int:
         if single:
@@ -184,8 +189,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
 
     # the space-time products go to files as the tasks make them (memory stays flat),
     # unless a distributed cluster's workers do not share this machine's disk
-    spill = (spill_dir is not None and (spec.products.surface or spec.products.wall_line)
-             and not (scheduler and "://" in scheduler))
+    spill = spill_dir is not None and (spec.products.surface or spec.products.wall_line) and local
     if cp is None:
         fine = np.arange(0, info.n_frames, d.stride, dtype=np.int64)
         files = _spill_files(fine.size, setup, spec, spill_dir) if spill else None
@@ -195,7 +199,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
         return {**out, **(files or {})}
     t = time.perf_counter()
     if coarse_ahead is not None:  # one task, the frames the caller started decoding
-        job = fr.ChunkJob(str(path), info, cp.indices, setup, spec.products.surface, spec.products.wall_line,
+        job = fr.ChunkJob(str(path), info, cp.indices, setup, keep["keep_surface"], keep["keep_wall"],
                           keep["decoder_threads"], cp.keyframes_only)
         coarse = fr.merge([fr.run_chunk(job, coarse_ahead)])
     else:
