@@ -22,6 +22,9 @@ import numpy as np
 from .. import _malloc
 from ..inputs.video import VideoInfo, read_frames
 from . import kernels
+from . import decoder_tuning
+from .decoder_tuning import DecoderTuner
+from .passes import StopRule, stop_frame
 
 ProgressFn = Callable[[int, int], None]  # (frames done, frames total)
 BATCH = 16  # frames measured together: small enough to stay in cache
@@ -40,29 +43,84 @@ class ChunkJob:
     spill: dict | None = None  # name -> spill.RowFile: 2-D outputs written there, not returned
     dest_rows: np.ndarray | None = None  # each frame's row in those files
     decode_ahead: bool = True  # decode in a helper thread (one worker); else in the task's own thread
+    stop: StopWatch | None = None  # stop decoding where this rule fires (tasks of one pass share it)
+    batch: int = BATCH  # frames measured together (and between two looks at `stop`)
+    tuner: DecoderTuner | None = None  # one worker: the decoder thread count is tried out, then chosen
+    trial: int | None = None  # this task's trial for `tuner` (None: after the trials)
 
     @property
     def n_out(self) -> int:
         return int(self.indices.size)
 
 
+class StopWatch:
+    """The frame after which a pass needs nothing (`bound`), shared by the tasks
+    of one pass in this process: a task that sees its `StopRule` fire lowers it,
+    and tasks stop at it or are skipped when they start past it. Each task's
+    own bound is valid for the whole pass (`passes.stop_frame`), so sharing is
+    only a saving: a copy in another process starts afresh (no lock travels)."""
+
+    def __init__(self, rule: StopRule):
+        self.rule = rule
+        self.bound: int | None = None
+        self._lock = threading.Lock()
+
+    def lower(self, frame: int) -> None:
+        with self._lock:
+            if self.bound is None or frame < self.bound:
+                self.bound = int(frame)
+
+    def past(self, frame: int) -> bool:
+        b = self.bound
+        return b is not None and frame > b
+
+    def __reduce__(self):
+        return (StopWatch, (self.rule,))
+
+
 def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices: np.ndarray, *,
                chunk_frames: int, keep_surface: bool = True, keep_wall: bool = True,
                decoder_threads: int = 1, keyframes_only: bool = False, spill: dict | None = None,
-               rows: np.ndarray | None = None, decode_ahead: bool = True) -> list[ChunkJob]:
-    """Split sorted frame indices into tasks of at most chunk_frames frames; a gap
-    of more than chunk_frames frames also starts a new task (its own seek).
-    With `spill` (name -> RowFile), frame indices[i] writes its 2-D outputs to row rows[i]."""
+               rows: np.ndarray | None = None, decode_ahead: bool = True,
+               stop: StopWatch | None = None, batch: int = BATCH,
+               tuner: DecoderTuner | None = None) -> list[ChunkJob]:
+    """Split sorted frame indices into tasks of chunk_frames frames; a gap of
+    more than chunk_frames frames also starts a new task (its own seek).
+    With `spill` (name -> RowFile), frame indices[i] writes its 2-D outputs to row rows[i].
+
+    On inter-coded video a task grows by up to a quarter so that the next one
+    starts at a seek point (a task seeks to the seek point before its first
+    frame and decodes from there: so no frame is decoded twice).
+    With `tuner`, the first tasks are its trials (`decoder_tuning`)."""
     indices = np.asarray(indices, dtype=np.int64)
+    key = None if info.keyframe.all() else info.keyframe
+    sizes = [decoder_tuning.TRIAL_FRAMES] * len(decoder_tuning.TRIAL_ORDER) if tuner is not None else []
     jobs: list[ChunkJob] = []
     start = 0
-    for k in range(1, indices.size + 1):
-        if k == indices.size or k - start >= chunk_frames or indices[k] - indices[k - 1] > chunk_frames:
-            jobs.append(ChunkJob(str(path), info, indices[start:k], setup, keep_surface, keep_wall,
-                                 decoder_threads, keyframes_only, spill,
-                                 None if rows is None else np.asarray(rows[start:k], dtype=np.int64),
-                                 decode_ahead))
+    k = 1
+
+    def emit(a: int, b: int) -> None:
+        trial = len(jobs) if tuner is not None and len(jobs) < len(sizes) else None
+        jobs.append(ChunkJob(str(path), info, indices[a:b], setup, keep_surface, keep_wall,
+                             decoder_threads, keyframes_only, spill,
+                             None if rows is None else np.asarray(rows[a:b], dtype=np.int64),
+                             decode_ahead, stop, batch, tuner, trial))
+
+    while k <= indices.size:
+        size = sizes[len(jobs)] if len(jobs) < len(sizes) else chunk_frames
+        if k == indices.size or indices[k] - indices[k - 1] > chunk_frames:
+            emit(start, k)
             start = k
+        elif k - start >= size:
+            if key is not None:  # move the split to a seek point close after it
+                end = min(indices.size, k + max(1, size // 4))
+                gap = np.flatnonzero(np.diff(indices[k - 1:end]) > chunk_frames)
+                end = k + int(gap[0]) if gap.size else end
+                hit = np.flatnonzero(key[indices[k:end]])
+                k = k + int(hit[0]) if hit.size else k
+            emit(start, k)
+            start = k
+        k += 1
     return jobs
 
 
@@ -116,17 +174,19 @@ class DecodeAhead:
 
 
 def _read(job: ChunkJob, stats: dict) -> Iterator[tuple[int, np.ndarray]]:
-    return read_frames(job.path, job.info, indices=job.indices, threads=job.decoder_threads, crop=job.setup.crop,
+    threads = job.tuner.threads(job.trial) if job.tuner is not None else job.decoder_threads
+    return read_frames(job.path, job.info, indices=job.indices, threads=threads, crop=job.setup.crop,
                        keyframes_only=job.keyframes_only, stats=stats)
 
 
 def start_decoding(path: str | Path, info: VideoInfo, indices: np.ndarray, *, crop, threads: int,
-                   keyframes_only: bool = False) -> DecodeAhead:
-    """Start decoding these frames now, in a helper thread; hand the result to
-    `run_chunk` with a job of the same frames (see `DecodeAhead`)."""
+                   keyframes_only: bool = False, depth: int = 2 * BATCH) -> DecodeAhead:
+    """Start decoding these frames now, in a helper thread, at most `depth`
+    ahead; hand the result to `run_chunk` with a job of the same frames (see
+    `DecodeAhead`)."""
     stats: dict = {}
     return DecodeAhead(read_frames(path, info, indices=indices, threads=threads, crop=crop,
-                                   keyframes_only=keyframes_only, stats=stats), stats)
+                                   keyframes_only=keyframes_only, stats=stats), stats, depth)
 
 
 def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
@@ -136,17 +196,40 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
     (`DecodeAhead`; `ahead` when the caller started it already, see
     `start_decoding`). With several, each task decodes in its own thread: the other
     workers keep the cores busy, and a frame is measured on the core that just
-    decoded it (no hand-over between threads, the frame still in cache)."""
+    decoded it (no hand-over between threads, the frame still in cache).
+
+    With `job.stop`, the task ends early (and fewer frames than asked come
+    back) past the frame where the pass needs nothing more (`StopWatch`)."""
+    t_start = time.perf_counter()
     idx: list[int] = []
     batch: list[np.ndarray] = []
     outs: list[dict] = []
+    watch = job.stop
+    if watch is not None and watch.past(int(job.indices[0])):
+        if ahead is not None:
+            ahead.close()
+        return _empty_result()
     stats: dict = ahead.stats if ahead is not None else {}
     frames = ahead if ahead is not None else _read(job, stats)
     if ahead is None and job.decode_ahead:
         frames = DecodeAhead(frames, stats)
+    tail = (np.zeros(0, np.int64), np.zeros(0), np.zeros(0))  # the last frames a stop-rule run may start in
+
+    def check_stop(out: dict) -> None:
+        nonlocal tail
+        ii = np.r_[tail[0], np.asarray(idx[-len(batch):], np.int64)]
+        xx = np.r_[tail[1], out["X"]]
+        aa = np.r_[tail[2], out["area"]]
+        f = stop_frame(ii, xx, aa, watch.rule)
+        if f is not None:
+            watch.lower(f)
+        k = max(1, watch.rule.persist) - 1
+        tail = (ii[ii.size - k:], xx[xx.size - k:], aa[aa.size - k:]) if k else tail
 
     def measure_batch() -> None:
         out = kernels.measure(batch, job.setup, keep_surface=job.keep_surface, keep_wall=job.keep_wall)
+        if watch is not None:
+            check_stop(out)
         if job.spill:  # 2-D outputs go to their rows now: no task-sized array is built
             rows = job.dest_rows[np.searchsorted(job.indices, idx[-len(batch):])]
             for name, rf in job.spill.items():
@@ -155,20 +238,36 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
         outs.append(out)
         batch.clear()
 
+    stopped = False
     for i, frame in frames:
+        if watch is not None and watch.past(i):
+            stopped = True
+            break
         idx.append(i)
         batch.append(frame)
-        if len(batch) == BATCH:
+        if len(batch) >= job.batch:
             measure_batch()
+    if stopped:
+        frames.close()  # the helper thread, or the decoder of the task's own generator
     if batch:
         measure_batch()
-    if len(idx) != job.n_out:
+    if len(idx) != job.n_out and not stopped:
         raise RuntimeError(f"decoded {len(idx)} of {job.n_out} frames in {job.indices[0]}..{job.indices[-1]}")
+    if job.tuner is not None and job.trial is not None and idx:
+        job.tuner.record(job.trial, len(idx), time.perf_counter() - t_start)
+    if not idx:
+        return _empty_result(stats)
     res = kernels.concat(outs)
     del outs
     res["index"] = np.asarray(idx, dtype=np.int64)
     res["decoded"] = np.asarray([stats.get("decoded", 0)], dtype=np.int64)
     _malloc.trim()  # the task's decoder buffers are freed now (see heaparchive._malloc)
+    return res
+
+
+def _empty_result(stats: dict | None = None) -> dict:
+    res = kernels.concat([])
+    res["decoded"] = np.asarray([(stats or {}).get("decoded", 0)], dtype=np.int64)
     return res
 
 

@@ -5,7 +5,12 @@ points of an inter-coded one) finds where the first grains land and where the
 toe reaches the open end. The full-rate pass then covers only that span
 (`skip_before_t0`, `stop_at_open_end`), or — with `coarse_stride` — only
 windows around t0 and the transition, the coarse samples standing in for the
-rest. The coarse pass can miss a short first plateau (it then sees a later
+rest. On inter-coded video a pass over every seek point costs more than the
+frames past the open end it saves (each seek point is a costly intra frame):
+there, when the pass runs on this machine (`StopRule` needs the tasks to share
+one), the coarse pass only looks for the first grains (`CoarsePlan.head`, it
+stops at the first sample with sand) and the full-rate pass stops itself once
+the toe has stayed at the open end (`open_end_rule`, `stop_frame`). The coarse pass can miss a short first plateau (it then sees a later
 one): so the transition found in the merged coarse + full-rate series is only
 accepted when full-rate frames surround it (`widen_transition_window`),
 otherwise the window grows back toward t0 and the analysis runs again.
@@ -30,18 +35,69 @@ LATE_FRAC = 0.3       # coarse-to-fine without a coarse transition: full rate ov
 MAX_WIDEN = 8         # coarse-to-fine: at most this many widenings of the transition window
 
 
+OPEN_PERSIST_S = 1.0   # streaming stop: the toe stays at the open end this long...
+OPEN_AFTER_S = 0.5     # ...and this much more is decoded after it
+
+
 @dataclass(frozen=True)
 class CoarsePlan:
     indices: np.ndarray
     keyframes_only: bool
+    head: bool = False  # only up to the first sample with sand (see `sand_rule`)
 
 
-def coarse_plan(info: VideoInfo, decode) -> CoarsePlan | None:
-    """Frames of the coarse pass, or None when no skip strategy is on (or none is cheap)."""
+@dataclass(frozen=True)
+class StopRule:
+    """A task stops decoding once `persist` consecutive measured frames have
+    X >= x_min_cm and area >= area_min_cm2, `after` video frames past the last
+    of them. Pure data: see `stop_frame`."""
+
+    x_min_cm: float
+    area_min_cm2: float
+    persist: int
+    after: int
+
+
+def open_end_rule(info: VideoInfo, decode, length_cm: float) -> StopRule:
+    """The toe within OPEN_MARGIN_CM of the open end for OPEN_PERSIST_S, then OPEN_AFTER_S more."""
+    step_s = max(1, decode.stride) / info.fps
+    return StopRule(length_cm - OPEN_MARGIN_CM, -np.inf, max(2, int(round(OPEN_PERSIST_S / step_s))),
+                    int(round(OPEN_AFTER_S * info.fps)))
+
+
+def sand_rule() -> StopRule:
+    """The first coarse sample with sand (the head of a coarse pass)."""
+    return StopRule(SAND_X_CM, SAND_AREA_CM2, 1, 0)
+
+
+def stop_frame(index: np.ndarray, X: np.ndarray, area: np.ndarray, rule: StopRule) -> int | None:
+    """The last frame to keep under `rule` for consecutive measured frames
+    `index` (None: the rule never fires). The frames after it are not needed;
+    a rule firing in any contiguous part of `index` bounds the answer for the
+    whole, which is what lets each task stop by itself."""
+    at = (np.asarray(X, float) >= rule.x_min_cm) & (np.asarray(area, float) >= rule.area_min_cm2)
+    p = max(1, int(rule.persist))
+    if at.size < p:
+        return None
+    runs = np.convolve(at.astype(np.int64), np.ones(p, np.int64), mode="valid") if p > 1 else at.astype(np.int64)
+    hit = np.flatnonzero(runs >= p)
+    return int(np.asarray(index)[hit[0] + p - 1]) + int(rule.after) if hit.size else None
+
+
+def coarse_plan(info: VideoInfo, decode, *, streaming: bool = False) -> CoarsePlan | None:
+    """Frames of the coarse pass, or None when no skip strategy is on (or none is cheap).
+    `streaming`: the full-rate pass can stop itself at the open end (`StopRule`),
+    so on inter-coded video without `coarse_stride` only the head is needed."""
     wants = decode.skip_before_t0 or decode.stop_at_open_end or decode.coarse_stride > 0
     if not wants or info.n_frames < 8:
         return None
     n = info.n_frames
+    if streaming and decode.coarse_stride <= 0 and not is_intra(info):
+        keys = np.flatnonzero(info.keyframe)
+        gaps = np.diff(info.t_video_s[keys]) if keys.size > 1 else np.array([np.inf])
+        if decode.skip_before_t0 and keys.size >= 3 and np.median(gaps) <= MAX_KEY_GAP_S:
+            return CoarsePlan(keys.astype(np.int64), True, head=True)
+        return None
     if is_intra(info):
         k = decode.coarse_stride if decode.coarse_stride > 0 else max(2, int(round(info.fps)))
         idx = np.unique(np.r_[np.arange(0, n, k), n - 1]).astype(np.int64)

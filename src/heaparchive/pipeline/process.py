@@ -28,11 +28,13 @@ from ..archive import layout
 from ..archive.location import scratch
 from ..archive.repo import Archive
 from ..errors import HeapArchiveError, NotFoundError
-from ..inputs.video import VideoInfo
+from ..inputs.video import VideoInfo, is_intra
+from . import decoder_tuning
 from . import frames as fr
 from . import kernels
 from . import passes
 from . import provenance as prov
+from .decoder_tuning import DecoderTuner
 from .source import local_video
 from .spill import RowFile
 from .spec import PipelineSpec
@@ -128,13 +130,14 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
         path = local_video(arch.location, g)
         timings["extract_s"] = time.perf_counter() - t
         t = time.perf_counter()
-        cp = passes.coarse_plan(info, spec.decode)
+        cp = passes.coarse_plan(info, spec.decode, streaming=_shared_stop(scheduler))
         ahead = None
         if cp is not None and _one_worker(workers, scheduler):
             # one worker: the coarse pass starts decoding while the background model is built
+            # (a head-only pass stops at the first sand: little is decoded ahead of it)
             crop, _ = kernels.decode_crop(info, meta, spec)
             ahead = fr.start_decoding(path, info, cp.indices, crop=crop, threads=ONE_WORKER_DECODER_THREADS,
-                                      keyframes_only=cp.keyframes_only)
+                                      keyframes_only=cp.keyframes_only, depth=2 if cp.head else 2 * fr.BATCH)
         try:
             setup = kernels.build_setup(path, info, meta, spec)
             timings["setup_s"] = time.perf_counter() - t
@@ -157,6 +160,9 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
     return measure, series, summary, timings
 
 
+#: keyframes measured at a time by a head-only coarse pass (it stops at the first sand)
+HEAD_BATCH = 4
+
 #: FFmpeg threads of the decoder with one worker (0: FFmpeg's choice); several workers decode single-threaded
 ONE_WORKER_DECODER_THREADS = 0
 
@@ -164,6 +170,11 @@ ONE_WORKER_DECODER_THREADS = 0
 def _one_worker(workers: int, scheduler: str | None) -> bool:
     """One local worker: tasks run one at a time, each decoding ahead in a helper thread."""
     return workers <= 1 and not scheduler
+
+
+def _shared_stop(scheduler: str | None) -> bool:
+    """The tasks run as threads of this process, so they can share a `frames.StopWatch`."""
+    return scheduler in (None, "sync", "threads")
 
 
 def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec, cp: passes.CoarsePlan | None,
@@ -190,22 +201,35 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     # the space-time products go to files as the tasks make them (memory stays flat),
     # unless a distributed cluster's workers do not share this machine's disk
     spill = spill_dir is not None and (spec.products.surface or spec.products.wall_line) and local
+    length = float(meta["cell"]["length_cm"])
+    streaming = (_shared_stop(scheduler) and d.stop_at_open_end and d.coarse_stride <= 0
+                 and not is_intra(info) and (cp is None or cp.head))
     if cp is None:
         fine = np.arange(0, info.n_frames, d.stride, dtype=np.int64)
         files = _spill_files(fine.size, setup, spec, spill_dir) if spill else None
+        watch = fr.StopWatch(passes.open_end_rule(info, d, length)) if streaming else None
+        tuner = _tuner(single, fine.size)
         out = fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files,
-                                        rows=np.arange(fine.size) if files else None, **keep),
+                                        rows=np.arange(fine.size) if files else None, stop=watch, tuner=tuner,
+                                        **keep),
                           workers=workers, scheduler=scheduler, progress=progress)
+        _tuner_timings(tuner, timings)
+        if watch is not None:
+            out, files = _trim_at_stop(out, files, fine, watch.rule, timings)
         return {**out, **(files or {})}
     t = time.perf_counter()
+    head = fr.StopWatch(passes.sand_rule()) if cp.head else None
+    batch = HEAD_BATCH if cp.head else fr.BATCH
     if coarse_ahead is not None:  # one task, the frames the caller started decoding
         job = fr.ChunkJob(str(path), info, cp.indices, setup, keep["keep_surface"], keep["keep_wall"],
-                          keep["decoder_threads"], cp.keyframes_only)
+                          keep["decoder_threads"], cp.keyframes_only, stop=head, batch=batch)
         coarse = fr.merge([fr.run_chunk(job, coarse_ahead)])
     else:
-        coarse = fr.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices, chunk_frames=chunk(cp.indices.size),
-                                           keyframes_only=cp.keyframes_only, **keep),
-                             workers=workers, scheduler=scheduler)
+        # a head-only pass runs as one task in order: it stops at the first sand
+        coarse = fr.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices,
+                                           chunk_frames=cp.indices.size if cp.head else chunk(cp.indices.size),
+                                           keyframes_only=cp.keyframes_only, stop=head, batch=batch, **keep),
+                             workers=1 if cp.head else workers, scheduler=None if cp.head else scheduler)
     timings["coarse_s"] = time.perf_counter() - t
     t0v = tcv = None
     if d.coarse_stride > 0:
@@ -217,8 +241,9 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
         if onset is not None and (tcv is None or onset < tcv):
             tcv = onset
         del cm
-    fine, stop = passes.fine_indices(info, d, coarse, float(meta["cell"]["length_cm"]), tcv, t0v)
-    fine = np.setdiff1d(fine, coarse["index"])
+    fine, stop = passes.fine_indices(info, d, coarse, length, tcv, t0v)
+    if not cp.head:  # (a head's samples stay in the full-rate frames: their stop rule needs them all)
+        fine = np.setdiff1d(fine, coarse["index"])
     timings["coarse_frames"] = int(coarse["index"].size)
     # coarse samples past the open end add nothing the analysis keeps
     coarse = {k: (v if k == "decoded" else v[coarse["index"] < stop]) for k, v in coarse.items()}
@@ -230,14 +255,54 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
         for name, rf in files.items():
             rf.write_rows(crow, coarse.pop(name))
         rows = np.searchsorted(final, fine)
-    fine_jobs = fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files, rows=rows, **keep)
+    watch = fr.StopWatch(passes.open_end_rule(info, d, length)) if streaming else None
+    tuner = _tuner(single, fine.size)
+    fine_jobs = fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files, rows=rows,
+                              stop=watch, tuner=tuner, **keep)
     parts = [coarse, *fr.run_job_parts(fine_jobs, workers=workers, scheduler=scheduler, progress=progress)]
+    _tuner_timings(tuner, timings)
     del coarse
     if d.coarse_stride > 0:
         _widen_until_trusted(parts, path, info, setup, meta, spec, t0v, stop, chunk, keep, workers, scheduler,
                              timings)
     out = fr.merge(parts)
+    if watch is not None:
+        out, files = _trim_at_stop(out, files, fine, watch.rule, timings)
     return {**out, **(files or {})}
+
+
+def _tuner(single: bool, n_frames: int) -> DecoderTuner | None:
+    """One worker, a long pass: its first tasks try both decoder thread counts (`decoder_tuning`)."""
+    if single and n_frames >= decoder_tuning.MIN_FRAMES:
+        return DecoderTuner((ONE_WORKER_DECODER_THREADS, 1))
+    return None
+
+
+def _tuner_timings(tuner: DecoderTuner | None, timings: dict) -> None:
+    if tuner is not None:
+        timings.update({k: v for k, v in tuner.report().items() if v is not None})
+        timings["decoder_threads"] = tuner.threads(None)
+
+
+def _trim_at_stop(out: dict, files: dict | None, fine: np.ndarray, rule: passes.StopRule,
+                  timings: dict) -> tuple[dict, dict | None]:
+    """A pass that stopped itself: keep the frames up to where `rule` fires in
+    the merged full-rate frames (the same frames whatever the task split or
+    the worker count), drop what tasks measured past it."""
+    idx = out["index"]
+    in_fine = np.isin(idx, fine)
+    last = passes.stop_frame(idx[in_fine], out["X"][in_fine], out["area"][in_fine], rule)
+    keep_n = int(np.searchsorted(idx, last, side="right")) if last is not None else idx.size
+    wanted = np.union1d(idx[~in_fine], fine)
+    expect = wanted[wanted <= last] if last is not None else wanted
+    if not np.array_equal(idx[:keep_n], expect):
+        raise RuntimeError(f"stopped pass: measured {keep_n} frames up to the open end, expected {expect.size}")
+    timings["stopped_at_frame"] = int(last) if last is not None else -1
+    out = {k: (v if k == "decoded" else v[:keep_n]) for k, v in out.items()}
+    if files:
+        for rf in files.values():
+            rf.truncate(keep_n)
+    return out, files
 
 
 def _spill_files(n: int, setup, spec: PipelineSpec, directory: Path) -> dict:

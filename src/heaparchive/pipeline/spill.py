@@ -78,6 +78,15 @@ class RowFile:
         finally:
             os.close(fd)
 
+    def truncate(self, n_rows: int) -> None:
+        """Keep only the first n_rows rows (a pass that stopped early)."""
+        n = int(n_rows)
+        if not 0 <= n <= self.shape[0]:
+            raise ValueError(f"truncate: {n} rows of {self.shape[0]}")
+        self.shape = (n, *self.shape[1:])
+        if self._owner:
+            os.truncate(self.path, self.row_bytes * n)
+
     def read_block(self, r0: int, r1: int) -> np.ndarray:
         """Rows r0..r1-1 as an array."""
         r0, r1 = max(0, int(r0)), min(self.shape[0], int(r1))
