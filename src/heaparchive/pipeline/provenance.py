@@ -25,8 +25,9 @@ from dataclasses import asdict, fields
 from .. import __version__
 from .spec import PipelineSpec
 
-#: Bump a stage's version when its algorithm changes its output.
-STEP_VERSIONS = {"measure": "4", "analysis": "2"}
+#: Bump a stage's version when its algorithm changes its output (measure 5: inter-coded
+#: video is measured from the head pass's start to where the pass stopped itself).
+STEP_VERSIONS = {"measure": "5", "analysis": "2"}
 
 
 def _sha(obj) -> str:
