@@ -46,6 +46,7 @@ SPOT_CHECKS: tuple[tuple[str, dict, int], ...] = (
     ("MPEG-4 qscale 25, 1024x768, variable h0 16",
      {"F_cm2_s": 2.0, "mode": "variable", "h0_cm": 16.0, "qscale": 25, "width_px": 1024, "height_px": 768}, 47),
     ("no jet, no container", {**_FH, "show_jet": False, "show_container": False}, 48),
+    ("H.264 (CRF 23, 3 B-frames, seek points 2 s apart)", {**_FH, "codec": "h264"}, 51),
 )
 
 

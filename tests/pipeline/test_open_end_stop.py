@@ -27,11 +27,12 @@ from heaparchive.pipeline.spec import load_spec  # noqa: E402
 from heap_scenes import make_scene  # noqa: E402
 
 
-@pytest.fixture(scope="module")
-def open_end_run(tmp_path_factory):
-    """A continuous fixed run reaching the open end of a short cell at ~8 s, filmed 8 s beyond, MPEG-4."""
+@pytest.fixture(scope="module", params=["mpeg4", "h264"])
+def open_end_run(tmp_path_factory, request):
+    """A continuous fixed run reaching the open end of a short cell at ~8 s, filmed 8 s beyond
+    (MPEG-4: a seek point every second; H.264: every 2 s, with B-frames)."""
     d = tmp_path_factory.mktemp("open-end")
-    s = make_scene(d / "scene", 41, codec="mpeg4", mode="fixed", F_cm2_s=6.0, h_cm=6.0, length_cm=12.0,
+    s = make_scene(d / "scene", 41, codec=request.param, mode="fixed", F_cm2_s=6.0, h_cm=6.0, length_cm=12.0,
                    duration_s=16.0, stop_at_open_end=False)
     truth = json.loads(s.truth.read_text())["summary"]
     rid = ingest(d / "arch", s.video, s.meta, s.rig_log).run_id

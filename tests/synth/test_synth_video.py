@@ -29,7 +29,8 @@ def decode(path: Path) -> tuple[list[np.ndarray], object]:
 
 
 @pytest.mark.parametrize(
-    ("codec", "ext"), [("mpeg4", None), ("mpeg4", "avi"), ("mjpeg", None), ("ffv1", None), ("png", None)]
+    ("codec", "ext"), [("mpeg4", None), ("mpeg4", "avi"), ("mjpeg", None), ("ffv1", None), ("h264", None),
+                       ("h264", "mkv"), ("png", None)]
 )
 def test_every_codec_decodes_with_count_size_and_rate(tmp_path, codec, ext):
     res = generate(tmp_path, codec=codec, video_ext=ext, stem="c", **TINY)
@@ -41,7 +42,7 @@ def test_every_codec_decodes_with_count_size_and_rate(tmp_path, codec, ext):
         assert len(files) == 30
         assert cv2.imread(str(files[0]), cv2.IMREAD_UNCHANGED).shape == (240, 320)
         return
-    assert res.video.suffix == "." + (ext or {"mpeg4": "mp4", "mjpeg": "avi", "ffv1": "mkv"}[codec])
+    assert res.video.suffix == "." + (ext or {"mpeg4": "mp4", "mjpeg": "avi", "ffv1": "mkv", "h264": "mp4"}[codec])
     frames, rate = decode(res.video)
     assert len(frames) == 30 and frames[0].shape == (240, 320)
     assert float(rate) == pytest.approx(15.0)
@@ -65,11 +66,21 @@ def test_lossless_video_holds_exactly_the_rendered_frames(small_scene, small_par
 def test_lossy_codecs_keep_the_heap(tmp_path):
     p = SceneParams(**{**TINY, "duration_s": 4.0})
     mem = [f for _, f in iter_frames(p)]
-    for codec in ("mpeg4", "mjpeg"):
+    for codec in ("mpeg4", "mjpeg", "h264"):
         res = generate(tmp_path, p, codec=codec, stem=codec)
         frames, _ = decode(res.video)
         err = np.abs(frames[-1].astype(float) - mem[-1])
         assert 0.3 < err.mean() < 6  # real artefacts, bounded
+
+
+def test_h264_has_b_frames_and_seek_points_two_seconds_apart(tmp_path):
+    res = generate(tmp_path, **{**TINY, "duration_s": 6.0}, codec="h264", stem="h")
+    with av.open(str(res.video)) as c:
+        s = c.streams.video[0]
+        kinds = [{1: "I", 2: "P", 3: "B"}.get(int(f.pict_type), "?") for f in c.decode(s)]  # AVPictureType
+    assert len(kinds) == res.n_frames == 90
+    assert "B" in kinds and kinds[0] == "I"
+    assert [i for i, k in enumerate(kinds) if k == "I"] == [0, 30, 60]  # every 2 s at 15 fps
 
 
 def _sand_mask(img: np.ndarray, lay: Layout, polarity: str) -> np.ndarray:

@@ -16,6 +16,7 @@ class Codec(str, Enum):
     mpeg4 = "mpeg4"
     mjpeg = "mjpeg"
     ffv1 = "ffv1"
+    h264 = "h264"
     png = "png"
 
 

@@ -29,6 +29,7 @@ CODEC_EXTENSIONS: dict[str, tuple[str, ...]] = {
     "mpeg4": ("mp4", "avi"),
     "mjpeg": ("avi",),
     "ffv1": ("mkv",),
+    "h264": ("mp4", "mkv"),
     "png": ("",),
 }
 
@@ -115,9 +116,10 @@ class SceneParams:
         t0_video_s (video time of the first grains on the floor; earlier
         frames show the empty cell; negative: the video starts mid-growth),
         stop_at_open_end (end ~2 s after the heap stops growing: toe at the
-        open end, or choked outlet), codec ("mpeg4", "mjpeg", "ffv1", "png"),
-        video_ext (None: codec default; mpeg4 also allows "avi"), qscale
-        (encoder quantiser 1..31, lower is better; ignored by lossless codecs).
+        open end, or choked outlet), codec ("mpeg4", "mjpeg", "ffv1", "h264", "png"),
+        video_ext (None: codec default; mpeg4 also allows "avi", h264 "mkv"), qscale
+        (encoder quantiser 1..31, lower is better; h264: CRF qscale + 18, with
+        3 B-frames and a seek point every ~2 s; ignored by lossless codecs).
     Look
         polarity ("bright": front-lit sand on a dark back plate; "dark":
         back-lit sand darker than the background), noise (sensor noise std in

@@ -30,6 +30,7 @@ _CODECS = {
     "mpeg4": ("mpeg4", "yuv420p"),
     "mjpeg": ("mjpeg", "yuvj420p"),
     "ffv1": ("ffv1", "gray"),
+    "h264": ("libx264", "yuv420p"),  # what most cameras write: B-frames, seek points ~2 s apart
 }
 _FORMATS = {"mp4": "mp4", "avi": "avi", "mkv": "matroska"}
 _TV_RANGE = np.round(16.0 + np.arange(256) * (219.0 / 255.0)).astype(np.uint8)
@@ -64,6 +65,13 @@ class VideoSink:
         if codec == "mpeg4":
             cc.gop_size = max(1, int(round(float(rate))))  # a keyframe every ~second
             cc.max_b_frames = 0
+        if codec == "h264":
+            # constant quality from qscale (1..31 -> CRF 12..42, 5 -> 23, x264's default), 3 B-frames,
+            # a seek point every ~2 s, one thread (deterministic)
+            cc.gop_size = max(1, int(round(2.0 * float(rate))))
+            cc.max_b_frames = 3
+            cc.options = {"crf": str(int(qscale) + 18), "preset": "veryfast", "threads": "1", "bframes": "3",
+                          "sc_threshold": "0"}
         self.s = s
         self.h, self.w = height, width
         self.n = 0
@@ -74,7 +82,7 @@ class VideoSink:
         if self.pix == "gray":
             frame = self._av.VideoFrame.from_ndarray(img, format="gray")
         else:
-            y = _TV_RANGE[img] if self.pix == "yuv420p" else img
+            y = _TV_RANGE[img] if self.pix == "yuv420p" else img  # MPEG-4 and H.264: limited range
             self._buf[: self.h] = y
             frame = self._av.VideoFrame.from_ndarray(self._buf, format=self.pix)
         frame.pts = self.n
