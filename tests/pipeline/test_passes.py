@@ -43,6 +43,25 @@ def test_inter_uses_seek_points_or_gives_up():
     assert not cp.keyframes_only and list(cp.indices[:2]) == [0, 10]
 
 
+def test_streaming_inter_coded_needs_only_the_head_of_the_seek_points():
+    inter = info(300, key_every=30)
+    cp = passes.coarse_plan(inter, DecodeStep(), streaming=True)
+    assert cp.head and cp.keyframes_only and list(cp.indices[:2]) == [0, 30]
+    # no t0 skip: nothing to find before the full-rate pass, which stops itself
+    assert passes.coarse_plan(inter, DecodeStep(skip_before_t0=False), streaming=True) is None
+    assert passes.coarse_plan(info(3000, key_every=300), DecodeStep(), streaming=True) is None
+    # all-intra video and coarse-to-fine keep their coarse pass
+    assert not passes.coarse_plan(info(300), DecodeStep(), streaming=True).head
+    assert not passes.coarse_plan(inter, DecodeStep(coarse_stride=10), streaming=True).head
+
+
+def test_open_end_rule_in_measured_frames():
+    rule = passes.open_end_rule(info(300), DecodeStep(), 28.0)
+    assert rule.x_min_cm == 28.0 - passes.OPEN_MARGIN_CM
+    assert rule.persist == 30 and rule.after == 15  # 1 s of frames at the end, then 0.5 s
+    assert passes.open_end_rule(info(300), DecodeStep(stride=3), 28.0).persist == 10
+
+
 def test_fine_span_from_before_first_sand_to_after_open_end():
     vi = info(300)
     idx = np.arange(0, 300, 30)

@@ -26,8 +26,9 @@ import sys
 import time
 import traceback
 
-#: threads= passed to read_frames for the decode-only baseline: the value
-#: compute_run gives the decoder with one worker (0 = FFmpeg's choice).
+#: threads= passed to read_frames for the decode-only baseline (0 = FFmpeg's choice: the fastest
+#: decode-only setting on the bench scenes; with one worker compute_run tries it against
+#: single-threaded decoding, pipeline.decoder_tuning).
 DECODE_THREADS = 0
 
 
@@ -58,7 +59,7 @@ def _warm_imports() -> None:
 
     from heaparchive.analysis import transition  # noqa: F401
     from heaparchive.measure import measure_frames  # noqa: F401
-    from heaparchive.pipeline import frames, kernels, process  # noqa: F401
+    from heaparchive.pipeline import frames, kernels, process, schedule  # noqa: F401
 
     # dask imports `distributed` (~0.3 s) on its first compute: a once-per-process
     # cost, not a per-run one, so pay it before the clock starts

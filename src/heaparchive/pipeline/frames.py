@@ -1,11 +1,11 @@
-"""The decode passes: sets of frame indices measured in parallel by Dask.
+"""The tasks of a decode pass: which frames each one decodes, and how.
 
 Each task opens the video itself, seeks exactly to its first frame, decodes its
 frames (skipping undecoded the ones it does not need when the codec allows)
 and reduces every frame to a few numbers and two thin lines (surface heights
 per column, the wall pixel line). Only those small arrays travel back, so
-memory does not grow with the frame count or size, and results do not depend
-on the number of workers or the scheduler: chunks are put back in frame order.
+memory does not grow with the frame count or size (`schedule` runs the tasks
+and puts them back in frame order).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Iterator
 
 import numpy as np
 
@@ -26,7 +26,6 @@ from . import decoder_tuning
 from .decoder_tuning import DecoderTuner
 from .passes import StopRule, stop_frame
 
-ProgressFn = Callable[[int, int], None]  # (frames done, frames total)
 BATCH = 16  # frames measured together: small enough to stay in cache
 
 
@@ -269,119 +268,3 @@ def _empty_result(stats: dict | None = None) -> dict:
     res = kernels.concat([])
     res["decoded"] = np.asarray([(stats or {}).get("decoded", 0)], dtype=np.int64)
     return res
-
-
-def run_jobs(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = None,
-             progress: ProgressFn | None = None) -> dict:
-    """Run every task with Dask and concatenate in frame order (see `run_job_parts`)."""
-    return merge(run_job_parts(jobs, workers=workers, scheduler=scheduler, progress=progress))
-
-
-def run_job_parts(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = None,
-                  progress: ProgressFn | None = None) -> list[dict]:
-    """Run every task with Dask: the task results, in task order (for `merge`).
-
-    scheduler: None/"threads" (local threads), "processes", "sync", or the address
-    of a Dask distributed scheduler ("tcp://host:8786")."""
-    total = sum(j.n_out for j in jobs)
-    if not jobs:
-        return []
-    done = 0
-
-    def tick(job: ChunkJob) -> None:
-        nonlocal done
-        done += job.n_out
-        if progress:
-            progress(done, total)
-
-    if scheduler and "://" in scheduler:
-        from distributed import Client, as_completed
-
-        with Client(scheduler) as client:
-            futures = client.map(run_chunk, jobs, pure=False)
-            order = {f.key: k for k, f in enumerate(futures)}
-            results: list = [None] * len(jobs)
-            for fut in as_completed(futures):
-                k = order[fut.key]
-                results[k] = fut.result()
-                tick(jobs[k])
-        return results
-
-    import dask
-    from dask.callbacks import Callback
-
-    tasks = [dask.delayed(run_chunk, pure=True)(j, dask_key_name=f"chunk-{k}") for k, j in enumerate(jobs)]
-    by_key = {f"chunk-{k}": j for k, j in enumerate(jobs)}
-
-    class _Progress(Callback):
-        def _posttask(self, key, result, dsk, state, worker_id):
-            if key in by_key:
-                tick(by_key[key])
-
-    sched = scheduler or ("sync" if workers <= 1 else "threads")
-    with _Progress():
-        parts = list(dask.compute(*tasks, scheduler=sched, num_workers=max(1, workers)))
-    del tasks
-    return parts
-
-
-def merge(results: list[dict]) -> dict:
-    """Task results in frame order; a frame measured twice (coarse and fine pass)
-    is kept once (the kernels are deterministic). `decoded` (frames the decoders
-    decoded) is summed. Each output array is allocated once and filled part by
-    part, and the parts are released as they are copied (`results` is emptied:
-    pass a copy of a list you still need): the peak stays near one copy of the
-    products plus one task's part."""
-    decoded = int(sum(int(np.sum(r.get("decoded", 0))) for r in results if r))
-    results[:] = [r for r in results if r and len(r.get("index", ())) > 0]
-    if not results:
-        out = kernels.concat([])
-        out["decoded"] = decoded
-        return out
-    index = np.concatenate([r["index"] for r in results])
-    order = np.argsort(index, kind="stable")
-    sorted_idx = index[order]
-    keep = np.concatenate([[True], np.diff(sorted_idx) > 0])
-    src = order[keep]                     # position in the concatenation of each output row
-    dest = np.empty(index.size, np.int64)  # output row of each concatenated row (-1: dropped duplicate)
-    dest[:] = -1
-    dest[src] = np.arange(src.size)
-    keys = [k for k in results[0] if k not in ("decoded", "index")]
-    out: dict = {"index": sorted_idx[keep]}
-    for k in keys:
-        first = results[0][k]
-        out[k] = np.empty((src.size,) + first.shape[1:], dtype=first.dtype)
-    offset = 0
-    while results:
-        r = results.pop(0)
-        n = r["index"].size
-        d = dest[offset:offset + n]
-        ok = d >= 0
-        for k in keys:
-            out[k][d[ok]] = r[k][ok]
-        offset += n
-        del r
-    out["decoded"] = decoded
-    return out
-
-
-class ProgressPrinter:
-    """frames done, rate and time left, on one self-overwriting terminal line."""
-
-    def __init__(self, label: str, stream, every_s: float = 0.5):
-        self.label, self.stream, self.every = label, stream, every_s
-        self.t0 = time.monotonic()
-        self.last = 0.0
-
-    def __call__(self, done: int, total: int) -> None:
-        now = time.monotonic()
-        if now - self.last < self.every and done < total:
-            return
-        self.last = now
-        el = max(now - self.t0, 1e-9)
-        rate = done / el
-        left = (total - done) / rate if rate > 0 else float("inf")
-        self.stream.write(f"\r{self.label}: {done}/{total} frames  {rate:6.0f} fps  {left:5.0f} s left ")
-        if done >= total:
-            self.stream.write("\n")
-        self.stream.flush()

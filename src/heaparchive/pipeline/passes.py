@@ -5,15 +5,18 @@ points of an inter-coded one) finds where the first grains land and where the
 toe reaches the open end. The full-rate pass then covers only that span
 (`skip_before_t0`, `stop_at_open_end`), or — with `coarse_stride` — only
 windows around t0 and the transition, the coarse samples standing in for the
-rest. On inter-coded video a pass over every seek point costs more than the
-frames past the open end it saves (each seek point is a costly intra frame):
-there, when the pass runs on this machine (`StopRule` needs the tasks to share
-one), the coarse pass only looks for the first grains (`CoarsePlan.head`, it
-stops at the first sample with sand) and the full-rate pass stops itself once
-the toe has stayed at the open end (`open_end_rule`, `stop_frame`). The coarse pass can miss a short first plateau (it then sees a later
+rest. The coarse pass can miss a short first plateau (it then sees a later
 one): so the transition found in the merged coarse + full-rate series is only
 accepted when full-rate frames surround it (`widen_transition_window`),
 otherwise the window grows back toward t0 and the analysis runs again.
+
+On inter-coded video a pass over every seek point costs more than the frames
+past the open end it saves (each seek point is an intra frame, slow to
+decode). There, when the tasks are threads of one process (they share a
+`frames.StopWatch`), the coarse pass only looks for the first grains
+(`CoarsePlan.head`: it stops at the first sample with sand) and the full-rate
+tasks stop themselves once the toe has stayed at the open end
+(`open_end_rule`, `stop_frame`).
 Pure: frame indices and coarse series in, frame indices out.
 """
 
@@ -84,6 +87,13 @@ def stop_frame(index: np.ndarray, X: np.ndarray, area: np.ndarray, rule: StopRul
     return int(np.asarray(index)[hit[0] + p - 1]) + int(rule.after) if hit.size else None
 
 
+def _seek_points(info: VideoInfo) -> tuple[np.ndarray, float]:
+    """The seek points (int64 frame indices) and their median spacing (s; inf with fewer than two)."""
+    keys = np.flatnonzero(info.keyframe).astype(np.int64)
+    gap = float(np.median(np.diff(info.t_video_s[keys]))) if keys.size > 1 else float("inf")
+    return keys, gap
+
+
 def coarse_plan(info: VideoInfo, decode, *, streaming: bool = False) -> CoarsePlan | None:
     """Frames of the coarse pass, or None when no skip strategy is on (or none is cheap).
     `streaming`: the full-rate pass can stop itself at the open end (`StopRule`),
@@ -93,20 +103,18 @@ def coarse_plan(info: VideoInfo, decode, *, streaming: bool = False) -> CoarsePl
         return None
     n = info.n_frames
     if streaming and decode.coarse_stride <= 0 and not is_intra(info):
-        keys = np.flatnonzero(info.keyframe)
-        gaps = np.diff(info.t_video_s[keys]) if keys.size > 1 else np.array([np.inf])
-        if decode.skip_before_t0 and keys.size >= 3 and np.median(gaps) <= MAX_KEY_GAP_S:
-            return CoarsePlan(keys.astype(np.int64), True, head=True)
+        keys, gap = _seek_points(info)
+        if decode.skip_before_t0 and keys.size >= 3 and gap <= MAX_KEY_GAP_S:
+            return CoarsePlan(keys, True, head=True)
         return None
     if is_intra(info):
         k = decode.coarse_stride if decode.coarse_stride > 0 else max(2, int(round(info.fps)))
         idx = np.unique(np.r_[np.arange(0, n, k), n - 1]).astype(np.int64)
         return CoarsePlan(idx, False)
-    keys = np.flatnonzero(info.keyframe)
-    gaps = np.diff(info.t_video_s[keys]) if keys.size > 1 else np.array([np.inf])
+    keys, gap = _seek_points(info)
     limit = MAX_KEY_GAP_FINE_S if decode.coarse_stride > 0 else MAX_KEY_GAP_S
-    if keys.size >= 3 and np.median(gaps) <= limit:
-        return CoarsePlan(keys.astype(np.int64), True)
+    if keys.size >= 3 and gap <= limit:
+        return CoarsePlan(keys, True)
     if decode.coarse_stride > 0:
         # inter-coded with sparse seek points: decode everything, measure every k-th frame
         idx = np.unique(np.r_[np.arange(0, n, decode.coarse_stride), n - 1]).astype(np.int64)

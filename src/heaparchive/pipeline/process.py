@@ -34,6 +34,7 @@ from . import frames as fr
 from . import kernels
 from . import passes
 from . import provenance as prov
+from . import schedule as sched
 from .decoder_tuning import DecoderTuner
 from .source import local_video
 from .spill import RowFile
@@ -111,7 +112,7 @@ def _read_measure(g) -> dict:
 
 
 def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, workers: int = 1,
-                scheduler: str | None = None, progress: fr.ProgressFn | None = None,
+                scheduler: str | None = None, progress: sched.ProgressFn | None = None,
                 spill_dir: Path | None = None) -> tuple[dict, dict, dict | None, dict]:
     """Compute products for one run (no archive writes). Returns (measure, series, summary, timings).
 
@@ -209,7 +210,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
         files = _spill_files(fine.size, setup, spec, spill_dir) if spill else None
         watch = fr.StopWatch(passes.open_end_rule(info, d, length)) if streaming else None
         tuner = _tuner(single, fine.size)
-        out = fr.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files,
+        out = sched.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files,
                                         rows=np.arange(fine.size) if files else None, stop=watch, tuner=tuner,
                                         **keep),
                           workers=workers, scheduler=scheduler, progress=progress)
@@ -223,10 +224,10 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     if coarse_ahead is not None:  # one task, the frames the caller started decoding
         job = fr.ChunkJob(str(path), info, cp.indices, setup, keep["keep_surface"], keep["keep_wall"],
                           keep["decoder_threads"], cp.keyframes_only, stop=head, batch=batch)
-        coarse = fr.merge([fr.run_chunk(job, coarse_ahead)])
+        coarse = sched.merge([fr.run_chunk(job, coarse_ahead)])
     else:
         # a head-only pass runs as one task in order: it stops at the first sand
-        coarse = fr.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices,
+        coarse = sched.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices,
                                            chunk_frames=cp.indices.size if cp.head else chunk(cp.indices.size),
                                            keyframes_only=cp.keyframes_only, stop=head, batch=batch, **keep),
                              workers=1 if cp.head else workers, scheduler=None if cp.head else scheduler)
@@ -259,13 +260,13 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     tuner = _tuner(single, fine.size)
     fine_jobs = fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files, rows=rows,
                               stop=watch, tuner=tuner, **keep)
-    parts = [coarse, *fr.run_job_parts(fine_jobs, workers=workers, scheduler=scheduler, progress=progress)]
+    parts = [coarse, *sched.run_job_parts(fine_jobs, workers=workers, scheduler=scheduler, progress=progress)]
     _tuner_timings(tuner, timings)
     del coarse
     if d.coarse_stride > 0:
         _widen_until_trusted(parts, path, info, setup, meta, spec, t0v, stop, chunk, keep, workers, scheduler,
                              timings)
-    out = fr.merge(parts)
+    out = sched.merge(parts)
     if watch is not None:
         out, files = _trim_at_stop(out, files, fine, watch.rule, timings)
     return {**out, **(files or {})}
@@ -325,15 +326,15 @@ def _widen_until_trusted(parts: list, path, info: VideoInfo, setup, meta: dict, 
     start = int(np.searchsorted(info.t_video_s, t0v)) if t0v is not None else 0
     widened = 0
     for attempt in range(passes.MAX_WIDEN):
-        merged = fr.merge(list(parts))
+        merged = sched.merge(list(parts))
         _, tcv = kernels.coarse_events(kernels.measure_products(merged, info, setup), meta, spec)
         extra = passes.widen_transition_window(info, d, merged["index"], tcv, start, stop, spacing, attempt)
         del merged
         if extra.size == 0:
             break
         widened += int(extra.size)
-        parts.extend(fr.run_job_parts(fr.chunk_jobs(path, info, setup, extra, chunk_frames=chunk(extra.size), **keep),
-                                      workers=workers, scheduler=scheduler))
+        parts.extend(sched.run_job_parts(fr.chunk_jobs(path, info, setup, extra, chunk_frames=chunk(extra.size),
+                                                       **keep), workers=workers, scheduler=scheduler))
     timings["widened_frames"] = widened
 
 
@@ -360,7 +361,7 @@ def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan,
 
 
 def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: int = 1, scheduler: str | None = None,
-            force: bool = False, progress_factory: Callable[[str], fr.ProgressFn | None] | None = None,
+            force: bool = False, progress_factory: Callable[[str], sched.ProgressFn | None] | None = None,
             keep_going: bool = True) -> list[RunReport]:
     """Bring the given runs (all when None) up to date with `spec`; one commit per processed run."""
     arch = Archive.open(archive)
@@ -395,10 +396,10 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
     return reports
 
 
-def default_progress(enabled: bool) -> Callable[[str], fr.ProgressFn | None]:
+def default_progress(enabled: bool) -> Callable[[str], sched.ProgressFn | None]:
     def make(run_id: str):
         if not enabled:
             return None
-        return fr.ProgressPrinter(f"process {run_id}", sys.stderr)
+        return sched.ProgressPrinter(f"process {run_id}", sys.stderr)
 
     return make
