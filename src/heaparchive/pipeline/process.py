@@ -138,7 +138,7 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
             # (a head-only pass stops at the first sand: little is decoded ahead of it)
             crop, _ = kernels.decode_crop(info, meta, spec)
             ahead = fr.start_decoding(path, info, cp.indices, crop=crop, threads=ONE_WORKER_DECODER_THREADS,
-                                      keyframes_only=cp.keyframes_only, depth=2 if cp.head else 2 * fr.BATCH)
+                                      keyframes_only=cp.keyframes_only, depth=_prefetch_depth(info, cp))
         try:
             setup = kernels.build_setup(path, info, meta, spec)
             timings["setup_s"] = time.perf_counter() - t
@@ -163,6 +163,19 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
 
 #: keyframes measured at a time by a head-only coarse pass (it stops at the first sand)
 HEAD_BATCH = 4
+
+#: decoded frames the coarse pass may hold while the background model is built
+PREFETCH_BYTES = 64 * 2**20
+
+
+def _prefetch_depth(info: VideoInfo, cp: passes.CoarsePlan) -> int:
+    """How far the coarse pass decodes ahead during the setup: the whole pass when
+    its frames fit in PREFETCH_BYTES (a decoded 4:2:0 frame holds ~1.5 bytes per
+    pixel), at least two batches; a head-only pass stops early, so 2."""
+    if cp.head:
+        return 2
+    per_frame = max(1.0, 1.5 * info.width * info.height)
+    return int(min(cp.indices.size, max(2 * fr.BATCH, PREFETCH_BYTES // per_frame)))
 
 #: FFmpeg threads of the decoder with one worker (0: FFmpeg's choice); several workers decode single-threaded
 ONE_WORKER_DECODER_THREADS = 0
