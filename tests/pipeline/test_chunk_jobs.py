@@ -76,3 +76,16 @@ def test_tuner_picks_the_faster_option_only_after_every_trial():
     for k, s in enumerate((0.4, 0.9, 0.9, 0.4)):
         slow_single.record(k, 100, s)
     assert slow_single.threads(None) == 0
+
+
+def test_coarse_prefetch_holds_the_whole_pass_when_it_fits():
+    from heaparchive.pipeline import passes
+    from heaparchive.pipeline.process import PREFETCH_BYTES, _prefetch_depth
+
+    small, big = info(3000), VideoInfo("file", 3000, 1024, 768, 30.0, "stream", "mjpeg", np.arange(3000) / 30.0,
+                                       np.arange(3000), np.ones(3000, bool))
+    cp = passes.CoarsePlan(np.arange(0, 3000, 10), False)
+    assert _prefetch_depth(small, cp) == 300  # 64x48 frames: all of them
+    assert _prefetch_depth(big, cp) == PREFETCH_BYTES // int(1.5 * 1024 * 768) == 56
+    assert _prefetch_depth(big, passes.CoarsePlan(np.arange(10), False)) == 10
+    assert _prefetch_depth(big, passes.CoarsePlan(np.arange(0, 3000, 30), True, head=True)) == 2
