@@ -133,11 +133,15 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
         t = time.perf_counter()
         cp = passes.coarse_plan(info, spec.decode, streaming=_shared_stop(scheduler))
         ahead = None
-        if cp is not None and _one_worker(workers, scheduler):
-            # one worker: the coarse pass starts decoding while the background model is built
-            # (a head-only pass stops at the first sand: little is decoded ahead of it)
+        single = _one_worker(workers, scheduler)
+        if cp is not None and _shared_stop(scheduler) and (single or cp.head
+                                                           or _prefetch_depth(info, cp) >= cp.indices.size):
+            # the coarse pass starts decoding while the background model is built, on the core the
+            # setup leaves (several workers: only a pass that fits, the rest is theirs to share;
+            # a head-only pass stops at the first sand, so little is decoded ahead of it)
             crop, _ = kernels.decode_crop(info, meta, spec)
-            ahead = fr.start_decoding(path, info, cp.indices, crop=crop, threads=ONE_WORKER_DECODER_THREADS,
+            ahead = fr.start_decoding(path, info, cp.indices, crop=crop,
+                                      threads=ONE_WORKER_DECODER_THREADS if single else 1,
                                       keyframes_only=cp.keyframes_only, depth=_prefetch_depth(info, cp))
         try:
             setup = kernels.build_setup(path, info, meta, spec)
@@ -195,7 +199,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
                     workers: int, scheduler: str | None, progress, timings: dict, spill_dir: Path | None = None,
                     coarse_ahead: fr.DecodeAhead | None = None) -> dict:
     """Coarse pass `cp` (when a skip strategy is on), then the full-rate pass it plans.
-    `coarse_ahead`: the coarse frames already being decoded (one worker)."""
+    `coarse_ahead`: the coarse frames already being decoded (started before the setup)."""
     d = spec.decode
     # one worker: the decoder runs in a helper thread that overlaps with measuring
     # (frames.DecodeAhead), FFmpeg's own frame threads (threads=0: FFmpeg's choice) use
