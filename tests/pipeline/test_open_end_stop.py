@@ -89,6 +89,8 @@ def test_inter_coded_pass_stops_at_the_open_end_and_keeps_the_answer(open_end_ru
     for kw, sp in (({"workers": 2}, spec), ({"workers": 2}, small), ({"workers": 1, "scheduler": "threads"}, small)):
         m2, _, s2, t2 = _compute(arch, rid, sp, **kw)
         assert t2["stopped_at_frame"] == stop, kw
+        # the tasks start in frame order, so those past the stop are skipped
+        assert t2["frames_decoded"] < 16.0 * fps - 4 * fps, kw
         for k in ("t_video_s", "X", "area", "theta", "surface", "wall_line"):
             np.testing.assert_array_equal(np.asarray(m2[k]), np.asarray(m1[k]), err_msg=f"{k} {kw}")
         assert s2 == summary

@@ -1,15 +1,23 @@
 """Running a pass's tasks (`frames.run_chunk`) with Dask and putting the
 results back in frame order.
 
-Locally the tasks run in threads (one worker: one at a time, `sync`), or in
-processes; with the address of a Dask distributed scheduler they go to its
-workers. Only each task's small arrays travel back; `merge` puts them in
-frame order, so results do not depend on the scheduler or the worker count.
+Locally the tasks run in threads of this process (one worker: one at a time,
+in this thread), or in Dask's local processes; with the address of a Dask
+distributed scheduler they go to its workers. Only each task's small arrays
+travel back; `merge` puts them in frame order, so results do not depend on
+the scheduler or the worker count.
+
+Local threads start the tasks in frame order (`_run_in_order`), not in the
+order Dask's local scheduler picks for independent tasks (it ran the last
+tasks of a pass first): a pass's shared stop bound (`frames.StopWatch`) can
+only skip the tasks after the one that finds it, and the decoder trials
+(`decoder_tuning`) must come before the tasks that use their choice.
 """
 
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
 import numpy as np
@@ -22,13 +30,13 @@ ProgressFn = Callable[[int, int], None]  # (frames done, frames total)
 
 def run_jobs(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = None,
              progress: ProgressFn | None = None) -> dict:
-    """Run every task with Dask and concatenate in frame order (see `run_job_parts`)."""
+    """Run every task and concatenate in frame order (see `run_job_parts`)."""
     return merge(run_job_parts(jobs, workers=workers, scheduler=scheduler, progress=progress))
 
 
 def run_job_parts(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = None,
                   progress: ProgressFn | None = None) -> list[dict]:
-    """Run every task with Dask: the task results, in task order (for `merge`).
+    """Run every task: the task results, in task order (for `merge`).
 
     scheduler: None/"threads" (local threads), "processes", "sync", or the address
     of a Dask distributed scheduler ("tcp://host:8786")."""
@@ -56,6 +64,9 @@ def run_job_parts(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | No
                 tick(jobs[k])
         return results
 
+    if scheduler in (None, "sync", "threads"):
+        return _run_in_order(jobs, 1 if scheduler == "sync" else max(1, workers), tick)
+
     import dask
     from dask.callbacks import Callback
 
@@ -67,10 +78,33 @@ def run_job_parts(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | No
             if key in by_key:
                 tick(by_key[key])
 
-    sched = scheduler or ("sync" if workers <= 1 else "threads")
     with _Progress():
-        parts = list(dask.compute(*tasks, scheduler=sched, num_workers=max(1, workers)))
+        parts = list(dask.compute(*tasks, scheduler=scheduler, num_workers=max(1, workers)))
     del tasks
+    return parts
+
+
+def _run_in_order(jobs: list[ChunkJob], workers: int, tick: Callable[[ChunkJob], None]) -> list[dict]:
+    """Local threads: the tasks start in frame order, `workers` at a time (one:
+    in this thread). The first failure is raised once the running tasks end;
+    the tasks not started yet are not run."""
+    if workers <= 1:
+        parts = []
+        for job in jobs:
+            parts.append(run_chunk(job))
+            tick(job)
+        return parts
+    with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="heaparchive-task") as pool:
+        futures = [pool.submit(run_chunk, job) for job in jobs]
+        try:
+            parts = []
+            for job, fut in zip(jobs, futures):
+                parts.append(fut.result())
+                tick(job)
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
     return parts
 
 
@@ -134,3 +168,4 @@ class ProgressPrinter:
         if done >= total:
             self.stream.write("\n")
         self.stream.flush()
+
