@@ -45,6 +45,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from heaparchive.analysis._steps import count_steps
 from heaparchive.analysis.series_fit import LineFit, median_smooth, noise_sigma, robust_line
 from heaparchive._json import finite_or_none
 from heaparchive._tables import params_from_table
@@ -326,22 +327,8 @@ def _count_steps(t: np.ndarray, Xs: np.ndarray, sigma: float, p: TransitionParam
     step = max(p.step_sigma * sigma, p.step_min_cm)
     j0 = np.searchsorted(t, t - p.settle_s, side="left")
     level = float(np.median(x[: max(int(np.searchsorted(t, t[0] + p.settle_s)), 1)]))
-    count = 0
-    rising = False
-    for i in range(n):
-        if not rising and x[i] > level + step:
-            count += 1
-            rising = True
-        w = x[j0[i]:i + 1]
-        if w.size >= 2 and float(w.max() - w.min()) <= 0.5 * step:
-            cand = float(np.median(w))
-            if rising:
-                if cand > level + 0.5 * step:
-                    level = cand
-                    rising = False
-            else:
-                level = max(level, cand)
-    return count
+    return int(count_steps(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(j0, dtype=np.int64),
+                           level, float(step)))
 
 
 def _area_fit(t: np.ndarray, A: np.ndarray, lo_t: float, hi_t: float, p: TransitionParams) -> LineFit | None:
