@@ -44,6 +44,7 @@ from heaparchive.errors import AnalysisError, InputError
 from heaparchive.measure._columns import column_heights
 from heaparchive.measure._drift import drift_fit
 from heaparchive.measure._median import median_and_mad, nan_block_median, nan_median_filter
+from heaparchive.measure._regions import fill_holes4
 from heaparchive.measure.geometry import CellGeometry
 
 __all__ = ["BackgroundModel"]
@@ -382,7 +383,7 @@ class BackgroundModel:
         # take in the object's outline, keep blobs of some size only
         kc = max(3, int(round(0.3 * ppc)) | 1)
         m = cv2.morphologyEx(weak.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((kc, kc), np.uint8))
-        m = ndimage.binary_fill_holes(m > 0)
+        m = fill_holes4(m > 0)
         lab, nlab = ndimage.label(m)
         if nlab == 0:
             return self.ref, 0, self._contrast_model(self.ref, Cobs, inside, c, band)
