@@ -1,11 +1,12 @@
-"""DecodeAhead: frames come in order, errors reach the consumer, close stops the helper thread."""
+"""DecodeAhead: frames come in order, errors reach the consumer, close stops the helper threads;
+with several decoders (all-intra video) each frame is decoded once, by one of them."""
 
 import threading
 
 import numpy as np
 import pytest
 
-from heaparchive.pipeline.frames import DecodeAhead
+from heaparchive.pipeline.decode_ahead import DecodeAhead
 
 
 def _frames(n, fail_at=None):
@@ -18,7 +19,7 @@ def _frames(n, fail_at=None):
 def test_frames_in_order_and_the_thread_ends():
     a = DecodeAhead(_frames(200), {}, depth=8)  # more frames than the queue holds
     assert [i for i, _ in a] == list(range(200))
-    assert not a._t.is_alive()
+    assert not any(t.is_alive() for t in a._threads)
 
 
 def test_an_error_in_the_decoder_reaches_the_consumer():
@@ -31,4 +32,45 @@ def test_close_without_reading_stops_a_blocked_producer():
     before = threading.active_count()
     a = DecodeAhead(_frames(10_000), {}, depth=4)  # the producer blocks on the full queue
     a.close()
-    assert not a._t.is_alive() and threading.active_count() == before
+    assert not any(t.is_alive() for t in a._threads) and threading.active_count() == before
+
+
+def _reader(log, fail_at=None):
+    def read(indices, stats):
+        for i in indices:
+            if i == fail_at:
+                raise OSError("decoder: corrupt packet")
+            stats["decoded"] = stats.get("decoded", 0) + 1
+            log.append((threading.current_thread().name, int(i)))
+            yield int(i), np.full((2, 2), i % 256, np.uint8)
+    return read
+
+
+@pytest.mark.parametrize("n_frames,n,group", [(200, 2, 16), (201, 2, 16), (15, 2, 16), (100, 3, 7), (0, 2, 16)])
+def test_split_decoders_give_every_frame_once_in_order(n_frames, n, group):
+    log: list = []
+    idx = np.arange(5, 5 + 2 * n_frames, 2)  # any sorted indices
+    a = DecodeAhead.split(_reader(log), idx, n, group=group, depth=4 * group)
+    got = [i for i, _ in a]
+    assert got == idx.tolist()
+    assert sorted(i for _, i in log) == idx.tolist()  # decoded once each
+    assert a.stats.get("decoded", 0) == idx.size
+    # alternate blocks: block b went to thread b % n (when there are that many blocks)
+    by_thread = {}
+    for name, i in log:
+        by_thread.setdefault(name, []).append(i)
+    if idx.size > group:
+        assert len(by_thread) == min(n, -(-idx.size // group))
+        first = {name: (np.searchsorted(idx, v[0]) // group) for name, v in by_thread.items()}
+        assert sorted(first.values()) == list(range(len(by_thread)))
+    assert not any(t.is_alive() for t in a._threads)
+
+
+def test_split_decoder_error_reaches_the_consumer_and_close_stops_the_others():
+    before = threading.active_count()
+    with pytest.raises(OSError, match="corrupt packet"):
+        for _ in DecodeAhead.split(_reader([], fail_at=21), np.arange(10_000), 2, group=16):
+            pass
+    a = DecodeAhead.split(_reader([]), np.arange(10_000), 2, group=16)
+    a.close()
+    assert not any(t.is_alive() for t in a._threads) and threading.active_count() == before

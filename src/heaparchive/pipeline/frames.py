@@ -10,7 +10,6 @@ and puts them back in frame order).
 
 from __future__ import annotations
 
-import queue
 import threading
 import time
 from dataclasses import dataclass
@@ -23,6 +22,7 @@ from .. import _malloc
 from ..inputs.video import VideoInfo, read_frames
 from . import kernels
 from . import decoder_tuning
+from .decode_ahead import DecodeAhead
 from .decoder_tuning import DecoderTuner
 from .passes import StopRule, stop_frame
 
@@ -46,6 +46,7 @@ class ChunkJob:
     batch: int = BATCH  # frames measured together (and between two looks at `stop`)
     tuner: DecoderTuner | None = None  # one worker: the decoder thread count is tried out, then chosen
     trial: int | None = None  # this task's trial for `tuner` (None: after the trials)
+    decoders: int = 1  # all-intra video, decoding ahead: helper threads decoding alternate blocks
 
     @property
     def n_out(self) -> int:
@@ -82,7 +83,7 @@ def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices
                decoder_threads: int = 1, keyframes_only: bool = False, spill: dict | None = None,
                rows: np.ndarray | None = None, decode_ahead: bool = True,
                stop: StopWatch | None = None, batch: int = BATCH,
-               tuner: DecoderTuner | None = None) -> list[ChunkJob]:
+               tuner: DecoderTuner | None = None, decoders: int = 1) -> list[ChunkJob]:
     """Split sorted frame indices into tasks of chunk_frames frames; a gap of
     more than chunk_frames frames also starts a new task (its own seek).
     With `spill` (name -> RowFile), frame indices[i] writes its 2-D outputs to row rows[i].
@@ -90,7 +91,8 @@ def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices
     On inter-coded video a task grows by up to a quarter so that the next one
     starts at a seek point (a task seeks to the seek point before its first
     frame and decodes from there: so no frame is decoded twice).
-    With `tuner`, the first tasks are its trials (`decoder_tuning`)."""
+    With `tuner`, the first tasks are its trials (`decoder_tuning`); `decoders`:
+    see `decode_ahead.DecodeAhead.split`."""
     indices = np.asarray(indices, dtype=np.int64)
     key = None if info.keyframe.all() else info.keyframe
     sizes = [decoder_tuning.TRIAL_FRAMES] * len(decoder_tuning.TRIAL_ORDER) if tuner is not None else []
@@ -103,7 +105,7 @@ def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices
         jobs.append(ChunkJob(str(path), info, indices[a:b], setup, keep_surface, keep_wall,
                              decoder_threads, keyframes_only, spill,
                              None if rows is None else np.asarray(rows[a:b], dtype=np.int64),
-                             decode_ahead, stop, batch, tuner, trial))
+                             decode_ahead, stop, batch, tuner, trial, decoders))
 
     while k <= indices.size:
         size = sizes[len(jobs)] if len(jobs) < len(sizes) else chunk_frames
@@ -123,77 +125,18 @@ def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices
     return jobs
 
 
-class DecodeAhead:
-    """Frames decoded in a helper thread a few batches ahead, from the moment it
-    is made (so decoding can start while the caller is still busy, e.g. with the
-    background model). Iterate it once; `close` (also at the end of the
-    iteration) stops the thread.
-
-    FFmpeg and the measure kernels release the GIL, so decoding the next frames
-    overlaps with measuring the current batch: a task costs about
-    max(decode, measure) instead of their sum. Frames cross between the threads
-    `group` at a time: handed over one by one, 9000 frames of 640x480 MPEG-4
-    took 3.2 s against 2.7 s decoded in the consumer's own thread (timed by
-    hand; a queue wake-up and a GIL switch each); 16 at a time, 2.9 s. `stats` is the dict
-    the frame reader counts its decoded frames in."""
-
-    def __init__(self, frames: Iterator[tuple[int, np.ndarray]], stats: dict, depth: int = 2 * BATCH,
-                 group: int = BATCH):
-        self.stats = stats
-        self._group = max(1, int(group))
-        self._q: queue.Queue = queue.Queue(maxsize=max(1, int(depth) // self._group))
-        self._done = object()
-        self._failure: list[BaseException] = []
-        self._stop = threading.Event()
-        self._t = threading.Thread(target=self._produce, args=(frames,), name="heaparchive-decode", daemon=True)
-        self._t.start()
-
-    def _produce(self, frames) -> None:
-        group: list = []
-        try:
-            for item in frames:
-                if self._stop.is_set():
-                    return
-                group.append(item)
-                if len(group) >= self._group:
-                    self._q.put(group)
-                    group = []
-            if group:
-                self._q.put(group)
-        except BaseException as e:  # handed to the consumer
-            self._failure.append(e)
-        finally:
-            self._q.put(self._done)
-
-    def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
-        try:
-            while (group := self._q.get()) is not self._done:
-                yield from group
-        finally:
-            self.close()
-        if self._failure:
-            raise self._failure[0]
-
-    def close(self) -> None:
-        self._stop.set()
-        while self._t.is_alive():  # unblock a producer waiting on a full queue
-            try:
-                self._q.get_nowait()
-            except queue.Empty:
-                self._t.join(0.01)
-
-
-def _read(job: ChunkJob, stats: dict) -> Iterator[tuple[int, np.ndarray]]:
+def _read(job: ChunkJob, stats: dict, indices: np.ndarray | None = None) -> Iterator[tuple[int, np.ndarray]]:
     threads = job.tuner.threads(job.trial) if job.tuner is not None else job.decoder_threads
-    return read_frames(job.path, job.info, indices=job.indices, threads=threads, crop=job.setup.crop,
-                       keyframes_only=job.keyframes_only, stats=stats)
+    return read_frames(job.path, job.info, indices=job.indices if indices is None else indices, threads=threads,
+                       crop=job.setup.crop, keyframes_only=job.keyframes_only, stats=stats)
 
 
 def start_decoding(path: str | Path, info: VideoInfo, indices: np.ndarray, *, crop, threads: int,
                    keyframes_only: bool = False, depth: int = 2 * BATCH) -> DecodeAhead:
     """Start decoding these frames now, in a helper thread, at most `depth`
     ahead; hand the result to `run_chunk` with a job of the same frames (see
-    `DecodeAhead`)."""
+    `DecodeAhead`). One thread even on all-intra video: a second one would
+    slow down the background model being built meanwhile (timed by hand)."""
     stats: dict = {}
     return DecodeAhead(read_frames(path, info, indices=indices, threads=threads, crop=crop,
                                    keyframes_only=keyframes_only, stats=stats), stats, depth,
@@ -205,7 +148,7 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
 
     With one worker the decoder runs a few batches ahead in a helper thread
     (`DecodeAhead`; `ahead` when the caller started it already, see
-    `start_decoding`). With several, each task decodes in its own thread: the other
+    `start_decoding`), or in `job.decoders` of them on all-intra video. With several, each task decodes in its own thread: the other
     workers keep the cores busy, and a frame is measured on the core that just
     decoded it (no hand-over between threads, the frame still in cache).
 
@@ -220,10 +163,15 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
         if ahead is not None:
             ahead.close()
         return _empty_result()
-    stats: dict = ahead.stats if ahead is not None else {}
-    frames = ahead if ahead is not None else _read(job, stats)
     if ahead is None and job.decode_ahead:
-        frames = DecodeAhead(frames, stats, group=min(BATCH, job.batch))
+        group = min(BATCH, job.batch)
+        if job.decoders > 1:
+            ahead = DecodeAhead.split(lambda idx, st: _read(job, st, idx), job.indices, job.decoders, group=group)
+        else:
+            own: dict = {}
+            ahead = DecodeAhead(_read(job, own), own, group=group)
+    stats = ahead.stats if ahead is not None else {}
+    frames = ahead if ahead is not None else _read(job, stats)
     tail = (np.zeros(0, np.int64), np.zeros(0), np.zeros(0))  # the last frames a stop-rule run may start in
 
     def check_stop(out: dict) -> None:

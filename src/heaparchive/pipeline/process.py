@@ -184,6 +184,9 @@ def _prefetch_depth(info: VideoInfo, cp: passes.CoarsePlan) -> int:
 #: FFmpeg threads of the decoder with one worker (0: FFmpeg's choice); several workers decode single-threaded
 ONE_WORKER_DECODER_THREADS = 0
 
+#: one worker, all-intra video: decoder threads taking alternate blocks of frames (`decode_ahead`)
+INTRA_DECODERS = 2
+
 
 def _one_worker(workers: int, scheduler: str | None) -> bool:
     """One local worker: tasks run one at a time, each decoding ahead in a helper thread."""
@@ -204,12 +207,15 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     # one worker: the decoder runs in a helper thread that overlaps with measuring
     # (frames.DecodeAhead), FFmpeg's own frame threads (threads=0: FFmpeg's choice) use
     # the CPU the measuring leaves, and bigger tasks save re-opening and seeking the
-    # file. Several local workers: each task decodes single-threaded in its own
+    # file; on all-intra video, INTRA_DECODERS single-threaded decoders take alternate
+    # blocks instead. Several local workers: each task decodes single-threaded in its own
     # thread, in tasks big enough that seeking costs little (two per worker per pass)
     single = _one_worker(workers, scheduler)
     local = not (scheduler and "://" in scheduler)
+    split = single and is_intra(info) and INTRA_DECODERS > 1
     keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line,
-                decoder_threads=ONE_WORKER_DECODER_THREADS if single else 1, decode_ahead=single)
+                decoder_threads=ONE_WORKER_DECODER_THREADS if single and not split else 1, decode_ahead=single,
+                decoders=INTRA_DECODERS if split else 1)
 
     def chunk(n: int) -> int:
         if single:
@@ -226,7 +232,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
         fine = np.arange(0, info.n_frames, d.stride, dtype=np.int64)
         files = _spill_files(fine.size, setup, spec, spill_dir) if spill else None
         watch = fr.StopWatch(passes.open_end_rule(info, d, length)) if streaming else None
-        tuner = _tuner(single, fine.size)
+        tuner = _tuner(single and not split, fine.size)
         out = sched.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files,
                                         rows=np.arange(fine.size) if files else None, stop=watch, tuner=tuner,
                                         **keep),
@@ -274,7 +280,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
             rf.write_rows(crow, coarse.pop(name))
         rows = np.searchsorted(final, fine)
     watch = fr.StopWatch(passes.open_end_rule(info, d, length)) if streaming else None
-    tuner = _tuner(single, fine.size)
+    tuner = _tuner(single and not split, fine.size)
     fine_jobs = fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files, rows=rows,
                               stop=watch, tuner=tuner, **keep)
     parts = [coarse, *sched.run_job_parts(fine_jobs, workers=workers, scheduler=scheduler, progress=progress)]

@@ -1,0 +1,52 @@
+"""One worker on all-intra video: two decoder threads on alternate blocks give the same products as one."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "archive"))
+
+from heaparchive.archive.repo import Archive  # noqa: E402
+from heaparchive.ingest import ingest  # noqa: E402
+from heaparchive.pipeline import frames as fr  # noqa: E402
+from heaparchive.pipeline import process  # noqa: E402
+from heaparchive.pipeline.process import compute_run, plan_run  # noqa: E402
+from heaparchive.pipeline.spec import load_spec  # noqa: E402
+from heap_scenes import make_scene  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def mjpeg_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("intra")
+    s = make_scene(d / "scene", 61, codec="mjpeg", mode="fixed", F_cm2_s=3.0, h_cm=3.0)
+    rid = ingest(d / "arch", s.video, s.meta, s.rig_log).run_id
+    return Archive.open(d / "arch"), rid
+
+
+@pytest.mark.parametrize("pipeline", ["standard", "quick"])
+def test_two_intra_decoders_give_the_same_products(mjpeg_run, monkeypatch, pipeline):
+    arch, rid = mjpeg_run
+    spec = load_spec(pipeline)
+    seen: list[int] = []
+    run_chunk = fr.run_chunk
+
+    def spy(job, ahead=None):
+        seen.append(job.decoders)
+        return run_chunk(job, ahead)
+
+    monkeypatch.setattr(process.sched, "run_chunk", spy)
+    out = {}
+    for n in (1, 2):
+        monkeypatch.setattr(process, "INTRA_DECODERS", n)
+        seen.clear()
+        out[n] = compute_run(arch, rid, spec, plan_run(arch.read().root, rid, spec, force=True))
+        assert seen and set(seen) == {n}  # the full-rate tasks used that many decoders
+    (m1, s1, sum1, t1), (m2, s2, sum2, t2) = out[1], out[2]
+    assert sum1 == sum2
+    assert t1["frames_decoded"] == t2["frames_decoded"]
+    for k in m1:
+        np.testing.assert_array_equal(np.asarray(m1[k]), np.asarray(m2[k]), err_msg=k)
