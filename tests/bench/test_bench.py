@@ -52,6 +52,12 @@ def test_tiny_suite_json_has_the_contract_keys(tiny):
             assert _finite(r[k]) and r[k] > 0, (k, r[k])
         assert r["workers"] == 1
         assert isinstance(r["regime_ok"], bool)
+        # the tiny scenes are MJPEG: decode-only is timed with one decoder and with the
+        # pipeline's split decoders, and the faster is the baseline of the ratio
+        by = r["decode_only_by_decoder"]
+        assert _finite(by["single_decoder_s"]) and _finite(by["split_decoders_s"])
+        assert r["decode_only_s"] == min(by["single_decoder_s"], by["split_decoders_s"])
+        assert r["ratio_to_decode"] == pytest.approx(r["wall_s"] / r["decode_only_s"])
         assert _finite(r["err"]["F_in_rel"])  # the flux applies to every run
     # the file on disk is the same strict JSON (no NaN)
     on_disk = json.loads((out / "bench.json").read_text(), parse_constant=lambda c: pytest.fail(f"JSON has {c}"))

@@ -174,10 +174,19 @@ def _run_matrix(preps: list[_Prepared], settings: tuple[S.Setting, ...], specs: 
     for prep in preps:
         runs: dict[str, list[dict]] = {s.name: [] for s in settings}
         dec: dict[str, list[dict]] = {s.name: [] for s in settings}
+        # decode-only as the one-worker pipeline decodes all-intra video (several decoders)
+        split: dict[str, list[dict]] = {s.name: [] for s in settings}
+        intra = True
         for _ in range(repeat):
             for s in settings:
                 k += 1
                 d = measure({"kind": "decode", "archive": str(archive), "run_id": prep.run_id})
+                if intra:
+                    d2 = measure({"kind": "decode", "archive": str(archive), "run_id": prep.run_id,
+                                  "decoders": "intra"})
+                    intra = "skipped" not in d2
+                    if intra:
+                        split[s.name].append(d2)
                 r = measure({"kind": "process", "archive": str(archive), "run_id": prep.run_id,
                              "spec": specs[s.name], "workers": s.workers})
                 dec[s.name].append(d)
@@ -189,8 +198,18 @@ def _run_matrix(preps: list[_Prepared], settings: tuple[S.Setting, ...], specs: 
                 log(msg)
         decode_scene = _median([d.get("wall_s") for ds in dec.values() for d in ds if "error" not in d])
         decode_cpu = _median([d.get("cpu_s") for ds in dec.values() for d in ds if "error" not in d])
+        ok_split = [d for ds in split.values() for d in ds if "error" not in d]
+        split_s = _median([d.get("wall_s") for d in ok_split])
+        baseline = {"single_decoder_s": decode_scene, "split_decoders_s": split_s}
+        if split_s is not None and decode_scene is not None and split_s < decode_scene:
+            # the faster decode-only is the baseline (the one-worker pipeline decodes this video that way)
+            decode_scene = split_s
+            decode_cpu = _median([d.get("cpu_s") for d in ok_split])
+            dec = split
         for s in settings:
-            rows.append(_result_row(prep, s, runs[s.name], dec[s.name], decode_scene, decode_cpu))
+            row = _result_row(prep, s, runs[s.name], dec[s.name], decode_scene, decode_cpu)
+            row["decode_only_by_decoder"] = baseline
+            rows.append(row)
     return rows
 
 

@@ -79,19 +79,40 @@ def _open(job: dict):
 
 
 def run_decode(job: dict) -> dict:
-    from heaparchive.inputs.video import read_frames
+    """Decode every frame. `decoders` > 1 or "intra" (all-intra video only, else
+    `skipped`): that many single-threaded decoders on alternate blocks, as the
+    one-worker pipeline decodes such video (`pipeline.decode_ahead.DecodeAhead.split`;
+    "intra": `process.INTRA_DECODERS` of them)."""
+    import numpy as np
+
+    from heaparchive.inputs.video import is_intra, read_frames
+    from heaparchive.pipeline.decode_ahead import DecodeAhead
 
     _, _, info, path = _open(job)
     threads = int(job.get("threads", DECODE_THREADS))
+    decoders = job.get("decoders", 1)
+    if decoders == "intra":  # as many as the one-worker pipeline uses
+        from heaparchive.pipeline.process import INTRA_DECODERS
+
+        decoders = INTRA_DECODERS
+    decoders = int(decoders)
+    if decoders > 1 and not is_intra(info):
+        return {"kind": "decode", "skipped": "not all-intra", "decoders": decoders}
     base = _rss_now_mb()
     c = _cpu_s()
     t = time.perf_counter()
     n = 0
-    for _ in read_frames(path, info, 0, None, threads=threads):
+    if decoders > 1:
+        frames = DecodeAhead.split(lambda idx, st: read_frames(path, info, indices=idx, threads=1, stats=st),
+                                   np.arange(info.n_frames), decoders)
+    else:
+        frames = read_frames(path, info, 0, None, threads=threads)
+    for _ in frames:
         n += 1
     wall = time.perf_counter() - t
     return {"kind": "decode", "wall_s": wall, "cpu_s": _cpu_s() - c, "frames": info.n_frames, "frames_decoded": n,
-            "threads": threads, "peak_rss_mb": _peak_mb(), "rss_base_mb": base}
+            "threads": threads if decoders == 1 else 1, "decoders": decoders, "peak_rss_mb": _peak_mb(),
+            "rss_base_mb": base}
 
 
 def run_process(job: dict) -> dict:
