@@ -9,11 +9,11 @@ one, 9000 frames of 640x480 MPEG-4 took 3.2 s against 2.7 s decoded in the
 consumer's own thread (timed by hand; a queue wake-up and a GIL switch
 each); 16 at a time, 2.9 s.
 
-All-intra video (MJPEG, FFV1, frame folders) can be decoded by several
-helper threads at once, each with its own decoder, taking alternate blocks:
-its frames do not depend on each other, so none is decoded twice. FFmpeg
-itself has no frame threads for MJPEG, and on the bench's FFV1 its threads
-were no faster than one (docs/benchmarks.md).
+All-intra video (every frame a seek point: MJPEG, frame folders) can be
+decoded by several helper threads at once, each with its own decoder, taking
+alternate blocks: its frames do not depend on each other, so none is decoded
+twice. FFmpeg itself has no frame threads for MJPEG (docs/benchmarks.md,
+final15).
 """
 
 from __future__ import annotations

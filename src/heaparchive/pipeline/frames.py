@@ -22,11 +22,11 @@ from .. import _malloc
 from ..inputs.video import VideoInfo, read_frames
 from . import kernels
 from . import decoder_tuning
-from .decode_ahead import DecodeAhead
+from .decode_ahead import BLOCK, DecodeAhead
 from .decoder_tuning import DecoderTuner
 from .passes import StopRule, stop_frame
 
-BATCH = 16  # frames measured together: small enough to stay in cache
+BATCH = BLOCK  # frames measured together (small enough to stay in cache), one hand-over of the decoder
 
 
 @dataclass(frozen=True)
@@ -148,9 +148,10 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
 
     With one worker the decoder runs a few batches ahead in a helper thread
     (`DecodeAhead`; `ahead` when the caller started it already, see
-    `start_decoding`), or in `job.decoders` of them on all-intra video. With several, each task decodes in its own thread: the other
-    workers keep the cores busy, and a frame is measured on the core that just
-    decoded it (no hand-over between threads, the frame still in cache).
+    `start_decoding`), or in `job.decoders` of them on all-intra video. With
+    several workers, each task decodes in its own thread: the other workers
+    keep the cores busy, and a frame is measured on the core that just decoded
+    it (no hand-over between threads, the frame still in cache).
 
     With `job.stop`, the task ends early (and fewer frames than asked come
     back) past the frame where the pass needs nothing more (`StopWatch`)."""

@@ -213,8 +213,9 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     single = _one_worker(workers, scheduler)
     local = not (scheduler and "://" in scheduler)
     split = single and is_intra(info) and INTRA_DECODERS > 1
+    tune = single and not split  # the decoder trials choose FFmpeg's threads or none
     keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line,
-                decoder_threads=ONE_WORKER_DECODER_THREADS if single and not split else 1, decode_ahead=single,
+                decoder_threads=ONE_WORKER_DECODER_THREADS if tune else 1, decode_ahead=single,
                 decoders=INTRA_DECODERS if split else 1)
 
     def chunk(n: int) -> int:
@@ -232,7 +233,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
         fine = np.arange(0, info.n_frames, d.stride, dtype=np.int64)
         files = _spill_files(fine.size, setup, spec, spill_dir) if spill else None
         watch = fr.StopWatch(passes.open_end_rule(info, d, length)) if streaming else None
-        tuner = _tuner(single and not split, fine.size)
+        tuner = _tuner(tune, fine.size)
         out = sched.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files,
                                         rows=np.arange(fine.size) if files else None, stop=watch, tuner=tuner,
                                         **keep),
@@ -280,7 +281,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
             rf.write_rows(crow, coarse.pop(name))
         rows = np.searchsorted(final, fine)
     watch = fr.StopWatch(passes.open_end_rule(info, d, length)) if streaming else None
-    tuner = _tuner(single and not split, fine.size)
+    tuner = _tuner(tune, fine.size)
     fine_jobs = fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files, rows=rows,
                               stop=watch, tuner=tuner, **keep)
     parts = [coarse, *sched.run_job_parts(fine_jobs, workers=workers, scheduler=scheduler, progress=progress)]

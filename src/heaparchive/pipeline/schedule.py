@@ -1,5 +1,5 @@
-"""Running a pass's tasks (`frames.run_chunk`) with Dask and putting the
-results back in frame order.
+"""Running a pass's tasks (`frames.run_chunk`) in local threads or with Dask,
+and putting the results back in frame order.
 
 Locally the tasks run in threads of this process (one worker: one at a time,
 in this thread), or in Dask's local processes; with the address of a Dask
