@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -12,6 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "archive"))
 
 from heaparchive.archive.repo import Archive  # noqa: E402
 from heaparchive.ingest import ingest  # noqa: E402
+from heaparchive.inputs.video import probe, read_frames  # noqa: E402
 from heaparchive.pipeline import frames as fr  # noqa: E402
 from heaparchive.pipeline import process  # noqa: E402
 from heaparchive.pipeline.process import compute_run, plan_run  # noqa: E402
@@ -19,11 +21,18 @@ from heaparchive.pipeline.spec import load_spec  # noqa: E402
 from heap_scenes import make_scene  # noqa: E402
 
 
-@pytest.fixture(scope="module")
-def mjpeg_run(tmp_path_factory):
+@pytest.fixture(scope="module", params=["mjpeg", "png-folder"])
+def mjpeg_run(tmp_path_factory, request):
+    """An MJPEG run, or the same frames as a folder of PNG files (both all-intra)."""
     d = tmp_path_factory.mktemp("intra")
     s = make_scene(d / "scene", 61, codec="mjpeg", mode="fixed", F_cm2_s=3.0, h_cm=3.0)
-    rid = ingest(d / "arch", s.video, s.meta, s.rig_log).run_id
+    video = s.video
+    if request.param == "png-folder":
+        video = d / "frames"
+        video.mkdir()
+        for i, img in read_frames(s.video, probe(s.video)):
+            cv2.imwrite(str(video / f"frame_{i:05d}.png"), img)
+    rid = ingest(d / "arch", video, s.meta, s.rig_log).run_id
     return Archive.open(d / "arch"), rid
 
 

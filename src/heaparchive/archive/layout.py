@@ -80,15 +80,32 @@ def _array(group: zarr.Group, name: str, data: np.ndarray, dims: tuple[str, ...]
 
 
 def write_bytes(group: zarr.Group, name: str, chunks_iter: Iterable[bytes], size: int, **attrs) -> None:
-    """Store a byte stream bit-exact as a 1-D uint8 array (uncompressed: videos already are)."""
-    arr = group.create_array(name, shape=(size,), dtype="uint8", chunks=(min(RAW_CHUNK, max(size, 1)),),
+    """Store a byte stream bit-exact as a 1-D uint8 array (uncompressed: videos already are).
+
+    The pieces are gathered into whole chunks before they are written: a write
+    into part of a chunk reads the chunk back and rewrites all of it, which made
+    the 727 small files of a frame folder take 40 s to store instead of ~0.3 s
+    (timed by hand)."""
+    chunk = min(RAW_CHUNK, max(size, 1))
+    arr = group.create_array(name, shape=(size,), dtype="uint8", chunks=(chunk,),
                              compressors=None, dimension_names=["byte"], overwrite=True)
     pos = 0
+    buf = bytearray()
+
+    def flush(n: int) -> None:
+        nonlocal pos
+        if pos + n > size:
+            raise OSError(f"{name}: more than the {size} bytes expected")
+        arr[pos:pos + n] = np.frombuffer(bytes(buf[:n]), np.uint8)
+        del buf[:n]
+        pos += n
+
     for piece in chunks_iter:
-        n = len(piece)
-        if n:
-            arr[pos:pos + n] = np.frombuffer(piece, np.uint8)
-            pos += n
+        buf += piece
+        if len(buf) >= chunk:
+            flush(len(buf) // chunk * chunk)
+    if buf:
+        flush(len(buf))
     if pos != size:
         raise OSError(f"{name}: wrote {pos} bytes, expected {size}")
     arr.attrs.update(attrs)
