@@ -16,6 +16,7 @@ agree.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -184,8 +185,9 @@ def _prefetch_depth(info: VideoInfo, cp: passes.CoarsePlan) -> int:
 #: FFmpeg threads of the decoder with one worker (0: FFmpeg's choice); several workers decode single-threaded
 ONE_WORKER_DECODER_THREADS = 0
 
-#: one worker, all-intra video: decoder threads taking alternate blocks of frames (`decode_ahead`)
-INTRA_DECODERS = 2
+#: one worker, all-intra video: decoder threads taking alternate blocks of frames (`decode_ahead`);
+#: one on a single core, where a second would only take turns with the first and the measuring
+INTRA_DECODERS = max(1, min(2, os.cpu_count() or 1))
 
 
 def _one_worker(workers: int, scheduler: str | None) -> bool:
