@@ -27,13 +27,16 @@ from heaparchive.pipeline.spec import load_spec  # noqa: E402
 from heap_scenes import make_scene  # noqa: E402
 
 
+DURATION_S = 24.0  # the open end is reached at ~8 s
+
+
 @pytest.fixture(scope="module", params=["mpeg4", "h264"])
 def open_end_run(tmp_path_factory, request):
-    """A continuous fixed run reaching the open end of a short cell at ~8 s, filmed 8 s beyond
+    """A continuous fixed run reaching the open end of a short cell at ~8 s, filmed 16 s beyond
     (MPEG-4: a seek point every second; H.264: every 2 s, with B-frames)."""
     d = tmp_path_factory.mktemp("open-end")
     s = make_scene(d / "scene", 41, codec=request.param, mode="fixed", F_cm2_s=6.0, h_cm=6.0, length_cm=12.0,
-                   duration_s=16.0, stop_at_open_end=False)
+                   duration_s=DURATION_S, stop_at_open_end=False)
     truth = json.loads(s.truth.read_text())["summary"]
     rid = ingest(d / "arch", s.video, s.meta, s.rig_log).run_id
     return Archive.open(d / "arch"), rid, truth
@@ -79,7 +82,9 @@ def test_inter_coded_pass_stops_at_the_open_end_and_keeps_the_answer(open_end_ru
     assert stop > 0
     # stopped within ~2 s after the toe reached the open end, never before it
     assert t_open_video * fps < stop < (t_open_video + 2.5) * fps
-    assert t1["frames_decoded"] < 16.0 * fps - 4 * fps  # the last ~6 s were not decoded
+    # the last ~6 s were not decoded: past the stop, only what the decoder thread reads ahead
+    # (up to 4 batches); before the pass, the coarse frames and up to a GOP (2 s) from its seek point
+    assert t1["frames_decoded"] <= stop + 4 * fr.BATCH + t1["coarse_frames"] + 2 * fps < (DURATION_S - 6) * fps
     assert m1["t_video_s"][-1] <= (stop + 0.5) / fps
     assert summary["regime"] == truth["regime"] == "continuous"
     assert summary["t_open_s"] == pytest.approx(truth["t_open_s"], abs=0.3)
@@ -90,7 +95,7 @@ def test_inter_coded_pass_stops_at_the_open_end_and_keeps_the_answer(open_end_ru
         m2, _, s2, t2 = _compute(arch, rid, sp, **kw)
         assert t2["stopped_at_frame"] == stop, kw
         # the tasks start in frame order, so those past the stop are skipped
-        assert t2["frames_decoded"] < 16.0 * fps - 4 * fps, kw
+        assert t2["frames_decoded"] < (DURATION_S - 6) * fps, kw
         for k in ("t_video_s", "X", "area", "theta", "surface", "wall_line"):
             np.testing.assert_array_equal(np.asarray(m2[k]), np.asarray(m1[k]), err_msg=f"{k} {kw}")
         assert s2 == summary
