@@ -298,9 +298,10 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     return {**out, **(files or {})}
 
 
-def _tuner(single: bool, n_frames: int) -> DecoderTuner | None:
-    """One worker, a long pass: its first tasks try both decoder thread counts (`decoder_tuning`)."""
-    if single and n_frames >= decoder_tuning.MIN_FRAMES:
+def _tuner(tune: bool, n_frames: int) -> DecoderTuner | None:
+    """A long pass of one worker's single decoder (`tune`): its first tasks try both
+    decoder thread counts (`decoder_tuning`)."""
+    if tune and n_frames >= decoder_tuning.MIN_FRAMES:
         return DecoderTuner((ONE_WORKER_DECODER_THREADS, 1))
     return None
 
