@@ -38,13 +38,12 @@ from typing import Iterable
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from heaparchive.errors import AnalysisError, InputError
 from heaparchive.measure._columns import column_heights
 from heaparchive.measure._drift import drift_fit
 from heaparchive.measure._median import median_and_mad, nan_block_median, nan_median_filter
-from heaparchive.measure._regions import fill_holes4
+from heaparchive.measure._regions import fill_holes4, label4
 from heaparchive.measure.geometry import CellGeometry
 
 __all__ = ["BackgroundModel"]
@@ -334,7 +333,7 @@ class BackgroundModel:
         Ds = cv2.blur(pol * D / c, (k, k))
         # sand of the sand frame, with enclosed holes filled (background not
         # connected to the top of the ROI is not air)
-        air_lab, n_air = ndimage.label((Ds <= 0.25) & (Ds >= -0.15))
+        air_lab, n_air = label4((Ds <= 0.25) & (Ds >= -0.15))
         air = _label_mask(air_lab, n_air, air_lab[0])
         sand = np.where(air, 0, 255).astype(np.uint8)
         hts = column_heights(sand, max(1, int(round(0.2 * ppc))), max(1, int(round(0.5 * ppc))))
@@ -360,7 +359,7 @@ class BackgroundModel:
         anti = Cobs < -0.4 * c
         seeds = weak | anti
         if seeds.any():
-            alab, na = ndimage.label(seeds)
+            alab, na = label4(seeds)
             asz = np.bincount(alab.ravel(), minlength=na + 1)[1:]  # blob sizes
             rsm = cv2.blur(self.ref, (3, 3))
             # the reference is a median of n_ref frames: its noise is ~1.25 noise / sqrt(n_ref)
@@ -369,7 +368,7 @@ class BackgroundModel:
                 seed = alab == lab_i
                 mref = float(np.median(rsm[seed]))
                 similar = np.abs(rsm - mref) < tol
-                slab, n_sim = ndimage.label(similar)
+                slab, n_sim = label4(similar)
                 grown = _label_mask(slab, n_sim, slab[seed]) & (inside | seed)
                 # an object stands out from the reference around it; a seed in
                 # plain background would "grow" into the whole heap: not taken
@@ -384,7 +383,7 @@ class BackgroundModel:
         kc = max(3, int(round(0.3 * ppc)) | 1)
         m = cv2.morphologyEx(weak.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((kc, kc), np.uint8))
         m = fill_holes4(m > 0)
-        lab, nlab = ndimage.label(m)
+        lab, nlab = label4(m)
         if nlab == 0:
             return self.ref, 0, self._contrast_model(self.ref, Cobs, inside, c, band)
         sizes = np.bincount(lab.ravel(), minlength=nlab + 1)[1:]
