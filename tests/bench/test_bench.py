@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from heaparchive._cli.app import app
 from heaparchive.bench import SETTINGS, TINY_SCENES, errors_against_truth
-from heaparchive.bench import report, suite
+from heaparchive.bench import report, runner, suite
 from heaparchive.errors import InputError
 from heaparchive.pipeline.spec import load_spec
 
@@ -58,6 +58,8 @@ def test_tiny_suite_json_has_the_contract_keys(tiny):
         assert _finite(by["single_decoder_s"]) and _finite(by["split_decoders_s"])
         assert r["decode_only_s"] == min(by["single_decoder_s"], by["split_decoders_s"])
         assert r["ratio_to_decode"] == pytest.approx(r["wall_s"] / r["decode_only_s"])
+        # the CPU floor: the run's CPU time spread over every CPU of the machine
+        assert r["cpu_floor_ratio"] == pytest.approx(r["cpu_s"] / (doc["machine"]["cpus"] * r["decode_only_s"]))
         assert _finite(r["err"]["F_in_rel"])  # the flux applies to every run
     # the file on disk is the same strict JSON (no NaN)
     on_disk = json.loads((out / "bench.json").read_text(), parse_constant=lambda c: pytest.fail(f"JSON has {c}"))
@@ -201,6 +203,16 @@ def test_targets_from_a_document():
     assert t["peak_rss_1024"]["met"] is True
     assert t["rss_flat"]["met"] is True and t["linear_frames"]["met"] is True and t["linear_pixels"]["met"] is True
     assert "NOT met" in report.format_text(dict(doc, targets=report.targets(doc)))
+
+
+def test_cpu_floor():
+    assert runner.cpu_floor_ratio(3.0, 1.0, cpus=2) == pytest.approx(1.5)
+    assert runner.cpu_floor_ratio(None, 1.0) is None and runner.cpu_floor_ratio(1.0, 0.0) is None
+    rows = [{"scene": s, "setting": "standard-2w", "ratio_to_decode": 1.0, "wall_s": 1.0, "cpu_floor_ratio": f}
+            for s, f in (("a", 0.6), ("b", 0.75), ("c", 0.9))]
+    t = {x["name"]: x for x in report.targets({"results": rows})}
+    assert "at most 0.7x on 1 of 3 scenes" in t["standard_2w"]["detail"]
+    assert "b: 0.75x" in t["standard_2w"]["detail"]
 
 
 def test_worker_reports_a_failure_as_json(tmp_path):

@@ -59,6 +59,17 @@ def _max(xs):
     return max(xs) if xs else None
 
 
+def _floor_detail(rows: list[dict], limit: float) -> str:
+    """The CPU floor of each scene (`runner.cpu_floor_ratio`): where it exceeds
+    the target, no scheduling of the same CPU time meets it."""
+    fl = {r["scene"]: r["cpu_floor_ratio"] for r in rows if r.get("cpu_floor_ratio") is not None}
+    if not fl:
+        return ""
+    ok = sum(1 for x in fl.values() if x <= limit)
+    return (f"; CPU floor (CPU time / (CPUs x decode-only)) at most {limit}x on {ok} of {len(fl)} scenes: "
+            + ", ".join(f"{s}: {x:.2f}x" for s, x in fl.items()))
+
+
 def targets(doc: dict) -> list[dict]:
     """Each target of the issue with the measured value and whether it is met
     (None: not measured in this run)."""
@@ -69,12 +80,14 @@ def targets(doc: dict) -> list[dict]:
     v = _max(ratios.values())
     out.append(_t("standard_1w", f"standard, 1 worker: wall <= {T['standard_ratio_max']}x decode-only",
                   v, None if v is None else v <= T["standard_ratio_max"],
-                  ", ".join(f"{s}: {x:.2f}x" for s, x in ratios.items())))
+                  ", ".join(f"{s}: {x:.2f}x" for s, x in ratios.items())
+                  + _floor_detail(_rows(doc, "standard"), T["standard_ratio_max"])))
     w2 = {r["scene"]: r["ratio_to_decode"] for r in _rows(doc, "standard-2w") if r.get("ratio_to_decode") is not None}
     v = _max(w2.values())
     out.append(_t("standard_2w", f"standard, 2 workers: wall <= {T['standard_2w_ratio_max']}x 1-worker decode-only",
                   v, None if v is None else v <= T["standard_2w_ratio_max"],
-                  ", ".join(f"{s}: {x:.2f}x" for s, x in w2.items())))
+                  ", ".join(f"{s}: {x:.2f}x" for s, x in w2.items())
+                  + _floor_detail(_rows(doc, "standard-2w"), T["standard_2w_ratio_max"])))
     quick = {r["scene"]: r for r in _rows(doc, "quick")}
     sp = {s: std[s]["wall_s"] / q["wall_s"] for s, q in quick.items()
           if s in std and std[s].get("wall_s") and q.get("wall_s")}
@@ -212,7 +225,7 @@ def _table(header: list[str], rows: list[list[str]], right: set[int] | None = No
 
 
 def results_table(doc: dict) -> str:
-    head = ["scene", "setting", "w", "frames", "decoded", "wall_s", "decode_s", "ratio", "rss_MB",
+    head = ["scene", "setting", "w", "frames", "decoded", "wall_s", "decode_s", "ratio", "floor", "rss_MB",
             "X_c_%", "t_c_s", "theta_deg", "F_in_%", "regime"]
     rows = []
     for r in doc.get("results") or []:
@@ -222,9 +235,10 @@ def results_table(doc: dict) -> str:
             reg = "FAILED"
         rows.append([r["scene"], r["setting"], str(r.get("workers", 1)), _f(r.get("frames"), 0),
                      _f(r.get("frames_decoded"), 0), _f(r.get("wall_s")), _f(r.get("decode_only_s")),
-                     _f(r.get("ratio_to_decode")), _f(r.get("peak_rss_mb"), 0), _f(e.get("X_c_rel"), 2, 100),
-                     _f(e.get("t_c_s")), _f(e.get("theta_s_deg")), _f(e.get("F_in_rel"), 2, 100), reg])
-    return _table(head, rows, right=set(range(2, 13)))
+                     _f(r.get("ratio_to_decode")), _f(r.get("cpu_floor_ratio")), _f(r.get("peak_rss_mb"), 0),
+                     _f(e.get("X_c_rel"), 2, 100), _f(e.get("t_c_s")), _f(e.get("theta_s_deg")),
+                     _f(e.get("F_in_rel"), 2, 100), reg])
+    return _table(head, rows, right=set(range(2, 14)))
 
 
 def settings_table(doc: dict) -> str:

@@ -128,6 +128,16 @@ def _found_brief(s: dict | None) -> dict | None:
             for k in ("regime", "F_in_cm2_s", "h_cm", "X_c_cm", "X_c_min_cm", "t_c_s", "theta_s_deg", "t0_video_s")}
 
 
+def cpu_floor_ratio(cpu_s: float | None, decode_s: float | None, cpus: int | None = None) -> float | None:
+    """The smallest wall / decode-only ratio a run of `cpu_s` CPU seconds could
+    reach: its CPU time spread perfectly over the machine's CPUs. A ratio
+    target below it cannot be met without making the run cost less CPU."""
+    cpus = cpus or os.cpu_count() or 1
+    if cpu_s is None or not decode_s:
+        return None
+    return cpu_s / (cpus * decode_s)
+
+
 def _result_row(prep: _Prepared, setting: S.Setting, runs: list[dict], decodes_paired: list[dict],
                 decode_scene_s: float | None, decode_cpu_s: float | None = None) -> dict:
     cs = prep.cached
@@ -160,6 +170,7 @@ def _result_row(prep: _Prepared, setting: S.Setting, runs: list[dict], decodes_p
     }
     if row["cpu_s"] is not None and decode_cpu_s:
         row["cpu_ratio_to_decode"] = row["cpu_s"] / decode_cpu_s
+    row["cpu_floor_ratio"] = cpu_floor_ratio(row["cpu_s"], decode_scene_s)
     errs = [r["error"] for r in runs if "error" in r]
     if errs:
         row["error"] = errs[-1]
