@@ -43,9 +43,9 @@ def test_two_intra_decoders_give_the_same_products(mjpeg_run, monkeypatch, pipel
     seen: list[int] = []
     run_chunk = fr.run_chunk
 
-    def spy(job, ahead=None):
+    def spy(job, ahead=None, on_frames=None):
         seen.append(job.decoders)
-        return run_chunk(job, ahead)
+        return run_chunk(job, ahead, on_frames)
 
     monkeypatch.setattr(process.sched, "run_chunk", spy)
     out = {}

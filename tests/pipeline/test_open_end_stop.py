@@ -116,3 +116,26 @@ def test_spilled_products_are_cut_at_the_stop(open_end_run, tmp_path):
     for k in ("surface", "wall_line"):
         assert len(disk[k]) == mem["t_video_s"].size
         np.testing.assert_array_equal(np.asarray(disk[k]), np.asarray(mem[k]))
+
+
+def test_one_worker_runs_the_pass_as_one_task_and_tells_its_progress(open_end_run, monkeypatch):
+    arch, rid, _ = open_end_run
+    spec = load_spec("standard")
+    jobs = []
+    run_chunk = fr.run_chunk
+
+    def spy(job, ahead=None, on_frames=None):
+        jobs.append(job)
+        return run_chunk(job, ahead, on_frames)
+
+    from heaparchive.pipeline import process
+
+    monkeypatch.setattr(process.sched, "run_chunk", spy)
+    ticks: list[tuple[int, int]] = []
+    _compute(arch, rid, spec, workers=1, progress=lambda done, total: ticks.append((done, total)))
+    assert len(jobs) == 1  # the full-rate pass (the coarse pass, decoded during the setup, is run directly)
+    total = jobs[0].n_out
+    done = [d for d, _ in ticks]
+    assert {t for _, t in ticks} == {total} and done == sorted(done) and done[-1] == total
+    # within the task, after each batch, up to where it stopped at the open end
+    assert len(done) >= 10 and done[0] == fr.BATCH

@@ -25,11 +25,13 @@ def started(monkeypatch):
     order: list[int] = []
     lock = threading.Lock()
 
-    def fake_run_chunk(job):
+    def fake_run_chunk(job, ahead=None, on_frames=None):
         with lock:
             order.append(job.k)
         if getattr(job, "fail", False):
             raise ValueError(f"task {job.k} failed")
+        if on_frames is not None:  # a task tells its progress half way
+            on_frames(job.n_out // 2)
         return {"k": job.k}
 
     monkeypatch.setattr(schedule, "run_chunk", fake_run_chunk)
@@ -48,6 +50,8 @@ def test_tasks_start_in_frame_order_and_come_back_in_it(started, workers, schedu
     assert all(abs(k - i) < workers for i, k in enumerate(started)), started
     assert [p["k"] for p in parts] == list(range(12))
     assert ticks[-1] == (120, 120) and [d for d, _ in ticks] == sorted(d for d, _ in ticks)
+    if workers == 1:  # one worker: the progress within each task too
+        assert [d for d, _ in ticks] == [d for k in range(12) for d in (10 * k + 5, 10 * k + 10)]
 
 
 def test_a_failing_task_stops_the_pass_and_is_raised(started):

@@ -14,7 +14,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -143,7 +143,8 @@ def start_decoding(path: str | Path, info: VideoInfo, indices: np.ndarray, *, cr
                        group=min(BATCH, depth))
 
 
-def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
+def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None,
+              on_frames: Callable[[int], None] | None = None) -> dict:
     """Decode and measure one task's frames (runs in a worker).
 
     With one worker the decoder runs a few batches ahead in a helper thread
@@ -154,7 +155,9 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
     it (no hand-over between threads, the frame still in cache).
 
     With `job.stop`, the task ends early (and fewer frames than asked come
-    back) past the frame where the pass needs nothing more (`StopWatch`)."""
+    back) past the frame where the pass needs nothing more (`StopWatch`).
+    `on_frames(n)`: told the frames measured so far after each batch (the
+    progress of a long task, in the caller's thread)."""
     t_start = time.perf_counter()
     idx: list[int] = []
     batch: list[np.ndarray] = []
@@ -197,6 +200,8 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None) -> dict:
                     rf.write_rows(rows, out.pop(name))
         outs.append(out)
         batch.clear()
+        if on_frames is not None:
+            on_frames(len(idx))
 
     stopped = False
     for i, frame in frames:

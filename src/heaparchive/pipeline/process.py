@@ -208,10 +208,13 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     d = spec.decode
     # one worker: the decoder runs in a helper thread that overlaps with measuring
     # (frames.DecodeAhead), FFmpeg's own frame threads (threads=0: FFmpeg's choice) use
-    # the CPU the measuring leaves, and bigger tasks save re-opening and seeking the
-    # file; on all-intra video, INTRA_DECODERS single-threaded decoders take alternate
-    # blocks instead. Several local workers: each task decodes single-threaded in its own
-    # thread, in tasks big enough that seeking costs little (two per worker per pass)
+    # the CPU the measuring leaves, and after the decoder trials the pass is one task
+    # (each task boundary idles the decoder while the last batches are measured and
+    # the next task opens and seeks: 1024-frame tasks were 5 % slower over 9000
+    # frames, timed by hand; progress is reported within the task); on all-intra
+    # video, INTRA_DECODERS single-threaded decoders take alternate blocks instead.
+    # Several local workers: each task decodes single-threaded in its own thread, in
+    # tasks big enough that seeking costs little (two per worker per pass)
     single = _one_worker(workers, scheduler)
     local = not (scheduler and "://" in scheduler)
     split = single and is_intra(info) and INTRA_DECODERS > 1
@@ -222,7 +225,7 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
 
     def chunk(n: int) -> int:
         if single:
-            return max(d.chunk_frames, 1024)
+            return max(d.chunk_frames, n)
         return max(d.chunk_frames, -(-n // (2 * max(1, workers)))) if local else d.chunk_frames
 
     # the space-time products go to files as the tasks make them (memory stays flat),

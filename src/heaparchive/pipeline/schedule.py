@@ -51,6 +51,10 @@ def run_job_parts(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | No
         if progress:
             progress(done, total)
 
+    def part(n: int) -> None:  # frames measured so far by the running task (one local worker)
+        if progress:
+            progress(min(done + n, total), total)
+
     if scheduler and "://" in scheduler:
         from distributed import Client, as_completed
 
@@ -65,7 +69,7 @@ def run_job_parts(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | No
         return results
 
     if scheduler in (None, "sync", "threads"):
-        return _run_in_order(jobs, 1 if scheduler == "sync" else max(1, workers), tick)
+        return _run_in_order(jobs, 1 if scheduler == "sync" else max(1, workers), tick, part)
 
     import dask
     from dask.callbacks import Callback
@@ -84,14 +88,16 @@ def run_job_parts(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | No
     return parts
 
 
-def _run_in_order(jobs: list[ChunkJob], workers: int, tick: Callable[[ChunkJob], None]) -> list[dict]:
+def _run_in_order(jobs: list[ChunkJob], workers: int, tick: Callable[[ChunkJob], None],
+                  part: Callable[[int], None] | None = None) -> list[dict]:
     """Local threads: the tasks start in frame order, `workers` at a time (one:
-    in this thread). The first failure is raised once the running tasks end;
-    the tasks not started yet are not run."""
+    in this thread, `part` told the progress within each task). The first
+    failure is raised once the running tasks end; the tasks not started yet
+    are not run."""
     if workers <= 1:
         parts = []
         for job in jobs:
-            parts.append(run_chunk(job))
+            parts.append(run_chunk(job, on_frames=part))
             tick(job)
         return parts
     with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="heaparchive-task") as pool:
