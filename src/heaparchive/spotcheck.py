@@ -20,7 +20,7 @@ from pathlib import Path
 
 from heaparchive.stress import run_case, scene_errors
 
-__all__ = ["SPOT_CHECKS", "spot_checks", "format_spot_table"]
+__all__ = ["SPOT_CHECKS", "spot_checks", "checked_row", "format_spot_table"]
 
 _FH = {"F_cm2_s": 2.0, "h_cm": 3.0}  # the changes every fixed-h row shares unless it says otherwise
 
@@ -53,27 +53,31 @@ SPOT_CHECKS: tuple[tuple[str, dict, int], ...] = (
 def spot_checks(workdir: str | Path, *, spec: str = "standard", log=None) -> list[dict]:
     """Run every spot check (scenes made and removed under `workdir`): rows
     with the label, seed, absolute errors and the regime check."""
-    rows = []
-    for label, changes, seed in SPOT_CHECKS:
-        d = Path(workdir) / f"seed-{seed}"
-        t = time.perf_counter()
-        row: dict = {"scene": label, "seed": seed, "changes": changes}
-        try:
-            found, truth = run_case({**changes, "seed": seed}, d, spec=spec)
-            row.update(scene_errors(found, truth))
-            row["h_err_cm"] = (abs(found["h_cm"] - truth["h_cm"])
-                               if found.get("h_cm") is not None and truth.get("h_cm") is not None else None)
-            row["error"] = None
-        except Exception as exc:  # a scene the pipeline cannot analyse is a result, not a crash
-            row.update(scene_errors(None, {}))
-            row["error"] = f"{type(exc).__name__}: {exc}"
-        finally:
-            shutil.rmtree(d, ignore_errors=True)
-        row["wall_s"] = round(time.perf_counter() - t, 1)
-        if log:
-            log(f"{label}: {'failed: ' + row['error'] if row['error'] else 'done'} ({row['wall_s']} s)")
-        rows.append(row)
-    return rows
+    return [checked_row({"scene": label, "seed": seed, "changes": changes}, Path(workdir) / f"seed-{seed}",
+                        lambda d, c=changes, s=seed: run_case({**c, "seed": s}, d, spec=spec), log)
+            for label, changes, seed in SPOT_CHECKS]
+
+
+def checked_row(row: dict, d: Path, run, log=None) -> dict:
+    """`row` with the errors of `run(d)` -> (found summary, truth summary), the
+    h error, `error` (None, or why the scene could not be analysed: a result,
+    not a crash) and `wall_s`; `d` is removed afterwards."""
+    t = time.perf_counter()
+    try:
+        found, truth = run(d)
+        row.update(scene_errors(found, truth))
+        row["h_err_cm"] = (abs(found["h_cm"] - truth["h_cm"])
+                           if found.get("h_cm") is not None and truth.get("h_cm") is not None else None)
+        row["error"] = None
+    except Exception as exc:
+        row.update(scene_errors(None, {}))
+        row["error"] = f"{type(exc).__name__}: {exc}"
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+    row["wall_s"] = round(time.perf_counter() - t, 1)
+    if log:
+        log(f"{row['scene']}: {'failed: ' + row['error'] if row['error'] else 'done'} ({row['wall_s']} s)")
+    return row
 
 
 def _fmt(v, scale: float = 1.0, suffix: str = "", digits: int = 2) -> str:

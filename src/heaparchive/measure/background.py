@@ -92,6 +92,20 @@ def _local_heap_median(C: np.ndarray, inside: np.ndarray, ppc: float) -> np.ndar
     return up
 
 
+def _heap_interior(sand: np.ndarray, ppc: float) -> np.ndarray:
+    """Pixels of the heap in a sand mask (uint8 0/255, oriented ROI): below each
+    column's surface (`column_heights`: gaps of 0.5 cm end it) less a 0.2 cm
+    margin, columns of narrow peaks (under 1 cm) cut down, low columns left out."""
+    ny, nx = sand.shape
+    hts = column_heights(sand, max(1, int(round(0.2 * ppc))), max(1, int(round(0.5 * ppc))))
+    kw = max(3, int(round(1.0 * ppc)) | 1)
+    if nx > 2 * kw:
+        hts = cv2.morphologyEx(hts.astype(np.float32)[None], cv2.MORPH_OPEN, np.ones((1, kw), np.uint8))[0]
+    margin = max(1, int(round(0.2 * ppc)))
+    top = ny - hts.astype(np.int64) + margin
+    return (np.arange(ny)[:, None] >= top[None, :]) & (hts > 2 * margin)[None, :]
+
+
 def _fill_from_surroundings(img: np.ndarray, hole: np.ndarray) -> np.ndarray:
     """`img` with the `hole` pixels replaced by a smooth interpolation of the
     pixels around it (`_smooth_fill`).
@@ -336,13 +350,7 @@ class BackgroundModel:
         air_lab, n_air = label4((Ds <= 0.25) & (Ds >= -0.15))
         air = _label_mask(air_lab, n_air, air_lab[0])
         sand = np.where(air, 0, 255).astype(np.uint8)
-        hts = column_heights(sand, max(1, int(round(0.2 * ppc))), max(1, int(round(0.5 * ppc))))
-        kw = max(3, int(round(1.0 * ppc)) | 1)
-        if nx > 2 * kw:
-            hts = cv2.morphologyEx(hts.astype(np.float32)[None], cv2.MORPH_OPEN, np.ones((1, kw), np.uint8))[0]
-        margin = max(1, int(round(0.2 * ppc)))
-        top = ny - hts.astype(np.int64) + margin
-        inside = (np.arange(ny)[:, None] >= top[None, :]) & (hts > 2 * margin)[None, :]
+        inside = _heap_interior(sand, ppc)
         n_in = int(np.count_nonzero(inside))
         ks = max(3, int(round(0.5 * ppc)) | 1)
         Cobs = cv2.blur((pol * D).astype(np.float32), (ks, ks))
@@ -364,19 +372,33 @@ class BackgroundModel:
             rsm = cv2.blur(self.ref, (3, 3))
             # the reference is a median of n_ref frames: its noise is ~1.25 noise / sqrt(n_ref)
             tol = max(0.25 * c, 5.0 * self.noise / np.sqrt(max(1, self.n_ref)))
+            rw = max(2, int(round(0.3 * ppc)))
+
+            def stands_out(grown: np.ndarray, mref: float) -> bool:
+                # an object stands out from the reference around it; a seed in
+                # plain background would "grow" into the whole heap: not taken
+                ring = cv2.dilate(grown.astype(np.uint8), np.ones((2 * rw + 1, 2 * rw + 1), np.uint8)) > 0
+                ring &= ~grown
+                return bool(ring.any() and abs(float(np.median(rsm[ring])) - mref) >= tol
+                            and np.count_nonzero(grown) < 0.25 * grown.size)
+
+            blobs = []
             for lab_i in 1 + np.flatnonzero(asz >= max(9, (0.3 * ppc) ** 2)):
                 seed = alab == lab_i
                 mref = float(np.median(rsm[seed]))
-                similar = np.abs(rsm - mref) < tol
-                slab, n_sim = label4(similar)
-                grown = _label_mask(slab, n_sim, slab[seed]) & (inside | seed)
-                # an object stands out from the reference around it; a seed in
-                # plain background would "grow" into the whole heap: not taken
-                rw = max(2, int(round(0.3 * ppc)))
-                ring = cv2.dilate(grown.astype(np.uint8), np.ones((2 * rw + 1, 2 * rw + 1), np.uint8)) > 0
-                ring &= ~grown
-                if ring.any() and abs(float(np.median(rsm[ring])) - mref) >= tol \
-                        and np.count_nonzero(grown) < 0.25 * grown.size:
+                slab, n_sim = label4(np.abs(rsm - mref) < tol)
+                blobs.append((seed, mref, _label_mask(slab, n_sim, slab[seed])))
+            # sand as dark (or bright) as an object frozen into the reference looks like
+            # air where it covers the object's place, and that "air" can reach the air
+            # above through a gap of a few pixels: the heap then seems to end below the
+            # object. Objects (extents that stand out) count as sand for where the heap
+            # ends; the heap's own column then goes on above them
+            extents = [full for _, mref, full in blobs if stands_out(full, mref)]
+            inside_ext = _heap_interior(np.where(np.logical_or.reduce(extents), 255, sand).astype(np.uint8), ppc) \
+                if extents else inside
+            for seed, mref, full in blobs:
+                grown = full & (inside_ext | seed)
+                if stands_out(grown, mref):
                     weak |= grown
         # whole blobs: close the speckle (texture), fill holes, grow a little to
         # take in the object's outline, keep blobs of some size only

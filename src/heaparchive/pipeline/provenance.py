@@ -26,8 +26,10 @@ from .. import __version__
 from .spec import PipelineSpec
 
 #: Bump a stage's version when its algorithm changes its output (measure 5: inter-coded
-#: video is measured from the head pass's start to where the pass stopped itself).
-STEP_VERSIONS = {"measure": "5", "analysis": "2"}
+#: video is measured from the head pass's start to where the pass stopped itself;
+#: 6: the reference repair takes the whole old place of an object the sand frame's
+#: heap covers, even where the sand there has the object's grey level).
+STEP_VERSIONS = {"measure": "6", "analysis": "2"}
 
 
 def _sha(obj) -> str:

@@ -1,0 +1,195 @@
+"""Camera effects the scene generator does not model, applied to its frames.
+
+Real cameras flicker under mains light, defocus, crush or lift the darks
+(gamma), adjust their exposure as the heap grows, interlace, have hot pixels,
+vignette, and roll a band of light down the frame. Each check here renders a
+seeded synthetic scene losslessly (FFV1), applies one such effect to every
+frame, re-encodes it (MJPEG, or H.264), ingests it with the scene's own
+metadata and rig log (the effects keep the geometry) and compares the result
+with the truth. docs/stress.md quotes the table this prints:
+
+    python -m heaparchive.camera_effects OUTDIR [--spec quick] [--codec h264] [--effects blur,gamma-2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+from pathlib import Path
+from typing import Callable
+
+import cv2
+import numpy as np
+
+__all__ = ["EFFECTS", "BASES", "apply_effect", "camera_effect_checks"]
+
+#: name -> f(frame float32, index, n_frames, fps, rng, state dict) -> frame (float, clipped after)
+Effect = Callable[[np.ndarray, int, int, float, np.random.Generator, dict], np.ndarray]
+
+
+def _flicker(img, i, n, fps, rng, st):
+    """Mains flicker aliased to 10 Hz, 8 %, plus 2 % frame-to-frame gain noise."""
+    return img * (1.0 + 0.08 * math.sin(2 * math.pi * 10.0 * i / fps) + 0.02 * rng.standard_normal())
+
+
+def _blur(img, i, n, fps, rng, st):
+    """Defocus: a Gaussian blur of 2 px."""
+    return cv2.GaussianBlur(img, (0, 0), 2.0)
+
+
+def _gamma(g: float) -> Effect:
+    def f(img, i, n, fps, rng, st):
+        return 255.0 * (np.clip(img, 0, 255) / 255.0) ** g
+    f.__doc__ = f"A response curve of gamma {g} (>1 crushes the darks, <1 lifts them)."
+    return f
+
+
+def _low_contrast(img, i, n, fps, rng, st):
+    """The grey levels squeezed to 35 % around mid-grey."""
+    return 128.0 + 0.35 * (img - 128.0)
+
+
+def _auto_exposure(img, i, n, fps, rng, st):
+    """The exposure falls by 30 % over the run."""
+    return img * (1.0 - 0.3 * i / max(1, n))
+
+
+def _interlace(img, i, n, fps, rng, st):
+    """Odd rows from the previous frame (an interlaced camera)."""
+    prev = st.get("prev", img)
+    st["prev"] = img.copy()
+    out = img.copy()
+    out[1::2] = prev[1::2]
+    return out
+
+
+def _hot_pixels(img, i, n, fps, rng, st):
+    """0.2 % stuck-white pixels and 0.1 % random ones each frame."""
+    if "hot" not in st:
+        st["hot"] = rng.random(img.shape) < 0.002
+    out = img.copy()
+    out[st["hot"]] = 255.0
+    s = rng.random(img.shape) < 0.001
+    out[s] = rng.integers(0, 256, int(s.sum()))
+    return out
+
+
+def _vignette(img, i, n, fps, rng, st):
+    """A radial fall-off to 70 % in the corners."""
+    if "v" not in st:
+        h, w = img.shape
+        y, x = np.mgrid[0:h, 0:w]
+        st["v"] = (1.0 - 0.3 * (((x - w / 2) / (w / 2)) ** 2 + ((y - h / 2) / (h / 2)) ** 2)).astype(np.float32)
+    return img * st["v"]
+
+
+def _rolling_band(img, i, n, fps, rng, st):
+    """A 10 % band of light rolling down the frame (rolling shutter under flicker)."""
+    y = np.arange(img.shape[0], dtype=np.float32)[:, None]
+    return img * (1.0 + 0.1 * np.sin(2 * math.pi * (y / img.shape[0] * 1.5 - i * 0.37)))
+
+
+def _combo(img, i, n, fps, rng, st):
+    """Defocus, then gamma 2, then flicker."""
+    return _flicker(_gamma(2.0)(_blur(img, i, n, fps, rng, st), i, n, fps, rng, st), i, n, fps, rng, st)
+
+
+EFFECTS: dict[str, Effect] = {
+    "none": lambda img, i, n, fps, rng, st: img,
+    "flicker": _flicker, "blur": _blur, "gamma-0.5": _gamma(0.5), "gamma-2": _gamma(2.0), "gamma-3": _gamma(3.0),
+    "low-contrast": _low_contrast, "auto-exposure": _auto_exposure, "interlace": _interlace,
+    "hot-pixels": _hot_pixels, "vignette": _vignette, "rolling-band": _rolling_band, "combo": _combo,
+}
+
+#: the scenes every effect is applied to (synth parameters)
+BASES: dict[str, dict] = {
+    "front-lit": {"F_cm2_s": 2.68, "h_cm": 1.5, "seed": 71},
+    "back-lit": {"F_cm2_s": 2.0, "h_cm": 3.0, "polarity": "dark", "seed": 72},
+}
+
+_EXT = {"mjpeg": "avi", "mpeg4": "avi", "h264": "mp4"}
+
+
+def apply_effect(video: Path, out: Path, effect: str, codec: str = "mjpeg", seed: int = 0) -> Path:
+    """`video` with `effect` applied to every frame, encoded with `codec` at `out`."""
+    from heaparchive.inputs.video import probe, read_frames
+    from heaparchive.synth.writers import open_sink
+
+    f = EFFECTS[effect]
+    info = probe(video)
+    rng = np.random.default_rng(seed)
+    state: dict = {}
+    sink = open_sink(out, codec, _EXT[codec], info.fps, info.width, info.height, 4)
+    try:
+        for i, img in read_frames(video, info):
+            res = f(img.astype(np.float32), i, info.n_frames, info.fps, rng, state)
+            sink.write(np.clip(res, 0, 255).astype(np.uint8))
+    except BaseException:
+        sink.abort()
+        raise
+    sink.close()
+    return out
+
+
+def camera_effect_checks(workdir: str | Path, *, effects: list[str] | None = None, codec: str = "mjpeg",
+                         spec: str = "standard", bases: list[str] | None = None, log=None) -> list[dict]:
+    """One row per (effect, base scene): the signed errors of `stress.scene_errors`
+    and the h error, as `spotcheck.spot_checks` gives them (scenes made and
+    removed under `workdir`)."""
+    from heaparchive.ingest import ingest
+    from heaparchive.pipeline.process import process
+    from heaparchive.pipeline.spec import load_spec
+    from heaparchive.spotcheck import checked_row
+    from heaparchive.synth import generate
+
+    def run(d: Path, effect: str, params: dict) -> tuple[dict, dict]:
+        res = generate(d / "scene", stem="run", **{**params, "codec": "ffv1"})
+        video = apply_effect(res.video, d / f"run.{_EXT[codec]}", effect, codec, seed=params["seed"])
+        ing = ingest(d / "arch", video, res.meta, res.rig_log)
+        [rep] = process(d / "arch", [ing.run_id], load_spec(spec), keep_going=False)
+        return dict(rep.summary), json.loads(res.truth.read_text())["summary"]
+
+    rows = []
+    for effect in effects or list(EFFECTS):
+        if effect not in EFFECTS:
+            raise ValueError(f"unknown camera effect {effect!r} (known: {', '.join(EFFECTS)})")
+        for base in bases or list(BASES):
+            params = BASES[base]
+            d = Path(workdir) / f"{effect}-{base}"
+            shutil.rmtree(d, ignore_errors=True)
+            row = {"scene": f"{effect} ({base}, {codec})", "effect": effect, "base": base, "codec": codec}
+            rows.append(checked_row(row, d, lambda d, e=effect, p=params: run(d, e, p), log))
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    from heaparchive.spotcheck import format_spot_table
+
+    ap = argparse.ArgumentParser(prog="python -m heaparchive.camera_effects", description=__doc__.splitlines()[0])
+    ap.add_argument("outdir", help="folder for camera_effects.json and .md (scenes are made and removed there)")
+    ap.add_argument("--spec", default="standard", help="pipeline (default standard)")
+    ap.add_argument("--codec", default="mjpeg", choices=sorted(_EXT), help="codec of the re-encoded video")
+    ap.add_argument("--effects", default=None, help=f"comma-separated subset of: {', '.join(EFFECTS)}")
+    a = ap.parse_args(argv)
+    effects = a.effects.split(",") if a.effects else None
+    unknown = [e for e in effects or [] if e not in EFFECTS]
+    if unknown:
+        print(f"camera_effects: unknown effect(s) {', '.join(unknown)} (known: {', '.join(EFFECTS)})", file=sys.stderr)
+        return 1
+    out = Path(a.outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = camera_effect_checks(out / "work", effects=effects, codec=a.codec, spec=a.spec,
+                                log=lambda m: print(m, file=sys.stderr, flush=True))
+    table = format_spot_table(rows)
+    (out / "camera_effects.json").write_text(json.dumps({"spec": a.spec, "codec": a.codec, "rows": rows}, indent=1)
+                                             + "\n")
+    (out / "camera_effects.md").write_text(table + "\n")
+    print(table)
+    return 0 if not any(r.get("error") for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
