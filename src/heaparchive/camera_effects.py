@@ -2,7 +2,7 @@
 
 Real cameras flicker under mains light, defocus, crush or lift the darks
 (gamma), adjust their exposure as the heap grows, interlace, have hot pixels,
-vignette, and roll a band of light down the frame. Each check here renders a
+vignette, roll a band of light down the frame and shake; a lamp is switched on. Each check here renders a
 seeded synthetic scene losslessly (FFV1), applies one such effect to every
 frame, re-encodes it (MJPEG, or H.264), ingests it with the scene's own
 metadata and rig log (the effects keep the geometry) and compares the result
@@ -92,6 +92,19 @@ def _rolling_band(img, i, n, fps, rng, st):
     return img * (1.0 + 0.1 * np.sin(2 * math.pi * (y / img.shape[0] * 1.5 - i * 0.37)))
 
 
+def _shake(img, i, n, fps, rng, st):
+    """Camera vibration: each frame shifted by a random sub-pixel offset (0.5 px rms each way)."""
+    dx, dy = rng.normal(0.0, 0.5, 2)
+    m = np.float32([[1, 0, dx], [0, 1, dy]])
+    return cv2.warpAffine(img, m, (img.shape[1], img.shape[0]), flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_REPLICATE)
+
+
+def _light_step(img, i, n, fps, rng, st):
+    """A lamp switched on half way through: +15 % brightness from then on."""
+    return img * (1.15 if i >= n // 2 else 1.0)
+
+
 def _combo(img, i, n, fps, rng, st):
     """Defocus, then gamma 2, then flicker."""
     return _flicker(_gamma(2.0)(_blur(img, i, n, fps, rng, st), i, n, fps, rng, st), i, n, fps, rng, st)
@@ -101,7 +114,8 @@ EFFECTS: dict[str, Effect] = {
     "none": lambda img, i, n, fps, rng, st: img,
     "flicker": _flicker, "blur": _blur, "gamma-0.5": _gamma(0.5), "gamma-2": _gamma(2.0), "gamma-3": _gamma(3.0),
     "low-contrast": _low_contrast, "auto-exposure": _auto_exposure, "interlace": _interlace,
-    "hot-pixels": _hot_pixels, "vignette": _vignette, "rolling-band": _rolling_band, "combo": _combo,
+    "hot-pixels": _hot_pixels, "vignette": _vignette, "rolling-band": _rolling_band, "shake": _shake,
+    "light-step": _light_step, "combo": _combo,
 }
 
 #: the scenes every effect is applied to (synth parameters)
