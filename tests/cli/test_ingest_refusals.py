@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import cv2
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -84,6 +86,16 @@ def test_frame_folder_mixed_sizes(archive_with_run, tmp_path):
     folder = write_frames(tmp_path / "frames", odd=3)
     meta = write_meta(tmp_path / "f.json", run_id="frames-run", camera__fps=30, camera__floor_row_px=40)
     _refused(archive_with_run, [folder, "--meta", meta], "mixed sizes")
+
+
+@pytest.mark.parametrize("odd,match", [(np.full((48, 64), 4000, np.uint16), "mixes 8- and 16-bit frames"),
+                                       (np.full((48, 64), 0.5, np.float32), "float32 pixels")])
+def test_frame_folder_bad_depth(archive_with_run, tmp_path, odd, match):
+    folder = write_frames(tmp_path / "frames")
+    cv2.imwrite(str(folder / "frame_0002.tif"), odd)  # the third frame, as TIFF
+    (folder / "frame_0002.png").unlink()
+    meta = write_meta(tmp_path / "f.json", run_id="frames-run", camera__fps=30, camera__floor_row_px=40)
+    _refused(archive_with_run, [folder, "--meta", meta], match)
 
 
 def test_frame_folder_needs_fps(archive_with_run, tmp_path):

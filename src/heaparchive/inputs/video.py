@@ -39,10 +39,11 @@ class VideoInfo:
     pts: np.ndarray  # int64 presentation timestamps (file) or frame numbers (frames)
     keyframe: np.ndarray  # bool per frame: a seek can start here
     notes: tuple[str, ...] = ()  # things the user should know (e.g. timestamps overridden)
+    depth_bits: int = 8  # significant bits of a frame folder's pixels (12 for 12-bit data in 16-bit TIFF)
 
     def to_attrs(self) -> dict:
         return {"kind": self.kind, "n_frames": self.n_frames, "width": self.width, "height": self.height,
-                "fps": self.fps, "fps_source": self.fps_source, "codec": self.codec}
+                "fps": self.fps, "fps_source": self.fps_source, "codec": self.codec, "depth_bits": self.depth_bits}
 
 
 def _natural_key(name: str) -> list:
@@ -70,10 +71,21 @@ def _probe_frames(folder: Path, fps: float | None) -> VideoInfo:
     if fps is None:
         raise VideoError("metadata: camera.fps is required for a frame folder")
     size = None
+    depth = None
+    top = 0  # the largest pixel value of 16-bit frames: their significant bits
     for p in files:
         img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
         if img is None:
             raise VideoError(f"video: frame {p.name} is not a readable image")
+        if img.dtype not in (np.uint8, np.uint16):
+            raise VideoError(f"video: frame {p.name} has {img.dtype} pixels (expected 8- or 16-bit integers)")
+        if depth is None:
+            depth = img.dtype
+        elif img.dtype != depth:
+            raise VideoError(f"video: frame folder mixes 8- and 16-bit frames ({p.name} is {img.dtype.itemsize * 8}-bit, "
+                             f"{files[0].name} {np.dtype(depth).itemsize * 8}-bit)")
+        if img.dtype == np.uint16:
+            top = max(top, int(img.max()))
         s = img.shape[:2]
         if size is None:
             size = s
@@ -83,7 +95,7 @@ def _probe_frames(folder: Path, fps: float | None) -> VideoInfo:
     n = len(files)
     idx = np.arange(n, dtype=np.int64)
     return VideoInfo("frames", n, size[1], size[0], float(fps), "metadata", files[0].suffix.lower().lstrip("."),
-                     idx / float(fps), idx, np.ones(n, bool))
+                     idx / float(fps), idx, np.ones(n, bool), depth_bits=max(8, int(top).bit_length()))
 
 
 def _probe_file(path: Path, fps: float | None) -> VideoInfo:
@@ -219,7 +231,7 @@ def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | N
         return
     r0, r1, c0, c1 = crop if crop is not None else (0, info.height, 0, info.width)
     if info.kind == "frames":
-        for i, img in _read_frame_files(p, wanted):
+        for i, img in _read_frame_files(p, wanted, info.depth_bits):
             if stats is not None:
                 stats["decoded"] = stats.get("decoded", 0) + 1
             yield i, img[r0:r1, c0:c1]
@@ -278,14 +290,20 @@ def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | N
             yield item
 
 
-def _read_frame_files(folder: Path, indices: np.ndarray) -> Iterator[tuple[int, np.ndarray]]:
+def _read_frame_files(folder: Path, indices: np.ndarray, depth_bits: int = 8) -> Iterator[tuple[int, np.ndarray]]:
+    """Grey uint8 frames. 16-bit frames are scaled by the folder's significant
+    bits (`VideoInfo.depth_bits`, the same for every frame), not by OpenCV's
+    fixed 1/256: 12-bit data in 16-bit TIFF would otherwise keep 16 grey levels."""
     import cv2
 
     files = list_frame_files(folder)
+    scale = 255.0 / float(2 ** max(8, int(depth_bits)) - 1)
     for i in (int(k) for k in indices):
-        img = cv2.imread(str(files[i]), cv2.IMREAD_GRAYSCALE)
+        img = cv2.imread(str(files[i]), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH)
         if img is None:
             raise VideoError(f"video: frame {files[i].name} is not a readable image")
+        if img.dtype != np.uint8:
+            img = cv2.convertScaleAbs(img, alpha=scale)  # rounds and saturates to uint8
         yield i, img
 
 

@@ -28,7 +28,8 @@ from .spec import PipelineSpec
 #: Bump a stage's version when its algorithm changes its output (measure 5: inter-coded
 #: video is measured from the head pass's start to where the pass stopped itself;
 #: 6: the reference repair takes the whole old place of an object the sand frame's
-#: heap covers, even where the sand there has the object's grey level).
+#: heap covers, even where the sand there has the object's grey level; 16-bit frame
+#: folders are scaled by their significant bits).
 STEP_VERSIONS = {"measure": "6", "analysis": "2"}
 
 
