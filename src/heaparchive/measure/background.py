@@ -335,7 +335,9 @@ class BackgroundModel:
         stood above the sand frame's heap the change has the wrong sign
         (revealed background): such blobs seed the object's extent in the
         reference (connected pixels of similar grey level, in the heap or the
-        revealed part), which is inpainted too.
+        revealed part), which is inpainted too. "In the heap" is judged with
+        those extents counted as sand: sand of the object's own grey level
+        over its old place shows no change and would end the heap below it.
 
         Contrast model: inside that heap the observed contrast is compared with
         a uniform one and with one proportional to the illumination (the
