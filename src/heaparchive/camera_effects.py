@@ -124,7 +124,14 @@ BASES: dict[str, dict] = {
     "back-lit": {"F_cm2_s": 2.0, "h_cm": 3.0, "polarity": "dark", "seed": 72},
 }
 
-_EXT = {"mjpeg": "avi", "mpeg4": "avi", "h264": "mp4"}
+#: the codecs the re-encoded video may use (the synth's writers, at their default extension)
+CODECS = ("mjpeg", "mpeg4", "h264")
+
+
+def _ext(codec: str) -> str:
+    from heaparchive.synth.scene import CODEC_EXTENSIONS
+
+    return CODEC_EXTENSIONS[codec][0]
 
 
 def apply_effect(video: Path, out: Path, effect: str, codec: str = "mjpeg", seed: int = 0) -> Path:
@@ -136,7 +143,7 @@ def apply_effect(video: Path, out: Path, effect: str, codec: str = "mjpeg", seed
     info = probe(video)
     rng = np.random.default_rng(seed)
     state: dict = {}
-    sink = open_sink(out, codec, _EXT[codec], info.fps, info.width, info.height, 4)
+    sink = open_sink(out, codec, _ext(codec), info.fps, info.width, info.height, 4)
     try:
         for i, img in read_frames(video, info):
             res = f(img.astype(np.float32), i, info.n_frames, info.fps, rng, state)
@@ -161,7 +168,7 @@ def camera_effect_checks(workdir: str | Path, *, effects: list[str] | None = Non
 
     def run(d: Path, effect: str, params: dict) -> tuple[dict, dict]:
         res = generate(d / "scene", stem="run", **{**params, "codec": "ffv1"})
-        video = apply_effect(res.video, d / f"run.{_EXT[codec]}", effect, codec, seed=params["seed"])
+        video = apply_effect(res.video, d / f"run.{_ext(codec)}", effect, codec, seed=params["seed"])
         ing = ingest(d / "arch", video, res.meta, res.rig_log)
         [rep] = process(d / "arch", [ing.run_id], load_spec(spec), keep_going=False)
         return dict(rep.summary), json.loads(res.truth.read_text())["summary"]
@@ -185,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m heaparchive.camera_effects", description=__doc__.splitlines()[0])
     ap.add_argument("outdir", help="folder for camera_effects.json and .md (scenes are made and removed there)")
     ap.add_argument("--spec", default="standard", help="pipeline (default standard)")
-    ap.add_argument("--codec", default="mjpeg", choices=sorted(_EXT), help="codec of the re-encoded video")
+    ap.add_argument("--codec", default="mjpeg", choices=CODECS, help="codec of the re-encoded video")
     ap.add_argument("--effects", default=None, help=f"comma-separated subset of: {', '.join(EFFECTS)}")
     a = ap.parse_args(argv)
     effects = a.effects.split(",") if a.effects else None
