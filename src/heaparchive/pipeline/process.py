@@ -210,9 +210,10 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     # one worker: the decoder runs in a helper thread that overlaps with measuring
     # (frames.DecodeAhead), FFmpeg's own frame threads (threads=0: FFmpeg's choice) use
     # the CPU the measuring leaves, and after the decoder trials the pass is one task
-    # (each task boundary idles the decoder while the last batches are measured and
-    # the next task opens and seeks: 1024-frame tasks were 5 % slower over 9000
-    # frames, timed by hand; progress is reported within the task); on all-intra
+    # when its space-time rows go to files or there are none (each task boundary
+    # idles the decoder while the last batches are measured and the next task opens
+    # and seeks: 1024-frame tasks were 5 % slower over 9000 frames, timed by hand;
+    # progress is reported within the task); on all-intra
     # video, INTRA_DECODERS single-threaded decoders take alternate blocks instead.
     # Several local workers: each task decodes single-threaded in its own thread, in
     # tasks big enough that seeking costs little (two per worker per pass)
@@ -224,14 +225,16 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
                 decoder_threads=ONE_WORKER_DECODER_THREADS if tune else 1, decode_ahead=single,
                 decoders=INTRA_DECODERS if split else 1)
 
-    def chunk(n: int) -> int:
-        if single:
-            return max(d.chunk_frames, n)
-        return max(d.chunk_frames, -(-n // (2 * max(1, workers)))) if local else d.chunk_frames
-
     # the space-time products go to files as the tasks make them (memory stays flat),
     # unless a distributed cluster's workers do not share this machine's disk
     spill = spill_dir is not None and (spec.products.surface or spec.products.wall_line) and local
+    # kept in memory instead, a one-task pass would hold them twice (its batches, then their concatenation)
+    rows_in_memory = (spec.products.surface or spec.products.wall_line) and not spill
+
+    def chunk(n: int) -> int:
+        if single:
+            return max(d.chunk_frames, 1024 if rows_in_memory else n)
+        return max(d.chunk_frames, -(-n // (2 * max(1, workers)))) if local else d.chunk_frames
     length = float(meta["cell"]["length_cm"])
     streaming = (_shared_stop(scheduler) and d.stop_at_open_end and d.coarse_stride <= 0
                  and not is_intra(info) and (cp is None or cp.head))
