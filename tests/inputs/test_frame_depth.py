@@ -39,3 +39,12 @@ def test_8_bit_frames_are_read_as_they_are(tmp_path):
     assert info.depth_bits == 8
     for i, f in read_frames(tmp_path / "frames", info):
         np.testing.assert_array_equal(f, frames[i])
+
+
+def test_a_run_ingested_before_the_bits_were_stored_reads_16_bit_frames_as_before(tmp_path):
+    from dataclasses import replace
+
+    frames = [np.full((30, 40), 4095 * (i + 1), np.uint16) for i in range(3)]
+    info = replace(probe(_folder(tmp_path, frames, ".tif"), fps=30.0), depth_bits=0)  # as `video_info` gives it
+    for i, f in read_frames(tmp_path / "frames", info):
+        np.testing.assert_allclose(f, frames[i] * (255.0 / 65535.0), atol=0.51)

@@ -39,7 +39,7 @@ class VideoInfo:
     pts: np.ndarray  # int64 presentation timestamps (file) or frame numbers (frames)
     keyframe: np.ndarray  # bool per frame: a seek can start here
     notes: tuple[str, ...] = ()  # things the user should know (e.g. timestamps overridden)
-    depth_bits: int = 8  # significant bits of a frame folder's pixels (12 for 12-bit data in 16-bit TIFF)
+    depth_bits: int = 8  # significant bits of a frame folder's pixels (12 for 12-bit data in 16-bit TIFF; 0: unknown)
 
     def to_attrs(self) -> dict:
         return {"kind": self.kind, "n_frames": self.n_frames, "width": self.width, "height": self.height,
@@ -293,11 +293,13 @@ def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | N
 def _read_frame_files(folder: Path, indices: np.ndarray, depth_bits: int = 8) -> Iterator[tuple[int, np.ndarray]]:
     """Grey uint8 frames. 16-bit frames are scaled by the folder's significant
     bits (`VideoInfo.depth_bits`, the same for every frame), not by OpenCV's
-    fixed 1/256: 12-bit data in 16-bit TIFF would otherwise keep 16 grey levels."""
+    fixed 1/256: 12-bit data in 16-bit TIFF would otherwise keep 16 grey levels.
+    Unknown (0: a run ingested before the bits were stored) reads them as
+    full 16-bit, as then."""
     import cv2
 
     files = list_frame_files(folder)
-    scale = 255.0 / float(2 ** max(8, int(depth_bits)) - 1)
+    scale = 255.0 / float(2 ** (max(8, int(depth_bits)) if depth_bits else 16) - 1)
     for i in (int(k) for k in indices):
         img = cv2.imread(str(files[i]), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH)
         if img is None:

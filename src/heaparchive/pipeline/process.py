@@ -79,7 +79,7 @@ def video_info(g) -> VideoInfo:
     return VideoInfo(v["kind"], int(v["n_frames"]), int(v["width"]), int(v["height"]), float(v["fps"]),
                      v["fps_source"], v["codec"], np.asarray(g["video/t_video_s"][:]),
                      np.asarray(g["video/pts"][:]), np.asarray(g["video/keyframe"][:]),
-                     depth_bits=int(v.get("depth_bits", 8)))  # not stored by earlier ingests: 8-bit
+                     depth_bits=int(v.get("depth_bits", 0)))  # 0: not stored by earlier ingests
 
 
 def plan_run(root, run_id: str, spec: PipelineSpec, *, force: bool = False) -> RunPlan:
