@@ -160,23 +160,21 @@ def camera_effect_checks(workdir: str | Path, *, effects: list[str] | None = Non
     """One row per (effect, base scene): the signed errors of `stress.scene_errors`
     and the h error, as `spotcheck.spot_checks` gives them (scenes made and
     removed under `workdir`)."""
-    from heaparchive.ingest import ingest
-    from heaparchive.pipeline.process import process
-    from heaparchive.pipeline.spec import load_spec
     from heaparchive.spotcheck import checked_row
-    from heaparchive.synth import generate
+    from heaparchive.stress import run_case
 
     def run(d: Path, effect: str, params: dict) -> tuple[dict, dict]:
-        res = generate(d / "scene", stem="run", **{**params, "codec": "ffv1"})
-        video = apply_effect(res.video, d / f"run.{_ext(codec)}", effect, codec, seed=params["seed"])
-        ing = ingest(d / "arch", video, res.meta, res.rig_log)
-        [rep] = process(d / "arch", [ing.run_id], load_spec(spec), keep_going=False)
-        return dict(rep.summary), json.loads(res.truth.read_text())["summary"]
+        def effected(video: Path, wd: Path) -> Path:
+            return apply_effect(video, wd / f"run.{_ext(codec)}", effect, codec, seed=params["seed"])
 
+        return run_case({**params, "codec": "ffv1"}, d, spec=spec, transform=effected)
+
+    effects = list(effects or EFFECTS)
+    unknown = [e for e in effects if e not in EFFECTS]
+    if unknown:  # before any scene is made
+        raise ValueError(f"unknown camera effect(s) {', '.join(map(repr, unknown))} (known: {', '.join(EFFECTS)})")
     rows = []
-    for effect in effects or list(EFFECTS):
-        if effect not in EFFECTS:
-            raise ValueError(f"unknown camera effect {effect!r} (known: {', '.join(EFFECTS)})")
+    for effect in effects:
         for base in bases or list(BASES):
             params = BASES[base]
             d = Path(workdir) / f"{effect}-{base}"

@@ -128,10 +128,11 @@ def retime_with_pts(video: Path, truth_path: Path, meta_path: Path, out_dir: Pat
 
 
 def run_case(params: dict, workdir: str | Path, *, pts: bool = False, stem: str = "run",
-             spec: str = "standard") -> tuple[dict, dict]:
+             spec: str = "standard", transform=None) -> tuple[dict, dict]:
     """Generate one scene in `workdir`, ingest and process it; returns
     (found summary, truth summary). With `pts` the video is first re-muxed
-    with the true capture times (`retime_with_pts`)."""
+    with the true capture times (`retime_with_pts`); `transform(video, workdir)`
+    returns another video made from the scene's (e.g. `camera_effects.apply_effect`)."""
     from heaparchive.ingest import ingest
     from heaparchive.pipeline.process import process
     from heaparchive.pipeline.spec import load_spec
@@ -143,6 +144,8 @@ def run_case(params: dict, workdir: str | Path, *, pts: bool = False, stem: str 
     video, meta = res.video, res.meta
     if pts:
         video, meta = retime_with_pts(res.video, res.truth, res.meta, d / "vfr")
+    if transform is not None:
+        video = transform(video, d)
     ing = ingest(d / "arch", video, meta, res.rig_log)
     [rep] = process(d / "arch", [ing.run_id], load_spec(spec), keep_going=False)
     return dict(rep.summary), truth

@@ -133,7 +133,9 @@ def test_one_worker_runs_the_pass_as_one_task_and_tells_its_progress(open_end_ru
     monkeypatch.setattr(process.sched, "run_chunk", spy)
     ticks: list[tuple[int, int]] = []
     _compute(arch, rid, spec, workers=1, progress=lambda done, total: ticks.append((done, total)))
-    assert len(jobs) == 1  # the full-rate pass (the coarse pass, decoded during the setup, is run directly)
+    # the full-rate pass (the coarse pass, decoded during the setup, is run directly); the scene is shorter
+    # than the former 1024-frame tasks, so it is the progress below that tells progress within a task
+    assert len(jobs) == 1
     total = jobs[0].n_out
     done = [d for d, _ in ticks]
     assert {t for _, t in ticks} == {total} and done == sorted(done) and done[-1] == total

@@ -389,18 +389,20 @@ class BackgroundModel:
                 seed = alab == lab_i
                 mref = float(np.median(rsm[seed]))
                 slab, n_sim = label4(np.abs(rsm - mref) < tol)
-                blobs.append((seed, mref, _label_mask(slab, n_sim, slab[seed])))
+                full = _label_mask(slab, n_sim, slab[seed])
+                blobs.append((seed, mref, full, stands_out(full, mref)))
             # sand as dark (or bright) as an object frozen into the reference looks like
             # air where it covers the object's place, and that "air" can reach the air
             # above through a gap of a few pixels: the heap then seems to end below the
             # object. Objects (extents that stand out) count as sand for where the heap
             # ends; the heap's own column then goes on above them
-            extents = [full for _, mref, full in blobs if stands_out(full, mref)]
+            extents = [full for _, _, full, out in blobs if out]
             inside_ext = _heap_interior(np.where(np.logical_or.reduce(extents), 255, sand).astype(np.uint8), ppc) \
                 if extents else inside
-            for seed, mref, full in blobs:
+            for seed, mref, full, full_out in blobs:
                 grown = full & (inside_ext | seed)
-                if stands_out(grown, mref):
+                # (the extent lying wholly in the heap was judged already)
+                if full_out if np.array_equal(grown, full) else stands_out(grown, mref):
                     weak |= grown
         # whole blobs: close the speckle (texture), fill holes, grow a little to
         # take in the object's outline, keep blobs of some size only

@@ -213,10 +213,10 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     # when its space-time rows go to files or there are none (each task boundary
     # idles the decoder while the last batches are measured and the next task opens
     # and seeks: 1024-frame tasks were 5 % slower over 9000 frames, timed by hand;
-    # progress is reported within the task); on all-intra
-    # video, INTRA_DECODERS single-threaded decoders take alternate blocks instead.
-    # Several local workers: each task decodes single-threaded in its own thread, in
-    # tasks big enough that seeking costs little (two per worker per pass)
+    # progress is reported within the task); on all-intra video, INTRA_DECODERS
+    # single-threaded decoders take alternate blocks instead. Several local workers:
+    # each task decodes single-threaded in its own thread, in tasks big enough that
+    # seeking costs little (two per worker per pass)
     single = _one_worker(workers, scheduler)
     local = not (scheduler and "://" in scheduler)
     split = single and is_intra(info) and INTRA_DECODERS > 1

@@ -52,8 +52,7 @@ def run_job_parts(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | No
             progress(done, total)
 
     def part(n: int) -> None:  # frames measured so far by the running task (one local worker)
-        if progress:
-            progress(min(done + n, total), total)
+        progress(min(done + n, total), total)
 
     if scheduler and "://" in scheduler:
         from distributed import Client, as_completed
@@ -69,7 +68,7 @@ def run_job_parts(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | No
         return results
 
     if scheduler in (None, "sync", "threads"):
-        return _run_in_order(jobs, 1 if scheduler == "sync" else max(1, workers), tick, part)
+        return _run_in_order(jobs, 1 if scheduler == "sync" else max(1, workers), tick, part if progress else None)
 
     import dask
     from dask.callbacks import Callback
