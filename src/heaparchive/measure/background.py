@@ -26,7 +26,7 @@
 * Reference repair: the same sand frame also repairs the reference where an
   object that later moved (a container resting low before the run, an early
   heap when the video starts late, a jet) was frozen into it (see
-  `_repaired_ref`).
+  `heaparchive.measure.reference_repair`).
 
 The model is a frozen dataclass of plain numpy arrays and numbers: picklable.
 """
@@ -40,11 +40,10 @@ import cv2
 import numpy as np
 
 from heaparchive.errors import AnalysisError, InputError
-from heaparchive.measure._columns import column_heights
 from heaparchive.measure._drift import drift_fit
-from heaparchive.measure._median import median_and_mad, nan_block_median, nan_median_filter
-from heaparchive.measure._regions import fill_holes4, label4
+from heaparchive.measure._median import median_and_mad
 from heaparchive.measure.geometry import CellGeometry
+from heaparchive.measure.reference_repair import repaired_reference
 
 __all__ = ["BackgroundModel"]
 
@@ -68,107 +67,6 @@ def _as_stack(frames: np.ndarray | Iterable[np.ndarray]) -> np.ndarray:
     if arr.dtype != np.uint8:
         raise InputError(f"background: expected uint8 grey frames, got dtype {arr.dtype}")
     return arr
-
-
-def _label_mask(lab: np.ndarray, n_labels: int, ids) -> np.ndarray:
-    """Pixels whose label is one of `ids` (label 0, the background, never): a
-    lookup table, instead of `np.isin` sorting the whole label image."""
-    lut = np.zeros(n_labels + 1, bool)
-    lut[np.asarray(ids, dtype=np.intp)] = True
-    lut[0] = False
-    return lut[lab]
-
-
-def _local_heap_median(C: np.ndarray, inside: np.ndarray, ppc: float) -> np.ndarray:
-    """Median of C over heap pixels within ~3 cm, per pixel (computed on 0.5 cm
-    cells, NaN-aware, upsampled; the global value where no heap is near)."""
-    ny, nx = C.shape
-    cell = max(1, int(round(0.5 * ppc)))
-    g = nan_block_median(np.where(inside, C, np.nan).astype(np.float32), cell)
-    loc = nan_median_filter(np.ascontiguousarray(g), 6)  # 6 cells each side: ~3 cm
-    glob = float(np.median(C[inside])) if inside.any() else 0.0
-    loc = np.where(np.isfinite(loc), loc, glob).astype(np.float32)
-    up = np.repeat(np.repeat(loc, cell, axis=0), cell, axis=1)[:ny, :nx]
-    return up
-
-
-def _heap_interior(sand: np.ndarray, ppc: float) -> np.ndarray:
-    """Pixels of the heap in a sand mask (uint8 0/255, oriented ROI): below each
-    column's surface (`column_heights`: gaps of 0.5 cm end it) less a 0.2 cm
-    margin, columns of narrow peaks (under 1 cm) cut down, low columns left out."""
-    ny, nx = sand.shape
-    hts = column_heights(sand, max(1, int(round(0.2 * ppc))), max(1, int(round(0.5 * ppc))))
-    kw = max(3, int(round(1.0 * ppc)) | 1)
-    if nx > 2 * kw:
-        hts = cv2.morphologyEx(hts.astype(np.float32)[None], cv2.MORPH_OPEN, np.ones((1, kw), np.uint8))[0]
-    margin = max(1, int(round(0.2 * ppc)))
-    top = ny - hts.astype(np.int64) + margin
-    return (np.arange(ny)[:, None] >= top[None, :]) & (hts > 2 * margin)[None, :]
-
-
-def _fill_from_surroundings(img: np.ndarray, hole: np.ndarray) -> np.ndarray:
-    """`img` with the `hole` pixels replaced by a smooth interpolation of the
-    pixels around it (`_smooth_fill`).
-
-    Unlike inpainting by gradient extrapolation (Telea, Navier-Stokes), an edge
-    on the hole's rim is not continued into it: the back plate behind an object
-    is smooth (uneven light, not structure), so a smooth fill is the right prior.
-    Thin structures hugging the hole (the object's outline, a shadow line) are
-    not the plate either: known pixels next to the hole that stand out of a 7x7
-    median of a first fill are left out of the second."""
-    out = np.ascontiguousarray(img, dtype=np.float32).copy()
-    if not hole.any() or hole.all():
-        return out
-    known = ~hole
-    first = _smooth_fill(out, hole, known)
-    ring = (cv2.dilate(hole.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0) & known
-    odd = np.zeros_like(ring)
-    rows, cols = np.flatnonzero(ring.any(axis=1)), np.flatnonzero(ring.any(axis=0))
-    if rows.size:
-        # the 7x7 median only where it is used: around the ring (3 px margin, so
-        # the windows there are whole; at the image edge the border is the same)
-        r0, r1 = max(0, rows[0] - 3), min(ring.shape[0], rows[-1] + 4)
-        c0, c1 = max(0, cols[0] - 3), min(ring.shape[1], cols[-1] + 4)
-        box = np.ascontiguousarray(np.clip(first[r0:r1, c0:c1], 0, 255).astype(np.uint8))
-        med = cv2.medianBlur(box, 7).astype(np.float32)
-        odd[r0:r1, c0:c1] = ring[r0:r1, c0:c1] & (np.abs(out[r0:r1, c0:c1] - med) > 15.0)
-    return _smooth_fill(out, hole, known & ~odd) if odd.any() else first
-
-
-def _smooth_fill(img: np.ndarray, hole: np.ndarray, known: np.ndarray) -> np.ndarray:
-    """Normalised Gaussian convolution of the `known` pixels at growing scales;
-    each hole pixel takes the finest scale at which enough of them reach it."""
-    out = img.copy()
-    w = known.astype(np.float32)
-    if not known.any():
-        return out
-    val = img * w
-    todo = hole.copy()
-    sigma = 2.0
-    ny, nx = img.shape
-    while todo.any():
-        # scales beyond 4 px are computed on a grid 1/f as fine (the result is
-        # smooth at that scale anyway), then interpolated back
-        f = int(min(8, 2 ** int(np.log2(sigma / 2.0)))) if sigma >= 8 else 1
-        if f > 1 and ny // f >= 4 and nx // f >= 4:
-            sz = (nx // f, ny // f)
-            vs, ws, sg = cv2.resize(val, sz, interpolation=cv2.INTER_AREA), cv2.resize(w, sz, interpolation=cv2.INTER_AREA), sigma / f
-        else:
-            f, vs, ws, sg = 1, val, w, sigma
-        k = int(2 * round(3 * sg) + 1)
-        num = cv2.GaussianBlur(vs, (k, k), sg, borderType=cv2.BORDER_REFLECT)
-        den = cv2.GaussianBlur(ws, (k, k), sg, borderType=cv2.BORDER_REFLECT)
-        if f > 1:
-            num = cv2.resize(num, (nx, ny), interpolation=cv2.INTER_LINEAR)
-            den = cv2.resize(den, (nx, ny), interpolation=cv2.INTER_LINEAR)
-        ok = todo & (den > 0.05)
-        out[ok] = num[ok] / den[ok]
-        todo &= ~ok
-        if sigma > 4 * max(img.shape):
-            out[todo] = float(np.mean(img[known]))
-            break
-        sigma *= 2.0
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -305,141 +203,14 @@ class BackgroundModel:
             pol, c = dom, c_dom
         else:
             return self
-        ref, n_fixed, cmap = self._repaired_ref(D, pol, c, (slice(r0, r1), slice(c0, c1)))
-        return replace(self, polarity=pol, contrast=c, ref=ref, repaired_px=n_fixed, contrast_map=cmap)
+        repair = repaired_reference(self.ref, D, pol, c, (slice(r0, r1), slice(c0, c1)),
+                                    px_per_cm=ppc, noise=self.noise, n_ref=self.n_ref)
+        return replace(self, polarity=pol, contrast=c, ref=repair.ref, repaired_px=repair.n_repaired_px,
+                       contrast_map=repair.contrast_map)
 
     def contrast_at(self) -> np.ndarray | float:
         """The expected sand contrast per ROI pixel (map) or everywhere (number)."""
         return self.contrast_map if self.contrast_map is not None else self.contrast
-
-    def _illum(self, ref: np.ndarray, band: tuple[slice, slice]) -> np.ndarray:
-        """Relative illumination from the (smoothed) reference, 1 in the band."""
-        kb = max(3, int(round(1.0 * self.geometry.px_per_cm)) | 1)
-        rs = cv2.blur(ref.astype(np.float32), (kb, kb))
-        rb = float(np.median(rs[band]))
-        if not rb > 1.0:
-            return np.ones_like(rs)
-        return np.clip(rs / rb, 0.3, 3.0).astype(np.float32)
-
-    def _repaired_ref(self, D: np.ndarray, pol: int, c: float, band: tuple[slice, slice]
-                      ) -> tuple[np.ndarray, int, np.ndarray | None]:
-        """Repair the reference where something that later moved away (a
-        container resting low before the run, an early heap when the video
-        starts late, a jet) was frozen into it: inside the heap of the sand
-        frame, blobs where the change (smoothed over 0.5 cm) is below 0.65 of
-        the smaller of the contrast and the heap's median change within ~3 cm
-        (closed, holes filled, grown by ~0.1 cm to take in outlines) are
-        interpolated smoothly from the reference around them (the hidden back plate).
-        Skipped when such pixels are a large part of the heap (then the
-        contrast is merely uneven, not the reference wrong). Where the object
-        stood above the sand frame's heap the change has the wrong sign
-        (revealed background): such blobs seed the object's extent in the
-        reference (connected pixels of similar grey level, in the heap or the
-        revealed part), which is inpainted too. "In the heap" is judged with
-        those extents counted as sand: sand of the object's own grey level
-        over its old place shows no change and would end the heap below it.
-
-        Contrast model: inside that heap the observed contrast is compared with
-        a uniform one and with one proportional to the illumination (the
-        smoothed reference, front- and back-lit sand both scale with the
-        light); the better one becomes the contrast map (None = uniform)."""
-        ppc = self.geometry.px_per_cm
-        ny, nx = D.shape
-        k = max(3, int(round(0.3 * ppc)) | 1)
-        Ds = cv2.blur(pol * D / c, (k, k))
-        # sand of the sand frame, with enclosed holes filled (background not
-        # connected to the top of the ROI is not air)
-        air_lab, n_air = label4((Ds <= 0.25) & (Ds >= -0.15))
-        air = _label_mask(air_lab, n_air, air_lab[0])
-        sand = np.where(air, 0, 255).astype(np.uint8)
-        inside = _heap_interior(sand, ppc)
-        n_in = int(np.count_nonzero(inside))
-        ks = max(3, int(round(0.5 * ppc)) | 1)
-        Cobs = cv2.blur((pol * D).astype(np.float32), (ks, ks))
-        Cloc = _local_heap_median(Cobs, inside, ppc)
-        weak = inside & (Cobs < 0.65 * np.clip(Cloc, 0.25 * c, c))
-        n_weak = int(np.count_nonzero(weak))
-        if n_weak > 0.5 * n_in:
-            weak[:] = False
-        # an object that moved away: where it stood above the sand frame's heap
-        # the change has the wrong sign (revealed background). Weak and
-        # wrong-sign blobs seed the object's extent in the reference (connected
-        # pixels of similar grey level), kept where it lies in the heap or in
-        # the seed itself
-        anti = Cobs < -0.4 * c
-        seeds = weak | anti
-        if seeds.any():
-            alab, na = label4(seeds)
-            asz = np.bincount(alab.ravel(), minlength=na + 1)[1:]  # blob sizes
-            rsm = cv2.blur(self.ref, (3, 3))
-            # the reference is a median of n_ref frames: its noise is ~1.25 noise / sqrt(n_ref)
-            tol = max(0.25 * c, 5.0 * self.noise / np.sqrt(max(1, self.n_ref)))
-            rw = max(2, int(round(0.3 * ppc)))
-
-            def stands_out(grown: np.ndarray, mref: float) -> bool:
-                # an object stands out from the reference around it; a seed in
-                # plain background would "grow" into the whole heap: not taken
-                ring = cv2.dilate(grown.astype(np.uint8), np.ones((2 * rw + 1, 2 * rw + 1), np.uint8)) > 0
-                ring &= ~grown
-                return bool(ring.any() and abs(float(np.median(rsm[ring])) - mref) >= tol
-                            and np.count_nonzero(grown) < 0.25 * grown.size)
-
-            blobs = []
-            for lab_i in 1 + np.flatnonzero(asz >= max(9, (0.3 * ppc) ** 2)):
-                seed = alab == lab_i
-                mref = float(np.median(rsm[seed]))
-                slab, n_sim = label4(np.abs(rsm - mref) < tol)
-                full = _label_mask(slab, n_sim, slab[seed])
-                blobs.append((seed, mref, full, stands_out(full, mref)))
-            # sand as dark (or bright) as an object frozen into the reference looks like
-            # air where it covers the object's place, and that "air" can reach the air
-            # above through a gap of a few pixels: the heap then seems to end below the
-            # object. Objects (extents that stand out) count as sand for where the heap
-            # ends; the heap's own column then goes on above them
-            extents = [full for _, _, full, out in blobs if out]
-            inside_ext = _heap_interior(np.where(np.logical_or.reduce(extents), 255, sand).astype(np.uint8), ppc) \
-                if extents else inside
-            for seed, mref, full, full_out in blobs:
-                grown = full & (inside_ext | seed)
-                # (the extent lying wholly in the heap was judged already)
-                if full_out if np.array_equal(grown, full) else stands_out(grown, mref):
-                    weak |= grown
-        # whole blobs: close the speckle (texture), fill holes, grow a little to
-        # take in the object's outline, keep blobs of some size only
-        kc = max(3, int(round(0.3 * ppc)) | 1)
-        m = cv2.morphologyEx(weak.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((kc, kc), np.uint8))
-        m = fill_holes4(m > 0)
-        lab, nlab = label4(m)
-        if nlab == 0:
-            return self.ref, 0, self._contrast_model(self.ref, Cobs, inside, c, band)
-        sizes = np.bincount(lab.ravel(), minlength=nlab + 1)[1:]
-        min_px = max(9, int(round((0.2 * ppc) ** 2)))
-        keep = _label_mask(lab, nlab, 1 + np.flatnonzero(sizes >= min_px))
-        if not keep.any():
-            return self.ref, 0, self._contrast_model(self.ref, Cobs, inside, c, band)
-        # grown by ~0.25 cm: an object's outline or shadow (a dark rim of a few px)
-        # must not be taken as the background around it
-        grow = max(2, int(round(0.25 * ppc)))
-        keep = cv2.dilate(keep.astype(np.uint8), np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)) > 0
-        # the hidden background: interpolated from the reference around the blob
-        ref = _fill_from_surroundings(self.ref, keep)
-        Cobs2 = cv2.blur((pol * (D + self.ref - ref)).astype(np.float32), (ks, ks))
-        cmap = self._contrast_model(ref, Cobs2, inside & ~keep, c, band)
-        return ref, int(np.count_nonzero(keep)), cmap
-
-    def _contrast_model(self, ref, Cobs, inside, c, band) -> np.ndarray | None:
-        """Uniform contrast (None) or one proportional to the illumination
-        (map), whichever fits the sand frame's heap better."""
-        sel = inside & (Cobs > 0.05 * c)
-        if np.count_nonzero(sel) <= 50:
-            return None
-        fmul = self._illum(ref, band)
-        co = Cobs[sel]
-        e_add = float(np.median(np.abs(np.log(co / c))))
-        e_mul = float(np.median(np.abs(np.log(co / (c * fmul[sel])))))
-        if e_mul < 0.8 * e_add:
-            return (c * fmul).astype(np.float32)
-        return None
 
     def require_resolved(self) -> None:
         if not self.resolved:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from heaparchive.measure.background import _fill_from_surroundings
+from heaparchive.measure.reference_repair import _fill_from_surroundings
 
 
 def _plate():
