@@ -122,7 +122,7 @@ def test_on_synthetic_truth_series(name, noise):
     X = s["X"] + rng.normal(0, noise, n)
     A = s["area"] + rng.normal(0, 5 * noise, n)
     th = s["theta"] + rng.normal(0, 10 * noise, n)
-    r = analyze_transition(s["t_video_s"], A, X, th, s["apex"], length_cm=28.0)
+    r = analyze_transition(s["t_video_s"], A, X, th, length_cm=28.0)
     assert r.regime == summ["regime"]
     assert r.F_in_cm2_s == pytest.approx(summ["F_in_cm2_s"], rel=0.01)
     assert r.t0_video_s == pytest.approx(summ["t0_video_s"], abs=0.05)

@@ -31,6 +31,6 @@ def measure_run(video: Path, meta_path: Path, chunk: int = 96):
     bg = BackgroundModel.from_frames(frames[:n_bg], geo, sand_frame=frames[-1])
     parts = [measure_frames(frames[i : i + chunk], geo, bg) for i in range(0, len(frames), chunk)]
     series = {k: np.concatenate([p[k] for p in parts]) for k in ("area", "X", "theta", "apex")}
-    res = analyze_transition(t, series["area"], series["X"], series["theta"], series["apex"],
+    res = analyze_transition(t, series["area"], series["X"], series["theta"],
                              length_cm=geo.length_cm)
     return t, series, res, bg

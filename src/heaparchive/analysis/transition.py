@@ -1,6 +1,6 @@
 """The continuous-to-intermittent transition from per-frame series (pure numpy).
 
-Input: series on the video clock (t_video_s, area, X, theta, apex), the cell
+Input: series on the video clock (t_video_s, area, X, theta), the cell
 length. Output: a frozen `TransitionResult`. Method, step by step:
 
 1. Open end: the first time X stays within `open_margin_cm` of the cell length
@@ -12,23 +12,9 @@ length. Output: a frozen `TransitionResult`. Method, step by step:
    frames whose area is between `area_lo_frac` and `area_hi_frac` of the largest
    area before the open end; t0 = where that line meets area = 0 (sub-frame;
    works when the video starts after t0, frames before t0 are below the band).
-3. Transition: X is median-smoothed over a few frames; its noise sigma comes
-   from second differences. In the continuous regime mass conservation gives
-   dX/dt = X / (2 (t - t0)). Frame i starts a plateau if the least-squares
-   slope of X over the next d_i seconds is below `stall_frac` of that rate,
-   d_i being long enough (at least plateau_min_s) that the slope's standard
-   error is `stall_sigmas` times smaller than the rate, and the window lies
-   inside the data and before the open end. The stall is thus always judged
-   against the growth the continuous regime would have shown over the same
-   time: noise does not fire it, while slow growth late in the continuous
-   regime is still told apart from a true stop. The first
-   such frame is refined by a piecewise least-squares fit of X^2 against t
-   (a parabola - X^2 is nearly linear in t -, then a constant from t_c on)
-   scanned over a sub-frame grid. A stall only counts when it ends in an
-   avalanche: the mean slope drops by at least `confirm_dtheta_deg` as X moves
-   on. Codec frames that did not update the toe, or noise, can stall X for a
-   moment in the continuous regime, but then X just grows again, theta
-   unchanged.
+3. Transition: the first plateau of X, a stall of X against the growth of the
+   continuous regime that ends in an avalanche, refined to sub-frame t_c and
+   X_c (see `heaparchive.analysis.plateau`).
 4. F_in: robust line of area(t) over the continuous regime [t0 + t0_skip_s,
    t_c] (or up to the open end / the end when the continuous part is too short
    or no transition was seen); t0 is re-derived from that line.
@@ -46,6 +32,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from heaparchive.analysis._steps import count_steps
+from heaparchive.analysis.plateau import first_plateau
 from heaparchive.analysis.series_fit import LineFit, median_smooth, noise_sigma, robust_line
 from heaparchive._json import finite_or_none
 from heaparchive._tables import params_from_table
@@ -191,126 +178,6 @@ def _open_time(t, Xr, i_open, L, t_c_video, p) -> float:
     return float(np.clip(t_L, t_hit - 1.0, t_hit + 2.0 * p.open_margin_cm / max(rate, 1e-9)))
 
 
-def _piecewise_break(t: np.ndarray, Y: np.ndarray, lo: float, hi: float, n_grid: int = 81) -> tuple[float, float]:
-    """Best break tb in [lo, hi] for Y = a + b u + c u^2, u = min(t, tb) - tb
-    (a smooth rise, then the constant a), by least squares on a grid with a
-    parabolic refinement: (tb, a)."""
-    grid = np.linspace(lo, hi, n_grid)
-    sses = np.full(grid.size, np.inf)
-    sols = []
-    for k, tb in enumerate(grid):
-        u = np.minimum(t, tb) - tb
-        M = np.stack([np.ones_like(u), u, u * u], axis=1)
-        sol, *_ = np.linalg.lstsq(M, Y, rcond=None)
-        r = Y - M @ sol
-        sses[k] = float(r @ r)
-        sols.append(sol)
-    k = int(np.argmin(sses))
-    if not np.isfinite(sses[k]):
-        return float("nan"), float("nan")
-    tb = float(grid[k])
-    if 0 < k < grid.size - 1:
-        y0, y1, y2 = sses[k - 1], sses[k], sses[k + 1]
-        den = y0 - 2 * y1 + y2
-        if den > 0:
-            tb += float(0.5 * (y0 - y2) / den * (grid[1] - grid[0]))
-    u = np.minimum(t, tb) - tb
-    M = np.stack([np.ones_like(u), u, u * u], axis=1)
-    sol, *_ = np.linalg.lstsq(M, Y, rcond=None)
-    return tb, float(sol[0])
-
-
-def _find_transition(t: np.ndarray, Xs: np.ndarray, t0: float, sigma: float, i_stop: int,
-                     p: TransitionParams) -> tuple[np.ndarray, np.ndarray] | None:
-    """(Frames (< i_stop) that start a plateau, their window lengths): over the window
-    [t_i, t_i + d_i] the least-squares slope of X is below `stall_frac` of the
-    continuous-regime rate X / (2 (t - t0)), d_i being long enough (at least
-    plateau_min_s) for the slope's standard error to be `stall_sigmas` times
-    smaller than that rate (see the module doc)."""
-    n = int(i_stop)
-    if n < 4:
-        return None
-    tt = t[:n]
-    x = Xs[:n]
-    fin = np.isfinite(x)
-    xz = np.where(fin, x, 0.0)
-    w = fin.astype(float)
-    # cumulative sums for O(1) window regressions (times centred for precision)
-    tc = tt - tt[0]
-    c = lambda a: np.concatenate([[0.0], np.cumsum(a)])  # noqa: E731
-    S1, St, Stt, Sx, Stx = c(w), c(w * tc), c(w * tc * tc), c(xz), c(xz * tc)
-    dt = float(np.median(np.diff(tt))) if n > 1 else 1.0
-    sig = max(sigma, 1e-4)
-    age = tt - t0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rate = x / (2.0 * age)
-    ok = fin & (x >= p.min_X_cm) & (age >= p.min_t_s) & (rate > 0)
-    # window length so that stderr(slope) ~ sig / (d sqrt(d/dt/12)) <= rate / stall_sigmas
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = (p.stall_sigmas * sig * np.sqrt(12.0 * dt) / rate) ** (2.0 / 3.0)
-    d = np.maximum(d, p.plateau_min_s)
-    d = np.maximum(d, 3.5 * dt)
-    j1 = np.searchsorted(tt, tt + d, side="right")
-    ok &= (tt + d <= tt[-1])
-    i = np.arange(n)
-    m = S1[j1] - S1[i]
-    st = St[j1] - St[i]
-    stt = Stt[j1] - Stt[i]
-    sx = Sx[j1] - Sx[i]
-    stx = Stx[j1] - Stx[i]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        den = m * stt - st * st
-        slope = (m * stx - st * sx) / den
-    ok &= (m >= 4) & (den > 0)
-    hit = ok & (slope < p.stall_frac * rate)
-    return hit, d
-
-
-def _confirmed(t: np.ndarray, ths: np.ndarray, i_c: int, j_end: int, i_stop: int,
-               p: TransitionParams) -> bool:
-    """A stall of X is a plateau of the staircase when it ends in an avalanche:
-    the mean slope falls by at least confirm_dtheta_deg as X moves on (its
-    maximum over the end of the stall against its minimum over the following
-    confirm_after_s). A stall in the continuous regime (codec frames that did
-    not update the toe, noise) ends with X simply growing again, theta
-    unchanged. Without a usable theta series, or when the data end in the
-    stall, the stall is taken as it is."""
-    if p.confirm_dtheta_deg <= 0:
-        return True
-    if j_end >= i_stop:
-        return True
-    t_end = float(t[j_end])
-    dur = max(float(t[j_end - 1] - t[i_c]), 0.0)
-    j0 = int(np.searchsorted(t, t_end - max(0.3, 0.5 * dur), side="left"))
-    j0 = max(min(j0, j_end - 1), i_c)
-    j2 = int(np.searchsorted(t, t_end + p.confirm_after_s, side="right"))
-    before = ths[j0:j_end]
-    after = ths[j_end:min(j2, i_stop)]
-    before = before[np.isfinite(before)]
-    after = after[np.isfinite(after)]
-    if before.size == 0 or after.size == 0:
-        return True
-    return float(np.max(before) - np.min(after)) >= p.confirm_dtheta_deg
-
-
-def _refine(t, Xr, Xs, t0, i_c, d_c, j_end, p):
-    """Sub-frame t_c and X_c of the plateau found at i_c (see module doc)."""
-    back = max(p.refine_back_s, p.refine_back_frac * (t[i_c] - t0))
-    plateau = float(t[j_end - 1] - t[i_c])
-    lo = max(t0 + p.min_t_s, t[i_c] - back)
-    sel = (t >= lo) & (t < t[j_end - 1] + 1e-9) & np.isfinite(Xr)
-    ts = t[sel]
-    Y = Xr[sel] ** 2
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
-    g_lo = max(lo + 2 * dt, t[i_c] - d_c - 2 * dt)
-    g_hi = max(min(t[i_c] + d_c, t[j_end - 1]), t[j_end - 1] - 2 * dt)
-    if ts.size >= 4 and g_hi > g_lo:
-        tb, a = _piecewise_break(ts, Y, g_lo, g_hi)
-        if np.isfinite(tb):
-            return tb, math.sqrt(max(a, 0.0)), plateau
-    return float(t[i_c]), float(Xs[i_c]), plateau
-
-
 def _count_steps(t: np.ndarray, Xs: np.ndarray, sigma: float, p: TransitionParams) -> int:
     """Upward steps of the staircase X (already restricted to the intermittent
     regime). The plateau level is the median of X over the trailing `settle_s`
@@ -338,29 +205,16 @@ def _area_fit(t: np.ndarray, A: np.ndarray, lo_t: float, hi_t: float, p: Transit
     return robust_line(t[sel], A[sel], k=p.outlier_k)
 
 
-# ---------------------------------------------------------------- main
-def analyze_transition(
-    t_video_s,
-    area,
-    X,
-    theta,
-    apex=None,
-    *,
-    length_cm: float,
-    params: TransitionParams | None = None,
-) -> TransitionResult:
-    """Summary of one run from its per-frame series (see the module doc)."""
-    p = params or TransitionParams()
+def _checked_series(t_video_s, area, X, theta, length_cm) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(t, area, X, theta) validated, in time order, duplicate times dropped
+    (the first kept)."""
     t = _as_series("t_video_s", t_video_s, None)
     n = t.size
     A = _as_series("area", area, n)
     Xr = _as_series("X", X, n)
     th = _as_series("theta", theta, n)
-    if apex is not None:
-        _as_series("apex", apex, n)
     if not (isinstance(length_cm, (int, float)) and math.isfinite(length_cm) and length_cm > 0):
         raise InputError(f"transition: expected a positive cell length_cm, got {length_cm!r}")
-    L = float(length_cm)
     if n < 5:
         raise AnalysisError(f"transition: expected at least 5 frames, got {n}")
     if not np.all(np.isfinite(t)):
@@ -368,17 +222,13 @@ def analyze_transition(
     order = np.argsort(t, kind="stable")
     if not np.all(order == np.arange(n)):
         t, A, Xr, th = t[order], A[order], Xr[order], th[order]
-    # drop duplicate times (keep first)
     keep = np.concatenate([[True], np.diff(t) > 0])
-    t, A, Xr, th = t[keep], A[keep], Xr[keep], th[keep]
-    n = t.size
+    return t[keep], A[keep], Xr[keep], th[keep]
 
-    # 1. open end
-    Xs = median_smooth(Xr, p.smooth_frames)
-    i_open = _open_end(t, Xs, L, p)
-    i_stop = i_open if i_open is not None else n
 
-    # 2. first area fit -> rough t0 and F
+def _first_area_fit(t: np.ndarray, A: np.ndarray, i_stop: int, p: TransitionParams) -> LineFit:
+    """Robust line of area(t) over the frames before the open end whose area
+    lies in the band [area_lo_frac, area_hi_frac] of the largest (step 2)."""
     Ab = A[:i_stop]
     finite = np.isfinite(Ab)
     if np.count_nonzero(finite) < 5:
@@ -389,81 +239,91 @@ def analyze_transition(
     band = finite & (Ab >= p.area_lo_frac * a_max) & (Ab <= p.area_hi_frac * a_max)
     if np.count_nonzero(band) < 3:
         band = finite & (Ab >= p.area_lo_frac * a_max)
-    fit0 = robust_line(t[:i_stop][band], Ab[band], k=p.outlier_k)
-    if fit0 is None or not fit0.slope > 0:
+    fit = robust_line(t[:i_stop][band], Ab[band], k=p.outlier_k)
+    if fit is None or not fit.slope > 0:
         raise AnalysisError("transition: the heap area does not grow linearly with time (no flux)")
-    t0 = -fit0.intercept / fit0.slope
+    return fit
 
-    # 3. transition
-    sigma = noise_sigma(Xr[:i_stop][t[:i_stop] > t0])
-    found = _find_transition(t, Xs, t0, sigma, i_stop, p)
-    t_c_video = float("nan")
-    X_c = float("nan")
-    plateau = float("nan")
-    ths = median_smooth(th, p.smooth_frames)
-    tol = max(p.stall_tol_sigma * sigma, p.stall_tol_min_cm)
-    n_rejected = 0
-    if found is not None:
-        hit, dwin = found
-        i = 0
-        hits = np.flatnonzero(hit)
-        while hits.size:
-            i_c = int(hits[0])
-            d_c = float(dwin[i_c])
-            # plateau end: first frame after the window above the plateau level + tol
-            j_w = int(np.searchsorted(t, t[i_c] + d_c, side="right"))
-            level = float(np.nanmedian(Xs[i_c:max(j_w, i_c + 1)]))
-            above = np.flatnonzero(Xs[i_c:i_stop] > level + tol)
-            j_end = i_c + int(above[0]) if above.size else i_stop
-            j_end = max(j_end, min(j_w, i_stop))
-            if _confirmed(t, ths, i_c, j_end, i_stop, p):
-                t_c_video, X_c, plateau = _refine(t, Xr, Xs, t0, i_c, d_c, j_end, p)
-                break
-            n_rejected += 1
-            hits = hits[hits >= j_end]
-    # 4. F_in over the continuous regime
-    t_end_an = float(t[i_stop - 1])
-    hi_t = t_c_video if np.isfinite(t_c_video) else t_end_an
+
+def _continuous_fit(t: np.ndarray, A: np.ndarray, t0: float, hi_t: float, t_end: float, *, first: LineFit,
+                    p: TransitionParams) -> LineFit:
+    """F_in: robust line of area(t) over [t0 + t0_skip_s, hi_t], or up to the
+    end when that is too short or gives no growth, else the first fit (step 4)."""
     lo_t = t0 + p.t0_skip_s
     fit = None
     if hi_t - lo_t >= p.min_fit_s:
         fit = _area_fit(t, A, lo_t, hi_t, p)
     if fit is None or not fit.slope > 0:
-        fit = _area_fit(t, A, lo_t, t_end_an, p)
+        fit = _area_fit(t, A, lo_t, t_end, p)
     if fit is None or not fit.slope > 0:
-        fit = fit0
+        fit = first
+    return fit
+
+
+def _theta_s(t: np.ndarray, th: np.ndarray, t_c_video: float, i_stop: int) -> float:
+    """Mean theta over [t_c, open end or end], outliers beyond 5 robust sigmas dropped (step 5)."""
+    sel = (t >= t_c_video) & (np.arange(t.size) < i_stop) & np.isfinite(th)
+    vals = th[sel]
+    if not vals.size:
+        return float("nan")
+    med = float(np.median(vals))
+    s = 1.4826 * float(np.median(np.abs(vals - med)))
+    if s > 0:
+        vals = vals[np.abs(vals - med) <= 5 * s]
+    return float(np.mean(vals))
+
+
+def _regime_summary(t: np.ndarray, Xs: np.ndarray, th: np.ndarray, *, t_c_video: float, sigma: float,
+                    i_stop: int, p: TransitionParams) -> tuple[str, float, int, float]:
+    """(regime, theta_s, n_avalanches, X_c_min) after the transition at
+    t_c_video (NaN: none, the continuous regime up to the open end or the end)."""
+    if np.isfinite(t_c_video):
+        seli = (t >= t_c_video) & (np.arange(t.size) < i_stop)
+        n_av = _count_steps(t[seli], Xs[seli], sigma, p)
+        return "intermittent", _theta_s(t, th, t_c_video, i_stop), n_av, float("nan")
+    fin = Xs[:i_stop][np.isfinite(Xs[:i_stop])]
+    return "continuous", float("nan"), 0, float(fin.max()) if fin.size else float("nan")
+
+
+# ---------------------------------------------------------------- main
+def analyze_transition(t_video_s, area, X, theta, *, length_cm: float,
+                       params: TransitionParams | None = None) -> TransitionResult:
+    """Summary of one run from its per-frame series (see the module doc)."""
+    p = params or TransitionParams()
+    t, A, Xr, th = _checked_series(t_video_s, area, X, theta, length_cm)
+    L = float(length_cm)
+    n = t.size
+
+    # 1. open end
+    Xs = median_smooth(Xr, p.smooth_frames)
+    i_open = _open_end(t, Xs, L, p)
+    i_stop = i_open if i_open is not None else n
+
+    # 2. first area fit -> rough t0
+    fit0 = _first_area_fit(t, A, i_stop, p)
+    t0 = -fit0.intercept / fit0.slope
+
+    # 3. transition
+    sigma = noise_sigma(Xr[:i_stop][t[:i_stop] > t0])
+    plateau = first_plateau(t, Xr, Xs, th, t0=t0, sigma=sigma, i_stop=i_stop, p=p)
+    t_c_video = plateau.t_c_video
+
+    # 4. F_in over the continuous regime
+    t_end_an = float(t[i_stop - 1])
+    hi_t = t_c_video if np.isfinite(t_c_video) else t_end_an
+    lo_t = t0 + p.t0_skip_s
+    fit = _continuous_fit(t, A, t0, hi_t, t_end_an, first=fit0, p=p)
     t0 = -fit.intercept / fit.slope
-    F = fit.slope
 
     # 5. theta_s, avalanches, regime
     t_open = _open_time(t, Xr, i_open, L, t_c_video, p) - t0 if i_open is not None else float("nan")
-    if np.isfinite(t_c_video):
-        regime = "intermittent"
-        sel = (t >= t_c_video) & (np.arange(n) < i_stop) & np.isfinite(th)
-        vals = th[sel]
-        if vals.size:
-            med = float(np.median(vals))
-            s = 1.4826 * float(np.median(np.abs(vals - med)))
-            if s > 0:
-                vals = vals[np.abs(vals - med) <= 5 * s]
-            theta_s = float(np.mean(vals))
-        else:
-            theta_s = float("nan")
-        seli = (t >= t_c_video) & (np.arange(n) < i_stop)
-        n_av = _count_steps(t[seli], Xs[seli], sigma, p)
-        X_c_min = float("nan")
-        t_c = t_c_video - t0
-    else:
-        regime = "continuous"
-        theta_s = float("nan")
-        n_av = 0
-        fin = Xs[:i_stop][np.isfinite(Xs[:i_stop])]
-        X_c_min = float(fin.max()) if fin.size else float("nan")
-        t_c = float("nan")
+    regime, theta_s, n_av, X_c_min = _regime_summary(t, Xs, th, t_c_video=t_c_video, sigma=sigma,
+                                                     i_stop=i_stop, p=p)
+    t_c = t_c_video - t0 if np.isfinite(t_c_video) else float("nan")
     return TransitionResult(
         t0_video_s=float(t0),
-        F_in_cm2_s=float(F),
-        X_c_cm=float(X_c),
+        F_in_cm2_s=float(fit.slope),
+        X_c_cm=float(plateau.X_c),
         t_c_s=float(t_c),
         theta_s_deg=float(theta_s),
         regime=regime,
@@ -476,8 +336,8 @@ def analyze_transition(
         F_fit_t_s=(float(lo_t - t0), float(hi_t - t0)),
         X_sigma_cm=float(sigma),
         t_c_video_s=float(t_c_video),
-        plateau_s=float(plateau),
+        plateau_s=float(plateau.length_s),
         t_end_s=float(t_end_an - t0),
         n_frames=int(n),
-        n_rejected_stalls=int(n_rejected),
+        n_rejected_stalls=int(plateau.n_rejected),
     )

@@ -79,7 +79,7 @@ def measure(batch: list[np.ndarray], setup: MeasureSetup, *, keep_surface: bool,
 def coarse_events(m: dict, meta: dict, spec) -> tuple[float | None, float | None]:
     """Video times of t0 and of the transition seen in a coarse pass (None when not found)."""
     try:
-        tr = analyze_transition(np.asarray(m["t_video_s"], float), m["area"], m["X"], m["theta"], m["apex"],
+        tr = analyze_transition(np.asarray(m["t_video_s"], float), m["area"], m["X"], m["theta"],
                                 length_cm=float(meta["cell"]["length_cm"]), params=spec.transition_params())
     except (AnalysisError, ValueError):
         return None, None
@@ -136,7 +136,7 @@ def analyse(m: dict, meta: dict, rig, spec) -> tuple[dict, dict]:
     tv = np.asarray(m["t_video_s"], float)
     if tv.size < 5:
         raise AnalysisError(f"run has only {tv.size} analysed frames; at least 5 are needed")
-    tr = analyze_transition(tv, m["area"], m["X"], m["theta"], m["apex"], length_cm=length, params=tp)
+    tr = analyze_transition(tv, m["area"], m["X"], m["theta"], length_cm=length, params=tp)
     t0 = tr.t0_video_s
     t = tv - t0
     end = tr.t_open_s if np.isfinite(tr.t_open_s) else np.inf
