@@ -143,7 +143,7 @@ def apply_effect(video: Path, out: Path, effect: str, codec: str = "mjpeg", seed
     info = probe(video)
     rng = np.random.default_rng(seed)
     state: dict = {}
-    sink = open_sink(out, codec, _ext(codec), info.fps, info.width, info.height, 4)
+    sink = open_sink(out, codec, _ext(codec), info.fps, info.width, info.height, qscale=4)
     try:
         for i, img in read_frames(video, info):
             res = f(img.astype(np.float32), i, info.n_frames, info.fps, rng, state)

@@ -172,7 +172,7 @@ def generate(outdir: str | Path, params: SceneParams | None = None, *, stem: str
                                        out / f"{stem}.truth.json")
     staged = StagedFiles(out)
     sink = open_sink(staged.temp_for(video), p.codec, p.extension, p.fps, p.width_px,
-                     p.height_px, p.qscale)
+                     p.height_px, qscale=p.qscale)
     n = model.n_frames
     try:
         def on_frame(i, t, st, scale, c):

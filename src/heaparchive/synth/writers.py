@@ -44,7 +44,7 @@ def fps_fraction(fps: float) -> Fraction:
 class VideoSink:
     """Encodes grey uint8 frames into one video file with PyAV."""
 
-    def __init__(self, path: Path, codec: str, ext: str, fps: float, width: int, height: int,
+    def __init__(self, path: Path, codec: str, ext: str, fps: float, width: int, height: int, *,
                  qscale: int) -> None:
         import av  # local: keep `import heaparchive.synth` light
 
@@ -126,11 +126,11 @@ class PngFolderSink:
         shutil.rmtree(self.path, ignore_errors=True)
 
 
-def open_sink(path: Path, codec: str, ext: str, fps: float, width: int, height: int,
+def open_sink(path: Path, codec: str, ext: str, fps: float, width: int, height: int, *,
               qscale: int) -> VideoSink | PngFolderSink:
     if codec == "png":
         return PngFolderSink(path)
-    return VideoSink(path, codec, ext, fps, width, height, qscale)
+    return VideoSink(path, codec, ext, fps, width, height, qscale=qscale)
 
 
 class StagedFiles:
