@@ -69,6 +69,73 @@ def _fill_bad(H, bad, n, out):  # pragma: no cover - compiled
         j = right
 
 
+@nb.njit(nogil=True, cache=True)
+def _wall_zone(h, bad, row, x1, nfit, tol, deep):  # pragma: no cover - compiled
+    """The wall edge zone h[:x1] judged against the line fitted to the `nfit`
+    columns just outside it (the surface does not rise away from the wall):
+    columns above it by more than `tol` or below it by more than `deep` are
+    bad; bad columns between good ones are interpolated, those between the
+    wall and the first good column take the line. In place; `bad` and `row`
+    are work buffers."""
+    nx = h.size
+    x2 = min(nx, x1 + nfit)
+    if x2 - x1 < 3:
+        return
+    sw = 0.0
+    sx = 0.0
+    sy = 0.0
+    for j in range(x1, x2):
+        if h[j] > 0:
+            sw += 1.0
+            sx += j + 0.5
+            sy += h[j]
+    ok = sw >= 3
+    sw = max(sw, 1.0)
+    xm = sx / sw
+    ym = sy / sw
+    sxx = 0.0
+    sxy = 0.0
+    for j in range(x1, x2):
+        if h[j] > 0:
+            dx = (j + 0.5) - xm
+            sxx += dx * dx
+            sxy += dx * (h[j] - ym)
+    slope = sxy / max(sxx, 1e-12) if sxx > 0 else 0.0
+    slope = min(slope, 0.0)  # the surface does not rise away from the wall
+    first_good = x1
+    for j in range(x2):
+        if j < x1:
+            line = max(ym + slope * ((j + 0.5) - xm), 0.0)
+            bad[j] = ok and (h[j] > line + tol or h[j] < line - deep)
+            if not bad[j] and first_good == x1:
+                first_good = j
+        else:
+            bad[j] = False
+    # bad columns between good ones (a jet landing off the wall, the
+    # wall side still visible) are interpolated; those between the wall
+    # and the first good column take the line
+    _fill_bad(h, bad, x2, row)
+    for j in range(x1):
+        if j < first_good:
+            h[j] = np.float32(max(ym + slope * ((j + 0.5) - xm), 0.0))
+        else:
+            h[j] = row[j]
+
+
+@nb.njit(nogil=True, cache=True)
+def _box_smooth(h, hs, tmp):  # pragma: no cover - compiled
+    """Box mean of `hs` columns in place, OpenCV's anchor: window
+    [j - hs // 2, j - hs // 2 + hs), the end values replicated."""
+    nx = h.size
+    a = hs // 2
+    for j in range(nx):
+        s = 0.0
+        for q in range(j - a, j - a + hs):
+            s += h[min(max(q, 0), nx - 1)]
+        tmp[j] = s / hs
+    h[:] = tmp
+
+
 @nb.njit("void(float32[:, ::1], int64, float64, int64, float64, int64)", nogil=True, cache=True)
 def clean_rows(H, kw, tol, nfit, deep, hs):  # pragma: no cover - compiled
     """Clean every row of H (n, nx) px in place (see the module doc); `kw` odd
@@ -101,52 +168,6 @@ def clean_rows(H, kw, tol, nfit, deep, hs):  # pragma: no cover - compiled
                 bad[j] = j >= x1 and ((h[j] - opn[j]) > tol or (cls[j] - h[j]) > tol)
             _fill_bad(h, bad, nx, row)
             h[:] = row
-            x2 = min(nx, x1 + nfit)
-            if x2 - x1 >= 3:
-                sw = 0.0
-                sx = 0.0
-                sy = 0.0
-                for j in range(x1, x2):
-                    if h[j] > 0:
-                        sw += 1.0
-                        sx += j + 0.5
-                        sy += h[j]
-                ok = sw >= 3
-                sw = max(sw, 1.0)
-                xm = sx / sw
-                ym = sy / sw
-                sxx = 0.0
-                sxy = 0.0
-                for j in range(x1, x2):
-                    if h[j] > 0:
-                        dx = (j + 0.5) - xm
-                        sxx += dx * dx
-                        sxy += dx * (h[j] - ym)
-                slope = sxy / max(sxx, 1e-12) if sxx > 0 else 0.0
-                slope = min(slope, 0.0)  # the surface does not rise away from the wall
-                first_good = x1
-                for j in range(x2):
-                    if j < x1:
-                        line = max(ym + slope * ((j + 0.5) - xm), 0.0)
-                        bad[j] = ok and (h[j] > line + tol or h[j] < line - deep)
-                        if not bad[j] and first_good == x1:
-                            first_good = j
-                    else:
-                        bad[j] = False
-                # bad columns between good ones (a jet landing off the wall, the
-                # wall side still visible) are interpolated; those between the wall
-                # and the first good column take the line
-                _fill_bad(h, bad, x2, row)
-                for j in range(x1):
-                    if j < first_good:
-                        h[j] = np.float32(max(ym + slope * ((j + 0.5) - xm), 0.0))
-                    else:
-                        h[j] = row[j]
+            _wall_zone(h, bad, row, x1, nfit, tol, deep)
         if hs > 1:
-            a = hs // 2  # OpenCV's anchor: window [j - a, j - a + hs), ends replicated
-            for j in range(nx):
-                s = 0.0
-                for q in range(j - a, j - a + hs):
-                    s += h[min(max(q, 0), nx - 1)]
-                tmp[j] = s / hs
-            h[:] = tmp
+            _box_smooth(h, hs, tmp)

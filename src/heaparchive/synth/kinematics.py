@@ -317,72 +317,73 @@ class HeapKinematics:
         frozen = t_in > self.t_stop
         te = np.minimum(t_in, self.t_stop)
         n = te.shape
-        phase = np.full(n, PHASE_EMPTY, dtype=np.int8)
-        X = np.zeros(n); tan_a = np.zeros(n); tan_b = np.zeros(n); u = np.zeros(n)
-        step = np.zeros(n)
-        la = np.zeros(n); lp = np.zeros(n); ls = np.ones(n)
-        ftop = np.zeros(n); fend = np.zeros(n); ftap = np.zeros(n)
-
+        st = HeapState(t=t_in, phase=np.full(n, PHASE_EMPTY, dtype=np.int8), X=np.zeros(n), tan_a=np.zeros(n),
+                       tan_b=np.zeros(n), u=np.zeros(n), step=np.zeros(n), lobe_amp=np.zeros(n),
+                       lobe_pos=np.zeros(n), lobe_sigma=np.ones(n), flow_top=np.zeros(n),
+                       flow_end=np.zeros(n), flow_taper=np.zeros(n), frozen=frozen)
         t_cont_end = self.t_c if self.t_c is not None else self.t_open
         cont = (te > 0) & (te <= t_cont_end)
         if np.any(cont):
-            A = self.F * te[cont]
-            Xc = self._cont_X(A)
-            th = self._cont_theta(Xc)
-            phase[cont] = PHASE_CONTINUOUS
-            X[cont] = Xc
-            tan_a[cont] = tan_b[cont] = np.tan(np.radians(th))
-            # flowing layer: a wedge, thick at the top, vanishing at the toe,
-            # thinning towards delta_stop = 0.15 cm as X -> X_c
-            dbar = np.clip(0.15 * np.sqrt(self.X_c_law / np.maximum(Xc, 1e-6)), 0.15, 0.4)
-            ftop[cont] = np.minimum(2.0 * dbar, 0.35 * Xc * tan_a[cont])
-            fend[cont] = Xc
-            ftap[cont] = 1.0
-
-        sc = self._sched
-        if self.t_c is not None and sc["tp0"].size:
+            self._set_continuous(st, te[cont], cont)
+        if self.t_c is not None and self._sched["tp0"].size:
             inter = te > t_cont_end
             if np.any(inter):
-                ti = te[inter]
-                k = np.clip(np.searchsorted(sc["tp0"], ti, side="right") - 1, 0, sc["tp0"].size - 1)
-                in_plateau = ti <= sc["tp1"][k]
-                # plateau: the front climbs from the toe (u = X) to the apex (u = 0)
-                Xk = sc["Xp"][k]
-                tlo = np.tan(np.radians(sc["tlo"][k]))
-                thi = np.tan(np.radians(sc["thi"][k]))
-                dur = np.maximum(sc["tp1"][k] - sc["tp0"][k], 1e-12)
-                phi = np.clip((ti - sc["tp0"][k]) / dur, 0.0, 1.0)
-                u_p, s_p = _front_position(phi, Xk, thi - tlo)
-                # avalanche
-                Xa, tha, s = self._avalanche_X(ti, sc["tp1"][k], sc["ta1"][k] - sc["tp1"][k],
-                                               sc["thi"][k], sc["tlo_next"][k])
-                tan_av = np.tan(np.radians(tha))
-                env = np.sin(np.pi * s)
-                idx = np.flatnonzero(inter)
-                phase[idx] = np.where(in_plateau, PHASE_PLATEAU, PHASE_AVALANCHE)
-                X[idx] = np.where(in_plateau, Xk, Xa)
-                tan_a[idx] = np.where(in_plateau, tlo, tan_av)
-                tan_b[idx] = np.where(in_plateau, thi, tan_av)
-                u[idx] = np.where(in_plateau, u_p, 0.0)
-                step[idx] = np.where(in_plateau, s_p, 0.0)
-                sig = 0.6 + 0.03 * Xa
-                la[idx] = np.where(in_plateau, 0.0, (0.04 + 0.006 * Xa) * env)
-                lp[idx] = np.where(in_plateau, 0.0, s * Xa)
-                ls[idx] = np.where(in_plateau, 1.0, sig)
-                # flowing layer: thin sheet down to the front (plateau), thick
-                # sheet down to the avalanche head (avalanche)
-                ftop[idx] = np.where(in_plateau, 0.08, 0.25)
-                fend[idx] = np.where(in_plateau, u_p, np.minimum(s * Xa + sig, Xa))
-                ftap[idx] = 0.0
+                self._set_intermittent(st, te[inter], np.flatnonzero(inter))
         # stopped: frozen profile; past the open end the excess flows over it and out
         if np.any(frozen):
-            ftop[frozen] = 0.1 if self.stop_reason == "open_end" else 0.0
-            fend[frozen] = X[frozen]
-            ftap[frozen] = 0.0
-            la[frozen] = 0.0
-        return HeapState(t=t_in, phase=phase, X=X, tan_a=tan_a, tan_b=tan_b, u=u, step=step,
-                         lobe_amp=la, lobe_pos=lp, lobe_sigma=ls, flow_top=ftop,
-                         flow_end=fend, flow_taper=ftap, frozen=frozen)
+            st.flow_top[frozen] = 0.1 if self.stop_reason == "open_end" else 0.0
+            st.flow_end[frozen] = st.X[frozen]
+            st.flow_taper[frozen] = 0.0
+            st.lobe_amp[frozen] = 0.0
+        return st
+
+    def _set_continuous(self, st: HeapState, tc: np.ndarray, cont: np.ndarray) -> None:
+        """Fill `st` (in place) where `cont`, times `tc` in the continuous regime."""
+        A = self.F * tc
+        Xc = self._cont_X(A)
+        th = self._cont_theta(Xc)
+        st.phase[cont] = PHASE_CONTINUOUS
+        st.X[cont] = Xc
+        st.tan_a[cont] = st.tan_b[cont] = np.tan(np.radians(th))
+        # flowing layer: a wedge, thick at the top, vanishing at the toe,
+        # thinning towards delta_stop = 0.15 cm as X -> X_c
+        dbar = np.clip(0.15 * np.sqrt(self.X_c_law / np.maximum(Xc, 1e-6)), 0.15, 0.4)
+        st.flow_top[cont] = np.minimum(2.0 * dbar, 0.35 * Xc * st.tan_a[cont])
+        st.flow_end[cont] = Xc
+        st.flow_taper[cont] = 1.0
+
+    def _set_intermittent(self, st: HeapState, ti: np.ndarray, idx: np.ndarray) -> None:
+        """Fill `st` (in place) at indices `idx`, times `ti` after t_c (plateaus and avalanches)."""
+        sc = self._sched
+        k = np.clip(np.searchsorted(sc["tp0"], ti, side="right") - 1, 0, sc["tp0"].size - 1)
+        in_plateau = ti <= sc["tp1"][k]
+        # plateau: the front climbs from the toe (u = X) to the apex (u = 0)
+        Xk = sc["Xp"][k]
+        tlo = np.tan(np.radians(sc["tlo"][k]))
+        thi = np.tan(np.radians(sc["thi"][k]))
+        dur = np.maximum(sc["tp1"][k] - sc["tp0"][k], 1e-12)
+        phi = np.clip((ti - sc["tp0"][k]) / dur, 0.0, 1.0)
+        u_p, s_p = _front_position(phi, Xk, thi - tlo)
+        # avalanche
+        Xa, tha, s = self._avalanche_X(ti, sc["tp1"][k], sc["ta1"][k] - sc["tp1"][k],
+                                       sc["thi"][k], sc["tlo_next"][k])
+        tan_av = np.tan(np.radians(tha))
+        env = np.sin(np.pi * s)
+        st.phase[idx] = np.where(in_plateau, PHASE_PLATEAU, PHASE_AVALANCHE)
+        st.X[idx] = np.where(in_plateau, Xk, Xa)
+        st.tan_a[idx] = np.where(in_plateau, tlo, tan_av)
+        st.tan_b[idx] = np.where(in_plateau, thi, tan_av)
+        st.u[idx] = np.where(in_plateau, u_p, 0.0)
+        st.step[idx] = np.where(in_plateau, s_p, 0.0)
+        sig = 0.6 + 0.03 * Xa
+        st.lobe_amp[idx] = np.where(in_plateau, 0.0, (0.04 + 0.006 * Xa) * env)
+        st.lobe_pos[idx] = np.where(in_plateau, 0.0, s * Xa)
+        st.lobe_sigma[idx] = np.where(in_plateau, 1.0, sig)
+        # flowing layer: thin sheet down to the front (plateau), thick
+        # sheet down to the avalanche head (avalanche)
+        st.flow_top[idx] = np.where(in_plateau, 0.08, 0.25)
+        st.flow_end[idx] = np.where(in_plateau, u_p, np.minimum(s * Xa + sig, Xa))
+        st.flow_taper[idx] = 0.0
 
     @staticmethod
     def shape(st: HeapState, x: np.ndarray) -> np.ndarray:

@@ -125,22 +125,39 @@ class Renderer:
         self.lay = layout
         self.rng = rng_dynamic
         H, W = p.height_px, p.width_px
-        lv = dict(_LEVELS[p.polarity])
-        self.lv = lv
-        ppc = layout.px_per_cm
-        fr, wc, ce = layout.floor_row_px, layout.wall_col_left, layout.cell_end_col
+        self.lv = dict(_LEVELS[p.polarity])
         rs = rng_static
+        # the static layers draw from rng_static in this order
+        illum = self._illumination(rs)
+        bg = self._backdrop(rs)
+        self._sand_layers(rs, bg, illum)
+        self._container_and_jet(rs)
+        # noise banks: unit normal, sampled at random offsets each frame
+        self.bank = rs.standard_normal((H + 2 * _PAD, W + 2 * _PAD)).astype(np.float32)
+        self.x_cols = layout.column_x_cm()
+        inside = (self.x_cols >= 0) & (self.x_cols <= layout.length_cm)
+        self.inside = inside
+        self.rows1 = (np.arange(H, dtype=np.float32) + 1.0)[:, None]
 
-        # uneven illumination: a tilted plane plus a vignette, random direction
+    def _illumination(self, rs: np.random.Generator) -> np.ndarray:
+        """Uneven illumination: a tilted plane plus a vignette, random direction."""
+        p = self.p
+        H, W = p.height_px, p.width_px
         yy = (np.arange(H, dtype=np.float64)[:, None] / (H - 1)) * 2 - 1
         xx = (np.arange(W, dtype=np.float64)[None, :] / (W - 1)) * 2 - 1
         ang = rs.uniform(0, 2 * np.pi)
         lg = p.light_gradient
         illum = 1.0 + lg * 0.5 * (np.cos(ang) * xx + np.sin(ang) * yy) \
             - lg * 0.35 * (xx * xx + yy * yy - 0.66) + 0.03 * lg * _smooth_noise(rs, (H, W), 24)
-        illum = np.clip(illum, 0.3, 1.7)
+        return np.clip(illum, 0.3, 1.7)
 
-        # back plate (slight mottling), beyond-the-open-end, bench below the floor
+    def _backdrop(self, rs: np.random.Generator) -> np.ndarray:
+        """Back plate (slight mottling), beyond-the-open-end, bench below the
+        floor, the floor and the closed wall (unlit grey levels)."""
+        p, lv, layout = self.p, self.lv, self.lay
+        H, W = p.height_px, p.width_px
+        ppc = layout.px_per_cm
+        fr, wc, ce = layout.floor_row_px, layout.wall_col_left, layout.cell_end_col
         bg = lv["bg"] * (1.0 + 0.015 * _smooth_noise(rs, (H, W), 16)
                          + 0.01 * rs.standard_normal((H, W)))
         bg[:, ce:] = lv["beyond"] * (1.0 + 0.01 * rs.standard_normal((H, W - ce))) if ce < W else bg[:, ce:]
@@ -154,8 +171,13 @@ class Renderer:
         bg[:f1, wc - wall_px:wc] = lv["wall"]
         bg[:f1, wc - wall_px] = lv["wall_edge"]
         bg[:f1, wc - 1] = lv["wall_edge"]
+        return bg
 
-        # sand: mean level with grain-scale texture and some mottling (static)
+    def _sand_layers(self, rs: np.random.Generator, bg: np.ndarray, illum: np.ndarray) -> None:
+        """Sand: mean level with grain-scale texture and some mottling (static),
+        and the lit background."""
+        p, lv = self.p, self.lv
+        H, W = p.height_px, p.width_px
         tex = 0.8 * rs.standard_normal((H, W)) + 0.6 * _smooth_noise(rs, (H, W), 3)
         tex /= tex.std()
         self.tex = (p.texture * tex).astype(np.float32)
@@ -165,7 +187,11 @@ class Renderer:
         self.sand_amp = (lv["sand"] * illum * p.texture).astype(np.float32)
         self.illum = illum.astype(np.float32)
 
-        # container block (front face with a few horizontal features)
+    def _container_and_jet(self, rs: np.random.Generator) -> None:
+        """The container block (front face with a few horizontal features) and the jet's columns."""
+        lv, layout = self.lv, self.lay
+        ppc, wc = layout.px_per_cm, layout.wall_col_left
+        W = self.p.width_px
         cw0 = max(0, wc + int(round(CONTAINER_X0_CM * ppc)))
         cw1 = min(W, wc + int(round(CONTAINER_X1_CM * ppc)))
         ch = max(2, int(round(CONTAINER_H_CM * ppc)))
@@ -180,13 +206,6 @@ class Renderer:
         jc = wc + int(round(JET_X_CM * ppc))
         self.jet_cols = (jc - jw // 2, jc - jw // 2 + jw)
         self.jet_col_center = jc
-
-        # noise banks: unit normal, sampled at random offsets each frame
-        self.bank = rs.standard_normal((H + 2 * _PAD, W + 2 * _PAD)).astype(np.float32)
-        self.x_cols = layout.column_x_cm()
-        inside = (self.x_cols >= 0) & (self.x_cols <= layout.length_cm)
-        self.inside = inside
-        self.rows1 = (np.arange(H, dtype=np.float32) + 1.0)[:, None]
 
     # ------------------------------------------------------------------ frame
     def _slice(self, slot: int) -> np.ndarray:
