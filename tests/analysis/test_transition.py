@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from heaparchive import synth
 from heaparchive.analysis.transition import TransitionParams, TransitionResult, analyze_transition
 from heaparchive.errors import AnalysisError, InputError
 
@@ -98,8 +99,6 @@ def test_open_end_before_any_transition():
     assert r.X_c_min_cm == pytest.approx(L, abs=0.4)
     assert r.F_in_cm2_s == pytest.approx(F, rel=0.01)
 
-
-synth = pytest.importorskip("heaparchive.synth")
 
 TRUTH_CASES = {
     "default": {},

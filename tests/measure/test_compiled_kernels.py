@@ -1,5 +1,5 @@
-"""The compiled kernels against independent references (numpy, OpenCV, scipy,
-and the numpy formulation they replaced), on random inputs and odd strides."""
+"""The compiled kernels against independent truth: numpy, OpenCV and scipy on
+random inputs and odd strides, and profiles whose clean-up is known."""
 
 from __future__ import annotations
 
@@ -83,72 +83,65 @@ def test_running_min_max_equal_scipy_with_ends_ignored(r):
     np.testing.assert_array_equal(hi, ndimage.maximum_filter1d(x, k, mode="constant", cval=-np.inf))
 
 
-def _clean_reference(h: np.ndarray, ppc: float, p: MeasureParams) -> np.ndarray:
-    """The OpenCV/numpy formulation the compiled clean-up replaced."""
-    H = np.ascontiguousarray(np.atleast_2d(h), dtype=np.float32)
-    n, nx = H.shape
-
-    def fill(H, bad):
-        cols = np.arange(H.shape[1])
-        good = ~bad
-        li = np.maximum.accumulate(np.where(good, cols, -1), axis=1)
-        ri = np.minimum.accumulate(np.where(good, cols, H.shape[1])[:, ::-1], axis=1)[:, ::-1]
-        has_l, has_r = li >= 0, ri < H.shape[1]
-        rows = np.arange(H.shape[0])[:, None]
-        hl, hr = H[rows, np.clip(li, 0, H.shape[1] - 1)], H[rows, np.clip(ri, 0, H.shape[1] - 1)]
-        interp = np.where(has_l & has_r, hl + (hr - hl) * ((cols[None, :] - li) / np.maximum(ri - li, 1)),
-                          np.where(has_l, hl, hr))
-        return np.where(bad, np.where(has_l | has_r, interp, H), H).astype(np.float32)
-
-    kw = int(round(p.jet_filter_cm * ppc))
-    kw += kw % 2 == 0
-    tol = max(0.08 * ppc, 1.5)
-    if kw >= 3 and nx > 2 * kw:
-        ker = np.ones((1, kw), np.uint8)
-        O, C = cv2.morphologyEx(H, cv2.MORPH_OPEN, ker), cv2.morphologyEx(H, cv2.MORPH_CLOSE, ker)
-        bad = ((H - O) > tol) | ((C - H) > tol)
-        x1 = kw // 2 + 1
-        bad[:, :x1] = False
-        H = fill(H, bad)
-        x2 = min(nx, x1 + max(3, int(round(p.apex_fit_cm * ppc))))
-        xs = np.arange(x1, x2) + 0.5
-        ys = H[:, x1:x2].astype(np.float64)
-        w = (ys > 0).astype(np.float64)
-        ok = w.sum(axis=1) >= 3
-        sw = np.maximum(w.sum(axis=1), 1)
-        xm, ym = (w * xs).sum(axis=1) / sw, (w * ys).sum(axis=1) / sw
-        sxx = (w * (xs - xm[:, None]) ** 2).sum(axis=1)
-        sxy = (w * (xs - xm[:, None]) * (ys - ym[:, None])).sum(axis=1)
-        slope = np.minimum(np.where(sxx > 0, sxy / np.maximum(sxx, 1e-12), 0.0), 0.0)
-        line = np.maximum(ym[:, None] + slope[:, None] * (np.arange(x1) + 0.5 - xm[:, None]), 0.0)
-        zone = H[:, :x1].astype(np.float64)
-        zbad = ((zone > line + tol) | (zone < line - max(0.3 * ppc, 3.0))) & ok[:, None]
-        filled = fill(H[:, :x2], np.concatenate([zbad, np.zeros((n, x2 - x1), bool)], axis=1))[:, :x1]
-        first_good = np.where(zbad.all(axis=1), x1, np.argmax(~zbad, axis=1))
-        H[:, :x1] = np.where(np.arange(x1)[None, :] < first_good[:, None], line, filled).astype(np.float32)
-    if p.hsmooth_px > 1:
-        H = cv2.blur(H, (p.hsmooth_px, 1), borderType=cv2.BORDER_REPLICATE)
-    return H
+PPC = 12.0  # px per cm: the clean-up filter is 13 columns wide, the wall zone 7 columns
 
 
-def test_clean_heights_equal_the_numpy_formulation():
+def _clean(H, hsmooth_px=1, **kw):
+    return clean_heights_px(H, PPC, MeasureParams(hsmooth_px=hsmooth_px, **kw))
+
+
+def _ramp(n=1, nx=160):
+    """A heap: a straight free surface falling from 100 px at the wall to its toe
+    at column 125, the bare floor (0) beyond."""
+    return np.repeat(np.maximum(0.0, 100.0 - 0.8 * np.arange(nx))[None, :], n, axis=0).astype(np.float32)
+
+
+def test_a_smooth_surface_comes_out_unchanged():
     rng = np.random.default_rng(7)
-    ppc, nx, n = 12.0, 160, 40
-    x = np.arange(nx)
-    base = np.maximum(0.0, 90 - 0.6 * x)[None, :] + rng.normal(0, 0.7, (n, nx))
-    H = np.maximum(base, 0).astype(np.float32)
-    for i in range(n):  # jets, holes, a jet at the wall, a hole at the wall
-        j = rng.integers(0, nx - 8)
-        H[i, j:j + rng.integers(1, 8)] += rng.choice([-25.0, 30.0])
-        if i % 3 == 0:
-            H[i, :3] += 40.0
-        if i % 5 == 0:
-            H[i, :4] = 0.0
-    H = np.maximum(H, 0)
-    for p in (MeasureParams(), MeasureParams(hsmooth_px=1), MeasureParams(hsmooth_px=4)):
-        np.testing.assert_allclose(clean_heights_px(H, ppc, p), _clean_reference(H, ppc, p), atol=2e-4)
-    np.testing.assert_allclose(clean_heights_px(H[0], ppc, MeasureParams()), _clean_reference(H[0], ppc, MeasureParams())[0],
-                               atol=2e-4)
+    H = _ramp(6) + rng.normal(0, 0.1, (6, 160)).astype(np.float32)  # noise well below the 1.5 px threshold
+    np.testing.assert_array_equal(_clean(H), H)
+    np.testing.assert_array_equal(_clean(H[0]), H[0])  # one profile: same shape out
+
+
+def test_narrow_spikes_and_holes_take_the_surface_around_them():
+    H = _ramp(3)
+    H[0, 60:63] += 30.0   # a jet, 3 columns
+    H[1, 100:104] -= 25.0  # a hole, 4 columns
+    H[2, 30:31] += 12.0
+    H[2, 120:125] -= 8.0
+    np.testing.assert_allclose(_clean(H), _ramp(3), atol=1e-4)
+
+
+def test_a_jet_or_a_hole_at_the_wall_takes_the_line_fitted_outside_it():
+    H = _ramp(3)
+    H[0, :3] += 40.0  # a jet landing on the wall
+    H[1, :4] = 0.0    # a hole at the wall
+    H[2, 2:4] += 20.0  # a jet just off the wall, the wall side still visible
+    np.testing.assert_allclose(_clean(H), _ramp(3), atol=1e-3)
+
+
+def test_features_wider_than_the_filter_are_kept():
+    H = np.full((2, 160), 50.0, np.float32)
+    H[0, 60:90] += 20.0  # a step 30 columns wide
+    H[1, 100:120] -= 15.0  # a trough 20 columns wide
+    np.testing.assert_array_equal(_clean(H), H)
+
+
+def test_without_the_filter_spikes_stay():
+    H = _ramp(1)
+    H[0, 60:63] += 30.0
+    np.testing.assert_array_equal(_clean(H, jet_filter_cm=0.1), H)  # under 3 columns wide: no filter
+
+
+@pytest.mark.parametrize("hs", [3, 4, 5])
+def test_the_smoothing_is_a_box_mean_with_the_ends_replicated(hs):
+    H = _ramp(1)
+    out = _clean(H, hsmooth_px=hs)[0]
+    a = hs // 2  # window [j - a, j - a + hs): on a straight line the mean is the line at its centre
+    j = np.arange(a, 125 - hs + a + 1)
+    np.testing.assert_allclose(out[j], 100.0 - 0.8 * (j - a + (hs - 1) / 2), atol=1e-4)
+    assert np.all(out[130:] == 0.0)
+    np.testing.assert_allclose(out, cv2.blur(H, (hs, 1), borderType=cv2.BORDER_REPLICATE)[0], atol=1e-4)
 
 
 def test_theta_equals_the_definition_per_frame_nan_included():

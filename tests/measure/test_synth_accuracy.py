@@ -5,9 +5,9 @@ import json
 
 import numpy as np
 import pytest
+from synth_run import measure_run
 
-synth = pytest.importorskip("heaparchive.synth")
-from synth_run import measure_run  # noqa: E402
+from heaparchive import synth
 
 SMALL = dict(width_px=320, height_px=240, fps=15)
 SCENES = {

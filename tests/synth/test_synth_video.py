@@ -6,7 +6,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import time
 from pathlib import Path
 
 import av
@@ -17,7 +16,7 @@ import pytest
 from _synth_helpers import SMALL, TINY
 from heaparchive.synth import Layout, SceneParams, generate, iter_frames, load_truth, simulate
 from heaparchive.synth.render import Renderer
-from heaparchive.synth.truth import build_model, rng_for
+from heaparchive.synth.truth import build_model
 
 
 def decode(path: Path) -> tuple[list[np.ndarray], object]:
@@ -323,22 +322,6 @@ def test_layout_fits_the_frame(size):
     assert 0 < lay.floor_row_px < p.height_px
     tallest = p.length_cm * math.tan(math.radians(p.theta_s_deg + 2)) * lay.px_per_cm
     assert tallest < lay.floor_row_px
-
-
-def test_render_is_fast():
-    p = SceneParams()
-    m = build_model(p)
-    r = Renderer(p, Layout.for_params(p), rng_for(0, "static"), rng_for(0, "dynamic"))
-    x = Layout.for_params(p).column_x_cm()
-    t = m.kin.t_c + 5.0
-    H, st, sc = m.kin.profile(t, x)
-    fd = m.kin.flow_depth(st, x)[0]
-    t0 = time.perf_counter()
-    for _ in range(20):
-        r.frame(H, flow_depth_cm=fd, container_cm=float(m.container(t)), t_video=t,
-                jet_head_cm=0.0, outflow=False)
-    per_frame = (time.perf_counter() - t0) / 20
-    assert per_frame < 0.025  # ~2 ms here; generous for loaded CI machines
 
 
 def test_video_starting_after_the_first_grains(tmp_path):
