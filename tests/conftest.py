@@ -1,11 +1,6 @@
-import sys
-from pathlib import Path
-
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-
-from helpers import RIG, write_meta, write_video  # noqa: E402
+from helpers import RIG, write_meta, write_video
 
 
 @pytest.fixture

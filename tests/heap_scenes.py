@@ -1,7 +1,7 @@
 """Small synthetic runs for the archive, reprocess and concurrency tests (shared helpers).
 
-Tests outside tests/archive import this module after putting its folder on
-sys.path (see tests/concurrency/conftest.py). Scenes are small (320x240,
+Any test imports it as `heap_scenes` (tests/ is on sys.path: pytest puts the
+folder of tests/conftest.py there). Scenes are small (320x240,
 15 fps, MJPEG: about 450 frames, 2 MB, 0.5 s to make) unless asked otherwise.
 """
 

@@ -1,11 +1,6 @@
-import sys
-from pathlib import Path
-
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "archive"))
-
-from heap_scenes import SceneCache  # noqa: E402
+from heap_scenes import SceneCache
 
 
 @pytest.fixture(scope="session")

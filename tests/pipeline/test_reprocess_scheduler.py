@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "archive"))
 
 from heaparchive._cli.app import app  # noqa: E402
 from heaparchive.archive.repo import Archive  # noqa: E402
