@@ -1,11 +1,12 @@
-"""The smooth fill that replaces an object frozen into the reference."""
+"""The reference repair (`measure.reference_repair`): the smooth fill that replaces an
+object frozen into the reference, and the repair of a reference on known scenes."""
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
 
-from heaparchive.measure.reference_repair import _fill_from_surroundings
+from heaparchive.measure.reference_repair import _fill_from_surroundings, repaired_reference
 
 
 def _plate():
@@ -43,3 +44,37 @@ def test_nothing_to_fill_or_nothing_known():
     assert np.array_equal(_fill_from_surroundings(img, np.zeros_like(hole)), img)
     all_hole = np.ones_like(hole)
     assert np.array_equal(_fill_from_surroundings(img, all_hole), img)
+
+
+def _heap_change(shape=(160, 200), contrast=60.0):
+    """The change a sand frame shows over an empty reference: a heap at the
+    wall (column 0) of `contrast` grey levels, nothing elsewhere."""
+    ny, nx = shape
+    rows = np.arange(ny)[:, None]
+    height = np.clip(90.0 - 0.6 * np.arange(nx), 0, None)[None, :]
+    return np.where(rows >= ny - height, contrast, 0.0).astype(np.float32)
+
+
+def _repair(ref, change, contrast=60.0):
+    band = (slice(150, 158), slice(3, 40))
+    return repaired_reference(ref, change, 1, contrast, band, px_per_cm=16.0, noise=1.0, n_ref=9)
+
+
+def test_a_clean_reference_is_left_as_it_is():
+    img, _ = _plate()
+    out = _repair(img, _heap_change())
+    assert np.array_equal(out.ref, img) and out.n_repaired_px == 0 and out.contrast_map is None
+
+
+def test_an_object_frozen_under_the_heap_is_filled_from_the_plate_around_it():
+    img, _ = _plate()
+    ref = img.copy()
+    ref[120:150, 10:40] = img[120:150, 10:40] + 60.0  # bright object, gone by the sand frame
+    change = _heap_change()
+    change[120:150, 10:40] -= 60.0  # the sand there is no brighter than the object was
+    out = _repair(ref, change)
+    assert out.n_repaired_px >= 30 * 30
+    assert np.abs(out.ref[122:148, 12:38] - img[122:148, 12:38]).max() < 8.0
+    far = np.zeros(img.shape, bool)
+    far[:, 100:] = True
+    assert np.array_equal(out.ref[far], ref[far])
