@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from heaparchive import synth
 from heaparchive.analysis.transition import TransitionParams, TransitionResult, analyze_transition
 from heaparchive.errors import AnalysisError, InputError
 
@@ -99,8 +100,6 @@ def test_open_end_before_any_transition():
     assert r.F_in_cm2_s == pytest.approx(F, rel=0.01)
 
 
-synth = pytest.importorskip("heaparchive.synth")
-
 TRUTH_CASES = {
     "default": {},
     "variable-0.75": dict(mode="variable", F_cm2_s=0.75, h0_cm=23.5),
@@ -122,7 +121,7 @@ def test_on_synthetic_truth_series(name, noise):
     X = s["X"] + rng.normal(0, noise, n)
     A = s["area"] + rng.normal(0, 5 * noise, n)
     th = s["theta"] + rng.normal(0, 10 * noise, n)
-    r = analyze_transition(s["t_video_s"], A, X, th, s["apex"], length_cm=28.0)
+    r = analyze_transition(s["t_video_s"], A, X, th, length_cm=28.0)
     assert r.regime == summ["regime"]
     assert r.F_in_cm2_s == pytest.approx(summ["F_in_cm2_s"], rel=0.01)
     assert r.t0_video_s == pytest.approx(summ["t0_video_s"], abs=0.05)
