@@ -1,9 +1,9 @@
 """Accuracy of the whole pipeline (synth -> ingest -> process) against synthetic truth.
 
 The matrix covers both modes, several (F_in, h) pairs, both lighting
-polarities, three codecs and two resolutions. Targets (issue #2):
+polarities, three codecs and two resolutions. Targets (`heaparchive.accuracy.TARGETS`):
 X_c within 3 %, t_c within 0.5 s, theta_s within 0.75 deg, F_in within 2 %,
-h_cm within 0.2 cm.
+h_cm within 0.2 cm; the quick pipeline's (`QUICK_TARGETS`): X_c within 5 %, t_c within 1 s.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import json
 
 import pytest
 
+from heaparchive.accuracy import QUICK_TARGETS, TARGETS, abs_errors
 from heaparchive.ingest import ingest
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
@@ -35,8 +36,6 @@ SLOW = [
                                             width_px=1024, height_px=768, seed=23)),
 ]
 
-TOL = {"X_c_rel": 0.03, "t_c_s": 0.5, "theta_s_deg": 0.75, "F_in_rel": 0.02, "h_cm": 0.2}
-
 
 def run_scene(tmp_path_factory, name: str, params: dict) -> tuple[dict, dict]:
     d = tmp_path_factory.mktemp(name)
@@ -47,22 +46,18 @@ def run_scene(tmp_path_factory, name: str, params: dict) -> tuple[dict, dict]:
     return rep.summary, truth
 
 
-def errors(found: dict, truth: dict) -> dict:
-    e = {"regime": (found["regime"], truth["regime"])}
-    if truth["regime"] == "intermittent" and found["X_c_cm"] is not None:
-        e["X_c_rel"] = abs(found["X_c_cm"] / truth["X_c_cm"] - 1)
-        e["t_c_s"] = abs(found["t_c_s"] - truth["t_c_s"])
-        e["theta_s_deg"] = abs(found["theta_s_deg"] - truth["theta_s_deg"])
-    e["F_in_rel"] = abs(found["F_in_cm2_s"] / truth["F_in_cm2_s"] - 1)
-    if truth["mode"] == "fixed":
-        e["h_cm"] = abs(found["h_cm"] - truth["h_cm"])
-    return e
+def applicable(truth: dict) -> list[str]:
+    """The errors a right result has for this truth: F_in, h of a fixed-h run, X_c, t_c and theta_s of a transition."""
+    keys = ["F_in_rel"] + (["h_cm"] if truth["mode"] == "fixed" else [])
+    return keys + (["X_c_rel", "t_c_s", "theta_s_deg"] if truth["regime"] == "intermittent" else [])
 
 
 def check(found: dict, truth: dict) -> None:
-    e = errors(found, truth)
+    e = {"regime": (found["regime"], truth["regime"]), **abs_errors(found, truth)}
     assert found["regime"] == truth["regime"], e
-    bad = {k: v for k, v in e.items() if k in TOL and v > TOL[k]}
+    missing = [k for k in applicable(truth) if e[k] is None]
+    assert not missing, f"not measured: {missing}; all errors: {e}"
+    bad = {k: v for k, v in e.items() if k in TARGETS and v is not None and v > TARGETS[k]}
     assert not bad, f"outside tolerance: {bad}; all errors: {e}"
 
 
@@ -87,7 +82,7 @@ QUICK = [
 
 @pytest.mark.parametrize("name,params", QUICK, ids=[n for n, _ in QUICK])
 def test_quick_pipeline_accuracy(tmp_path_factory, name, params):
-    """The quick pipeline trades a known, small error: X_c within 5 %, t_c within 1 s (issue #6)."""
+    """The quick pipeline trades a known, small error: X_c within 5 %, t_c within 1 s."""
     d = tmp_path_factory.mktemp(name)
     res = generate(d / "scene", stem="run", **params)
     truth = json.loads(res.truth.read_text())["summary"]
@@ -95,8 +90,8 @@ def test_quick_pipeline_accuracy(tmp_path_factory, name, params):
     [rep] = process(d / "arch", [ing.run_id], load_spec("quick"), keep_going=False)
     found = rep.summary
     assert found["regime"] == truth["regime"]
-    assert abs(found["X_c_cm"] / truth["X_c_cm"] - 1) < 0.05
-    assert abs(found["t_c_s"] - truth["t_c_s"]) < 1.0
+    e = abs_errors(found, truth)
+    assert e["X_c_rel"] < QUICK_TARGETS["X_c_rel"] and e["t_c_s"] < QUICK_TARGETS["t_c_s"], e
     assert rep.frames_decoded > 0
 
 

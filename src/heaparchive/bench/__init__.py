@@ -6,8 +6,8 @@
 
 Modules: `suite` (scenes, settings, the scene cache), `worker` (one
 measurement in a fresh process: `python -m heaparchive.bench.worker JOB`),
-`runner` (the interleaved scene x setting matrix, errors against truth),
-`report` (tables, the issue's targets, the Pareto plot).
+`runner` (the interleaved scene x setting matrix, errors against truth from `heaparchive.accuracy`),
+`report` (tables, the targets, the Pareto plot).
 """
 
 from __future__ import annotations

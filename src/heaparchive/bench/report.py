@@ -1,4 +1,4 @@
-"""What the benchmark shows: the table, the issue's targets, the Pareto plot.
+"""What the benchmark shows: the table, the targets, the Pareto plot.
 
 Pure functions of the bench document (`run_bench`'s JSON), so a stored
 bench.json can be re-reported: ``format_text(json.load(f))``.
@@ -11,16 +11,18 @@ import statistics
 from pathlib import Path
 from typing import Any
 
+from ..accuracy import QUICK_TARGETS
+
 __all__ = ["clean", "targets", "format_text", "results_table", "settings_table", "scaling_table",
            "targets_table", "plot", "pareto_front", "TARGETS"]
 
-#: The targets of issue 6.
+#: The bench's targets: run time and memory, and the quick pipeline's accuracy (`accuracy.QUICK_TARGETS`).
 TARGETS = {
     "standard_ratio_max": 1.2,      # standard, 1 worker: wall <= 1.2 x decode-only
     "standard_2w_ratio_max": 0.7,   # standard, 2 workers: wall <= 0.7 x (1-worker) decode-only
     "quick_speedup_min": 4.0,       # quick at least 4x faster than standard
-    "quick_X_c_rel_max": 0.05,      # ... with X_c within 5 %
-    "quick_t_c_s_max": 1.0,         # ... and t_c within 1 s
+    "quick_X_c_rel_max": QUICK_TARGETS["X_c_rel"],  # ... with X_c within 5 %
+    "quick_t_c_s_max": QUICK_TARGETS["t_c_s"],      # ... and t_c within 1 s
     "peak_rss_mb_max_1024": 1024.0,  # peak memory <= 1 GB at 1024x768
     "rss_flat_mb": 50.0,            # "flat": 9000-frame peak within max(50 MB, 10 %) of the 1000-frame one
     "rss_flat_rel": 0.10,
@@ -71,7 +73,7 @@ def _floor_detail(rows: list[dict], limit: float) -> str:
 
 
 def targets(doc: dict) -> list[dict]:
-    """Each target of the issue with the measured value and whether it is met
+    """Each target with the measured value and whether it is met
     (None: not measured in this run)."""
     T = TARGETS
     out = []
@@ -95,8 +97,9 @@ def targets(doc: dict) -> list[dict]:
     out.append(_t("quick_speedup", f"quick >= {T['quick_speedup_min']}x faster than standard", v,
                   None if v is None else v >= T["quick_speedup_min"],
                   ", ".join(f"{s}: {x:.2f}x" for s, x in sp.items())))
-    for key, lim, label, unit in (("X_c_rel", T["quick_X_c_rel_max"], "X_c within 5 %", ""),
-                                  ("t_c_s", T["quick_t_c_s_max"], "t_c within 1 s", " s")):
+    quick_limits = (("X_c_rel", T["quick_X_c_rel_max"], f"X_c within {100 * T['quick_X_c_rel_max']:g} %", ""),
+                    ("t_c_s", T["quick_t_c_s_max"], f"t_c within {T['quick_t_c_s_max']:g} s", " s"))
+    for key, lim, label, unit in quick_limits:
         vals, missing = {}, []
         for s, q in quick.items():
             if q.get("regime_truth") != "intermittent":

@@ -27,6 +27,7 @@ from .. import __version__
 from ..errors import InputError
 from . import suite as S
 from .._json import finite_or_none
+from ..accuracy import ERROR_KEYS, abs_errors, regime_ok
 
 __all__ = ["run_bench", "errors_against_truth", "measure"]
 
@@ -80,34 +81,14 @@ def _prepare(scene: S.Scene, cache: Path, archive: Path, log: LogFn) -> _Prepare
 # -------------------------------------------------------------------- errors
 
 
-def _rel(found, truth) -> float | None:
-    f, t = finite_or_none(found), finite_or_none(truth)
-    if f is None or t is None or t == 0:
-        return None
-    return abs(f / t - 1.0)
-
-
-def _abs(found, truth) -> float | None:
-    f, t = finite_or_none(found), finite_or_none(truth)
-    return None if f is None or t is None else abs(f - t)
-
-
 def errors_against_truth(found: dict | None, truth: dict) -> tuple[dict, bool | None]:
-    """Absolute errors of a run summary against the truth summary, and whether
-    the regimes agree. An error is None when it does not apply (no transition
-    in the truth, e.g. a continuous run) or the pipeline gave no value."""
-    keys = ("X_c_rel", "t_c_s", "theta_s_deg", "F_in_rel", "h_cm", "X_c_min_rel")
+    """Absolute errors of a run summary against the truth summary
+    (`accuracy.abs_errors`), and whether the regimes agree. An error is None
+    when it does not apply (no transition in the truth, e.g. a continuous run)
+    or the pipeline gave no value; both are None without a summary."""
     if not found:
-        return {k: None for k in keys}, None
-    err = {
-        "X_c_rel": _rel(found.get("X_c_cm"), truth.get("X_c_cm")),
-        "t_c_s": _abs(found.get("t_c_s"), truth.get("t_c_s")),
-        "theta_s_deg": _abs(found.get("theta_s_deg"), truth.get("theta_s_deg")),
-        "F_in_rel": _rel(found.get("F_in_cm2_s"), truth.get("F_in_cm2_s")),
-        "h_cm": _abs(found.get("h_cm"), truth.get("h_cm")) if truth.get("mode") == "fixed" else None,
-        "X_c_min_rel": _rel(found.get("X_c_min_cm"), truth.get("X_c_min_cm")),
-    }
-    return err, found.get("regime") == truth.get("regime")
+        return {k: None for k in ERROR_KEYS}, None
+    return abs_errors(found, truth), regime_ok(found, truth)
 
 
 # ---------------------------------------------------------------- the run
