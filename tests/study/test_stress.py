@@ -3,7 +3,7 @@
 Levels: sensor noise 8 grey levels (a 30 fps 8-bit camera gives ~2-6), frame
 jitter 2 ms (a hardware-clocked camera stays well under 1 ms), light drift
 5 % per minute, 1 % dropped frames (USB cameras drop some, rarely). Targets
-are those of test_accuracy.py (issue #2): X_c within 3 %, t_c within 0.5 s,
+are `heaparchive.accuracy.TARGETS`: X_c within 3 %, t_c within 0.5 s,
 theta_s within 0.75 deg, F_in within 2 %; only the dropped-frames case on a
 constant-frame-rate container is relaxed (see its docstring). Small scenes
 (320x240, 30 fps, MJPEG) keep the file fast; the full-size case is slow.
@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import pytest
 
-from heaparchive.stress import QUICK_BASE, TARGETS, format_table, run_case, scene_errors, stress_table
+from heaparchive.study.runner import run_case, scene_errors
+from heaparchive.study.stress import QUICK_BASE, TARGETS, format_table, stress_table
 
 SMALL = {**QUICK_BASE, "width_px": 320, "height_px": 240, "fps": 30.0, "codec": "mjpeg"}
 FULL = {**SMALL, "width_px": 640, "height_px": 480}

@@ -1,7 +1,7 @@
 """The spot-check runner: rows, errors, failures and the table (run_case stubbed;
-the real scenes are run by `python -m heaparchive.spotcheck`, docs/stress.md)."""
+the real scenes are run by `heaparchive study spotcheck`, docs/stress.md)."""
 
-from heaparchive import spotcheck
+from heaparchive.study import spotcheck
 from heaparchive.synth.scene import SceneParams
 
 

@@ -1,4 +1,4 @@
-"""Camera effects the generator does not model (`heaparchive.camera_effects`): the
+"""Camera effects the generator does not model (`heaparchive.study.camera_effects`): the
 effects themselves, and one back-lit scene with crushed darks end to end (before
 measure step version 6 it gave X_c +29 %, t_c +15 s: the container's old place,
 frozen into the reference, hid the heap above it)."""
@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from heaparchive import camera_effects as ce
+from heaparchive.study import camera_effects as ce
+from heaparchive.study.runner import TARGETS
 
 
 def test_every_effect_keeps_the_frame_shape_and_is_seeded():
@@ -25,16 +26,14 @@ def test_every_effect_keeps_the_frame_shape_and_is_seeded():
     assert not np.allclose(ce.EFFECTS["blur"](img, 0, 1, 30.0, None, {}), img)
 
 
-def test_unknown_effect_is_refused(tmp_path, capsys):
-    assert ce.main([str(tmp_path), "--effects", "blur,fog"]) == 1
-    assert "unknown effect(s) fog" in capsys.readouterr().err
+def test_unknown_effect_is_refused(tmp_path):
     with pytest.raises(ValueError, match="unknown camera effect"):
         ce.camera_effect_checks(tmp_path, effects=["fog"])
+    assert not any(tmp_path.iterdir())  # before any scene is made
 
 
 def test_back_lit_scene_with_crushed_darks(tmp_path):
     [row] = ce.camera_effect_checks(tmp_path, effects=["gamma-2"], bases=["back-lit"])
     assert row["error"] is None and row["regime_ok"]
-    assert abs(row["X_c_rel_err"]) < 0.03 and abs(row["t_c_err_s"]) < 0.5
-    assert abs(row["theta_s_err_deg"]) < 0.75 and abs(row["F_in_rel_err"]) < 0.02
+    assert all(abs(row[k]) < tol for k, tol in TARGETS.items()), row
     assert not any(tmp_path.iterdir())  # the scene's folder is removed

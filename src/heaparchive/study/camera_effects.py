@@ -8,23 +8,22 @@ frame, re-encodes it (MJPEG, or H.264), ingests it with the scene's own
 metadata and rig log (the effects keep the geometry) and compares the result
 with the truth. docs/stress.md quotes the table this prints:
 
-    python -m heaparchive.camera_effects OUTDIR [--spec quick] [--codec h264] [--effects blur,gamma-2]
+    heaparchive study camera-effects OUTDIR [--spec quick] [--codec h264] [--effects blur,gamma-2]
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import shutil
-import sys
 from pathlib import Path
 from typing import Callable
 
-import cv2
 import numpy as np
 
-__all__ = ["EFFECTS", "BASES", "apply_effect", "camera_effect_checks"]
+from ..errors import InputError
+from .runner import LogFn, checked_row, format_spot_table, log_stderr, run_case, write_outputs
+
+__all__ = ["EFFECTS", "BASES", "CODECS", "apply_effect", "camera_effect_checks", "run_camera_effects"]
 
 #: name -> f(frame float32, index, n_frames, fps, rng, state dict) -> frame (float, clipped after)
 Effect = Callable[[np.ndarray, int, int, float, np.random.Generator, dict], np.ndarray]
@@ -37,6 +36,8 @@ def _flicker(img, i, n, fps, rng, st):
 
 def _blur(img, i, n, fps, rng, st):
     """Defocus: a Gaussian blur of 2 px."""
+    import cv2
+
     return cv2.GaussianBlur(img, (0, 0), 2.0)
 
 
@@ -94,6 +95,8 @@ def _rolling_band(img, i, n, fps, rng, st):
 
 def _shake(img, i, n, fps, rng, st):
     """Camera vibration: each frame shifted by a random sub-pixel offset (0.5 px rms each way)."""
+    import cv2
+
     dx, dy = rng.normal(0.0, 0.5, 2)
     m = np.float32([[1, 0, dx], [0, 1, dy]])
     return cv2.warpAffine(img, m, (img.shape[1], img.shape[0]), flags=cv2.INTER_LINEAR,
@@ -155,14 +158,18 @@ def apply_effect(video: Path, out: Path, effect: str, codec: str = "mjpeg", seed
     return out
 
 
-def camera_effect_checks(workdir: str | Path, *, effects: list[str] | None = None, codec: str = "mjpeg",
-                         spec: str = "standard", bases: list[str] | None = None, log=None) -> list[dict]:
-    """One row per (effect, base scene): the signed errors of `stress.scene_errors`
-    and the h error, as `spotcheck.spot_checks` gives them (scenes made and
-    removed under `workdir`)."""
-    from heaparchive.spotcheck import checked_row
-    from heaparchive.stress import run_case
+def _check_effects(effects: list[str]) -> None:
+    unknown = [e for e in effects if e not in EFFECTS]
+    if unknown:
+        raise InputError(f"unknown camera effect(s) {', '.join(map(repr, unknown))} (known: {', '.join(EFFECTS)})")
 
+
+def camera_effect_checks(workdir: str | Path, *, effects: list[str] | None = None, codec: str = "mjpeg",
+                         spec: str = "standard", bases: list[str] | None = None,
+                         log: LogFn | None = None) -> list[dict]:
+    """One row per (effect, base scene): the signed errors of `runner.scene_errors`
+    and the h error, as `spotcheck.spot_checks` gives them (scenes made and
+    removed under `workdir`). Unknown effects are refused before any scene is made."""
     def run(d: Path, effect: str, params: dict) -> tuple[dict, dict]:
         def effected(video: Path, wd: Path) -> Path:
             return apply_effect(video, wd / f"run.{_ext(codec)}", effect, codec, seed=params["seed"])
@@ -170,9 +177,7 @@ def camera_effect_checks(workdir: str | Path, *, effects: list[str] | None = Non
         return run_case({**params, "codec": "ffv1"}, d, spec=spec, transform=effected)
 
     effects = list(effects or EFFECTS)
-    unknown = [e for e in effects if e not in EFFECTS]
-    if unknown:  # before any scene is made
-        raise ValueError(f"unknown camera effect(s) {', '.join(map(repr, unknown))} (known: {', '.join(EFFECTS)})")
+    _check_effects(effects)
     rows = []
     for effect in effects:
         for base in bases or list(BASES):
@@ -184,31 +189,17 @@ def camera_effect_checks(workdir: str | Path, *, effects: list[str] | None = Non
     return rows
 
 
-def main(argv: list[str] | None = None) -> int:
-    from heaparchive.spotcheck import format_spot_table
-
-    ap = argparse.ArgumentParser(prog="python -m heaparchive.camera_effects", description=__doc__.splitlines()[0])
-    ap.add_argument("outdir", help="folder for camera_effects.json and .md (scenes are made and removed there)")
-    ap.add_argument("--spec", default="standard", help="pipeline (default standard)")
-    ap.add_argument("--codec", default="mjpeg", choices=CODECS, help="codec of the re-encoded video")
-    ap.add_argument("--effects", default=None, help=f"comma-separated subset of: {', '.join(EFFECTS)}")
-    a = ap.parse_args(argv)
-    effects = a.effects.split(",") if a.effects else None
-    unknown = [e for e in effects or [] if e not in EFFECTS]
-    if unknown:
-        print(f"camera_effects: unknown effect(s) {', '.join(unknown)} (known: {', '.join(EFFECTS)})", file=sys.stderr)
-        return 1
-    out = Path(a.outdir)
+def run_camera_effects(outdir: str | Path, *, effects: list[str] | None = None, codec: str = "mjpeg",
+                       spec: str = "standard", log: LogFn | None = log_stderr) -> tuple[list[dict], str]:
+    """Every (effect, base scene) check into `outdir` (``camera_effects.json``
+    and ``camera_effects.md``; the scenes are made and removed under
+    ``work/``): the rows and the table. Unknown effects are refused
+    (`InputError`) before anything is written."""
+    if effects:
+        _check_effects(effects)
+    out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    rows = camera_effect_checks(out / "work", effects=effects, codec=a.codec, spec=a.spec,
-                                log=lambda m: print(m, file=sys.stderr, flush=True))
+    rows = camera_effect_checks(out / "work", effects=effects, codec=codec, spec=spec, log=log)
     table = format_spot_table(rows)
-    (out / "camera_effects.json").write_text(json.dumps({"spec": a.spec, "codec": a.codec, "rows": rows}, indent=1)
-                                             + "\n")
-    (out / "camera_effects.md").write_text(table + "\n")
-    print(table)
-    return 0 if not any(r.get("error") for r in rows) else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    write_outputs(out, "camera_effects", {"spec": spec, "codec": codec, "rows": rows}, table, table_ext="md")
+    return rows, table

@@ -1,0 +1,74 @@
+"""The study commands: accuracy against synthetic truth on degraded video (docs/stress.md)."""
+
+from __future__ import annotations
+
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..study.camera_effects import CODECS, EFFECTS
+from .app import app
+from .common import fail, guarded
+
+study = typer.Typer(name="study", no_args_is_help=True, add_completion=False,
+                    help="Validation studies: errors against the truth of synthetic scenes (docs/stress.md).")
+app.add_typer(study)
+
+EffectCodec = Enum("EffectCodec", {c: c for c in CODECS}, type=str)
+
+OutdirArg = Annotated[Path, typer.Argument(help="Folder for the study's JSON and table (scenes are made and "
+                                                 "removed there).")]
+SpecOpt = Annotated[str, typer.Option("--spec", help="Pipeline.")]
+
+
+def _failed_rows(rows: list[dict]) -> None:
+    if any(r.get("error") for r in rows):
+        raise typer.Exit(1)
+
+
+@study.command()
+@guarded
+def stress(
+    outdir: Annotated[Path, typer.Argument(help="Folder for stress.json, stress.txt and the (temporary) scenes.")],
+    quick: Annotated[bool, typer.Option("--quick", help="4 levels per axis, one seed, 320x240 scenes (a few minutes).")] = False,
+    seeds: Annotated[Optional[str], typer.Option("--seeds", help="Comma-separated seeds (default 0,1; --quick: 0).")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", help="Cases run in parallel.")] = 1,
+    keep: Annotated[bool, typer.Option("--keep", help="Keep each case's scene and archive.")] = False,
+) -> None:
+    """Stress study of the transition detection: one stress parameter at a time."""
+    from ..study.stress import run_stress
+
+    try:
+        seed_list = [int(s) for s in seeds.split(",")] if seeds else None
+    except ValueError:
+        fail(f"--seeds: expected comma-separated integers, got {seeds!r}")
+    typer.echo(run_stress(outdir, quick=quick, seeds=seed_list, jobs=jobs, keep=keep))
+
+
+@study.command()
+@guarded
+def spotcheck(outdir: OutdirArg, spec: SpecOpt = "standard") -> None:
+    """Spot checks on other cameras, codecs and scenes: one seeded scene each (exit 1 when one failed)."""
+    from ..study.spotcheck import run_spotcheck
+
+    rows, table = run_spotcheck(outdir, spec=spec)
+    typer.echo(table)
+    _failed_rows(rows)
+
+
+@study.command("camera-effects")
+@guarded
+def camera_effects(
+    outdir: OutdirArg, spec: SpecOpt = "standard",
+    codec: Annotated[EffectCodec, typer.Option("--codec", help="Codec of the re-encoded video.")] = "mjpeg",
+    effects: Annotated[Optional[str], typer.Option("--effects", help=f"Comma-separated subset of: {', '.join(EFFECTS)}.")] = None,
+) -> None:
+    """Camera effects the scene generator does not model, applied to its frames (exit 1 when a scene failed)."""
+    from ..study.camera_effects import run_camera_effects
+
+    rows, table = run_camera_effects(outdir, effects=effects.split(",") if effects else None,
+                                     codec=EffectCodec(codec).value, spec=spec)
+    typer.echo(table)
+    _failed_rows(rows)

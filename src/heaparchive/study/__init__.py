@@ -1,0 +1,16 @@
+"""Validation studies: accuracy against the truth of synthetic scenes on degraded video.
+
+Modules: `runner` (one scene synthesised, ingested, processed and compared
+with its truth; the study tables' error keys and targets from
+`heaparchive.accuracy`), `stress` (one stress parameter at a time),
+`spotcheck` (single scenes unlike the synth defaults), `camera_effects`
+(camera effects applied to lossless scenes). On the command line:
+``heaparchive study stress|spotcheck|camera-effects OUTDIR``; the results are
+in docs/stress.md.
+"""
+
+from __future__ import annotations
+
+from .runner import ERROR_KEYS, TARGETS, run_case, scene_errors
+
+__all__ = ["ERROR_KEYS", "TARGETS", "run_case", "scene_errors"]
