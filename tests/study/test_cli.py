@@ -50,3 +50,25 @@ def test_spotcheck_command_writes_the_table_and_exits_1_on_a_failed_scene(monkey
     doc = json.loads((tmp_path / "spotcheck.json").read_text())
     assert doc["spec"] == "quick" and [r["seed"] for r in doc["rows"]] == [31, 32]
     assert (tmp_path / "spotcheck.md").read_text().splitlines()[2].startswith("| 60 fps")
+
+
+def test_stress_command_writes_the_document(monkeypatch, tmp_path):
+    from heaparchive.study import stress
+
+    truth = {"regime": "intermittent", "X_c_cm": 10.0, "t_c_s": 20.0, "theta_s_deg": 33.0, "F_in_cm2_s": 2.0}
+    calls = []
+
+    def fake_run_case(params, workdir, pts=False):
+        calls.append((params, pts))
+        return {**truth, "X_c_cm": 10.0 * (1 + params["noise"] / 1000)}, truth
+
+    monkeypatch.setattr(stress, "run_case", fake_run_case)
+    res = runner.invoke(app, ["study", "stress", str(tmp_path), "--quick", "--seeds", "3"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads((tmp_path / "stress.json").read_text())
+    assert list(doc) == ["base", "levels", "seeds", "targets", "cpus", "wall_s", "rows", "aggregate", "table"]
+    assert doc["seeds"] == [3] and doc["base"] == stress.QUICK_BASE and doc["targets"] == stress.TARGETS
+    assert len(doc["rows"]) == sum(len(v) for v in stress.QUICK_LEVELS.values())
+    assert len(calls) < len(doc["rows"])  # the base scene (level 0 of each axis) runs once
+    assert doc["table"] in res.output and (tmp_path / "stress.txt").read_text() == doc["table"] + "\n"
+    assert not (tmp_path / "work").exists()
