@@ -1,0 +1,332 @@
+"""Per-run standard errors of the summary numbers, taken from the run's own data
+(pure numpy). The method for each, and why, is in docs/definitions.md
+("Uncertainties").
+
+`StderrInputs` holds what the estimates need: the per-frame series on the run
+clock (t = 0 at the first grains) up to the analysis end, the summary values
+and the detector's diagnostics, the pixel size and the frame interval.
+`run_stderrs` returns the contract's ``<key>_stderr`` values:
+
+* ``t_c_s_stderr``: sqrt((dt/sqrt(12))^2 + d_fit^2 + d_res^2). ``dt/sqrt(12)``
+  is the frame spacing (a break known only to within one frame interval);
+  ``d_res`` the time the toe needs to grow by its own resolution,
+  sqrt(sigma_X^2 + (1 px)^2/12) / (X_c / (2 t_c)): a stop is not seen sooner;
+  ``d_fit`` the break point's uncertainty from the profile of the piecewise fit
+  of X^2 (a parabola up to t_b, then a constant): the half-width of the set of
+  t_b whose SSE is within s^2 c of the minimum (s^2 = SSE_min / (n - 3), one
+  fitted parameter: a rise of s^2 is one standard error; c = (1 + rho) /
+  (1 - rho) corrects for the lag-1 autocorrelation rho of the residuals).
+* ``X_c_cm_stderr``: sqrt(sigma_X^2 + (1 / (px_per_cm sqrt(12)))^2 +
+  (dX/dt * t_c_stderr)^2): the measurement noise of X (second differences),
+  the pixel quantisation, and the toe's growth rate just before t_c
+  (X_c / (2 t_c), mass conservation) times the break's uncertainty.
+* ``F_in_cm2_s_stderr``: the robust line of area(t) over the continuous-regime
+  fit window, its slope's least-squares stderr times sqrt((1 + rho) /
+  (1 - rho)), rho the lag-1 autocorrelation of its residuals (rho < 0 counts
+  as 0): correlated residuals carry fewer independent samples.
+* ``theta_s_deg_stderr``: sqrt((sd / sqrt(max(1, n_cycles)))^2 + floor^2): sd
+  of the linearly detrended theta over the intermittent regime (the sawtooth
+  plus noise), over the number of independent sawtooth cycles (avalanches);
+  floor = atan(1 px / (X px_per_cm)), one pixel over the heap length.
+* ``h_cm_stderr``: sqrt(sd(h)^2 / n_eff + (1 / (px_per_cm sqrt(12)))^2) over
+  the continuous regime; n_eff the number of motor steps there (each step
+  cycle is one independent sample of the laser loop's sawtooth) or, without a
+  container record, n (1 - rho) / (1 + rho) from the series' lag-1
+  autocorrelation; the second term is the apex's pixel quantisation.
+
+A value that is None gets a None stderr.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from heaparchive._json import finite_or_none
+from heaparchive.analysis.series_fit import LineFit, robust_line
+
+__all__ = ["StderrInputs", "run_stderrs", "ac_factor", "lag1_rho", "robust_slope", "window"]
+
+SQRT12 = math.sqrt(12.0)
+# The detector's refinement window before the stall (TransitionParams defaults
+# refine_back_s, refine_back_frac): the profile uses the same data.
+REFINE_BACK_S = 1.5
+REFINE_BACK_FRAC = 0.3
+FIT_SKIP_S = 0.3  # the first frames after t0 (jet and heap not yet a triangle)
+
+
+def _nan(v) -> float:
+    f = finite_or_none(v)
+    return float("nan") if f is None else f
+
+
+def _arr(v) -> np.ndarray:
+    return np.asarray(v, dtype=float).ravel()
+
+
+@dataclass(frozen=True, eq=False)
+class StderrInputs:
+    """What the per-run stderrs and the self-checks need (NaN: unknown).
+
+    Series (same length, time order, frames with t <= t_end_s): ``t`` on the
+    run clock (s since t0; frames before t0 kept, t < 0), ``area`` (cm^2),
+    ``X`` (cm), ``theta`` (deg), ``apex`` (cm), ``h`` (cm; NaN where unknown).
+    Summary: ``X_c_cm``, ``t_c_s`` (NaN unless intermittent), ``theta_s_deg``,
+    ``F_in_cm2_s``, ``h_cm`` (NaN unless a fixed run), ``regime``,
+    ``n_avalanches``. Diagnostics of the detector: ``F_fit_t_s`` (the area fit
+    window on the run clock), ``X_sigma_cm`` (noise of X), ``plateau_s``,
+    ``t_end_s`` (the analysis end: last frame before the open end, run clock),
+    ``t0_video_s``. Resolution: ``px_per_cm``, ``frame_interval_s`` (the
+    nominal spacing of the analysed frames: stride / fps). ``n_motor_steps``:
+    motor steps of the container over the continuous regime (None: unknown).
+    """
+
+    t: np.ndarray
+    area: np.ndarray
+    X: np.ndarray
+    theta: np.ndarray
+    apex: np.ndarray
+    h: np.ndarray
+    X_c_cm: float
+    t_c_s: float
+    theta_s_deg: float
+    F_in_cm2_s: float
+    h_cm: float
+    regime: str
+    n_avalanches: int
+    F_fit_t_s: tuple[float, float]
+    X_sigma_cm: float
+    plateau_s: float
+    t_end_s: float
+    t0_video_s: float
+    px_per_cm: float
+    frame_interval_s: float
+    n_motor_steps: int | None = None
+
+    @classmethod
+    def from_series(cls, t_video_s, area, X, theta, apex, h, tr: dict, *, px_per_cm: float, fps: float,
+                    h_cm: float | None = None, container_cm=None, stride: int = 1) -> "StderrInputs":
+        """Build from the per-frame series on the video clock (all analysed
+        frames), `tr` = ``TransitionResult.to_dict()``, the camera's px_per_cm,
+        the video's fps and the decode stride. `h_cm`: the summary's h_cm (None
+        for variable runs). `container_cm`: the container height at each frame
+        (rig log), to count the motor steps; None when there is no rig log."""
+        tv = _arr(t_video_s)
+        t0 = _nan(tr["t0_video_s"])
+        t = tv - t0
+        t_end = _nan(tr.get("t_end_s"))
+        keep = t <= t_end + 1e-9 if math.isfinite(t_end) else np.ones(t.size, bool)
+        order = np.argsort(t[keep], kind="stable")
+        pick = lambda v: _arr(v)[keep][order]  # noqa: E731
+        intermittent = tr.get("regime") == "intermittent"
+        t_c = _nan(tr.get("t_c_s")) if intermittent else float("nan")
+        lo_hi = tuple(_nan(v) for v in (tr.get("F_fit_t_s") or (None, None)))
+        h_arr = pick(h) if h is not None else np.full(int(np.count_nonzero(keep)), np.nan)
+        tt = pick(tv) - t0
+        steps = None
+        if container_cm is not None:
+            cont_end = t_c if math.isfinite(t_c) else (t_end if math.isfinite(t_end) else np.inf)
+            steps = count_rises(pick(container_cm)[(tt >= 0) & (tt <= cont_end)])
+        return cls(
+            t=tt, area=pick(area), X=pick(X), theta=pick(theta), apex=pick(apex), h=h_arr,
+            X_c_cm=_nan(tr.get("X_c_cm")) if intermittent else float("nan"), t_c_s=t_c,
+            theta_s_deg=_nan(tr.get("theta_s_deg")), F_in_cm2_s=_nan(tr.get("F_in_cm2_s")),
+            h_cm=_nan(h_cm), regime=str(tr.get("regime")), n_avalanches=int(tr.get("n_avalanches") or 0),
+            F_fit_t_s=(lo_hi + (float("nan"),) * 2)[:2], X_sigma_cm=_nan(tr.get("X_sigma_cm")),
+            plateau_s=_nan(tr.get("plateau_s")), t_end_s=t_end, t0_video_s=t0,
+            px_per_cm=float(px_per_cm), frame_interval_s=max(1, int(stride)) / float(fps), n_motor_steps=steps)
+
+    @property
+    def pixel_cm(self) -> float:
+        return 1.0 / self.px_per_cm
+
+    @property
+    def continuous_end_s(self) -> float:
+        """End of the continuous regime: t_c, else the analysis end."""
+        if math.isfinite(self.t_c_s):
+            return self.t_c_s
+        return self.t_end_s if math.isfinite(self.t_end_s) else float(self.t[-1]) if self.t.size else 0.0
+
+
+def count_rises(c: np.ndarray) -> int:
+    """Number of separate rises of a series (a motor step spans a few frames)."""
+    c = _arr(c)
+    c = c[np.isfinite(c)]
+    if c.size < 2:
+        return 0
+    up = np.diff(c) > 1e-9
+    return int(np.count_nonzero(up[1:] & ~up[:-1]) + (1 if up[0] else 0))
+
+
+def window(inp: StderrInputs, lo: float, hi: float, *names: str) -> list[np.ndarray]:
+    """The named series over lo <= t <= hi, where all of them are finite."""
+    sel = (inp.t >= lo) & (inp.t <= hi)
+    cols = [getattr(inp, n) for n in ("t",) + names]
+    for c in cols:
+        sel &= np.isfinite(c)
+    return [c[sel] for c in cols]
+
+
+def lag1_rho(r: np.ndarray) -> float:
+    """Lag-1 autocorrelation of a residual series (0 when too short)."""
+    r = _arr(r)
+    r = r[np.isfinite(r)] - np.mean(r[np.isfinite(r)]) if np.any(np.isfinite(r)) else r[:0]
+    den = float(r @ r)
+    if r.size < 4 or den <= 0:
+        return 0.0
+    return float(r[1:] @ r[:-1]) / den
+
+
+def ac_factor(rho: float, cap: float = 0.98) -> float:
+    """sqrt((1 + rho) / (1 - rho)): the stderr inflation for AR(1) residuals
+    (rho clipped to [0, cap]: anticorrelation does not shrink it)."""
+    rho = min(max(rho, 0.0), cap)
+    return math.sqrt((1.0 + rho) / (1.0 - rho))
+
+
+def robust_slope(t: np.ndarray, y: np.ndarray, k: float = 3.0) -> tuple[LineFit | None, float]:
+    """Robust line of y(t) and its slope stderr corrected for the lag-1
+    autocorrelation of the inliers' residuals (NaN when no fit)."""
+    fit = robust_line(t, y, k=k)
+    if fit is None:
+        return None, float("nan")
+    r = y - fit.at(t)
+    s = 1.4826 * float(np.median(np.abs(r)))
+    inl = np.abs(r) <= k * max(s, 1e-12) if s > 0 else np.ones(r.size, bool)
+    return fit, float(fit.slope_stderr) * ac_factor(lag1_rho(r[inl]))
+
+
+def f_in_stderr(inp: StderrInputs) -> float:
+    lo, hi = inp.F_fit_t_s
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        lo, hi = FIT_SKIP_S, inp.continuous_end_s
+    t, a = window(inp, lo, hi, "area")
+    if t.size < 4:
+        return float("nan")
+    return robust_slope(t, a)[1]
+
+
+def _sse_profile(t: np.ndarray, Y: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """SSE of Y = a + b u + c u^2, u = min(t, tb) - tb, for each tb in grid."""
+    out = np.empty(grid.size)
+    for k, tb in enumerate(grid):
+        u = np.minimum(t, tb) - tb
+        M = np.stack([np.ones_like(u), u, u * u], axis=1)
+        sol, *_ = np.linalg.lstsq(M, Y, rcond=None)
+        r = Y - M @ sol
+        out[k] = float(r @ r)
+    return out
+
+
+def break_fit_stderr(inp: StderrInputs) -> float:
+    """Uncertainty of the break point t_c from the profile of the piecewise
+    X^2 fit's SSE (see the module doc); NaN when it cannot be computed."""
+    t_c, dt = inp.t_c_s, inp.frame_interval_s
+    back = max(REFINE_BACK_S, REFINE_BACK_FRAC * t_c)
+    plateau = inp.plateau_s if math.isfinite(inp.plateau_s) and inp.plateau_s > 0 else 0.5
+    t, X = window(inp, max(FIT_SKIP_S, t_c - back), t_c + plateau, "X")
+    if t.size < 8:
+        return float("nan")
+    Y = X * X
+    half = max(10 * dt, 0.25 * min(back, plateau))
+    grid = np.linspace(max(t[0] + dt, t_c - half), min(t[-1] - dt, t_c + half), 161)
+    if grid[-1] <= grid[0]:
+        return float("nan")
+    sse = _sse_profile(t, Y, grid)
+    k = int(np.argmin(sse))
+    tb = grid[k]
+    u = np.minimum(t, tb) - tb
+    M = np.stack([np.ones_like(u), u, u * u], axis=1)
+    r = Y - M @ np.linalg.lstsq(M, Y, rcond=None)[0]
+    s2 = float(sse[k]) / max(t.size - 3, 1)
+    inside = sse <= sse[k] + s2 * ac_factor(lag1_rho(r)) ** 2
+    # the connected run of grid points around the minimum
+    lo = k
+    while lo > 0 and inside[lo - 1]:
+        lo -= 1
+    hi = k
+    while hi < grid.size - 1 and inside[hi + 1]:
+        hi += 1
+    return 0.5 * float(grid[hi] - grid[lo]) + 0.5 * float(grid[1] - grid[0])
+
+
+def t_c_stderr(inp: StderrInputs) -> float:
+    if not (math.isfinite(inp.t_c_s) and inp.t_c_s > 0):
+        return float("nan")
+    d_fit = break_fit_stderr(inp)
+    d_frame = inp.frame_interval_s / SQRT12
+    d_res = 0.0
+    if math.isfinite(inp.X_c_cm) and inp.X_c_cm > 0:
+        rate = inp.X_c_cm / (2.0 * inp.t_c_s)
+        sigma = inp.X_sigma_cm if math.isfinite(inp.X_sigma_cm) else 0.0
+        d_res = math.hypot(sigma, inp.pixel_cm / SQRT12) / rate
+    return math.sqrt(d_frame ** 2 + (d_fit if math.isfinite(d_fit) else inp.frame_interval_s) ** 2 + d_res ** 2)
+
+
+def x_c_stderr(inp: StderrInputs, se_tc: float) -> float:
+    if not (math.isfinite(inp.X_c_cm) and math.isfinite(inp.t_c_s) and inp.t_c_s > 0):
+        return float("nan")
+    sigma = inp.X_sigma_cm if math.isfinite(inp.X_sigma_cm) else 0.0
+    rate = inp.X_c_cm / (2.0 * inp.t_c_s)
+    growth = rate * se_tc if math.isfinite(se_tc) else 0.0
+    return math.sqrt(sigma ** 2 + (inp.pixel_cm / SQRT12) ** 2 + growth ** 2)
+
+
+def sawtooth_sd(inp: StderrInputs) -> tuple[float, float, int]:
+    """(sd of the linearly detrended theta over the intermittent regime, the
+    mean X there, the number of frames used): 5 robust sigma outliers dropped."""
+    if not math.isfinite(inp.t_c_s):
+        return float("nan"), float("nan"), 0
+    t, th, X = window(inp, inp.t_c_s, inp.t_end_s if math.isfinite(inp.t_end_s) else np.inf, "theta", "X")
+    if t.size < 4:
+        return float("nan"), float("nan"), int(t.size)
+    fit = robust_line(t, th, k=5.0)
+    r = th - fit.at(t) if fit is not None else th - np.median(th)
+    s = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    if s > 0:
+        keep = np.abs(r - np.median(r)) <= 5 * s
+        r, X = r[keep], X[keep]
+    return float(np.std(r, ddof=1)) if r.size > 1 else float("nan"), float(np.mean(X)), int(r.size)
+
+
+def theta_s_stderr(inp: StderrInputs) -> float:
+    if not math.isfinite(inp.theta_s_deg):
+        return float("nan")
+    sd, X_mean, _ = sawtooth_sd(inp)
+    if not math.isfinite(sd):
+        return float("nan")
+    X_ref = X_mean if math.isfinite(X_mean) and X_mean > 0 else inp.X_c_cm
+    floor = math.degrees(math.atan(inp.pixel_cm / X_ref)) if math.isfinite(X_ref) and X_ref > 0 else 0.0
+    stat = sd / math.sqrt(max(1, inp.n_avalanches))
+    return math.hypot(stat, floor)
+
+
+def h_stderr(inp: StderrInputs) -> float:
+    if not math.isfinite(inp.h_cm):
+        return float("nan")
+    _, h = window(inp, 0.0, inp.continuous_end_s, "h")
+    if h.size < 2:
+        return float("nan")
+    sd = float(np.std(h, ddof=1))
+    if inp.n_motor_steps:
+        n_eff = float(inp.n_motor_steps)
+    else:
+        rho = min(max(lag1_rho(h), 0.0), 0.98)
+        n_eff = max(1.0, h.size * (1.0 - rho) / (1.0 + rho))
+    return math.sqrt(sd * sd / n_eff + (inp.pixel_cm / SQRT12) ** 2)
+
+
+def run_stderrs(inp: StderrInputs) -> dict[str, float | None]:
+    """The contract's ``<key>_stderr`` values (None where the value is None or
+    the stderr cannot be computed)."""
+    se_tc = t_c_stderr(inp)
+    out = {
+        "X_c_cm_stderr": x_c_stderr(inp, se_tc),
+        "t_c_s_stderr": se_tc,
+        "theta_s_deg_stderr": theta_s_stderr(inp),
+        "F_in_cm2_s_stderr": f_in_stderr(inp) if math.isfinite(inp.F_in_cm2_s) else float("nan"),
+        "h_cm_stderr": h_stderr(inp),
+    }
+    return {k: finite_or_none(v) for k, v in out.items()}
