@@ -1,0 +1,350 @@
+"""Calibration from the image: the floor line, the closed-wall line and the open end.
+
+A user measures `camera.floor_row_px` and `camera.wall_col_px` by eye, at the
+corner where the floor meets the closed wall, and usually assumes a level
+camera. This module finds, in a picture of the empty cell, where the floor and
+the wall really are, sub-pixel, with a residual, so that a rolled camera, a
+corner measured a few pixels off or a bowed (distorted) floor is seen.
+
+Coordinates are *edge coordinates*: pixel centres sit at index + 0.5, so the
+boundary between image rows r-1 and r is at r, which is exactly what the
+metadata's integers mean (the first floor row, the first interior column).
+
+Method, for each line (the floor first, then the wall, which must be nearly
+perpendicular to it):
+
+1. Anchor: the metadata's corner. A line through the anchor's neighbourhood is
+   scored by the mean of the signed intensity gradient across it (a real edge
+   keeps its sign along its whole length; texture and noise average out),
+   over angles of +-5 deg and offsets of +-max(6 px, 0.25 cm). Among the
+   significant maxima the one nearest the cell's interior wins: the floor's
+   top edge rather than its bottom, the wall's inner face rather than its
+   outer face.
+2. Refinement: per column (floor) or row (wall), the gradient peak within
+   +-3 px of that line, interpolated by a parabola (sub-pixel), keeping the
+   sign of the chosen edge.
+3. A robust straight-line fit (points beyond 3 robust sigmas dropped,
+   iterated); the residual is the rms of the kept points. A parabola fitted to
+   the same points gives the bow (sagitta) of the line: lens distortion shows
+   there.
+
+The corner is the two lines' intersection; the roll is the floor's angle,
+counter-clockwise as seen in the picture. Where the floor's far end is in
+view, the end of the floor band is the open end, and with it the scale.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import cv2
+import numpy as np
+
+__all__ = ["EdgeLine", "Calibration", "find_calibration", "MAX_ROLL_DEG", "estimate_k1"]
+
+#: the largest camera roll searched for (deg)
+MAX_ROLL_DEG = 5.0
+_ANGLE_STEP_DEG = 0.1  # the coarse search's step; the line fit refines the angle
+#: how far from the metadata's corner an edge is searched for: max(px, cm * px_per_cm)
+_SEARCH_PX, _SEARCH_CM = 6.0, 0.25
+#: refinement window around the coarse line (px)
+_REFINE_PX = 3
+#: a maximum of the line score counts when it is this fraction of the strongest
+_SIGNIFICANT_FRAC = 0.3
+#: ... and this many noise sigmas of the score
+_SIGNIFICANT_SIGMAS = 8.0
+
+
+@dataclass(frozen=True)
+class EdgeLine:
+    """A straight edge: position = a + b * (s - s_ref) along the scan coordinate s
+    (columns for the floor: position is a row; rows for the wall: position is a column)."""
+
+    a: float
+    b: float
+    s_ref: float
+    b_stderr: float
+    residual_px: float
+    n_points: int
+    n_scanned: int
+    bow_px: float
+    span_px: float
+    contrast: float  # median |gradient| at the edge over the gradient's noise
+
+    def at(self, s):
+        return self.a + self.b * (np.asarray(s, float) - self.s_ref)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What the image says about the camera, in image coordinates (see the module doc)."""
+
+    floor_row_px: float  # the floor's row at the closed wall (edge coordinate)
+    wall_col_px: float  # the wall's column at the floor (the metadata's convention)
+    roll_deg: float  # counter-clockwise as seen in the picture
+    residual_px: float
+    roll_stderr_deg: float
+    floor_bow_px: float
+    wall_bow_px: float
+    wall_tilt_deg: float  # the wall's deviation from perpendicular to the floor
+    open_end_col_px: float | None
+    px_per_cm: float | None  # the scale from the corner to the open end, where that is in view
+    closed_wall: str
+    floor: EdgeLine
+    wall: EdgeLine
+
+    def to_dict(self) -> dict:
+        d = {"floor_row_px": self.floor_row_px, "wall_col_px": self.wall_col_px, "roll_deg": self.roll_deg,
+             "residual_px": self.residual_px, "roll_stderr_deg": self.roll_stderr_deg,
+             "floor_bow_px": self.floor_bow_px, "wall_bow_px": self.wall_bow_px,
+             "wall_tilt_deg": self.wall_tilt_deg, "open_end_col_px": self.open_end_col_px,
+             "px_per_cm": self.px_per_cm, "closed_wall": self.closed_wall}
+        return {k: (None if v is None else (v if isinstance(v, str) else round(float(v), 4))) for k, v in d.items()}
+
+    def lines(self) -> dict:
+        return {"floor": asdict(self.floor), "wall": asdict(self.wall)}
+
+
+# ------------------------------------------------------------------ sampling
+def _sample(img: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Bilinear samples of img at fractional index coordinates (NaN outside)."""
+    h, w = img.shape
+    r0 = np.floor(rows).astype(np.int64)
+    c0 = np.floor(cols).astype(np.int64)
+    fr, fc = rows - r0, cols - c0
+    ok = (r0 >= 0) & (r0 < h - 1) & (c0 >= 0) & (c0 < w - 1)
+    r0c, c0c = np.clip(r0, 0, h - 2), np.clip(c0, 0, w - 2)
+    v = (img[r0c, c0c] * (1 - fr) * (1 - fc) + img[r0c + 1, c0c] * fr * (1 - fc)
+         + img[r0c, c0c + 1] * (1 - fr) * fc + img[r0c + 1, c0c + 1] * fr * fc)
+    return np.where(ok, v, np.nan)
+
+
+def _robust_sigma(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return float("nan")
+    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
+# ---------------------------------------------------------------- line search
+def _coarse_line(grad: np.ndarray, s: np.ndarray, pos0: float, s_ref: float, slopes: np.ndarray,
+                 reach: float, along_rows: bool, inward: int) -> tuple[float, float, float, float] | None:
+    """The best (offset, slope, sign, score/noise) of lines pos = pos0 + off + slope * (s - s_ref).
+
+    `grad` is the forward difference across the line: index i sits on the
+    boundary at edge coordinate i + 1. `inward` (+1 / -1): the direction of the interior in
+    pos, used to choose the innermost significant edge."""
+    offs = np.arange(-reach, reach + 0.25, 0.5)
+    pos = pos0 + offs[None, :, None] + slopes[:, None, None] * (s[None, None, :] - s_ref)
+    idx = pos - 1.0
+    sidx = np.broadcast_to(s[None, None, :] - 0.5, idx.shape)
+    vals = _sample(grad, idx, sidx) if along_rows else _sample(grad, sidx, idx)
+    n_ok = np.sum(np.isfinite(vals), axis=2)
+    score = np.where(n_ok >= max(8, s.size // 3), np.nanmean(np.where(np.isfinite(vals), vals, np.nan), axis=2), 0.0)
+    score = np.nan_to_num(score)
+    noise = _robust_sigma(grad) / math.sqrt(max(1, s.size))
+    best_per_off = np.max(np.abs(score), axis=0)  # (offsets,)
+    top = float(best_per_off.max())
+    if not top > _SIGNIFICANT_SIGMAS * max(noise, 1e-9):
+        return None
+    peaks = [k for k in range(offs.size)
+             if best_per_off[k] >= _SIGNIFICANT_FRAC * top and best_per_off[k] > _SIGNIFICANT_SIGMAS * noise
+             and best_per_off[k] >= best_per_off[max(0, k - 1)] and best_per_off[k] >= best_per_off[min(offs.size - 1, k + 1)]]
+    k = max(peaks, key=lambda j: inward * offs[j])  # the innermost significant edge
+    a = int(np.argmax(np.abs(score[:, k])))
+    return float(offs[k]), float(slopes[a]), float(np.sign(score[a, k])), float(best_per_off[k] / max(noise, 1e-9))
+
+
+def _refine_points(grad: np.ndarray, s: np.ndarray, coarse_pos: np.ndarray, sign: float,
+                   along_rows: bool) -> np.ndarray:
+    """Sub-pixel edge position (edge coordinate) at each s, NaN where there is none."""
+    n = grad.shape[0] if along_rows else grad.shape[1]
+    out = np.full(s.size, np.nan)
+    for i, (si, p) in enumerate(zip(s.astype(int), coarse_pos)):
+        lo = int(round(p - 1.0)) - _REFINE_PX
+        hi = int(round(p - 1.0)) + _REFINE_PX + 1
+        if lo < 1 or hi > n - 1:
+            continue
+        prof = sign * (grad[lo:hi, si] if along_rows else grad[si, lo:hi])
+        k = int(np.argmax(prof))
+        if k == 0 or k == prof.size - 1 or not prof[k] > 0:
+            continue
+        # parabola through the peak and its neighbours (a neighbour of the other
+        # sign, the far side of a thin line, counts as no edge)
+        y0, y1, y2 = max(prof[k - 1], 0.0), prof[k], max(prof[k + 1], 0.0)
+        den = y0 - 2 * y1 + y2
+        delta = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+        out[i] = lo + k + float(np.clip(delta, -0.5, 0.5)) + 1.0
+    return out
+
+
+def _fit_line(s: np.ndarray, pos: np.ndarray, s_ref: float, contrast: float) -> EdgeLine | None:
+    ok = np.isfinite(pos)
+    n_scanned = int(s.size)
+    if np.count_nonzero(ok) < max(8, n_scanned // 4):
+        return None
+    x, y = s[ok] - s_ref, pos[ok]
+    keep = np.ones(x.size, bool)
+    for _ in range(5):
+        A = np.stack([np.ones(keep.sum()), x[keep]], axis=1)
+        coef, *_ = np.linalg.lstsq(A, y[keep], rcond=None)
+        r = y - (coef[0] + coef[1] * x)
+        sig = max(_robust_sigma(r[keep]), 0.05)
+        new = np.abs(r) <= 3.0 * sig
+        if new.sum() < max(8, 0.5 * x.size):
+            break
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    A = np.stack([np.ones(keep.sum()), x[keep]], axis=1)
+    coef, *_ = np.linalg.lstsq(A, y[keep], rcond=None)
+    r = y[keep] - A @ coef
+    rms = float(np.sqrt(np.mean(r ** 2)))
+    sxx = float(np.sum((x[keep] - x[keep].mean()) ** 2))
+    b_se = rms / math.sqrt(sxx) if sxx > 0 else float("inf")
+    span = float(x[keep].max() - x[keep].min())
+    c = np.polyfit(x[keep], y[keep], 2)[0] if keep.sum() >= 8 else 0.0
+    return EdgeLine(a=float(coef[0]), b=float(coef[1]), s_ref=float(s_ref), b_stderr=float(b_se), residual_px=rms,
+                    n_points=int(keep.sum()), n_scanned=n_scanned, bow_px=float(c * span ** 2 / 4.0),
+                    span_px=span, contrast=float(contrast))
+
+
+# ------------------------------------------------------------------ the whole
+def _oriented(img: np.ndarray, closed_wall: str) -> np.ndarray:
+    return img[:, ::-1] if closed_wall == "right" else img
+
+
+def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float, wall_col_px: float,
+                     closed_wall: str = "left", length_cm: float = 28.0) -> Calibration | None:
+    """The floor, the wall and the open end in a picture of the empty cell
+    (grey, (H, W)); None when an edge is not found (too little contrast, or not
+    within reach of the metadata's corner)."""
+    img = _oriented(np.asarray(empty, np.float32), closed_wall)
+    H, W = img.shape
+    smooth = cv2.GaussianBlur(img, (0, 0), 1.0)
+    # forward differences of the picture smoothed only along the edge (smoothing
+    # across it would move a thin line's edge): gy[i] sits on the boundary i + 1
+    gy = np.zeros_like(img)
+    along_x = cv2.GaussianBlur(img, (0, 0), sigmaX=1.5, sigmaY=0.01)
+    gy[:-1] = along_x[1:] - along_x[:-1]
+    gx = np.zeros_like(img)
+    along_y = cv2.GaussianBlur(img, (0, 0), sigmaX=0.01, sigmaY=1.5)
+    gx[:, :-1] = along_y[:, 1:] - along_y[:, :-1]
+    wall0 = float(W - 1 - wall_col_px if closed_wall == "right" else wall_col_px)  # edge coordinate, oriented
+    floor0 = float(floor_row_px)
+    reach = max(_SEARCH_PX, _SEARCH_CM * px_per_cm)
+    length_px = length_cm * px_per_cm
+    tmax = math.tan(math.radians(MAX_ROLL_DEG))
+    # the floor: columns from just off the wall to just short of the open end
+    c_lo = wall0 + max(3.0, 0.3 * px_per_cm)
+    c_hi = min(W - 2.0, wall0 + length_px - 0.3 * px_per_cm)
+    cols = np.arange(math.ceil(c_lo), math.floor(c_hi), dtype=float) + 0.5
+    if cols.size < 16:
+        return None
+    step = max(1, cols.size // 160)
+    slopes = np.tan(np.radians(np.arange(-MAX_ROLL_DEG, MAX_ROLL_DEG + 1e-9, _ANGLE_STEP_DEG)))
+    coarse = _coarse_line(gy, cols[::step], floor0, wall0, slopes, reach, True, inward=-1)
+    if coarse is None:
+        return None
+    off, slope, sign, contrast = coarse
+    pts = _refine_points(gy, cols, floor0 + off + slope * (cols - wall0), sign, True)
+    floor = _fit_line(cols, pts, wall0, contrast)
+    if floor is None or abs(floor.b) > tmax * 1.01:
+        return None
+    # the wall: nearly perpendicular to the floor (u = u0 + tan(phi) * (v - v0) with tan(phi) = -b)
+    r_hi = floor.a - max(2.0, 0.15 * px_per_cm)
+    r_lo = max(1.0, floor.a - min(floor.a - 1.0, 15.0 * px_per_cm))
+    rows = np.arange(math.ceil(r_lo), math.floor(r_hi), dtype=float) + 0.5
+    if rows.size < 16:
+        return None
+    perp = -floor.b
+    wslopes = np.tan(np.arctan(perp) + np.radians(np.arange(-1.5, 1.5 + 1e-9, _ANGLE_STEP_DEG)))
+    step = max(1, rows.size // 160)
+    wc = _coarse_line(gx, rows[::step], wall0, floor0, wslopes, reach, False, inward=+1)
+    if wc is None:
+        return None
+    wpts = _refine_points(gx, rows, wall0 + wc[0] + wc[1] * (rows - floor0), wc[2], False)
+    wall = _fit_line(rows, wpts, floor0, wc[3])
+    if wall is None:
+        return None
+    # the corner: v = fa + fb (u - wall0), u = wa + wb (v - floor0)
+    fa, fb, wa, wb = floor.a, floor.b, wall.a, wall.b
+    u = (wa + wb * (fa - fb * wall0 - floor0)) / (1.0 - wb * fb)
+    v = fa + fb * (u - wall0)
+    roll_oriented = math.degrees(math.atan(-fb))
+    open_u = _open_end(smooth, floor, u, v, fb, px_per_cm, length_cm)
+    scale = None
+    if open_u is not None:
+        scale = math.hypot(open_u - u, fb * (open_u - u)) / length_cm
+    mirror = closed_wall == "right"
+    wall_tilt = math.degrees(math.atan(wb)) - math.degrees(math.atan(-fb))
+    return Calibration(
+        floor_row_px=float(v),
+        wall_col_px=float(W - 1 - u if mirror else u),
+        roll_deg=float(-roll_oriented if mirror else roll_oriented),
+        residual_px=float(max(floor.residual_px, wall.residual_px)),
+        roll_stderr_deg=float(math.degrees(floor.b_stderr)),
+        floor_bow_px=floor.bow_px, wall_bow_px=wall.bow_px,
+        wall_tilt_deg=float(-wall_tilt if mirror else wall_tilt),
+        open_end_col_px=None if open_u is None else float(W - open_u if mirror else open_u),
+        px_per_cm=None if scale is None else float(scale),
+        closed_wall=closed_wall, floor=floor, wall=wall)
+
+
+def _open_end(smooth: np.ndarray, floor: EdgeLine, u0: float, v0: float, slope: float, px_per_cm: float,
+              length_cm: float) -> float | None:
+    """Edge coordinate (oriented) where the floor band ends, within +-2 cm of the
+    expected open end; None when that is out of view or not a clear edge."""
+    H, W = smooth.shape
+    depth = max(1.5, 0.1 * px_per_cm)  # inside the floor band, below its top edge
+    u = np.arange(math.floor(u0 + (length_cm - 2.0) * px_per_cm), math.ceil(u0 + (length_cm + 2.0) * px_per_cm),
+                  dtype=float) + 0.5
+    u = u[(u > 2) & (u < W - 2)]
+    if u.size < 10:
+        return None
+    prof = _sample(smooth, floor.at(u) + depth - 0.5, u - 0.5)
+    if not np.all(np.isfinite(prof)):
+        return None
+    d = np.zeros_like(prof)
+    d[1:-1] = 0.5 * (prof[2:] - prof[:-2])
+    k = int(np.argmax(np.abs(d[1:-1]))) + 1
+    noise = _robust_sigma(d)
+    if k <= 1 or k >= d.size - 2 or not abs(d[k]) > 10 * max(noise, 0.5):
+        return None
+    y0, y1, y2 = abs(d[k - 1]), abs(d[k]), abs(d[k + 1])
+    den = y0 - 2 * y1 + y2
+    delta = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+    return float(u[k] + np.clip(delta, -0.5, 0.5) + 0.5)
+
+
+def estimate_k1(points: list[np.ndarray], shape: tuple[int, int]) -> float | None:
+    """The radial distortion k1 (OpenCV's model, focal length max(H, W), centre
+    at the picture's centre) that makes each set of edge points (N, 2) as
+    straight as it can be; None when the points do not constrain it."""
+    H, W = shape
+    f = float(max(H, W))
+    K = np.array([[f, 0, (W - 1) / 2.0], [0, f, (H - 1) / 2.0], [0, 0, 1.0]])
+    pts = [p for p in points if p is not None and len(p) >= 8]
+    if not pts:
+        return None
+
+    def straightness(k1: float) -> float:
+        tot = 0.0
+        for p in pts:
+            und = cv2.undistortPoints(np.asarray(p, np.float64).reshape(-1, 1, 2) - 0.5, K,
+                                      np.array([k1, 0, 0, 0, 0.0])).reshape(-1, 2)
+            x, y = und[:, 0], und[:, 1]
+            if np.ptp(x) >= np.ptp(y):
+                r = y - np.polyval(np.polyfit(x, y, 1), x)
+            else:
+                r = x - np.polyval(np.polyfit(y, x, 1), y)
+            tot += float(np.sum((r * f) ** 2))
+        return tot
+
+    grid = np.linspace(-0.3, 0.3, 61)
+    vals = [straightness(k) for k in grid]
+    i = int(np.argmin(vals))
+    lo, hi = grid[max(0, i - 1)], grid[min(grid.size - 1, i + 1)]
+    fine = np.linspace(lo, hi, 41)
+    return float(fine[int(np.argmin([straightness(k) for k in fine]))])
