@@ -25,6 +25,11 @@ class Polarity(str, Enum):
     dark = "dark"
 
 
+class Occluder(str, Enum):
+    none = "none"
+    hand = "hand"
+
+
 class Mode(str, Enum):
     fixed = "fixed"
     variable = "variable"
@@ -54,6 +59,12 @@ def synth(
     no_container: Annotated[bool, typer.Option("--no-container", help="Do not draw the container.")] = False,
     jitter: Annotated[float, typer.Option("--jitter", help="Frame-time jitter std, s.")] = 0.0,
     drop_frames: Annotated[float, typer.Option("--drop-frames", help="Fraction of frames dropped.")] = 0.0,
+    roll_deg: Annotated[float, typer.Option("--roll-deg", help="Camera roll about the cell's corner, deg (counter-clockwise in the picture; -5..5).")] = 0.0,
+    k1: Annotated[float, typer.Option("--k1", help="Radial lens distortion k1 (negative: barrel; -0.3..0.3).")] = 0.0,
+    camera_model: Annotated[bool, typer.Option("--camera-model-in-meta", help="Write the lens model into the metadata's camera.model.")] = False,
+    occluder: Annotated[Occluder, typer.Option("--occluder", help="none, or hand: a hand crosses the frame in front of the cell for 0.7 s.")] = Occluder.none,
+    occluder_t: Annotated[Optional[float], typer.Option("--occluder-t", help="Video time the hand enters the frame, s (default: 60 % into the continuous regime).")] = None,
+    px_per_cm: Annotated[Optional[float], typer.Option("--px-per-cm", help="Image scale, px/cm (default: the largest that fits the cell and the tallest heap).")] = None,
     seed: Annotated[int, typer.Option("--seed")] = 0,
     stem: Annotated[str, typer.Option("--stem", help="File name stem of the outputs.")] = "run",
     run_id: Annotated[Optional[str], typer.Option("--run-id")] = None,
@@ -69,7 +80,8 @@ def synth(
                   duration_s=duration, t0_video_s=t0, codec=codec.value, polarity=polarity.value, noise=noise,
                   light_drift=light_drift, closed_wall=closed_wall, show_jet=not no_jet,
                   show_container=not no_container, frame_jitter_s=jitter, drop_frames=drop_frames, seed=seed,
-                  run_id=run_id)
+                  run_id=run_id, roll_deg=roll_deg, k1=k1, camera_model_in_meta=camera_model,
+                  occluder=occluder.value, occluder_t_s=occluder_t, px_per_cm=px_per_cm)
     if h is not None:
         params["h_cm"] = h
     if h0 is not None:

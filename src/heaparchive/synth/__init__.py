@@ -13,7 +13,8 @@ the metadata, rig log and ground truth an analysis should reproduce::
 
 Modules: `scene` (parameters), `kinematics` (heap evolution), `rig`
 (laser/motor loop), `truth` (frame clock, truth series, summary), `render`
-(pixels), `writers` (files), `meta` (metadata JSON).
+(pixels), `camera` (roll, lens, a hand in front of the cell), `writers`
+(files), `meta` (metadata JSON).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from heaparchive.errors import InputError
+from heaparchive.synth.camera import CameraEffects, truth_camera
 from heaparchive.synth.kinematics import HeapKinematics, HeapState, transition_length
 from heaparchive.synth.meta import metadata_dict
 from heaparchive.synth.render import G_CM_S2, Layout, Renderer
@@ -81,6 +83,8 @@ class _FramePainter:
         self.layout = Layout.for_params(p)
         self.renderer = Renderer(p, self.layout, rng_for(p.seed, "static"), rng_for(p.seed, "dynamic"))
         self.x_cols = self.layout.column_x_cm()
+        self.camera = CameraEffects(model, self.layout,
+                                    rng_for(p.seed, "occluder") if p.occluder != "none" else None)
 
     def __call__(self, i: int, t: float, st: HeapState, scale: float, container: float) -> np.ndarray:
         H_cols = HeapKinematics.shape(st, self.x_cols)[0] * scale
@@ -94,16 +98,17 @@ class _FramePainter:
         else:  # the first grains are still falling from the outlet
             t_open_feed = -math.sqrt(2.0 * container / G_CM_S2)
             head = None if t < t_open_feed else container - 0.5 * G_CM_S2 * (t - t_open_feed) ** 2
-        return self.renderer.frame(H_cols, flow_depth_cm=fd, container_cm=container,
-                                   t_video=float(self.model.t_capture[i]), jet_head_cm=head,
-                                   outflow=stopped and not choked)
+        t_video = float(self.model.t_capture[i])
+        img = self.renderer.frame(H_cols, flow_depth_cm=fd, container_cm=container,
+                                  t_video=t_video, jet_head_cm=head, outflow=stopped and not choked)
+        return self.camera(img, t_video)
 
 
 def _truth_document(model: SceneModel, series: dict[str, np.ndarray], summary: dict) -> dict:
     rounded = {k: [None if not math.isfinite(v) else round(float(v), 6) for v in arr]
                for k, arr in series.items()}
     return {"summary": summary, "params": model.params.to_dict(), "model": model_info(model),
-            "camera": Layout.for_params(model.params).camera_dict(model.params.fps),
+            "camera": truth_camera(model, Layout.for_params(model.params)),
             "events": events_info(model), "series": rounded}
 
 

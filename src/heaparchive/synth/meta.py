@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from heaparchive.synth.camera import measured_camera
 from heaparchive.synth.render import Layout
 from heaparchive.synth.scene import SceneParams
 
@@ -31,7 +32,7 @@ def metadata_dict(p: SceneParams, layout: Layout, *, truth_name: str) -> dict[st
         "operator": "heaparchive.synth",
         "material": dict(MATERIAL),
         "cell": {"width_mm": p.width_mm, "length_cm": p.length_cm, "closed_wall": p.closed_wall},
-        "camera": layout.camera_dict(p.fps),
+        "camera": measured_camera(p, layout),
         "feed": feed,
         "notes": f"synthetic scene; ground truth in {truth_name}",
         "synthetic": p.to_dict(),

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heaparchive.synth.scene import SceneParams
+from heaparchive.synth.scene import SceneParams, frame_geometry
 
 __all__ = ["Layout", "Renderer", "JET_X_CM", "G_CM_S2"]
 
@@ -66,16 +66,11 @@ class Layout:
 
     @classmethod
     def for_params(cls, p: SceneParams) -> Layout:
-        """Fit the cell's length in the width with margins, and the tallest heap
-        (length * tan(theta_s + 2 deg)) under the top edge."""
+        """The cell placed by `scene.frame_geometry`, at `p.px_per_cm` when given."""
         W, H = p.width_px, p.height_px
-        wall_col = max(3, round(0.06 * W))
-        margin_open = max(2, round(0.04 * W))
-        floor_row = H - max(4, round(0.07 * H))
-        ppc_w = (W - wall_col - margin_open) / p.length_cm
-        top_margin = max(2, round(0.04 * H))
-        ppc_h = (floor_row - top_margin) / (p.length_cm * math.tan(math.radians(p.theta_s_deg + 2.0)))
-        ppc = round(min(ppc_w, ppc_h), 3)
+        wall_col, floor_row, ppc = frame_geometry(W, H, p.length_cm, p.theta_s_deg)
+        if p.px_per_cm is not None:
+            ppc = p.px_per_cm
         mirrored = p.closed_wall == "right"
         wall_img = W - 1 - wall_col if mirrored else wall_col
         return cls(W, H, ppc, floor_row, wall_img, wall_col, mirrored, p.length_cm)

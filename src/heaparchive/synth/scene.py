@@ -21,7 +21,7 @@ from typing import Any
 
 from heaparchive.errors import InputError
 
-__all__ = ["SceneParams", "CODEC_EXTENSIONS", "RUN_ID_PATTERN"]
+__all__ = ["SceneParams", "CODEC_EXTENSIONS", "RUN_ID_PATTERN", "frame_geometry"]
 
 #: codec -> allowed file extensions (first one is the default). "png" writes a
 #: folder ``<stem>_frames/`` of numbered PNGs instead of a file.
@@ -38,6 +38,22 @@ _DATE_PATTERN = re.compile(r"^[0-9]{4}-[0-9]{2}-[0-9]{2}$")
 
 #: Hard cap on the number of frames of one scene (keeps a typo from filling a disk).
 MAX_FRAMES = 500_000
+
+
+def frame_geometry(width_px: int, height_px: int, length_cm: float,
+                   theta_s_deg: float) -> tuple[int, int, float]:
+    """(wall_col, floor_row, largest px_per_cm): the closed wall's first interior
+    column and the first floor row of the left-wall drawing, and the scale
+    (rounded to 0.001) that fits the cell's length in the width with margins
+    and the tallest heap (length * tan(theta_s + 2 deg)) under the top edge."""
+    W, H = width_px, height_px
+    wall_col = max(3, round(0.06 * W))
+    margin_open = max(2, round(0.04 * W))
+    floor_row = H - max(4, round(0.07 * H))
+    ppc_w = (W - wall_col - margin_open) / length_cm
+    top_margin = max(2, round(0.04 * H))
+    ppc_h = (floor_row - top_margin) / (length_cm * math.tan(math.radians(theta_s_deg + 2.0)))
+    return wall_col, floor_row, round(min(ppc_w, ppc_h), 3)
 
 
 def _err(name: str, expected: str, got: Any) -> InputError:
@@ -127,6 +143,18 @@ class SceneParams:
         light_gradient (strength of the uneven illumination), light_drift
         (relative brightness change per minute), show_jet, show_container,
         closed_wall ("left", or "right": the image is mirrored).
+    Camera
+        roll_deg: camera roll (counter-clockwise as seen in the picture, the
+            floor rising to the right), about the cell's inner corner.
+        k1: radial lens distortion (negative: barrel), OpenCV's model with
+            f = max(width, height) and the centre at the image centre.
+        camera_model_in_meta: write that model into the metadata's
+            ``camera.model`` (a lab that calibrated its lens).
+        occluder: "none", or "hand" (an opaque ~3 x 6 cm blob crossing the
+            frame in front of the cell for 0.7 s, entering at video time
+            occluder_t_s; None: 60 % into the continuous regime).
+        px_per_cm: image scale (None: the largest that fits the cell and the
+            tallest heap in the frame; a larger one is refused).
     Stress
         frame_jitter_s: std of the capture-time jitter of each frame (clipped
             to +-0.49 frame intervals); drop_frames: fraction of captured
@@ -169,6 +197,12 @@ class SceneParams:
     seed: int = 0
     run_id: str | None = None
     date: str = "2026-01-01"
+    roll_deg: float = 0.0
+    k1: float = 0.0
+    camera_model_in_meta: bool = False
+    occluder: str = "none"
+    occluder_t_s: float | None = None
+    px_per_cm: float | None = None
 
     def __post_init__(self) -> None:
         s = object.__setattr__
@@ -229,6 +263,18 @@ class SceneParams:
             raise _err("run_id", f"None or a string matching {RUN_ID_PATTERN.pattern}", self.run_id)
         if not isinstance(self.date, str) or not _DATE_PATTERN.match(self.date):
             raise _err("date", "a date YYYY-MM-DD", self.date)
+        s(self, "roll_deg", _real("roll_deg", self.roll_deg, -5, 5))
+        s(self, "k1", _real("k1", self.k1, -0.3, 0.3))
+        s(self, "camera_model_in_meta", _bool("camera_model_in_meta", self.camera_model_in_meta))
+        s(self, "occluder", _choice("occluder", self.occluder, ("none", "hand")))
+        if self.occluder_t_s is not None:
+            s(self, "occluder_t_s", _real("occluder_t_s", self.occluder_t_s, 0, 86400))
+        if self.px_per_cm is not None:
+            s(self, "px_per_cm", _real("px_per_cm", self.px_per_cm, 0, 10000, lo_open=True))
+            fit = frame_geometry(self.width_px, self.height_px, self.length_cm, self.theta_s_deg)[2]
+            if self.px_per_cm > fit:
+                raise _err("px_per_cm", f"at most {fit:g} px/cm, so the {self.length_cm:g} cm cell and "
+                           f"its tallest heap fit in {self.width_px}x{self.height_px} px", self.px_per_cm)
         self._check_physics()
 
     def _check_physics(self) -> None:
