@@ -21,7 +21,7 @@ perpendicular to it):
    top edge rather than its bottom, the wall's inner face rather than its
    outer face.
 2. Refinement: per column (floor) or row (wall), the gradient peak within
-   +-3 px of that line, interpolated by a parabola (sub-pixel), keeping the
+   +-5 px of that line (the innermost strong one), interpolated by a parabola (sub-pixel), keeping the
    sign of the chosen edge.
 3. A robust straight-line fit (points beyond 3 robust sigmas dropped,
    iterated); the residual is the rms of the kept points. A parabola fitted to
@@ -49,7 +49,7 @@ _ANGLE_STEP_DEG = 0.1  # the coarse search's step; the line fit refines the angl
 #: how far from the metadata's corner an edge is searched for: max(px, cm * px_per_cm)
 _SEARCH_PX, _SEARCH_CM = 6.0, 0.25
 #: refinement window around the coarse line (px)
-_REFINE_PX = 3
+_REFINE_PX = 5
 #: a maximum of the line score counts when it is this fraction of the strongest
 _SIGNIFICANT_FRAC = 0.3
 #: ... and this many noise sigmas of the score
@@ -71,9 +71,16 @@ class EdgeLine:
     bow_px: float
     span_px: float
     contrast: float  # median |gradient| at the edge over the gradient's noise
+    quad: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 1.0)  # parabola, centre, scale
 
     def at(self, s):
         return self.a + self.b * (np.asarray(s, float) - self.s_ref)
+
+    def curve_at(self, s):
+        """The fitted parabola (follows a bowed line)."""
+        q2, q1, q0, xm, scale = self.quad
+        x = (np.asarray(s, float) - self.s_ref - xm) / scale
+        return q0 + x * (q1 + x * q2)
 
 
 @dataclass(frozen=True)
@@ -157,19 +164,28 @@ def _coarse_line(grad: np.ndarray, s: np.ndarray, pos0: float, s_ref: float, slo
 
 
 def _refine_points(grad: np.ndarray, s: np.ndarray, coarse_pos: np.ndarray, sign: float,
-                   along_rows: bool) -> np.ndarray:
-    """Sub-pixel edge position (edge coordinate) at each s, NaN where there is none."""
+                   along_rows: bool, inward: int) -> np.ndarray:
+    """Sub-pixel edge position (edge coordinate) at each s, NaN where there is none:
+    within `_REFINE_PX` of the coarse position, the innermost gradient peak of
+    the edge's sign that is at least half the window's strongest."""
     n = grad.shape[0] if along_rows else grad.shape[1]
     out = np.full(s.size, np.nan)
     for i, (si, p) in enumerate(zip(s.astype(int), coarse_pos)):
+        if not np.isfinite(p):
+            continue
         lo = int(round(p - 1.0)) - _REFINE_PX
         hi = int(round(p - 1.0)) + _REFINE_PX + 1
         if lo < 1 or hi > n - 1:
             continue
         prof = sign * (grad[lo:hi, si] if along_rows else grad[si, lo:hi])
-        k = int(np.argmax(prof))
-        if k == 0 or k == prof.size - 1 or not prof[k] > 0:
+        top = float(prof.max())
+        if not top > 0:
             continue
+        cand = [k for k in range(1, prof.size - 1)
+                if prof[k] >= 0.5 * top and prof[k] >= prof[k - 1] and prof[k] >= prof[k + 1]]
+        if not cand:
+            continue
+        k = max(cand, key=lambda j: inward * j)
         # parabola through the peak and its neighbours (a neighbour of the other
         # sign, the far side of a thin line, counts as no edge)
         y0, y1, y2 = max(prof[k - 1], 0.0), prof[k], max(prof[k + 1], 0.0)
@@ -180,34 +196,48 @@ def _refine_points(grad: np.ndarray, s: np.ndarray, coarse_pos: np.ndarray, sign
 
 
 def _fit_line(s: np.ndarray, pos: np.ndarray, s_ref: float, contrast: float) -> EdgeLine | None:
+    """Robust fit: points beyond 3 robust sigmas of a parabola are dropped
+    (iterated; a parabola, so that a bowed line keeps its ends), then the
+    straight line through the rest. The residual is the straight line's rms
+    (it includes any bow); the bow is the parabola's sagitta over the span."""
     ok = np.isfinite(pos)
     n_scanned = int(s.size)
     if np.count_nonzero(ok) < max(8, n_scanned // 4):
         return None
     x, y = s[ok] - s_ref, pos[ok]
+    xm = float(np.mean(x)) if x.size else 0.0
+    scale = max(float(np.ptp(x)), 1.0)
     keep = np.ones(x.size, bool)
-    for _ in range(5):
-        A = np.stack([np.ones(keep.sum()), x[keep]], axis=1)
-        coef, *_ = np.linalg.lstsq(A, y[keep], rcond=None)
-        r = y - (coef[0] + coef[1] * x)
+    for _ in range(6):
+        q = np.polyfit((x[keep] - xm) / scale, y[keep], 2)
+        r = y - np.polyval(q, (x - xm) / scale)
         sig = max(_robust_sigma(r[keep]), 0.05)
         new = np.abs(r) <= 3.0 * sig
-        if new.sum() < max(8, 0.5 * x.size):
-            break
-        if np.array_equal(new, keep):
+        if new.sum() < max(8, 0.5 * x.size) or np.array_equal(new, keep):
             break
         keep = new
-    A = np.stack([np.ones(keep.sum()), x[keep]], axis=1)
-    coef, *_ = np.linalg.lstsq(A, y[keep], rcond=None)
-    r = y[keep] - A @ coef
+    xk, yk = x[keep], y[keep]
+    q = np.polyfit((xk - xm) / scale, yk, 2)
+    A = np.stack([np.ones(xk.size), xk], axis=1)
+    coef, *_ = np.linalg.lstsq(A, yk, rcond=None)
+    r = yk - A @ coef
     rms = float(np.sqrt(np.mean(r ** 2)))
-    sxx = float(np.sum((x[keep] - x[keep].mean()) ** 2))
+    sxx = float(np.sum((xk - xk.mean()) ** 2))
     b_se = rms / math.sqrt(sxx) if sxx > 0 else float("inf")
-    span = float(x[keep].max() - x[keep].min())
-    c = np.polyfit(x[keep], y[keep], 2)[0] if keep.sum() >= 8 else 0.0
+    span = float(xk.max() - xk.min())
+    bow = float(q[0] * (span / scale) ** 2 / 4.0)
     return EdgeLine(a=float(coef[0]), b=float(coef[1]), s_ref=float(s_ref), b_stderr=float(b_se), residual_px=rms,
-                    n_points=int(keep.sum()), n_scanned=n_scanned, bow_px=float(c * span ** 2 / 4.0),
-                    span_px=span, contrast=float(contrast))
+                    n_points=int(keep.sum()), n_scanned=n_scanned, bow_px=bow, span_px=span, contrast=float(contrast),
+                    quad=(float(q[0]), float(q[1]), float(q[2]), xm, scale))
+
+
+def _refit(grad: np.ndarray, s: np.ndarray, line: EdgeLine, sign: float, along_rows: bool,
+           inward: int) -> EdgeLine:
+    """Find the points again around the fitted parabola (a bowed line leaves
+    the straight search window at its ends) and fit once more."""
+    again = _fit_line(s, _refine_points(grad, s, line.curve_at(s), sign, along_rows, inward), line.s_ref,
+                      line.contrast)
+    return again if again is not None and again.n_points >= line.n_points else line
 
 
 # ------------------------------------------------------------------ the whole
@@ -248,8 +278,9 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
     if coarse is None:
         return None
     off, slope, sign, contrast = coarse
-    pts = _refine_points(gy, cols, floor0 + off + slope * (cols - wall0), sign, True)
+    pts = _refine_points(gy, cols, floor0 + off + slope * (cols - wall0), sign, True, -1)
     floor = _fit_line(cols, pts, wall0, contrast)
+    floor = _refit(gy, cols, floor, sign, True, -1) if floor is not None else None
     if floor is None or abs(floor.b) > tmax * 1.01:
         return None
     # the wall: nearly perpendicular to the floor (u = u0 + tan(phi) * (v - v0) with tan(phi) = -b)
@@ -264,8 +295,9 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
     wc = _coarse_line(gx, rows[::step], wall0, floor0, wslopes, reach, False, inward=+1)
     if wc is None:
         return None
-    wpts = _refine_points(gx, rows, wall0 + wc[0] + wc[1] * (rows - floor0), wc[2], False)
+    wpts = _refine_points(gx, rows, wall0 + wc[0] + wc[1] * (rows - floor0), wc[2], False, +1)
     wall = _fit_line(rows, wpts, floor0, wc[3])
+    wall = _refit(gx, rows, wall, wc[2], False, +1) if wall is not None else None
     if wall is None:
         return None
     # the corner: v = fa + fb (u - wall0), u = wa + wb (v - floor0)
