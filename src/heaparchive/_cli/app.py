@@ -13,6 +13,7 @@ app = typer.Typer(name="heaparchive", no_args_is_help=True, add_completion=False
 from . import cmd_runs, cmd_versions, cmd_science  # noqa: E402,F401  (register commands)
 from . import cmd_export  # noqa: E402,F401
 from . import cmd_bench  # noqa: E402,F401
+from . import cmd_calibrate  # noqa: E402,F401
 
 
 def main() -> None:

@@ -1,0 +1,48 @@
+"""The calibrate command: floor, wall and roll found from a video's first frames."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from .app import app
+from .common import DebugOpt, JsonOpt, emit_json, guarded
+
+
+@app.command()
+@guarded
+def calibrate(
+    video: Annotated[Path, typer.Argument(help="Video file or folder of frames (the first frames show the empty cell).")],
+    meta: Annotated[Path, typer.Option("--meta", help="Run metadata JSON (its corner is where the search starts).")],
+    write: Annotated[bool, typer.Option("--write", help="Write floor_row_px, wall_col_px, roll_deg (and a lens model when the lines are bowed) into the metadata file.")] = False,
+    picture: Annotated[Optional[Path], typer.Option("--picture", help="Save the first frame with the found lines drawn (PNG).")] = None,
+    json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Find the floor line, the closed wall and the camera roll in the empty cell's picture."""
+    from ..calibrate import calibrate_video
+
+    res = calibrate_video(video, meta, write=write, picture=picture)
+    d = res.to_dict()
+    if json_out:
+        emit_json(d)
+        return
+    typer.echo(f"floor_row_px {d['floor_row_px']:.2f}  wall_col_px {d['wall_col_px']:.2f}  "
+               f"roll_deg {d['roll_deg']:+.3f}  residual_px {d['residual_px']:.2f}")
+    g = d["given"]
+    typer.echo(f"metadata: floor_row_px {g['floor_row_px']}  wall_col_px {g['wall_col_px']}  "
+               f"roll_deg {g['roll_deg'] if g['roll_deg'] is not None else '(not given)'}")
+    if d["disagreement_px"] is not None and (d["disagreement_px"] > 3.0 or (d["disagreement_deg"] or 0) > 0.3):
+        typer.echo(f"the image and the metadata disagree: corner {d['disagreement_px']:.1f} px apart"
+                   + (f", roll {d['disagreement_deg']:.2f} deg" if d["disagreement_deg"] is not None else "")
+                   + " (the image is used; --write puts it into the metadata)")
+    if d["px_per_cm"] is not None:
+        typer.echo(f"open end at column {d['open_end_col_px']:.1f}: {d['px_per_cm']:.3f} px/cm")
+    if d["k1_estimate"] is not None:
+        typer.echo(f"the floor or wall is bowed ({d['floor_bow_px']:+.1f} / {d['wall_bow_px']:+.1f} px): "
+                   f"radial distortion k1 ~ {d['k1_estimate']:+.4f} (docs/user-guide.md: calibrating a new camera)")
+    if d["written"]:
+        typer.echo(f"wrote {d['written']}")
+    if d["picture"]:
+        typer.echo(f"picture {d['picture']}")

@@ -1,0 +1,157 @@
+"""`heaparchive calibrate`: the floor, the wall and the roll found in a video's first frames.
+
+For a user's first run with a new camera: it reads the frames before the
+first grains land (the first `EMPTY_S` seconds, at most `EMPTY_FRAMES`
+frames, median-combined so that noise and a passing grain average out), finds
+the lines (`measure.calibration`), compares them with the metadata, and can
+write the keys into the metadata file (atomically, the other keys kept) and
+save a picture with the lines drawn on the frame.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import AnalysisError, InputError
+from .inputs.metadata import load_metadata
+from .inputs.video import probe, read_frames
+from .measure.calibration import Calibration, estimate_k1, find_calibration
+from .measure.calibration_choice import CalibrationChoice, choose_calibration
+from .measure.rectify import CameraModel, undistort
+
+__all__ = ["CalibrateResult", "calibrate_video", "empty_cell_frame", "calibrate_frame"]
+
+EMPTY_S = 0.3
+EMPTY_FRAMES = 9
+
+
+@dataclass(frozen=True)
+class CalibrateResult:
+    found: Calibration
+    choice: CalibrationChoice
+    k1_estimate: float | None  # where no camera model is given and the lines are bowed
+    written: Path | None
+    picture: Path | None
+
+    def to_dict(self) -> dict:
+        d = self.found.to_dict()
+        out = {k: d[k] for k in ("floor_row_px", "wall_col_px", "roll_deg", "residual_px")}
+        out.update({k: v for k, v in d.items() if k not in out})
+        out["k1_estimate"] = self.k1_estimate
+        out["given"] = self.choice.given
+        out["disagreement_px"] = self.choice.to_dict()["disagreement_px"]
+        out["disagreement_deg"] = self.choice.to_dict()["disagreement_deg"]
+        out["written"] = str(self.written) if self.written else None
+        out["picture"] = str(self.picture) if self.picture else None
+        return out
+
+
+def empty_cell_frame(frames: list[np.ndarray]) -> np.ndarray:
+    """Median of the first frames (float32): noise, flicker and a grain in flight average out."""
+    if not frames:
+        raise AnalysisError("calibrate: no frame could be decoded")
+    return np.median(np.stack([f.astype(np.float32) for f in frames]), axis=0)
+
+
+def calibrate_frame(empty: np.ndarray, meta: dict) -> tuple[Calibration | None, CameraModel | None]:
+    """Find the lines in an empty-cell picture with the metadata's corner as the anchor
+    (in undistorted coordinates when the metadata gives a camera model)."""
+    cam, cell = meta["camera"], meta.get("cell", {})
+    model = CameraModel.from_metadata(cam.get("model"))
+    img = undistort(empty, model) if model is not None else empty
+    found = find_calibration(img, px_per_cm=float(cam["px_per_cm"]), floor_row_px=float(cam["floor_row_px"]),
+                             wall_col_px=float(cam["wall_col_px"]), closed_wall=cell.get("closed_wall", "left"),
+                             length_cm=float(cell.get("length_cm", 28.0)))
+    return found, model
+
+
+def _k1(found: Calibration, shape: tuple[int, int]) -> float | None:
+    f, w = found.floor, found.wall
+    cols = np.linspace(f.s_ref + (f.quad[3] - f.quad[4] / 2), f.s_ref + (f.quad[3] + f.quad[4] / 2), 64)
+    rows = np.linspace(w.s_ref + (w.quad[3] - w.quad[4] / 2), w.s_ref + (w.quad[3] + w.quad[4] / 2), 64)
+    if found.closed_wall == "right":
+        W = shape[1]
+        fl = np.stack([W - cols, f.curve_at(cols)], axis=1)
+        wl = np.stack([W - w.curve_at(rows), rows], axis=1)
+    else:
+        fl = np.stack([cols, f.curve_at(cols)], axis=1)
+        wl = np.stack([w.curve_at(rows), rows], axis=1)
+    return estimate_k1([fl, wl], shape)
+
+
+def _write_meta(path: Path, meta_raw: dict, found: Calibration, k1: float | None, shape) -> None:
+    cam = dict(meta_raw.get("camera", {}))
+    cam["floor_row_px"] = int(round(found.floor_row_px))
+    cam["wall_col_px"] = int(round(found.wall_col_px))
+    cam["roll_deg"] = round(found.roll_deg, 3)
+    if k1 is not None and "model" not in cam:
+        H, W = shape
+        f = float(max(H, W))
+        cam["model"] = {"matrix": [[f, 0.0, (W - 1) / 2.0], [0.0, f, (H - 1) / 2.0], [0.0, 0.0, 1.0]],
+                        "dist": [round(k1, 5), 0.0, 0.0, 0.0, 0.0]}
+    out = {**meta_raw, "camera": cam}
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        json.dump(out, fh, indent=2)
+        fh.write("\n")
+    os.replace(tmp, path)
+
+
+def _picture(path: Path, frame: np.ndarray, found: Calibration) -> None:
+    import cv2
+
+    img = cv2.cvtColor(np.clip(frame, 0, 255).astype(np.uint8), cv2.COLOR_GRAY2BGR)
+    H, W = frame.shape
+    f, w = found.floor, found.wall
+    s = np.arange(0, W, 4, dtype=float) + 0.5
+    oriented = W - s if found.closed_wall == "right" else s
+    floor = np.stack([s, f.curve_at(oriented)], axis=1) - 0.5
+    rows = np.arange(0, H, 4, dtype=float) + 0.5
+    wc = w.curve_at(rows)
+    wall = np.stack([W - wc if found.closed_wall == "right" else wc, rows], axis=1) - 0.5
+    for pts, colour in ((floor, (0, 200, 255)), (wall, (255, 120, 0))):
+        cv2.polylines(img, [np.round(pts * 4).astype(np.int32)], False, colour, 1, cv2.LINE_AA, shift=2)
+    cx, cy = found.wall_col_px, found.floor_row_px
+    cv2.circle(img, (int(round(cx * 4)), int(round(cy * 4))), 4 * 4, (0, 0, 255), 1, cv2.LINE_AA, shift=2)
+    text = f"roll {found.roll_deg:+.2f} deg, floor {cy:.1f}, wall {cx:.1f}, residual {found.residual_px:.2f} px"
+    cv2.putText(img, text, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 255, 0), 1, cv2.LINE_AA)
+    if not cv2.imwrite(str(path), img):
+        raise InputError(f"calibrate: could not write the picture {str(path)!r}")
+
+
+def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = False,
+                    picture: str | Path | None = None) -> CalibrateResult:
+    """Find the calibration of `video` (see the module doc). Refuses, with one
+    line, a video that cannot be read, metadata that is not valid, or a picture
+    whose lines cannot be found near the metadata's corner."""
+    meta_path = Path(meta_path)
+    meta = load_metadata(meta_path)
+    info = probe(video, fps=(meta.get("camera") or {}).get("fps"))
+    n = int(np.clip(round(EMPTY_S * info.fps), 1, EMPTY_FRAMES))
+    frames = [f for _, f in read_frames(video, info, 0, min(n, info.n_frames))]
+    empty = empty_cell_frame(frames)
+    found, model = calibrate_frame(empty, meta)
+    if found is None:
+        raise AnalysisError("calibrate: no floor and wall edges found within reach of the metadata's corner "
+                            f"(camera.floor_row_px={meta['camera']['floor_row_px']}, "
+                            f"camera.wall_col_px={meta['camera']['wall_col_px']}); check those keys")
+    choice = choose_calibration(meta["camera"], meta.get("cell", {}).get("closed_wall", "left"), found,
+                                has_model=model is not None)
+    bowed = max(abs(found.floor_bow_px), abs(found.wall_bow_px)) > max(1.0, 3 * found.residual_px)
+    k1 = _k1(found, empty.shape) if model is None and bowed else None
+    written = None
+    if write:
+        raw = json.loads(meta_path.read_text())
+        _write_meta(meta_path, raw, found, k1, empty.shape)
+        written = meta_path
+    pic = None
+    if picture is not None:
+        pic = Path(picture)
+        _picture(pic, undistort(empty, model) if model is not None else empty, found)
+    return CalibrateResult(found, choice, k1, written, pic)
