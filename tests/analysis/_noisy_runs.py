@@ -80,7 +80,7 @@ def noisy_run(*, F=2.68, h=1.5, ppc=20.0, fps=30.0, noise_px=0.5, seed=0, mode="
     rng = np.random.default_rng(1000 + seed)
     ppc_used = float(doc["camera"]["px_per_cm"])
     s = noisy_series(doc["series"], ppc_used, rng, noise_px)
-    tr = analyze_transition(s["t_video_s"], s["area"], s["X"], s["theta"], s["apex"],
+    tr = analyze_transition(s["t_video_s"], s["area"], s["X"], s["theta"],
                             length_cm=float(doc["params"]["length_cm"])).to_dict()
     meta = {"feed": {"mode": mode, "h_cm": h} if mode == "fixed" else {"mode": mode, "h0_cm": h0},
             "cell": {"width_mm": float(doc["params"]["width_mm"]), "length_cm": float(doc["params"]["length_cm"])},
