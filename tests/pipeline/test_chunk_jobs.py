@@ -7,7 +7,7 @@ import pytest
 
 from heaparchive.inputs.video import VideoInfo
 from heaparchive.pipeline import decoder_tuning as dt
-from heaparchive.pipeline import frames as fr
+from heaparchive.pipeline import tasks as fr
 
 
 def info(n: int, key_every: int | None = None) -> VideoInfo:

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "archive"))
 
 from heaparchive.archive.repo import Archive  # noqa: E402
 from heaparchive.ingest import ingest  # noqa: E402
-from heaparchive.pipeline import frames as fr  # noqa: E402
+from heaparchive.pipeline import tasks as fr  # noqa: E402
 from heaparchive.pipeline import passes  # noqa: E402
 from heaparchive.pipeline.process import compute_run, plan_run  # noqa: E402
 from heaparchive.pipeline.spec import load_spec  # noqa: E402

@@ -19,7 +19,7 @@ from heaparchive.archive import layout  # noqa: E402
 from heaparchive.archive.location import parse_location  # noqa: E402
 from heaparchive.archive.repo import Archive  # noqa: E402
 from heaparchive.ingest import ingest  # noqa: E402
-from heaparchive.pipeline import kernels  # noqa: E402
+from heaparchive.pipeline import stages  # noqa: E402
 from heaparchive.pipeline.process import commit_products, compute_run, plan_run, process  # noqa: E402
 from heaparchive.pipeline.spec import load_spec  # noqa: E402
 from heaparchive.reprocess import single_instance  # noqa: E402
@@ -180,7 +180,7 @@ def test_second_reprocess_exits_0_while_one_runs(three):
 @pytest.mark.parametrize("exc", [ValueError("degenerate fit"), KeyError("missing column")])
 def test_a_failing_run_is_named_the_others_committed(three, monkeypatch, exc):
     arch, (a, b, c) = three
-    real = kernels.analyse
+    real = stages.analyse
     bad_meta_id = layout.run_group(Archive.open(arch).read().root, b).attrs["metadata"]["run_id"]
 
     def analyse(m, meta, rig, spec):
@@ -188,7 +188,7 @@ def test_a_failing_run_is_named_the_others_committed(three, monkeypatch, exc):
             raise exc
         return real(m, meta, rig, spec)
 
-    monkeypatch.setattr(kernels, "analyse", analyse)
+    monkeypatch.setattr(stages, "analyse", analyse)
     res = run("reprocess", "--pipeline", "standard", "--archive", arch)
     assert res.exit_code == 1, res.output
     assert f"{b}: FAILED: " in res.stderr and type(exc).__name__ in res.stderr

@@ -59,7 +59,7 @@ def _warm_imports() -> None:
 
     from heaparchive.analysis import transition  # noqa: F401
     from heaparchive.measure import measure_frames  # noqa: F401
-    from heaparchive.pipeline import frames, kernels, process, schedule  # noqa: F401
+    from heaparchive.pipeline import process, schedule, stages, tasks  # noqa: F401
 
     # dask imports `distributed` (~0.3 s) on its first compute: a once-per-process
     # cost, not a per-run one, so pay it before the clock starts

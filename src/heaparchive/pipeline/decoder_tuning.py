@@ -1,7 +1,7 @@
 """Pick the decoder's thread count for one worker by timing the run's first tasks.
 
 With one worker the decoder runs in a helper thread beside the measuring
-(`frames.DecodeAhead`). Whether FFmpeg's own frame threads help then depends
+(`decode_ahead.DecodeAhead`). Whether FFmpeg's own frame threads help then depends
 on the codec and the frame size, not on anything known in advance: timed by
 hand on the bench scenes (2 cores), they made the pass 5-37 % slower on
 640x480 MPEG-4 and FFV1, and 8-15 % faster on 1024x768 MPEG-4. So the

@@ -13,7 +13,7 @@ otherwise the window grows back toward t0 and the analysis runs again.
 On inter-coded video a pass over every seek point costs more than the frames
 past the open end it saves (each seek point is an intra frame, slow to
 decode). There, when the tasks are threads of one process (they share a
-`frames.StopWatch`), the coarse pass only looks for the first grains
+`tasks.StopWatch`), the coarse pass only looks for the first grains
 (`CoarsePlan.head`: it stops at the first sample with sand) and the full-rate
 tasks stop themselves once the toe has stayed at the open end
 (`open_end_rule`, `stop_frame`).

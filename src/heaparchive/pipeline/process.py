@@ -31,8 +31,8 @@ from ..archive.repo import Archive
 from ..errors import HeapArchiveError, NotFoundError
 from ..inputs.video import VideoInfo, is_intra
 from . import decoder_tuning
-from . import frames as fr
-from . import kernels
+from . import tasks as fr
+from . import stages
 from . import passes
 from . import provenance as prov
 from . import schedule as sched
@@ -141,19 +141,19 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
             # the coarse pass starts decoding while the background model is built, on the core the
             # setup leaves (several workers: only a pass that fits, the rest is theirs to share;
             # a head-only pass stops at the first sand, so little is decoded ahead of it)
-            crop, _ = kernels.decode_crop(info, meta, spec)
+            crop, _ = stages.decode_crop(info, meta, spec)
             ahead = fr.start_decoding(path, info, cp.indices, crop=crop,
                                       threads=ONE_WORKER_DECODER_THREADS if single else 1,
                                       keyframes_only=cp.keyframes_only, depth=_prefetch_depth(info, cp))
         try:
-            setup = kernels.build_setup(path, info, meta, spec)
+            setup = stages.build_setup(path, info, meta, spec)
             timings["setup_s"] = time.perf_counter() - t
             out = _measure_passes(path, info, setup, meta, spec, cp, workers, scheduler, progress, timings,
                                   spill_dir, ahead)
         finally:
             if ahead is not None:
                 ahead.close()
-        measure = kernels.measure_products(out, info, setup)
+        measure = stages.measure_products(out, info, setup)
         timings["frames_measured"] = int(len(out["index"]))
         timings["frames_decoded"] = int(out["decoded"])
     else:
@@ -161,7 +161,7 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
         timings["frames_decoded"] = 0
     t = time.perf_counter()
     rig = layout.read_rig(g)
-    series, summary = kernels.analyse(measure, meta, rig, spec)
+    series, summary = stages.analyse(measure, meta, rig, spec)
     timings["analysis_s"] = time.perf_counter() - t
     summary = {"run_id": run_id, **summary}
     return measure, series, summary, timings
@@ -197,7 +197,7 @@ def _one_worker(workers: int, scheduler: str | None) -> bool:
 
 
 def _shared_stop(scheduler: str | None) -> bool:
-    """The tasks run as threads of this process, so they can share a `frames.StopWatch`."""
+    """The tasks run as threads of this process, so they can share a `tasks.StopWatch`."""
     return scheduler in (None, "sync", "threads")
 
 
@@ -267,8 +267,8 @@ def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec
     timings["coarse_s"] = time.perf_counter() - t
     t0v = tcv = None
     if d.coarse_stride > 0:
-        cm = kernels.measure_products(coarse, info, setup)
-        t0v, tcv = kernels.coarse_events(cm, meta, spec)
+        cm = stages.measure_products(coarse, info, setup)
+        t0v, tcv = stages.coarse_events(cm, meta, spec)
         # coarse samples often miss the first plateaus (a 1-2 s staircase hides between
         # samples 1/3-1 s apart): the first avalanche-like drop of the slope is the earlier hint
         onset = passes.slope_drop_onset(cm["t_video_s"], cm["theta"])
@@ -361,7 +361,7 @@ def _widen_until_trusted(parts: list, path, info: VideoInfo, setup, meta: dict, 
     widened = 0
     for attempt in range(passes.MAX_WIDEN):
         merged = sched.merge(list(parts))
-        _, tcv = kernels.coarse_events(kernels.measure_products(merged, info, setup), meta, spec)
+        _, tcv = stages.coarse_events(stages.measure_products(merged, info, setup), meta, spec)
         extra = passes.widen_transition_window(info, d, merged["index"], tcv, start, stop, spacing, attempt)
         del merged
         if extra.size == 0:
@@ -385,8 +385,8 @@ def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan,
         sha = g.attrs["ingest"]["video_sha256"]
         p = prov.build(spec, input_sha256=sha, m_key=rp.m_key, a_key=rp.a_key, input_snapshot=input_snapshot,
                        measure_reused=not write_measure)
-        layout.write_products(g, measure=kernels.measure_vars(measure) if write_measure else None,
-                              series=kernels.series_vars(series), summary=summary, provenance=p, coords={})
+        layout.write_products(g, measure=stages.measure_vars(measure) if write_measure else None,
+                              series=stages.series_vars(series), summary=summary, provenance=p, coords={})
         return True
 
     wrote = arch.write(f"process {run_id} with pipeline {spec.name}", body, command="process", run_id=run_id,

@@ -1,4 +1,4 @@
-"""Running a pass's tasks (`frames.run_chunk`) in local threads or with Dask,
+"""Running a pass's tasks (`tasks.run_chunk`) in local threads or with Dask,
 and putting the results back in frame order.
 
 Locally the tasks run in threads of this process (one worker: one at a time,
@@ -9,7 +9,7 @@ the scheduler or the worker count.
 
 Local threads start the tasks in frame order (`_run_in_order`), not in the
 order Dask's local scheduler picks for independent tasks (it ran the last
-tasks of a pass first): a pass's shared stop bound (`frames.StopWatch`) can
+tasks of a pass first): a pass's shared stop bound (`tasks.StopWatch`) can
 only skip the tasks after the one that finds it, and the decoder trials
 (`decoder_tuning`) must come before the tasks that use their choice.
 """
@@ -22,8 +22,8 @@ from typing import Callable
 
 import numpy as np
 
-from . import kernels
-from .frames import ChunkJob, run_chunk
+from . import stages
+from .tasks import ChunkJob, run_chunk
 
 ProgressFn = Callable[[int, int], None]  # (frames done, frames total)
 
@@ -115,7 +115,7 @@ def _run_in_order(jobs: list[ChunkJob], workers: int, tick: Callable[[ChunkJob],
 
 def merge(results: list[dict]) -> dict:
     """Task results in frame order; a frame measured twice (coarse and fine pass)
-    is kept once (the kernels are deterministic). `decoded` (frames the decoders
+    is kept once (the measuring is deterministic). `decoded` (frames the decoders
     decoded) is summed. Each output array is allocated once and filled part by
     part, and the parts are released as they are copied (`results` is emptied:
     pass a copy of a list you still need): the peak stays near one copy of the
@@ -123,7 +123,7 @@ def merge(results: list[dict]) -> dict:
     decoded = int(sum(int(np.sum(r.get("decoded", 0))) for r in results if r))
     results[:] = [r for r in results if r and len(r.get("index", ())) > 0]
     if not results:
-        out = kernels.concat([])
+        out = stages.concat([])
         out["decoded"] = decoded
         return out
     index = np.concatenate([r["index"] for r in results])

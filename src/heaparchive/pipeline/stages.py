@@ -1,5 +1,6 @@
-"""The pipeline's view of the pure kernels: the only place that calls measure/
-and analysis/transition, so the orchestration does not know their details.
+"""The pipeline's adapter of the measure and analysis stages: the only place
+that calls measure/ and analysis/transition, so the orchestration does not
+know their details.
 
 `build_setup` models the empty cell from the first frames (and a late frame for
 the polarity); `measure` reduces a batch of frames; `analyse` turns the

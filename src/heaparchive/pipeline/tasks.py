@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import _malloc
 from ..inputs.video import VideoInfo, read_frames
-from . import kernels
+from . import stages
 from . import decoder_tuning
 from .decode_ahead import BLOCK, DecodeAhead
 from .decoder_tuning import DecoderTuner
@@ -34,7 +34,7 @@ class ChunkJob:
     path: str
     info: VideoInfo
     indices: np.ndarray
-    setup: kernels.MeasureSetup
+    setup: stages.MeasureSetup
     keep_surface: bool
     keep_wall: bool
     decoder_threads: int = 1
@@ -78,7 +78,7 @@ class StopWatch:
         return (StopWatch, (self.rule,))
 
 
-def chunk_jobs(path: Path, info: VideoInfo, setup: kernels.MeasureSetup, indices: np.ndarray, *,
+def chunk_jobs(path: Path, info: VideoInfo, setup: stages.MeasureSetup, indices: np.ndarray, *,
                chunk_frames: int, keep_surface: bool = True, keep_wall: bool = True,
                decoder_threads: int = 1, keyframes_only: bool = False, spill: dict | None = None,
                rows: np.ndarray | None = None, decode_ahead: bool = True,
@@ -190,7 +190,7 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None,
         tail = (ii[ii.size - k:], xx[xx.size - k:], aa[aa.size - k:]) if k else tail
 
     def measure_batch() -> None:
-        out = kernels.measure(batch, job.setup, keep_surface=job.keep_surface, keep_wall=job.keep_wall)
+        out = stages.measure(batch, job.setup, keep_surface=job.keep_surface, keep_wall=job.keep_wall)
         if watch is not None:
             check_stop(out)
         if job.spill:  # 2-D outputs go to their rows now: no task-sized array is built
@@ -222,7 +222,7 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None,
         job.tuner.record(job.trial, len(idx), time.perf_counter() - t_start)
     if not idx:
         return _empty_result(stats)
-    res = kernels.concat(outs)
+    res = stages.concat(outs)
     del outs
     res["index"] = np.asarray(idx, dtype=np.int64)
     res["decoded"] = np.asarray([stats.get("decoded", 0)], dtype=np.int64)
@@ -231,6 +231,6 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None,
 
 
 def _empty_result(stats: dict | None = None) -> dict:
-    res = kernels.concat([])
+    res = stages.concat([])
     res["decoded"] = np.asarray([(stats or {}).get("decoded", 0)], dtype=np.int64)
     return res
