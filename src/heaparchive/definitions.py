@@ -23,6 +23,18 @@ SERIES_VARS: dict[str, tuple[str, str]] = {
     "h": ("cm", "deposition height: container outlet height minus apex height"),
 }
 
+#: Measure products (per frame on the video clock, and their coordinates):
+#: name -> (dimensions, UDUNITS unit, long_name). The per-frame quantities of the
+#: series keep their unit and long name.
+MEASURE_VARS: dict[str, tuple[tuple[str, ...], str, str]] = {
+    "t_video_s": (("frame",), "s", "frame time on the video clock"),
+    **{k: (("frame",), *SERIES_VARS[k]) for k in ("area", "X", "theta", "apex")},
+    "surface": (("frame", "x"), "cm", "free-surface height above the floor"),
+    "wall_line": (("frame", "y"), "1", "grey level of the pixel column near the closed wall"),
+    "x": (("x",), "cm", "distance from the closed wall"),
+    "y": (("y",), "cm", "height above the cell floor"),
+}
+
 #: Summary values: name -> (unit, long_name). None unit = dimensionless/text.
 SUMMARY_VARS: dict[str, tuple[str | None, str]] = {
     "F_in_cm2_s": ("cm2 s-1", "input flux: slope of area against t in the continuous regime"),

@@ -22,12 +22,15 @@ writes stay whole): docs/archive-layout.md.
 from __future__ import annotations
 
 import json
-from typing import Any, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
 import zarr
 
 from ..errors import NotFoundError
+
+if TYPE_CHECKING:
+    from ..inputs.video import VideoInfo
 
 RAW_CHUNK = 8 << 20
 
@@ -145,6 +148,17 @@ def write_run_inputs(root: zarr.Group, run_id: str, *, meta: dict, ingest: dict,
     index[ingest["video_sha256"]] = run_id
     root.attrs["sha256_index"] = index
     return g
+
+
+def video_info(g: zarr.Group) -> VideoInfo:
+    """The probed description of a run's video (`inputs.video.VideoInfo`) from its group."""
+    from ..inputs.video import VideoInfo
+
+    v = dict(g.attrs["video"])
+    return VideoInfo(v["kind"], int(v["n_frames"]), int(v["width"]), int(v["height"]), float(v["fps"]),
+                     v["fps_source"], v["codec"], np.asarray(g["video/t_video_s"][:]),
+                     np.asarray(g["video/pts"][:]), np.asarray(g["video/keyframe"][:]),
+                     depth_bits=int(v.get("depth_bits", 0)))  # 0: not stored by earlier ingests
 
 
 def read_rig(g: zarr.Group):

@@ -70,12 +70,11 @@ def _warm_imports() -> None:
 def _open(job: dict):
     from heaparchive.archive import layout
     from heaparchive.archive.repo import Archive
-    from heaparchive.pipeline.process import video_info
     from heaparchive.pipeline.source import local_video
 
     arch = Archive.open(job["archive"])
     g = layout.run_group(arch.read().root, job["run_id"])
-    return arch, g, video_info(g), local_video(arch.location, g)
+    return arch, g, layout.video_info(g), local_video(arch.location, g)
 
 
 def run_decode(job: dict) -> dict:

@@ -74,14 +74,6 @@ class RunReport:
                 "frames_decoded": self.frames_decoded}
 
 
-def video_info(g) -> VideoInfo:
-    v = dict(g.attrs["video"])
-    return VideoInfo(v["kind"], int(v["n_frames"]), int(v["width"]), int(v["height"]), float(v["fps"]),
-                     v["fps_source"], v["codec"], np.asarray(g["video/t_video_s"][:]),
-                     np.asarray(g["video/pts"][:]), np.asarray(g["video/keyframe"][:]),
-                     depth_bits=int(v.get("depth_bits", 0)))  # 0: not stored by earlier ingests
-
-
 def plan_run(root, run_id: str, spec: PipelineSpec, *, force: bool = False) -> RunPlan:
     g = layout.run_group(root, run_id)
     meta = dict(g.attrs["metadata"])
@@ -128,7 +120,7 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
     if not rp.measure and (_stored_keys(g)[0] != rp.m_key or "products/measure" not in g):
         rp.measure = True  # the stored measure changed since the plan: decode again
     if rp.measure:
-        info = video_info(g)
+        info = layout.video_info(g)
         t = time.perf_counter()
         path = local_video(arch.location, g)
         timings["extract_s"] = time.perf_counter() - t

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .._json import finite_or_none
-from ..definitions import SERIES_VARS
+from ..definitions import MEASURE_VARS, SERIES_VARS
 from ..errors import AnalysisError, VideoError
 from ..inputs.video import VideoInfo, read_frames
 from ..measure import BackgroundModel, CellGeometry, MeasureParams, measure_frames
@@ -107,27 +107,12 @@ def measure_products(out: dict, info: VideoInfo, setup: MeasureSetup) -> dict:
     return m
 
 
-_MEASURE_META = {
-    "t_video_s": (("frame",), "s", "frame time on the video clock"),
-    "area": (("frame",), "cm2", "side-view area of the heap"),
-    "X": (("frame",), "cm", "base length from the closed wall to the toe"),
-    "theta": (("frame",), "degree", "mean slope of the free surface"),
-    "apex": (("frame",), "cm", "heap height at the closed wall"),
-    "surface": (("frame", "x"), "cm", "free-surface height above the floor"),
-    "wall_line": (("frame", "y"), "1", "grey level of the pixel column near the closed wall"),
-    "x": (("x",), "cm", "distance from the closed wall"),
-    "y": (("y",), "cm", "height above the cell floor"),
-}
-
-
 def measure_vars(m: dict) -> dict:
-    return {k: (_MEASURE_META[k][0], m[k], _MEASURE_META[k][1], _MEASURE_META[k][2]) for k in m}
+    return {k: (MEASURE_VARS[k][0], m[k], MEASURE_VARS[k][1], MEASURE_VARS[k][2]) for k in m}
 
 
 def series_vars(s: dict) -> dict:
     return {k: (("t",), s[k], SERIES_VARS[k][0], SERIES_VARS[k][1]) for k in s}
-
-
 
 
 def analyse(m: dict, meta: dict, rig, spec) -> tuple[dict, dict]:
