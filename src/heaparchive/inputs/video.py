@@ -216,64 +216,103 @@ def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | N
     `keyframes_only` decodes only seek points (a cheap coarse pass over
     inter-coded video). `crop` = (row0, row1, col0, col1) keeps only that part.
     `stats["decoded"]` (when given) counts the frames actually decoded."""
-    p = Path(path)
+    wanted = _wanted_frames(info, start, stop, step, indices, keyframes_only)
+    if wanted.size == 0:
+        return
+    box = crop if crop is not None else (0, info.height, 0, info.width)
+    if info.kind == "frames":
+        yield from _read_frame_folder(Path(path), info, wanted, box, stats)
+    else:
+        yield from _decode_video_file(Path(path), info, wanted, box, threads=threads, keyframes_only=keyframes_only,
+                                      stats=stats)
+
+
+def _wanted_frames(info: VideoInfo, start: int, stop: int | None, step: int, indices: np.ndarray | None,
+                   keyframes_only: bool) -> np.ndarray:
+    """The frame indices `read_frames` yields (int64, sorted; possibly none)."""
     if indices is None:
         stop = info.n_frames if stop is None else min(stop, info.n_frames)
         if start >= stop:
-            return
+            return np.zeros(0, np.int64)
         wanted = np.arange(start, stop, step, dtype=np.int64)
     else:
         wanted = np.asarray(indices, dtype=np.int64)
         wanted = wanted[(wanted >= 0) & (wanted < info.n_frames)]
     if keyframes_only:
         wanted = wanted[info.keyframe[wanted]]
-    if wanted.size == 0:
-        return
-    r0, r1, c0, c1 = crop if crop is not None else (0, info.height, 0, info.width)
-    if info.kind == "frames":
-        for i, img in _read_frame_files(p, wanted, info.depth_bits):
-            if stats is not None:
-                stats["decoded"] = stats.get("decoded", 0) + 1
-            yield i, img[r0:r1, c0:c1]
-        return
-    av = _av()
+    return wanted
+
+
+def _count_decoded(stats: dict | None) -> None:
+    if stats is not None:
+        stats["decoded"] = stats.get("decoded", 0) + 1
+
+
+def _read_frame_folder(folder: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int],
+                       stats: dict | None) -> Iterator[tuple[int, np.ndarray]]:
+    r0, r1, c0, c1 = box
+    for i, img in _read_frame_files(folder, wanted, info.depth_bits):
+        _count_decoded(stats)
+        yield i, img[r0:r1, c0:c1]
+
+
+class _FrameClock:
+    """The frame index of each decoded frame: by its timestamp, or counted on
+    from the seek point when a decoder drops it."""
+
+    def __init__(self, info: VideoInfo, seek_from: int):
+        self.pts_to_idx = {int(v): i for i, v in enumerate(info.pts)}
+        self.seek_from = seek_from
+        self.counter: int | None = None
+
+    def index(self, frame) -> int:
+        if frame.pts is not None and int(frame.pts) in self.pts_to_idx:
+            return self.pts_to_idx[int(frame.pts)]
+        self.counter = self.seek_from if self.counter is None else self.counter + 1
+        return self.counter
+
+
+def _open_stream(container, info: VideoInfo, seek_from: int, *, threads: int, keyframes_only: bool):
+    """The video stream set up for decoding (threads, keyframes only), seeked to frame `seek_from`."""
+    stream = container.streams.video[0]
+    if threads != 1:
+        stream.thread_type = "AUTO"
+        stream.codec_context.thread_count = threads
+    if keyframes_only and not is_intra(info):
+        stream.codec_context.skip_frame = "NONKEY"
+    if seek_from > 0:
+        container.seek(int(info.pts[seek_from]), stream=stream, backward=True, any_frame=False)
+    return stream
+
+
+def _decode_video_file(path: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int], *,
+                       threads: int, keyframes_only: bool, stats: dict | None) -> Iterator[tuple[int, np.ndarray]]:
+    """`read_frames` of a video file: seek, then decode forward up to the last wanted frame."""
     want = np.zeros(info.n_frames, bool)
     want[wanted] = True
     last = int(wanted[-1])
-    pts_to_idx = {int(v): i for i, v in enumerate(info.pts)}
     key_idx = np.flatnonzero(info.keyframe[: int(wanted[0]) + 1])
     seek_from = int(key_idx[-1]) if len(key_idx) else 0
+    clock = _FrameClock(info, seek_from)
     skip_packets = is_intra(info) or keyframes_only
-    with av.open(str(p)) as container:
-        stream = container.streams.video[0]
-        if threads != 1:
-            stream.thread_type = "AUTO"
-            stream.codec_context.thread_count = threads
-        if keyframes_only and not is_intra(info):
-            stream.codec_context.skip_frame = "NONKEY"
-        if seek_from > 0:
-            container.seek(int(info.pts[seek_from]), stream=stream, backward=True, any_frame=False)
-        counter = None  # fallback when a decoder drops pts
 
-        def emit(frames):
-            nonlocal counter
-            for frame in frames:
-                if stats is not None:
-                    stats["decoded"] = stats.get("decoded", 0) + 1
-                if frame.pts is not None and int(frame.pts) in pts_to_idx:
-                    i = pts_to_idx[int(frame.pts)]
-                else:
-                    counter = (seek_from if counter is None else counter + 1)
-                    i = counter
-                if i > last:
-                    yield None
-                    return
-                if want[i]:
-                    yield i, _gray(frame)[r0:r1, c0:c1]
+    def emit(frames):
+        """The wanted frames among `frames`, then None once past the last one."""
+        r0, r1, c0, c1 = box
+        for frame in frames:
+            _count_decoded(stats)
+            i = clock.index(frame)
+            if i > last:
+                yield None
+                return
+            if want[i]:
+                yield i, _gray(frame)[r0:r1, c0:c1]
 
+    with _av().open(str(path)) as container:
+        stream = _open_stream(container, info, seek_from, threads=threads, keyframes_only=keyframes_only)
         for packet in container.demux(stream):
             if skip_packets and packet.size and packet.pts is not None:
-                k = pts_to_idx.get(int(packet.pts))
+                k = clock.pts_to_idx.get(int(packet.pts))
                 if k is not None and not want[k]:
                     if k > last:
                         break  # past the last wanted frame: flush what the decoder holds
