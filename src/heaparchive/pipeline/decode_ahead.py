@@ -4,16 +4,14 @@ FFmpeg and the measure kernels release the GIL, so decoding the next frames
 overlaps with measuring the current batch: a task costs about
 max(decode, measure) instead of their sum.
 
-Frames cross between the threads in blocks of `group`: handed over one by
-one, 9000 frames of 640x480 MPEG-4 took 3.2 s against 2.7 s decoded in the
-consumer's own thread (timed by hand; a queue wake-up and a GIL switch
-each); 16 at a time, 2.9 s.
+Frames cross between the threads in blocks of `group`: each hand-over costs
+a queue wake-up and a GIL switch, so frames handed over one by one would lose
+most of the overlap (docs/benchmarks.md, "Notes moved from the code").
 
 All-intra video (every frame a seek point: MJPEG, frame folders) can be
 decoded by several helper threads at once, each with its own decoder, taking
 alternate blocks: its frames do not depend on each other, so none is decoded
-twice. FFmpeg itself has no frame threads for MJPEG (docs/benchmarks.md,
-final15).
+twice. FFmpeg itself has no frame threads for MJPEG (docs/benchmarks.md).
 """
 
 from __future__ import annotations

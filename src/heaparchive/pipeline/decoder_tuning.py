@@ -1,14 +1,14 @@
 """Pick the decoder's thread count for one worker by timing the run's first tasks.
 
 With one worker the decoder runs in a helper thread beside the measuring
-(`decode_ahead.DecodeAhead`). Whether FFmpeg's own frame threads help then depends
-on the codec and the frame size, not on anything known in advance: timed by
-hand on the bench scenes (2 cores), they made the pass 5-37 % slower on
-640x480 MPEG-4 and FFV1, and 8-15 % faster on 1024x768 MPEG-4. So the
-first tasks of a long pass try both, in the order A B B A (a steady change of
-the content along the video then weighs on both alike), and the rest of the
-pass uses the faster. Decoding is bit-exact whatever the thread count, so
-the choice changes the time only, never a result.
+(`decode_ahead.DecodeAhead`). Whether FFmpeg's own frame threads help then
+depends on the codec and the frame size, not on anything known in advance:
+they make some passes slower and others faster (docs/benchmarks.md, "Notes
+moved from the code"). So the first tasks of a long pass try both, in the
+order A B B A (a steady change of the content along the video then weighs on
+both alike), and the rest of the pass uses the faster. Decoding is bit-exact
+whatever the thread count, so the choice changes the time only, never a
+result.
 """
 
 from __future__ import annotations
