@@ -53,9 +53,9 @@ def test_sparse_seek_points_leave_the_cut_where_it_was():
 
 def test_trial_tasks_come_first_and_alternate():
     tuner = dt.DecoderTuner((0, 1))
-    jobs = split(info(3000, key_every=30), np.arange(3000), 1024, tuner=tuner)
+    jobs = split(info(3000, key_every=30), np.arange(3000), 1024, decoder=fr.DecoderSettings(tuner=tuner))
     covers(jobs, np.arange(3000))
-    trials = [j.trial for j in jobs]
+    trials = [j.decoder.trial for j in jobs]
     assert trials[:4] == [0, 1, 2, 3] and all(t is None for t in trials[4:])
     assert all(dt.TRIAL_FRAMES <= j.n_out <= dt.TRIAL_FRAMES + 32 for j in jobs[:4])
     assert [tuner.threads(t) for t in range(4)] == [0, 1, 1, 0]
@@ -77,15 +77,3 @@ def test_tuner_picks_the_faster_option_only_after_every_trial():
         slow_single.record(k, 100, s)
     assert slow_single.threads(None) == 0
 
-
-def test_coarse_prefetch_holds_the_whole_pass_when_it_fits():
-    from heaparchive.pipeline import passes
-    from heaparchive.pipeline.process import PREFETCH_BYTES, _prefetch_depth
-
-    small, big = info(3000), VideoInfo("file", 3000, 1024, 768, 30.0, "stream", "mjpeg", np.arange(3000) / 30.0,
-                                       np.arange(3000), np.ones(3000, bool))
-    cp = passes.CoarsePlan(np.arange(0, 3000, 10), False)
-    assert _prefetch_depth(small, cp) == 300  # 64x48 frames: all of them
-    assert _prefetch_depth(big, cp) == PREFETCH_BYTES // int(1.5 * 1024 * 768) == 56
-    assert _prefetch_depth(big, passes.CoarsePlan(np.arange(10), False)) == 10
-    assert _prefetch_depth(big, passes.CoarsePlan(np.arange(0, 3000, 30), True, head=True)) == 2

@@ -15,7 +15,7 @@ from heaparchive.archive.repo import Archive  # noqa: E402
 from heaparchive.ingest import ingest  # noqa: E402
 from heaparchive.inputs.video import probe, read_frames  # noqa: E402
 from heaparchive.pipeline import tasks as fr  # noqa: E402
-from heaparchive.pipeline import process  # noqa: E402
+from heaparchive.pipeline import execution, schedule  # noqa: E402
 from heaparchive.pipeline.process import compute_run, plan_run  # noqa: E402
 from heaparchive.pipeline.spec import load_spec  # noqa: E402
 from heap_scenes import make_scene  # noqa: E402
@@ -44,13 +44,13 @@ def test_two_intra_decoders_give_the_same_products(mjpeg_run, monkeypatch, pipel
     run_chunk = fr.run_chunk
 
     def spy(job, ahead=None, on_frames=None):
-        seen.append(job.decoders)
+        seen.append(job.decoder.decoders)
         return run_chunk(job, ahead, on_frames)
 
-    monkeypatch.setattr(process.sched, "run_chunk", spy)
+    monkeypatch.setattr(schedule, "run_chunk", spy)
     out = {}
     for n in (1, 2):
-        monkeypatch.setattr(process, "INTRA_DECODERS", n)
+        monkeypatch.setattr(execution, "INTRA_DECODERS", n)
         seen.clear()
         out[n] = compute_run(arch, rid, spec, plan_run(arch.read().root, rid, spec, force=True))
         assert seen and set(seen) == {n}  # the full-rate tasks used that many decoders

@@ -128,9 +128,9 @@ def test_one_worker_runs_the_pass_as_one_task_and_tells_its_progress(open_end_ru
         jobs.append(job)
         return run_chunk(job, ahead, on_frames)
 
-    from heaparchive.pipeline import process
+    from heaparchive.pipeline import schedule
 
-    monkeypatch.setattr(process.sched, "run_chunk", spy)
+    monkeypatch.setattr(schedule, "run_chunk", spy)
     ticks: list[tuple[int, int]] = []
     _compute(arch, rid, spec, workers=1, progress=lambda done, total: ticks.append((done, total)))
     # the full-rate pass (the coarse pass, decoded during the setup, is run directly); the scene is shorter

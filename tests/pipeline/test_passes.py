@@ -91,7 +91,7 @@ def test_coarse_to_fine_window_reaches_back_before_the_transition():
 
 def _widen(measured, t_c, attempt=0, n=3000, start=30, stop=3000):
     return passes.widen_transition_window(info(n), DecodeStep(coarse_stride=10, fine_window_s=1.5), np.asarray(measured),
-                                          t_c, start, stop, 1.0, attempt)
+                                          t_c, start=start, stop=stop, spacing_s=1.0, attempt=attempt)
 
 
 def test_transition_inside_full_rate_frames_is_accepted():

@@ -81,7 +81,7 @@ def run_decode(job: dict) -> dict:
     """Decode every frame. `decoders` > 1 or "intra" (all-intra video only, else
     `skipped`): that many single-threaded decoders on alternate blocks, as the
     one-worker pipeline decodes such video (`pipeline.decode_ahead.DecodeAhead.split`;
-    "intra": `process.INTRA_DECODERS` of them)."""
+    "intra": `execution.INTRA_DECODERS` of them)."""
     import numpy as np
 
     from heaparchive.inputs.video import is_intra, read_frames
@@ -91,7 +91,7 @@ def run_decode(job: dict) -> dict:
     threads = int(job.get("threads", DECODE_THREADS))
     decoders = job.get("decoders", 1)
     if decoders == "intra":  # as many as the one-worker pipeline uses
-        from heaparchive.pipeline.process import INTRA_DECODERS
+        from heaparchive.pipeline.execution import INTRA_DECODERS
 
         decoders = INTRA_DECODERS
     decoders = int(decoders)

@@ -211,7 +211,7 @@ def coarse_spacing_s(info: VideoInfo, coarse_index: np.ndarray) -> float:
     return float(np.median(np.diff(t))) if t.size > 1 else 1.0 / info.fps
 
 
-def widen_transition_window(info: VideoInfo, decode, measured: np.ndarray, t_c_video_s: float | None,
+def widen_transition_window(info: VideoInfo, decode, measured: np.ndarray, t_c_video_s: float | None, *,
                             start: int, stop: int, spacing_s: float, attempt: int = 0) -> np.ndarray:
     """Frames to add at full rate before the transition `t_c_video_s` found in the
     merged series can be trusted (empty: accept it).

@@ -16,7 +16,6 @@ agree.
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -29,16 +28,12 @@ from ..archive import layout
 from ..archive.location import scratch
 from ..archive.repo import Archive
 from ..errors import HeapArchiveError, NotFoundError
-from ..inputs.video import VideoInfo, is_intra
-from . import decoder_tuning
-from . import tasks as fr
-from . import stages
-from . import passes
 from . import provenance as prov
+from . import run_passes
 from . import schedule as sched
-from .decoder_tuning import DecoderTuner
+from . import stages
+from .execution import plan_execution
 from .source import local_video
-from .spill import RowFile
 from .spec import PipelineSpec
 
 
@@ -120,34 +115,8 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
     if not rp.measure and (_stored_keys(g)[0] != rp.m_key or "products/measure" not in g):
         rp.measure = True  # the stored measure changed since the plan: decode again
     if rp.measure:
-        info = layout.video_info(g)
-        t = time.perf_counter()
-        path = local_video(arch.location, g)
-        timings["extract_s"] = time.perf_counter() - t
-        t = time.perf_counter()
-        cp = passes.coarse_plan(info, spec.decode, streaming=_shared_stop(scheduler))
-        ahead = None
-        single = _one_worker(workers, scheduler)
-        if cp is not None and _shared_stop(scheduler) and (single or cp.head
-                                                           or _prefetch_depth(info, cp) >= cp.indices.size):
-            # the coarse pass starts decoding while the background model is built, on the core the
-            # setup leaves (several workers: only a pass that fits, the rest is theirs to share;
-            # a head-only pass stops at the first sand, so little is decoded ahead of it)
-            crop, _ = stages.decode_crop(info, meta, spec)
-            ahead = fr.start_decoding(path, info, cp.indices, crop=crop,
-                                      threads=ONE_WORKER_DECODER_THREADS if single else 1,
-                                      keyframes_only=cp.keyframes_only, depth=_prefetch_depth(info, cp))
-        try:
-            setup = stages.build_setup(path, info, meta, spec)
-            timings["setup_s"] = time.perf_counter() - t
-            out = _measure_passes(path, info, setup, meta, spec, cp, workers, scheduler, progress, timings,
-                                  spill_dir, ahead)
-        finally:
-            if ahead is not None:
-                ahead.close()
-        measure = stages.measure_products(out, info, setup)
-        timings["frames_measured"] = int(len(out["index"]))
-        timings["frames_decoded"] = int(out["decoded"])
+        measure = _measure(arch, g, meta, spec, timings, workers=workers, scheduler=scheduler, progress=progress,
+                           spill_dir=spill_dir)
     else:
         measure = _read_measure(g)
         timings["frames_decoded"] = 0
@@ -159,209 +128,29 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
     return measure, series, summary, timings
 
 
-#: keyframes measured at a time by a head-only coarse pass (it stops at the first sand)
-HEAD_BATCH = 4
-
-#: decoded frames the coarse pass may hold while the background model is built
-PREFETCH_BYTES = 64 * 2**20
-
-
-def _prefetch_depth(info: VideoInfo, cp: passes.CoarsePlan) -> int:
-    """How far the coarse pass decodes ahead during the setup: the whole pass when
-    its frames fit in PREFETCH_BYTES (a decoded 4:2:0 frame holds ~1.5 bytes per
-    pixel), at least two batches; a head-only pass stops early, so 2."""
-    if cp.head:
-        return 2
-    per_frame = max(1.0, 1.5 * info.width * info.height)
-    return int(min(cp.indices.size, max(2 * fr.BATCH, PREFETCH_BYTES // per_frame)))
-
-#: FFmpeg threads of the decoder with one worker (0: FFmpeg's choice); several workers decode single-threaded
-ONE_WORKER_DECODER_THREADS = 0
-
-#: one worker, all-intra video: decoder threads taking alternate blocks of frames (`decode_ahead`);
-#: one on a single core, where a second would only take turns with the first and the measuring
-INTRA_DECODERS = max(1, min(2, os.cpu_count() or 1))
-
-
-def _one_worker(workers: int, scheduler: str | None) -> bool:
-    """One local worker: tasks run one at a time, each decoding ahead in a helper thread."""
-    return workers <= 1 and not scheduler
-
-
-def _shared_stop(scheduler: str | None) -> bool:
-    """The tasks run as threads of this process, so they can share a `tasks.StopWatch`."""
-    return scheduler in (None, "sync", "threads")
-
-
-def _measure_passes(path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec, cp: passes.CoarsePlan | None,
-                    workers: int, scheduler: str | None, progress, timings: dict, spill_dir: Path | None = None,
-                    coarse_ahead: fr.DecodeAhead | None = None) -> dict:
-    """Coarse pass `cp` (when a skip strategy is on), then the full-rate pass it plans.
-    `coarse_ahead`: the coarse frames already being decoded (started before the setup)."""
-    d = spec.decode
-    # one worker: the decoder runs in a helper thread that overlaps with measuring
-    # (frames.DecodeAhead), FFmpeg's own frame threads (threads=0: FFmpeg's choice) use
-    # the CPU the measuring leaves, and after the decoder trials the pass is one task
-    # when its space-time rows go to files or there are none (each task boundary
-    # idles the decoder while the last batches are measured and the next task opens
-    # and seeks: 1024-frame tasks were 5 % slower over 9000 frames, timed by hand;
-    # progress is reported within the task); on all-intra video, INTRA_DECODERS
-    # single-threaded decoders take alternate blocks instead. Several local workers:
-    # each task decodes single-threaded in its own thread, in tasks big enough that
-    # seeking costs little (two per worker per pass)
-    single = _one_worker(workers, scheduler)
-    local = not (scheduler and "://" in scheduler)
-    split = single and is_intra(info) and INTRA_DECODERS > 1
-    tune = single and not split  # the decoder trials choose FFmpeg's threads or none
-    keep = dict(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line,
-                decoder_threads=ONE_WORKER_DECODER_THREADS if tune else 1, decode_ahead=single,
-                decoders=INTRA_DECODERS if split else 1)
-
-    # the space-time products go to files as the tasks make them (memory stays flat),
-    # unless a distributed cluster's workers do not share this machine's disk
-    spill = spill_dir is not None and (spec.products.surface or spec.products.wall_line) and local
-    # kept in memory instead, a one-task pass would hold them twice (its batches, then their concatenation)
-    rows_in_memory = (spec.products.surface or spec.products.wall_line) and not spill
-
-    def chunk(n: int) -> int:
-        if single:
-            return max(d.chunk_frames, 1024 if rows_in_memory else n)
-        return max(d.chunk_frames, -(-n // (2 * max(1, workers)))) if local else d.chunk_frames
-    length = float(meta["cell"]["length_cm"])
-    streaming = (_shared_stop(scheduler) and d.stop_at_open_end and d.coarse_stride <= 0
-                 and not is_intra(info) and (cp is None or cp.head))
-    if cp is None:
-        fine = np.arange(0, info.n_frames, d.stride, dtype=np.int64)
-        files = _spill_files(fine.size, setup, spec, spill_dir) if spill else None
-        watch = fr.StopWatch(passes.open_end_rule(info, d, length)) if streaming else None
-        tuner = _tuner(tune, fine.size)
-        out = sched.run_jobs(fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files,
-                                        rows=np.arange(fine.size) if files else None, stop=watch, tuner=tuner,
-                                        **keep),
-                          workers=workers, scheduler=scheduler, progress=progress)
-        _tuner_timings(tuner, timings)
-        if watch is not None:
-            out, files = _trim_at_stop(out, files, fine, watch.rule, timings)
-        return {**out, **(files or {})}
+def _measure(arch: Archive, g, meta: dict, spec: PipelineSpec, timings: dict, *, workers: int,
+             scheduler: str | None, progress: sched.ProgressFn | None, spill_dir: Path | None) -> dict:
+    """Decode and measure the run's frames in the passes `execution.plan_execution` plans."""
+    info = layout.video_info(g)
     t = time.perf_counter()
-    head = fr.StopWatch(passes.sand_rule()) if cp.head else None
-    batch = HEAD_BATCH if cp.head else fr.BATCH
-    if coarse_ahead is not None:  # one task, the frames the caller started decoding
-        job = fr.ChunkJob(str(path), info, cp.indices, setup, keep["keep_surface"], keep["keep_wall"],
-                          keep["decoder_threads"], cp.keyframes_only, stop=head, batch=batch)
-        coarse = sched.merge([fr.run_chunk(job, coarse_ahead)])
-    else:
-        # a head-only pass runs as one task in order: it stops at the first sand
-        coarse = sched.run_jobs(fr.chunk_jobs(path, info, setup, cp.indices,
-                                           chunk_frames=cp.indices.size if cp.head else chunk(cp.indices.size),
-                                           keyframes_only=cp.keyframes_only, stop=head, batch=batch, **keep),
-                             workers=1 if cp.head else workers, scheduler=None if cp.head else scheduler)
-    timings["coarse_s"] = time.perf_counter() - t
-    t0v = tcv = None
-    if d.coarse_stride > 0:
-        cm = stages.measure_products(coarse, info, setup)
-        t0v, tcv = stages.coarse_events(cm, meta, spec)
-        # coarse samples often miss the first plateaus (a 1-2 s staircase hides between
-        # samples 1/3-1 s apart): the first avalanche-like drop of the slope is the earlier hint
-        onset = passes.slope_drop_onset(cm["t_video_s"], cm["theta"])
-        if onset is not None and (tcv is None or onset < tcv):
-            tcv = onset
-        del cm
-    fine, stop = passes.fine_indices(info, d, coarse, length, tcv, t0v)
-    if not cp.head:  # (a head's samples stay in the full-rate frames: their stop rule needs them all)
-        fine = np.setdiff1d(fine, coarse["index"])
-    timings["coarse_frames"] = int(coarse["index"].size)
-    # coarse samples past the open end add nothing the analysis keeps
-    coarse = {k: (v if k == "decoded" else v[coarse["index"] < stop]) for k, v in coarse.items()}
-    files = rows = None
-    if spill and d.coarse_stride <= 0:  # every frame to measure is known now: rows can be assigned
-        final = np.union1d(coarse["index"], fine)
-        files = _spill_files(final.size, setup, spec, spill_dir)
-        crow = np.searchsorted(final, coarse["index"])
-        for name, rf in files.items():
-            rf.write_rows(crow, coarse.pop(name))
-        rows = np.searchsorted(final, fine)
-    watch = fr.StopWatch(passes.open_end_rule(info, d, length)) if streaming else None
-    tuner = _tuner(tune, fine.size)
-    fine_jobs = fr.chunk_jobs(path, info, setup, fine, chunk_frames=chunk(fine.size), spill=files, rows=rows,
-                              stop=watch, tuner=tuner, **keep)
-    parts = [coarse, *sched.run_job_parts(fine_jobs, workers=workers, scheduler=scheduler, progress=progress)]
-    _tuner_timings(tuner, timings)
-    del coarse
-    if d.coarse_stride > 0:
-        _widen_until_trusted(parts, path, info, setup, meta, spec, t0v, stop, chunk, keep, workers, scheduler,
-                             timings)
-    out = sched.merge(parts)
-    if watch is not None:
-        out, files = _trim_at_stop(out, files, fine, watch.rule, timings)
-    return {**out, **(files or {})}
-
-
-def _tuner(tune: bool, n_frames: int) -> DecoderTuner | None:
-    """A long pass of one worker's single decoder (`tune`): its first tasks try both
-    decoder thread counts (`decoder_tuning`)."""
-    if tune and n_frames >= decoder_tuning.MIN_FRAMES:
-        return DecoderTuner((ONE_WORKER_DECODER_THREADS, 1))
-    return None
-
-
-def _tuner_timings(tuner: DecoderTuner | None, timings: dict) -> None:
-    if tuner is not None:
-        timings.update({k: v for k, v in tuner.report().items() if v is not None})
-        timings["decoder_threads"] = tuner.threads(None)
-
-
-def _trim_at_stop(out: dict, files: dict | None, fine: np.ndarray, rule: passes.StopRule,
-                  timings: dict) -> tuple[dict, dict | None]:
-    """A pass that stopped itself: keep the frames up to where `rule` fires in
-    the merged full-rate frames (the same frames whatever the task split or
-    the worker count), drop what tasks measured past it."""
-    idx = out["index"]
-    in_fine = np.isin(idx, fine)
-    last = passes.stop_frame(idx[in_fine], out["X"][in_fine], out["area"][in_fine], rule)
-    keep_n = int(np.searchsorted(idx, last, side="right")) if last is not None else idx.size
-    wanted = np.union1d(idx[~in_fine], fine)
-    expect = wanted[wanted <= last] if last is not None else wanted
-    if not np.array_equal(idx[:keep_n], expect):
-        raise RuntimeError(f"stopped pass: measured {keep_n} frames up to the open end, expected {expect.size}")
-    timings["stopped_at_frame"] = int(last) if last is not None else -1
-    out = {k: (v if k == "decoded" else v[:keep_n]) for k, v in out.items()}
-    if files:
-        for rf in files.values():
-            rf.truncate(keep_n)
-    return out, files
-
-
-def _spill_files(n: int, setup, spec: PipelineSpec, directory: Path) -> dict:
-    """RowFiles for the space-time products of n frames in `directory`."""
-    ny, nx = setup.bg.ref.shape
-    files = {}
-    if spec.products.surface:
-        files["surface"] = RowFile(n, (nx,), np.float32, directory=str(directory))
-    if spec.products.wall_line:
-        files["wall_line"] = RowFile(n, (ny,), np.uint8, directory=str(directory))
-    return files
-
-
-def _widen_until_trusted(parts: list, path, info: VideoInfo, setup, meta: dict, spec: PipelineSpec, t0v, stop: int,
-                         chunk: Callable[[int], int], keep: dict, workers: int, scheduler, timings: dict) -> None:
-    """Coarse-to-fine: analyse the merged series; while its transition is not
-    surrounded by full-rate frames, decode more before it (appended to `parts`)."""
-    d = spec.decode
-    spacing = passes.coarse_spacing_s(info, parts[0]["index"])
-    start = int(np.searchsorted(info.t_video_s, t0v)) if t0v is not None else 0
-    widened = 0
-    for attempt in range(passes.MAX_WIDEN):
-        merged = sched.merge(list(parts))
-        _, tcv = stages.coarse_events(stages.measure_products(merged, info, setup), meta, spec)
-        extra = passes.widen_transition_window(info, d, merged["index"], tcv, start, stop, spacing, attempt)
-        del merged
-        if extra.size == 0:
-            break
-        widened += int(extra.size)
-        parts.extend(sched.run_job_parts(fr.chunk_jobs(path, info, setup, extra, chunk_frames=chunk(extra.size),
-                                                       **keep), workers=workers, scheduler=scheduler))
-    timings["widened_frames"] = widened
+    path = local_video(arch.location, g)
+    timings["extract_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    ex = plan_execution(info, spec, workers=workers, scheduler=scheduler, spill_dir=spill_dir)
+    ahead = run_passes.start_coarse_decoding(path, info, meta, spec, ex)
+    try:
+        setup = stages.build_setup(path, info, meta, spec)
+        timings["setup_s"] = time.perf_counter() - t
+        run = run_passes.RunPasses(path=path, info=info, setup=setup, meta=meta, spec=spec, plan=ex,
+                                   progress=progress)
+        out = run_passes.measure_passes(run, timings, ahead)
+    finally:
+        if ahead is not None:
+            ahead.close()
+    measure = stages.measure_products(out, info, setup)
+    timings["frames_measured"] = int(len(out["index"]))
+    timings["frames_decoded"] = int(out["decoded"])
+    return measure
 
 
 def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, measure: dict, series: dict,

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -20,8 +20,7 @@ import numpy as np
 
 from .. import _malloc
 from ..inputs.video import VideoInfo, read_frames
-from . import stages
-from . import decoder_tuning
+from . import decoder_tuning, stages
 from .decode_ahead import BLOCK, DecodeAhead
 from .decoder_tuning import DecoderTuner
 from .passes import StopRule, stop_frame
@@ -30,23 +29,41 @@ BATCH = BLOCK  # frames measured together (small enough to stay in cache), one h
 
 
 @dataclass(frozen=True)
+class DecoderSettings:
+    """How a task decodes its frames."""
+
+    threads: int = 1  # FFmpeg's frame threads (0: FFmpeg's choice)
+    keyframes_only: bool = False
+    decode_ahead: bool = True  # decode in a helper thread (one worker); else in the task's own thread
+    decoders: int = 1  # all-intra video, decoding ahead: helper threads decoding alternate blocks
+    tuner: DecoderTuner | None = None  # one worker: the decoder thread count is tried out, then chosen
+    trial: int | None = None  # this task's trial for `tuner` (None: after the trials)
+
+    def thread_count(self) -> int:
+        """The threads this task decodes with: its trial's, the tuner's choice, or `threads`."""
+        return self.tuner.threads(self.trial) if self.tuner is not None else self.threads
+
+
+@dataclass(frozen=True)
+class OutputSettings:
+    """What a task keeps of each frame, and where its 2-D outputs go."""
+
+    keep_surface: bool = True
+    keep_wall: bool = True
+    spill: dict | None = None  # name -> spill.RowFile: 2-D outputs written there, not returned
+
+
+@dataclass(frozen=True)
 class ChunkJob:
     path: str
     info: VideoInfo
     indices: np.ndarray
     setup: stages.MeasureSetup
-    keep_surface: bool
-    keep_wall: bool
-    decoder_threads: int = 1
-    keyframes_only: bool = False
-    spill: dict | None = None  # name -> spill.RowFile: 2-D outputs written there, not returned
-    dest_rows: np.ndarray | None = None  # each frame's row in those files
-    decode_ahead: bool = True  # decode in a helper thread (one worker); else in the task's own thread
+    decoder: DecoderSettings = field(default_factory=DecoderSettings)
+    outputs: OutputSettings = field(default_factory=OutputSettings)
+    dest_rows: np.ndarray | None = None  # each frame's row in the `outputs.spill` files
     stop: StopWatch | None = None  # stop decoding where this rule fires (tasks of one pass share it)
     batch: int = BATCH  # frames measured together (and between two looks at `stop`)
-    tuner: DecoderTuner | None = None  # one worker: the decoder thread count is tried out, then chosen
-    trial: int | None = None  # this task's trial for `tuner` (None: after the trials)
-    decoders: int = 1  # all-intra video, decoding ahead: helper threads decoding alternate blocks
 
     @property
     def n_out(self) -> int:
@@ -79,22 +96,21 @@ class StopWatch:
 
 
 def chunk_jobs(path: Path, info: VideoInfo, setup: stages.MeasureSetup, indices: np.ndarray, *,
-               chunk_frames: int, keep_surface: bool = True, keep_wall: bool = True,
-               decoder_threads: int = 1, keyframes_only: bool = False, spill: dict | None = None,
-               rows: np.ndarray | None = None, decode_ahead: bool = True,
-               stop: StopWatch | None = None, batch: int = BATCH,
-               tuner: DecoderTuner | None = None, decoders: int = 1) -> list[ChunkJob]:
+               chunk_frames: int, decoder: DecoderSettings = DecoderSettings(),
+               outputs: OutputSettings = OutputSettings(), rows: np.ndarray | None = None,
+               stop: StopWatch | None = None, batch: int = BATCH) -> list[ChunkJob]:
     """Split sorted frame indices into tasks of chunk_frames frames; a gap of
     more than chunk_frames frames also starts a new task (its own seek).
-    With `spill` (name -> RowFile), frame indices[i] writes its 2-D outputs to row rows[i].
+    With `outputs.spill` (name -> RowFile), frame indices[i] writes its 2-D outputs to row rows[i].
 
     On inter-coded video a task grows by up to a quarter so that the next one
     starts at a seek point (a task seeks to the seek point before its first
     frame and decodes from there: so no frame is decoded twice).
-    With `tuner`, the first tasks are its trials (`decoder_tuning`); `decoders`:
-    see `decode_ahead.DecodeAhead.split`."""
+    With `decoder.tuner`, the first tasks are its trials (`decoder_tuning`);
+    `decoder.decoders`: see `decode_ahead.DecodeAhead.split`."""
     indices = np.asarray(indices, dtype=np.int64)
     key = None if info.keyframe.all() else info.keyframe
+    tuner = decoder.tuner
     sizes = [decoder_tuning.TRIAL_FRAMES] * len(decoder_tuning.TRIAL_ORDER) if tuner is not None else []
     jobs: list[ChunkJob] = []
     start = 0
@@ -102,10 +118,10 @@ def chunk_jobs(path: Path, info: VideoInfo, setup: stages.MeasureSetup, indices:
 
     def emit(a: int, b: int) -> None:
         trial = len(jobs) if tuner is not None and len(jobs) < len(sizes) else None
-        jobs.append(ChunkJob(str(path), info, indices[a:b], setup, keep_surface, keep_wall,
-                             decoder_threads, keyframes_only, spill,
-                             None if rows is None else np.asarray(rows[a:b], dtype=np.int64),
-                             decode_ahead, stop, batch, tuner, trial, decoders))
+        jobs.append(ChunkJob(path=str(path), info=info, indices=indices[a:b], setup=setup,
+                             decoder=replace(decoder, trial=trial), outputs=outputs,
+                             dest_rows=None if rows is None else np.asarray(rows[a:b], dtype=np.int64),
+                             stop=stop, batch=batch))
 
     while k <= indices.size:
         size = sizes[len(jobs)] if len(jobs) < len(sizes) else chunk_frames
@@ -126,9 +142,9 @@ def chunk_jobs(path: Path, info: VideoInfo, setup: stages.MeasureSetup, indices:
 
 
 def _read(job: ChunkJob, stats: dict, indices: np.ndarray | None = None) -> Iterator[tuple[int, np.ndarray]]:
-    threads = job.tuner.threads(job.trial) if job.tuner is not None else job.decoder_threads
-    return read_frames(job.path, job.info, indices=job.indices if indices is None else indices, threads=threads,
-                       crop=job.setup.crop, keyframes_only=job.keyframes_only, stats=stats)
+    return read_frames(job.path, job.info, indices=job.indices if indices is None else indices,
+                       threads=job.decoder.thread_count(), crop=job.setup.crop,
+                       keyframes_only=job.decoder.keyframes_only, stats=stats)
 
 
 def start_decoding(path: str | Path, info: VideoInfo, indices: np.ndarray, *, crop, threads: int,
@@ -136,7 +152,7 @@ def start_decoding(path: str | Path, info: VideoInfo, indices: np.ndarray, *, cr
     """Start decoding these frames now, in a helper thread, at most `depth`
     ahead; hand the result to `run_chunk` with a job of the same frames (see
     `DecodeAhead`). One thread even on all-intra video: a second one would
-    slow down the background model being built meanwhile (timed by hand)."""
+    slow down the background model being built meanwhile."""
     stats: dict = {}
     return DecodeAhead(read_frames(path, info, indices=indices, threads=threads, crop=crop,
                                    keyframes_only=keyframes_only, stats=stats), stats, depth,
@@ -149,85 +165,124 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None,
 
     With one worker the decoder runs a few batches ahead in a helper thread
     (`DecodeAhead`; `ahead` when the caller started it already, see
-    `start_decoding`), or in `job.decoders` of them on all-intra video. With
-    several workers, each task decodes in its own thread: the other workers
-    keep the cores busy, and a frame is measured on the core that just decoded
-    it (no hand-over between threads, the frame still in cache).
+    `start_decoding`), or in `job.decoder.decoders` of them on all-intra video.
+    With several workers, each task decodes in its own thread: the other
+    workers keep the cores busy, and a frame is measured on the core that just
+    decoded it (no hand-over between threads, the frame still in cache).
 
     With `job.stop`, the task ends early (and fewer frames than asked come
     back) past the frame where the pass needs nothing more (`StopWatch`).
     `on_frames(n)`: told the frames measured so far after each batch (the
     progress of a long task, in the caller's thread)."""
     t_start = time.perf_counter()
-    idx: list[int] = []
-    batch: list[np.ndarray] = []
-    outs: list[dict] = []
-    watch = job.stop
-    if watch is not None and watch.past(int(job.indices[0])):
+    if job.stop is not None and job.stop.past(int(job.indices[0])):
         if ahead is not None:
             ahead.close()
         return _empty_result()
-    if ahead is None and job.decode_ahead:
+    frames, stats = _frame_source(job, ahead)
+    batches = _Batches(job, on_frames)
+    stopped = _measure_until_stop(job, frames, batches)
+    batches.flush()
+    n = len(batches.index)
+    if n != job.n_out and not stopped:
+        raise RuntimeError(f"decoded {n} of {job.n_out} frames in {job.indices[0]}..{job.indices[-1]}")
+    if job.decoder.tuner is not None and job.decoder.trial is not None and n:
+        job.decoder.tuner.record(job.decoder.trial, n, time.perf_counter() - t_start)
+    return batches.result(stats)
+
+
+def _frame_source(job: ChunkJob, ahead: DecodeAhead | None) -> tuple[Iterator[tuple[int, np.ndarray]], dict]:
+    """The task's decoded frames and the dict counting them: `ahead` when given,
+    else helper threads started now (`decoder.decode_ahead`), else a reader in
+    this thread."""
+    if ahead is None and job.decoder.decode_ahead:
         group = min(BATCH, job.batch)
-        if job.decoders > 1:
-            ahead = DecodeAhead.split(lambda idx, st: _read(job, st, idx), job.indices, job.decoders, group=group)
+        if job.decoder.decoders > 1:
+            ahead = DecodeAhead.split(lambda idx, st: _read(job, st, idx), job.indices, job.decoder.decoders,
+                                      group=group)
         else:
             own: dict = {}
             ahead = DecodeAhead(_read(job, own), own, group=group)
-    stats = ahead.stats if ahead is not None else {}
-    frames = ahead if ahead is not None else _read(job, stats)
-    tail = (np.zeros(0, np.int64), np.zeros(0), np.zeros(0))  # the last frames a stop-rule run may start in
+    if ahead is not None:
+        return ahead, ahead.stats
+    stats: dict = {}
+    return _read(job, stats), stats
 
-    def check_stop(out: dict) -> None:
-        nonlocal tail
-        ii = np.r_[tail[0], np.asarray(idx[-len(batch):], np.int64)]
-        xx = np.r_[tail[1], out["X"]]
-        aa = np.r_[tail[2], out["area"]]
-        f = stop_frame(ii, xx, aa, watch.rule)
-        if f is not None:
-            watch.lower(f)
-        k = max(1, watch.rule.persist) - 1
-        tail = (ii[ii.size - k:], xx[xx.size - k:], aa[aa.size - k:]) if k else tail
 
-    def measure_batch() -> None:
-        out = stages.measure(batch, job.setup, keep_surface=job.keep_surface, keep_wall=job.keep_wall)
-        if watch is not None:
-            check_stop(out)
-        if job.spill:  # 2-D outputs go to their rows now: no task-sized array is built
-            rows = job.dest_rows[np.searchsorted(job.indices, idx[-len(batch):])]
-            for name, rf in job.spill.items():
-                if name in out:
-                    rf.write_rows(rows, out.pop(name))
-        outs.append(out)
-        batch.clear()
-        if on_frames is not None:
-            on_frames(len(idx))
-
-    stopped = False
+def _measure_until_stop(job: ChunkJob, frames, batches: _Batches) -> bool:
+    """Hand every frame to `batches`, up to the pass's stop bound; True when it
+    stopped there (the decoder is closed then)."""
+    watch = job.stop
     for i, frame in frames:
         if watch is not None and watch.past(i):
-            stopped = True
-            break
-        idx.append(i)
-        batch.append(frame)
-        if len(batch) >= job.batch:
-            measure_batch()
-    if stopped:
-        frames.close()  # the helper thread, or the decoder of the task's own generator
-    if batch:
-        measure_batch()
-    if len(idx) != job.n_out and not stopped:
-        raise RuntimeError(f"decoded {len(idx)} of {job.n_out} frames in {job.indices[0]}..{job.indices[-1]}")
-    if job.tuner is not None and job.trial is not None and idx:
-        job.tuner.record(job.trial, len(idx), time.perf_counter() - t_start)
-    if not idx:
-        return _empty_result(stats)
-    res = stages.concat(outs)
-    del outs
-    res["index"] = np.asarray(idx, dtype=np.int64)
-    res["decoded"] = np.asarray([stats.get("decoded", 0)], dtype=np.int64)
-    _malloc.trim()  # the task's decoder buffers are freed now (see heaparchive._malloc)
-    return res
+            frames.close()  # the helper thread, or the decoder of the task's own generator
+            return True
+        batches.add(i, frame)
+    return False
+
+
+class _Batches:
+    """One task's frames measured `job.batch` at a time: the per-frame results
+    kept, the 2-D outputs written to their spill rows, the stop rule looked
+    at after each batch."""
+
+    def __init__(self, job: ChunkJob, on_frames: Callable[[int], None] | None):
+        self.job = job
+        self.on_frames = on_frames
+        self.index: list[int] = []
+        self.frames: list[np.ndarray] = []
+        self.outs: list[dict] = []
+        self.tail = (np.zeros(0, np.int64), np.zeros(0), np.zeros(0))  # the last frames a stop-rule run may start in
+
+    def add(self, i: int, frame: np.ndarray) -> None:
+        self.index.append(i)
+        self.frames.append(frame)
+        if len(self.frames) >= self.job.batch:
+            self.flush()
+
+    def flush(self) -> None:
+        """Measure the frames held (if any)."""
+        if not self.frames:
+            return
+        job = self.job
+        out = stages.measure(self.frames, job.setup, keep_surface=job.outputs.keep_surface,
+                             keep_wall=job.outputs.keep_wall)
+        batch_index = self.index[-len(self.frames):]
+        if job.stop is not None:
+            self._look_for_stop(batch_index, out)
+        if job.outputs.spill:  # 2-D outputs go to their rows now: no task-sized array is built
+            rows = job.dest_rows[np.searchsorted(job.indices, batch_index)]
+            for name, rf in job.outputs.spill.items():
+                if name in out:
+                    rf.write_rows(rows, out.pop(name))
+        self.outs.append(out)
+        self.frames.clear()
+        if self.on_frames is not None:
+            self.on_frames(len(self.index))
+
+    def _look_for_stop(self, batch_index: list[int], out: dict) -> None:
+        """Lower the pass's stop bound where its rule fires in this batch (and the
+        last frames of the one before, where a run of the rule may have started)."""
+        rule = self.job.stop.rule
+        ii = np.r_[self.tail[0], np.asarray(batch_index, np.int64)]
+        xx = np.r_[self.tail[1], out["X"]]
+        aa = np.r_[self.tail[2], out["area"]]
+        f = stop_frame(ii, xx, aa, rule)
+        if f is not None:
+            self.job.stop.lower(f)
+        k = max(1, rule.persist) - 1
+        self.tail = (ii[ii.size - k:], xx[xx.size - k:], aa[aa.size - k:]) if k else self.tail
+
+    def result(self, stats: dict) -> dict:
+        """The task's result: per-frame arrays, frame indices, frames decoded."""
+        if not self.index:
+            return _empty_result(stats)
+        res = stages.concat(self.outs)
+        self.outs.clear()
+        res["index"] = np.asarray(self.index, dtype=np.int64)
+        res["decoded"] = np.asarray([stats.get("decoded", 0)], dtype=np.int64)
+        _malloc.trim()  # the task's decoder buffers are freed now (see heaparchive._malloc)
+        return res
 
 
 def _empty_result(stats: dict | None = None) -> dict:
