@@ -16,7 +16,7 @@ import pytest
 
 from heaparchive.archive.repo import Archive  # noqa: E402
 from heaparchive.ingest import ingest  # noqa: E402
-from heaparchive.pipeline import frames as fr  # noqa: E402
+from heaparchive.pipeline import tasks as fr  # noqa: E402
 from heaparchive.pipeline import passes  # noqa: E402
 from heaparchive.pipeline.process import compute_run, plan_run  # noqa: E402
 from heaparchive.pipeline.spec import load_spec  # noqa: E402
@@ -124,9 +124,9 @@ def test_one_worker_runs_the_pass_as_one_task_and_tells_its_progress(open_end_ru
         jobs.append(job)
         return run_chunk(job, ahead, on_frames)
 
-    from heaparchive.pipeline import process
+    from heaparchive.pipeline import schedule
 
-    monkeypatch.setattr(process.sched, "run_chunk", spy)
+    monkeypatch.setattr(schedule, "run_chunk", spy)
     ticks: list[tuple[int, int]] = []
     _compute(arch, rid, spec, workers=1, progress=lambda done, total: ticks.append((done, total)))
     # the full-rate pass (the coarse pass, decoded during the setup, is run directly); the scene is shorter

@@ -59,7 +59,7 @@ def _warm_imports() -> None:
 
     from heaparchive.analysis import transition  # noqa: F401
     from heaparchive.measure import measure_frames  # noqa: F401
-    from heaparchive.pipeline import frames, kernels, process, schedule  # noqa: F401
+    from heaparchive.pipeline import process, schedule, stages, tasks  # noqa: F401
 
     # dask imports `distributed` (~0.3 s) on its first compute: a once-per-process
     # cost, not a per-run one, so pay it before the clock starts
@@ -70,19 +70,18 @@ def _warm_imports() -> None:
 def _open(job: dict):
     from heaparchive.archive import layout
     from heaparchive.archive.repo import Archive
-    from heaparchive.pipeline.process import video_info
     from heaparchive.pipeline.source import local_video
 
     arch = Archive.open(job["archive"])
     g = layout.run_group(arch.read().root, job["run_id"])
-    return arch, g, video_info(g), local_video(arch.location, g)
+    return arch, g, layout.video_info(g), local_video(arch.location, g)
 
 
 def run_decode(job: dict) -> dict:
     """Decode every frame. `decoders` > 1 or "intra" (all-intra video only, else
     `skipped`): that many single-threaded decoders on alternate blocks, as the
     one-worker pipeline decodes such video (`pipeline.decode_ahead.DecodeAhead.split`;
-    "intra": `process.INTRA_DECODERS` of them)."""
+    "intra": `execution.INTRA_DECODERS` of them)."""
     import numpy as np
 
     from heaparchive.inputs.video import is_intra, read_frames
@@ -92,7 +91,7 @@ def run_decode(job: dict) -> dict:
     threads = int(job.get("threads", DECODE_THREADS))
     decoders = job.get("decoders", 1)
     if decoders == "intra":  # as many as the one-worker pipeline uses
-        from heaparchive.pipeline.process import INTRA_DECODERS
+        from heaparchive.pipeline.execution import INTRA_DECODERS
 
         decoders = INTRA_DECODERS
     decoders = int(decoders)

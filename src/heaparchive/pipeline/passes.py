@@ -13,7 +13,7 @@ otherwise the window grows back toward t0 and the analysis runs again.
 On inter-coded video a pass over every seek point costs more than the frames
 past the open end it saves (each seek point is an intra frame, slow to
 decode). There, when the tasks are threads of one process (they share a
-`frames.StopWatch`), the coarse pass only looks for the first grains
+`tasks.StopWatch`), the coarse pass only looks for the first grains
 (`CoarsePlan.head`: it stops at the first sample with sand) and the full-rate
 tasks stop themselves once the toe has stayed at the open end
 (`open_end_rule`, `stop_frame`).
@@ -211,7 +211,7 @@ def coarse_spacing_s(info: VideoInfo, coarse_index: np.ndarray) -> float:
     return float(np.median(np.diff(t))) if t.size > 1 else 1.0 / info.fps
 
 
-def widen_transition_window(info: VideoInfo, decode, measured: np.ndarray, t_c_video_s: float | None,
+def widen_transition_window(info: VideoInfo, decode, measured: np.ndarray, t_c_video_s: float | None, *,
                             start: int, stop: int, spacing_s: float, attempt: int = 0) -> np.ndarray:
     """Frames to add at full rate before the transition `t_c_video_s` found in the
     merged series can be trusted (empty: accept it).
