@@ -16,6 +16,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from heaparchive._json import finite_or_none
 from heaparchive.errors import InputError
 
 from .analysis.compare import parse_rows
@@ -63,16 +64,6 @@ def _colors(n: int):
     return [cmap(i % 10) for i in range(max(n, 1))]
 
 
-def _fin(x) -> float | None:
-    if x is None:
-        return None
-    try:
-        f = float(x)
-    except (TypeError, ValueError):
-        return None
-    return f if math.isfinite(f) else None
-
-
 # --------------------------------------------------------------------------- Fig. 5
 
 
@@ -90,8 +81,8 @@ def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], p
     groups = list(result.get("groups", []))
     preds = list(result.get("predictions", []))
     params = result.get("params", {})
-    L = _fin(params.get("length_cm"))
-    tol = _fin(params.get("flux_tol"))
+    L = finite_or_none(params.get("length_cm"))
+    tol = finite_or_none(params.get("flux_tol"))
     tol = 0.15 if tol is None else tol
     fluxes = [g["F_in_cm2_s"] for g in groups]
     cols = _colors(len(groups))
@@ -135,12 +126,12 @@ def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], p
 
     # fixed-h fits
     for g, c in zip(groups, cols):
-        a = _fin(g.get("a_cm-1"))
+        a = finite_or_none(g.get("a_cm-1"))
         lab = f"fixed h, F = {g['F_in_cm2_s']:.3g} cm$^2$/s"
         if a is not None:
             xs = np.linspace(0.0, xmax, 200)
             ax_x.plot(xs, a * xs * xs, ls="--", color=c, label=lab)
-        b0, b1 = _fin(g.get("tc_intercept_s")), _fin(g.get("tc_slope_s_cm"))
+        b0, b1 = finite_or_none(g.get("tc_intercept_s")), finite_or_none(g.get("tc_slope_s_cm"))
         if b0 is not None and b1 is not None:
             hs = np.linspace(0.0, hmax * 1.05, 200)
             ts = b0 + b1 * hs
@@ -148,7 +139,7 @@ def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], p
             ax_t.plot(ts[ok], hs[ok], ls="--", color=c, label=lab)
 
     for p in preds:
-        th = _fin(p.get("theta_s_deg"))
+        th = finite_or_none(p.get("theta_s_deg"))
         if th is None:
             continue
         T = math.tan(math.radians(th))
@@ -201,7 +192,7 @@ def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], p
 
 
 def _attr(ds, name):
-    return _fin(ds.attrs.get(name))
+    return finite_or_none(ds.attrs.get(name))
 
 
 def plot_series(ds, path, *, dpi: float = 100) -> Path:
@@ -329,8 +320,8 @@ def plot_scaling(rows: Sequence[Mapping[str, Any]], result: Mapping[str, Any], p
     _target(path)
     fixed, _, _ = parse_rows(rows)
     ov = result.get("overall", {})
-    P = _fin(ov.get("P_s_cm1_5"))
-    Pse = _fin(ov.get("P_stderr"))
+    P = finite_or_none(ov.get("P_s_cm1_5"))
+    Pse = finite_or_none(ov.get("P_stderr"))
     fig = _new_figure("scaling", dpi)
     (ax_XF, ax_Xh), (ax_PF, ax_Ph) = fig.subplots(2, 2)
     pts = [r for r in fixed if not r.censored]

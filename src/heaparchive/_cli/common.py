@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import json
 import sys
 import traceback
 from typing import Annotated, Any, Callable, Optional
@@ -11,7 +10,7 @@ from typing import Annotated, Any, Callable, Optional
 import typer
 
 from ..errors import HeapArchiveError
-from .._json import json_default as _default
+from .._json import dumps
 
 ArchiveOpt = Annotated[Optional[str], typer.Option("--archive", help="Archive folder or s3://bucket/prefix "
                                                    "(default: $HEAPARCHIVE_ARCHIVE, else ./heap-archive).",
@@ -24,7 +23,7 @@ STATE = {"debug": False}
 
 
 def emit_json(obj: Any) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False, default=_default) + "\n")
+    sys.stdout.write(dumps(obj, indent=2) + "\n")
 
 
 

@@ -34,7 +34,7 @@ from .fits import (
 )
 from .model import PAPER, P_PAPER_S_CM1_5, P_PAPER_STDERR_S_CM1_5, alpha_from_P
 from .predict import UNCERTAINTIES, VariableRun, predict_run
-from .._json import finite_or_none
+from .._json import clean, finite_or_none
 
 __all__ = ["compare", "format_table", "parse_rows"]
 
@@ -143,25 +143,6 @@ def _rel(pred: float | None, meas: float | None) -> float | None:
     if pred is None or meas is None or meas == 0:
         return None
     return _f((pred - meas) / meas)
-
-
-def _clean(obj, path: str, bad: list[str]):
-    """Plain JSON types; non-finite floats become None (and are reported)."""
-    if isinstance(obj, Mapping):
-        return {str(k): _clean(v, f"{path}.{k}", bad) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v, f"{path}[{i}]", bad) for i, v in enumerate(obj)]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        if not math.isfinite(f):
-            bad.append(path)
-            return None
-        return f
-    return obj
 
 
 def _group_dict(gf: GroupFit) -> dict:
@@ -384,7 +365,7 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
                    "uncertainty": uncertainty, "n_boot": n_boot, "seed": seed},
     }
     bad: list[str] = []
-    result = _clean(result, "", bad)
+    result = clean(result, bad=bad)
     if bad:
         result["notes"].append("non-finite values replaced by null at: " + ", ".join(bad))
     return result

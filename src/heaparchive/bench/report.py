@@ -11,6 +11,8 @@ import statistics
 from pathlib import Path
 from typing import Any
 
+from .._json import clean
+
 __all__ = ["clean", "targets", "format_text", "results_table", "settings_table", "scaling_table",
            "targets_table", "plot", "pareto_front", "TARGETS"]
 
@@ -27,22 +29,6 @@ TARGETS = {
     "linear_frames_tol": 0.20,      # marginal cost per frame grows < 20 % from 1000->3000 to 3000->9000
     "linear_pixels_tol": 0.25,      # marginal cost per pixel-frame grows < 25 % from 640x480 to 1024x768
 }
-
-
-def clean(obj: Any) -> Any:
-    """NaN/inf -> None, numpy scalars -> Python (so the JSON is strict)."""
-    if isinstance(obj, dict):
-        return {k: clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [clean(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
-        try:
-            obj = obj.item()
-        except (TypeError, ValueError):
-            return str(obj)
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 # ------------------------------------------------------------------ targets

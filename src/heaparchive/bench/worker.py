@@ -20,11 +20,14 @@ uses for one worker (grey output, FFmpeg threads chosen by FFmpeg).
 
 from __future__ import annotations
 
+import functools
 import json
 import resource
 import sys
 import time
 import traceback
+
+from heaparchive._json import dumps, json_default
 
 #: threads= passed to read_frames for the decode-only baseline (0 = FFmpeg's choice: the fastest
 #: decode-only setting on the bench scenes; with one worker compute_run tries it against
@@ -162,19 +165,9 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as e:  # reported, not raised: the bench goes on with the next measurement
         out = {"kind": job.get("kind"), "error": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(),
                "peak_rss_mb": _peak_mb()}
-    sys.stdout.write("\n" + json.dumps(out, default=_default, allow_nan=True) + "\n")
+    sys.stdout.write("\n" + dumps(out, default=functools.partial(json_default, fallback=str), allow_nan=True) + "\n")
     sys.stdout.flush()
     return 0
-
-
-def _default(o):
-    import numpy as np
-
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import datetime as dt
 import hashlib
-import json
 import os
 import shlex
 import shutil
@@ -29,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import __version__
+from .._json import dumps
 from ..archive import layout
 from ..definitions import SERIES_VARS, SUMMARY_VARS
 from ..errors import InputError, NotFoundError
@@ -385,7 +385,7 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
             "runs": run_entries, "skipped": skipped,
             "files": entries,
         }
-        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, allow_nan=False, default=cf._default) + "\n",
+        (tmp / MANIFEST).write_text(dumps(manifest, indent=2) + "\n",
                                     encoding="utf-8")
         _place(tmp, outdir)
     except BaseException:

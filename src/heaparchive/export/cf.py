@@ -21,12 +21,11 @@ Choices, and why (docs/export.md repeats them for collaborators):
 
 from __future__ import annotations
 
-import json
 import re
 from typing import Any
 
 import numpy as np
-from .._json import json_default as _default
+from .. import _json
 
 CONVENTIONS = "CF-1.10"
 
@@ -81,7 +80,7 @@ def flatten_attrs(prefix: str, d: dict, out: dict | None = None) -> dict:
 
 def dumps(obj: Any) -> str:
     """Compact, stable JSON (the lossless copies of metadata, summary, provenance)."""
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False, default=_default)
+    return _json.dumps(obj, sort_keys=True, separators=(",", ":"))
 
 
 

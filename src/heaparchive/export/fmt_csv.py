@@ -12,13 +12,13 @@ NetCDF and Zarr formats only.
 from __future__ import annotations
 
 import csv
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from .._json import dumps
 from .dataset import run_json
 
 SUFFIX = ".csv"
@@ -63,7 +63,7 @@ def write_series_csv(ds: xr.Dataset, path: str | Path) -> tuple[Path, Path]:
     doc = {"file": path.name, "columns": column_info(ds, cols),
            "missing_values": "empty cell", **run_json(ds),
            "attributes": {k: v for k, v in ds.attrs.items() if not k.endswith("_json") and not k.startswith("metadata_")}}
-    side.write_text(json.dumps(doc, indent=2, sort_keys=False, allow_nan=False, default=_plain) + "\n", encoding="utf-8")
+    side.write_text(dumps(doc, indent=2, sort_keys=False) + "\n", encoding="utf-8")
     return path, side
 
 
@@ -80,11 +80,3 @@ def write_summary_csv(ds: xr.Dataset, path: str | Path) -> Path:
         data[c] = vals
     _write_table(path, cols, data)
     return path
-
-
-def _plain(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
-import math
 import os
 import shutil
 import uuid
@@ -22,6 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from heaparchive._json import clean, dumps
 
 __all__ = ["VideoSink", "PngFolderSink", "open_sink", "StagedFiles", "json_bytes", "csv_bytes"]
 
@@ -171,26 +171,8 @@ class StagedFiles:
         self._pending.clear()
 
 
-def _clean(obj: Any) -> Any:
-    """JSON-safe copy: numpy scalars to Python, NaN/inf to None."""
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
-
-
 def json_bytes(obj: Any, *, indent: int | None = 2) -> bytes:
-    return (json.dumps(_clean(obj), indent=indent, allow_nan=False) + "\n").encode()
+    return (dumps(clean(obj), indent=indent) + "\n").encode()
 
 
 def csv_bytes(header: list[str], rows: list[tuple]) -> bytes:
