@@ -18,11 +18,10 @@ scheduler; tests/pipeline/test_reprocess_scheduler.py checks it).
 
 from __future__ import annotations
 
-import hashlib
-import json
-from dataclasses import asdict, fields
+from dataclasses import asdict
 
 from .. import __version__
+from .._hashing import canonical_sha256, floats_by_type
 from .spec import PipelineSpec
 
 #: Bump a stage's version when its algorithm changes its output (measure 5: inter-coded
@@ -34,31 +33,19 @@ STEP_VERSIONS = {"measure": "6", "analysis": "2"}
 
 
 def _sha(obj) -> str:
-    return hashlib.sha256(json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str).encode()).hexdigest()
-
-
-def _by_type(cls, d: dict) -> dict:
-    """Parameters with float-typed fields as floats (an int given for a float field is that float)."""
-    types = {f.name: f.type for f in fields(cls)}
-    out = {}
-    for k, v in d.items():
-        t = types.get(k)
-        if (t is float or t == "float") and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
-        out[k] = v
-    return out
+    return canonical_sha256(obj, default=str)
 
 
 def _measure_params(spec: PipelineSpec) -> dict:
     from ..measure import MeasureParams
 
-    return _by_type(MeasureParams, spec.measure)
+    return floats_by_type(MeasureParams, spec.measure)
 
 
 def _transition_params(spec: PipelineSpec) -> dict:
     from ..analysis.transition import TransitionParams
 
-    return _by_type(TransitionParams, spec.transition)
+    return floats_by_type(TransitionParams, spec.transition)
 
 
 #: decode parameters that change how the work is split, not its result
@@ -66,7 +53,7 @@ EXECUTION_ONLY = ("chunk_frames",)
 
 
 def _decode_params(spec: PipelineSpec) -> dict:
-    d = _by_type(type(spec.decode), asdict(spec.decode))
+    d = floats_by_type(type(spec.decode), asdict(spec.decode))
     return {k: v for k, v in d.items() if k not in EXECUTION_ONLY}
 
 

@@ -9,21 +9,16 @@ only the steps a change touches.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
 
 import jsonschema
 
+from .._hashing import canonical_sha256, floats_by_type
 from ..errors import SpecError
 from ..resources import data_dir, pipeline_path, schema_path
-
-
-def _sha(obj: Any) -> str:
-    return hashlib.sha256(json.dumps(obj, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -63,13 +58,12 @@ class PipelineSpec:
 
     @property
     def sha256(self) -> str:
-        return _sha(self.to_dict())
+        return canonical_sha256(self.to_dict())
 
     def step_sha256(self) -> dict[str, str]:
         """Hash of each step's own parameters (name and description excluded)."""
         d = self.to_dict()
-        return {"decode": _sha(d["decode"]), "measure": _sha(d["measure"]),
-                "transition": _sha(d["transition"]), "products": _sha(d["products"])}
+        return {step: canonical_sha256(d[step]) for step in ("decode", "measure", "transition", "products")}
 
     def measure_params(self):
         from ..measure import MeasureParams
@@ -82,19 +76,12 @@ class PipelineSpec:
         return TransitionParams.from_dict(self.transition)
 
 
-def _floats(cls, d: dict) -> dict:
-    """Spell whole numbers given for float fields as floats: `1` and `1.0` are one spec."""
-    ftypes = {f.name: str(f.type) for f in fields(cls)}
-    return {k: (float(v) if ftypes.get(k, "").startswith("float") and isinstance(v, int)
-                and not isinstance(v, bool) else v) for k, v in d.items()}
-
-
 def _sub(cls, d: dict, section: str):
     names = {f.name for f in fields(cls)}
     unknown = sorted(set(d) - names)
     if unknown:
         raise SpecError(f"pipeline: [{section}] has unknown key(s) {', '.join(unknown)}")
-    return cls(**_floats(cls, d))
+    return cls(**floats_by_type(cls, d))
 
 
 def _normalise_params(section: str, d: dict) -> dict:
@@ -103,7 +90,7 @@ def _normalise_params(section: str, d: dict) -> dict:
             from ..measure import MeasureParams as P
         else:
             from ..analysis.transition import TransitionParams as P
-        return _floats(P, P.from_dict(d).to_dict())
+        return floats_by_type(P, P.from_dict(d).to_dict())
     except SpecError:
         raise
     except (TypeError, ValueError, KeyError) as e:
