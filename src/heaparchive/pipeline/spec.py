@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import json
 import tomllib
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import jsonschema
 
 from .._hashing import canonical_sha256, floats_by_type
+from .._tables import dataclass_from_dict
 from ..errors import SpecError
 from ..resources import data_dir, pipeline_path, schema_path
 
@@ -77,11 +78,9 @@ class PipelineSpec:
 
 
 def _sub(cls, d: dict, section: str):
-    names = {f.name for f in fields(cls)}
-    unknown = sorted(set(d) - names)
-    if unknown:
-        raise SpecError(f"pipeline: [{section}] has unknown key(s) {', '.join(unknown)}")
-    return cls(**floats_by_type(cls, d))
+    return dataclass_from_dict(
+        cls, d, values=floats_by_type,
+        unknown=lambda bad, _known: SpecError(f"pipeline: [{section}] has unknown key(s) {', '.join(bad)}"))
 
 
 def _normalise_params(section: str, d: dict) -> dict:

@@ -19,6 +19,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
+from heaparchive._tables import dataclass_from_dict
 from heaparchive.errors import InputError
 
 __all__ = ["SceneParams", "CODEC_EXTENSIONS", "RUN_ID_PATTERN"]
@@ -280,16 +281,11 @@ class SceneParams:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SceneParams:
         """Inverse of `to_dict`; unknown keys are refused (they are typos here)."""
-        if not isinstance(data, dict):
-            raise InputError(f"SceneParams: expected a dict of parameters. Got {data!r} instead.")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise InputError(
-                f"SceneParams: unknown parameter(s) {', '.join(map(repr, unknown))}; "
-                f"known: {', '.join(sorted(known))}"
-            )
-        return cls(**data)
+        return dataclass_from_dict(
+            cls, data,
+            not_a_dict=lambda v: InputError(f"SceneParams: expected a dict of parameters. Got {v!r} instead."),
+            unknown=lambda bad, known: InputError(
+                f"SceneParams: unknown parameter(s) {', '.join(map(repr, bad))}; known: {', '.join(known)}"))
 
     def replace(self, **changes: Any) -> SceneParams:
         """A copy with some parameters changed (validated; unknown names refused)."""
