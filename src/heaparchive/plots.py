@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -21,6 +22,7 @@ from heaparchive.errors import InputError
 
 from .analysis.compare import parse_rows
 from .analysis.fits import group_by_flux, match_group
+from .analysis.model import t_c_triangular_s, variable_h_of_t, variable_h_of_x, x_c_from_P_cm
 
 __all__ = ["FIGSIZE", "SUFFIXES", "plot_compare", "plot_series", "plot_spacetime", "plot_scaling"]
 
@@ -64,7 +66,31 @@ def _colors(n: int):
     return [cmap(i % 10) for i in range(max(n, 1))]
 
 
+# --------------------------------------------------------------------------- colours by group
+
+_GREY = (0.5, 0.5, 0.5, 1.0)
+
+
+def _colour_by_group(levels: list[float], colours: list, tol: float):
+    """A function giving the colour of the level within `tol` of a value, grey for none."""
+
+    def colour(v) -> tuple:
+        j = match_group(v, levels, tol) if levels else None
+        return _GREY if j is None else colours[j]
+
+    return colour
+
+
 # --------------------------------------------------------------------------- Fig. 5
+
+
+@dataclass
+class _Extent:
+    """Axis ranges of Fig. 5: base length, time and height."""
+
+    x: float = 1.0
+    t: float = 1.0
+    h: float = 1.0
 
 
 def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path, *,
@@ -84,99 +110,112 @@ def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], p
     L = finite_or_none(params.get("length_cm"))
     tol = finite_or_none(params.get("flux_tol"))
     tol = 0.15 if tol is None else tol
-    fluxes = [g["F_in_cm2_s"] for g in groups]
     cols = _colors(len(groups))
-    grey = (0.5, 0.5, 0.5, 1.0)
-
-    def col_of(F) -> tuple:
-        j = match_group(F, fluxes, tol) if fluxes else None
-        return grey if j is None else cols[j]
+    col_of = _colour_by_group([g["F_in_cm2_s"] for g in groups], cols, tol)
 
     fig = _new_figure("compare", dpi)
     ax_x, ax_t = fig.subplots(1, 2)
-    xmax, tmax, hmax = 1.0, 1.0, 1.0
+    ext = _Extent()
+    _draw_fixed_transitions(ax_x, ax_t, fixed, col_of, ext)
+    _extend_to_predictions(ext, preds, L)
+    _draw_group_fits(ax_x, ax_t, groups, cols, ext)
+    for p in preds:
+        _draw_variable_run(ax_x, ax_t, p, col_of, L)
+    _finish_compare(ax_x, ax_t, ext, L)
+    fig.tight_layout()
+    return _save(fig, path, dpi)
 
-    # fixed-h points
+
+def _draw_fixed_transitions(ax_x, ax_t, fixed, col_of, ext: _Extent) -> None:
+    """The fixed-h transitions (censored runs: a lower bound at X_c_min); widens `ext`."""
     for r in fixed:
         c = col_of(r.F_in_cm2_s)
         if r.censored:
             ax_x.plot([r.X_c_min_cm], [r.h_cm], marker=">", ls="none", mfc="none", mec=c)
-            xmax = max(xmax, r.X_c_min_cm)
+            ext.x = max(ext.x, r.X_c_min_cm)
         else:
             ax_x.plot([r.X_c_cm], [r.h_cm], marker="s", ls="none", color=c)
-            xmax = max(xmax, r.X_c_cm)
+            ext.x = max(ext.x, r.X_c_cm)
             if r.t_c_s is not None:
                 ax_t.plot([r.t_c_s], [r.h_cm], marker="s", ls="none", color=c)
-                tmax = max(tmax, r.t_c_s)
-        hmax = max(hmax, r.h_cm)
+                ext.t = max(ext.t, r.t_c_s)
+        ext.h = max(ext.h, r.h_cm)
 
-    # variable-h runs: extend ranges first
+
+def _extend_to_predictions(ext: _Extent, preds, L: float | None) -> None:
+    """Widen `ext` to the variable-h runs, add a margin, and stop X at the open end."""
     for p in preds:
-        hmax = max(hmax, p["h0_cm"])
+        ext.h = max(ext.h, p["h0_cm"])
         for k in ("X_c_pred_cm", "X_c_meas_cm"):
             if p.get(k) is not None:
-                xmax = max(xmax, p[k])
+                ext.x = max(ext.x, p[k])
         for k in ("t_c_pred_s", "t_c_meas_s"):
             if p.get(k) is not None:
-                tmax = max(tmax, p[k])
-    xmax *= 1.15
-    tmax *= 1.15
+                ext.t = max(ext.t, p[k])
+    ext.x *= 1.15
+    ext.t *= 1.15
     if L is not None:
-        xmax = min(max(xmax, 1.0), L * 1.05)
+        ext.x = min(max(ext.x, 1.0), L * 1.05)
 
-    # fixed-h fits
+
+def _draw_group_fits(ax_x, ax_t, groups, cols, ext: _Extent) -> None:
+    """Per flux group: the quadratic h = a X^2 and the line t_c = b0 + b1 h."""
     for g, c in zip(groups, cols):
         a = finite_or_none(g.get("a_cm-1"))
         lab = f"fixed h, F = {g['F_in_cm2_s']:.3g} cm$^2$/s"
         if a is not None:
-            xs = np.linspace(0.0, xmax, 200)
+            xs = np.linspace(0.0, ext.x, 200)
             ax_x.plot(xs, a * xs * xs, ls="--", color=c, label=lab)
         b0, b1 = finite_or_none(g.get("tc_intercept_s")), finite_or_none(g.get("tc_slope_s_cm"))
         if b0 is not None and b1 is not None:
-            hs = np.linspace(0.0, hmax * 1.05, 200)
+            hs = np.linspace(0.0, ext.h * 1.05, 200)
             ts = b0 + b1 * hs
             ok = ts >= 0
             ax_t.plot(ts[ok], hs[ok], ls="--", color=c, label=lab)
 
-    for p in preds:
-        th = finite_or_none(p.get("theta_s_deg"))
-        if th is None:
-            continue
-        T = math.tan(math.radians(th))
-        F, h0 = p["F_in_cm2_s"], p["h0_cm"]
-        c = col_of(F)
-        x_end = h0 / T if L is None else min(h0 / T, L)
-        xs = np.linspace(0.0, x_end, 200)
-        ax_x.plot(xs, h0 - xs * T, color=c, lw=1.2, label=f"variable h: {p['run_id']}")
-        t_end = x_end * x_end * T / (2.0 * F)
-        ts = np.linspace(0.0, t_end, 300)
-        ax_t.plot(ts, h0 - np.sqrt(2.0 * F * ts * T), color=c, lw=1.2, label=f"variable h: {p['run_id']}")
-        Xp, Xe = p.get("X_c_pred_cm"), p.get("X_c_pred_err_cm")
-        if Xp is not None:
-            ax_x.errorbar([Xp], [h0 - Xp * T], xerr=None if Xe is None else [Xe], marker="*",
-                          ms=11, color=c, mec="k", ls="none")
-        Xm = p.get("X_c_meas_cm")
-        if Xm is not None:
-            ax_x.plot([Xm], [h0 - Xm * T], marker="o", ms=8, mfc="none", mec=c, mew=1.5, ls="none")
-        tp, te = p.get("t_c_pred_s"), p.get("t_c_pred_err_s")
-        if tp is not None:
-            ax_t.errorbar([tp], [h0 - math.sqrt(2.0 * F * tp * T)], xerr=None if te is None else [te],
-                          marker="*", ms=11, color=c, mec="k", ls="none")
-        tm = p.get("t_c_meas_s")
-        if tm is not None:
-            ax_t.plot([tm], [h0 - math.sqrt(2.0 * F * tm * T)], marker="o", ms=8, mfc="none",
-                      mec=c, mew=1.5, ls="none")
 
+def _draw_variable_run(ax_x, ax_t, p: Mapping[str, Any], col_of, L: float | None) -> None:
+    """One variable-h run: h(X) and h(t) up to the open end (or h = 0), its predicted
+    crossing (star, with error bar) and its measured transition (circle)."""
+    th = finite_or_none(p.get("theta_s_deg"))
+    if th is None:
+        return
+    T = math.tan(math.radians(th))
+    F, h0 = p["F_in_cm2_s"], p["h0_cm"]
+    c = col_of(F)
+    x_end = h0 / T if L is None else min(h0 / T, L)
+    xs = np.linspace(0.0, x_end, 200)
+    ax_x.plot(xs, variable_h_of_x(h0, xs, th), color=c, lw=1.2, label=f"variable h: {p['run_id']}")
+    ts = np.linspace(0.0, t_c_triangular_s(x_end, th, F), 300)
+    ax_t.plot(ts, variable_h_of_t(h0, ts, F, th), color=c, lw=1.2, label=f"variable h: {p['run_id']}")
+    Xp, Xe = p.get("X_c_pred_cm"), p.get("X_c_pred_err_cm")
+    if Xp is not None:
+        ax_x.errorbar([Xp], [variable_h_of_x(h0, Xp, th)], xerr=None if Xe is None else [Xe], marker="*",
+                      ms=11, color=c, mec="k", ls="none")
+    Xm = p.get("X_c_meas_cm")
+    if Xm is not None:
+        ax_x.plot([Xm], [variable_h_of_x(h0, Xm, th)], marker="o", ms=8, mfc="none", mec=c, mew=1.5, ls="none")
+    tp, te = p.get("t_c_pred_s"), p.get("t_c_pred_err_s")
+    if tp is not None:
+        ax_t.errorbar([tp], [variable_h_of_t(h0, tp, F, th)], xerr=None if te is None else [te],
+                      marker="*", ms=11, color=c, mec="k", ls="none")
+    tm = p.get("t_c_meas_s")
+    if tm is not None:
+        ax_t.plot([tm], [variable_h_of_t(h0, tm, F, th)], marker="o", ms=8, mfc="none",
+                  mec=c, mew=1.5, ls="none")
+
+
+def _finish_compare(ax_x, ax_t, ext: _Extent, L: float | None) -> None:
+    """The open end, the legend's marker proxies, ranges, labels and titles."""
     if L is not None:
         ax_x.axvline(L, color="k", ls=":", lw=1)
-    # legend proxies for the markers
     ax_x.plot([], [], marker="s", ls="none", color="k", label="fixed-h transition")
     ax_x.plot([], [], marker="*", ls="none", color="k", ms=10, label="predicted crossing")
     ax_x.plot([], [], marker="o", ls="none", mfc="none", mec="k", label="measured (variable h)")
-    ax_x.set_xlim(0, xmax)
-    ax_t.set_xlim(0, tmax)
+    ax_x.set_xlim(0, ext.x)
+    ax_t.set_xlim(0, ext.t)
     for ax in (ax_x, ax_t):
-        ax.set_ylim(0, hmax * 1.08)
+        ax.set_ylim(0, ext.h * 1.08)
         ax.set_ylabel("deposition height h (cm)")
         ax.grid(alpha=0.3)
     ax_x.set_xlabel("base length X (cm)")
@@ -184,8 +223,6 @@ def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], p
     ax_x.set_title("(a) h against X")
     ax_t.set_title("(b) h against t")
     ax_x.legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    return _save(fig, path, dpi)
 
 
 # --------------------------------------------------------------------------- Fig. 2
@@ -323,14 +360,35 @@ def plot_scaling(rows: Sequence[Mapping[str, Any]], result: Mapping[str, Any], p
     P = finite_or_none(ov.get("P_s_cm1_5"))
     Pse = finite_or_none(ov.get("P_stderr"))
     fig = _new_figure("scaling", dpi)
-    (ax_XF, ax_Xh), (ax_PF, ax_Ph) = fig.subplots(2, 2)
+    axes = fig.subplots(2, 2)
     pts = [r for r in fixed if not r.censored]
     cens = [r for r in fixed if r.censored]
     allr = pts + cens
     Fmax = max([r.F_in_cm2_s for r in allr], default=1.0) * 1.1
     hmax = max([r.h_cm for r in allr], default=1.0) * 1.1
+    h_levels, F_levels = _scaling_levels(allr, result, h_tol)
+    hcols, Fcols = _colors(len(h_levels)), _colors(len(F_levels))
+    hcol = _colour_by_group(h_levels, hcols, h_tol)
+    Fcol = _colour_by_group(F_levels, Fcols, 0.15)
+    _draw_scaling_runs(axes, pts, cens, hcol, Fcol)
+    if P is not None:
+        (ax_XF, ax_Xh), (ax_PF, ax_Ph) = axes
+        Fs = np.linspace(0.0, Fmax, 100)
+        for h, c in zip(h_levels, hcols):
+            ax_XF.plot(Fs, x_c_from_P_cm(P, Fs, h), "--", color=c, label=f"h = {h:.3g} cm")
+        hs = np.linspace(0.0, hmax, 200)
+        for F, c in zip(F_levels, Fcols):
+            ax_Xh.plot(hs, x_c_from_P_cm(P, F, hs), "--", color=c, label=f"F = {F:.3g} cm$^2$/s")
+        for ax in (ax_PF, ax_Ph):
+            _draw_fitted_P(ax, P, Pse)
+    _finish_scaling(axes)
+    fig.tight_layout()
+    return _save(fig, path, dpi)
 
-    # h levels for (a), flux groups for (b)
+
+def _scaling_levels(allr, result: Mapping[str, Any], h_tol: float) -> tuple[list[float], list[float]]:
+    """The h levels (runs' h clustered within `h_tol`) and the flux levels (the
+    result's groups, else the runs' fluxes clustered within 0.15)."""
     h_levels: list[float] = []
     if allr:
         for idx in group_by_flux([r.h_cm for r in allr], h_tol):
@@ -339,17 +397,12 @@ def plot_scaling(rows: Sequence[Mapping[str, Any]], result: Mapping[str, Any], p
     if not F_levels and allr:
         for idx in group_by_flux([r.F_in_cm2_s for r in allr], 0.15):
             F_levels.append(float(np.mean([allr[i].F_in_cm2_s for i in idx])))
-    hcols = _colors(len(h_levels))
-    Fcols = _colors(len(F_levels))
+    return h_levels, F_levels
 
-    def hcol(h):
-        j = match_group(h, h_levels, h_tol) if h_levels else None
-        return (0.5, 0.5, 0.5, 1) if j is None else hcols[j]
 
-    def Fcol(F):
-        j = match_group(F, F_levels, 0.15) if F_levels else None
-        return (0.5, 0.5, 0.5, 1) if j is None else Fcols[j]
-
+def _draw_scaling_runs(axes, pts, cens, hcol, Fcol) -> None:
+    """Each run's X_c and P against F_in and h; censored runs as lower-bound triangles."""
+    (ax_XF, ax_Xh), (ax_PF, ax_Ph) = axes
     for r in pts:
         ax_XF.plot([r.F_in_cm2_s], [r.X_c_cm], "o", color=hcol(r.h_cm))
         ax_Xh.plot([r.h_cm], [r.X_c_cm], "o", color=Fcol(r.F_in_cm2_s))
@@ -364,19 +417,20 @@ def plot_scaling(rows: Sequence[Mapping[str, Any]], result: Mapping[str, Any], p
     if cens:
         ax_XF.plot([], [], marker="^", ls="none", mfc="none", mec="k",
                    label="lower bound (no transition)")
-    if P is not None:
-        Fs = np.linspace(0.0, Fmax, 100)
-        for h, c in zip(h_levels, hcols):
-            ax_XF.plot(Fs, P * Fs * math.sqrt(h), "--", color=c, label=f"h = {h:.3g} cm")
-        hs = np.linspace(0.0, hmax, 200)
-        for F, c in zip(F_levels, Fcols):
-            ax_Xh.plot(hs, P * F * np.sqrt(hs), "--", color=c, label=f"F = {F:.3g} cm$^2$/s")
-        for ax, xmax in ((ax_PF, Fmax), (ax_Ph, hmax)):
-            ax.axhline(P, color="k", ls="--", lw=1,
-                       label=f"P = {P:.3g}" + (f" ± {Pse:.2g}" if Pse is not None else "")
-                       + " s/cm$^{1.5}$")
-            if Pse is not None:
-                ax.axhspan(P - Pse, P + Pse, color="0.8", alpha=0.6, lw=0)
+
+
+def _draw_fitted_P(ax, P: float, Pse: float | None) -> None:
+    """The fitted P as a line, and its band P +- stderr when known."""
+    ax.axhline(P, color="k", ls="--", lw=1,
+               label=f"P = {P:.3g}" + (f" ± {Pse:.2g}" if Pse is not None else "")
+               + " s/cm$^{1.5}$")
+    if Pse is not None:
+        ax.axhspan(P - Pse, P + Pse, color="0.8", alpha=0.6, lw=0)
+
+
+def _finish_scaling(axes) -> None:
+    """Labels, ranges from 0, titles, grids and legends of the four panels."""
+    (ax_XF, ax_Xh), (ax_PF, ax_Ph) = axes
     ax_XF.set_xlabel("input flux F_in (cm$^2$/s)")
     ax_Xh.set_xlabel("deposition height h (cm)")
     ax_PF.set_xlabel("input flux F_in (cm$^2$/s)")
@@ -393,9 +447,8 @@ def plot_scaling(rows: Sequence[Mapping[str, Any]], result: Mapping[str, Any], p
     ax_Xh.set_title("(b) X_c against h")
     ax_PF.set_title("(c) P against F_in")
     ax_Ph.set_title("(d) P against h")
-    for ax in (ax_XF, ax_Xh, ax_PF, ax_Ph):
+    for ax in axes.flat:
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
-    fig.tight_layout()
-    return _save(fig, path, dpi)
+
