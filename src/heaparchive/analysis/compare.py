@@ -265,6 +265,31 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
     ``n_boot`` and ``seed`` for the bootstrap (a generator per run, derived
     from (seed, run_id): the result does not depend on row order).
     """
+    tol, length_cm = _checked_options(rows, flux_tol=flux_tol, length_cm=length_cm, weighting=weighting,
+                                      uncertainty=uncertainty, n_boot=n_boot)
+    fixed, var, notes = parse_rows(rows)
+    notes = sorted(notes)  # row notes name runs: sorted, the result does not depend on row order
+    fit, group_fits, loose_checks = _fit_fixed(fixed, tol, weighting, notes)
+    preds = _predictions(var, group_fits, tol, notes, length_cm=length_cm, uncertainty=uncertainty,
+                         n_boot=n_boot, seed=seed)
+    groups = [_group_dict(g) for g in group_fits]
+    result = {
+        "groups": groups,
+        "predictions": preds,
+        "overall": _overall(fit, fixed, groups, preds, loose_checks, weighting),
+        "notes": notes,
+        "params": {"flux_tol": tol, "length_cm": length_cm, "weighting": weighting,
+                   "uncertainty": uncertainty, "n_boot": n_boot, "seed": seed},
+    }
+    bad: list[str] = []
+    result = clean(result, bad=bad)
+    if bad:
+        result["notes"].append("non-finite values replaced by null at: " + ", ".join(bad))
+    return result
+
+
+def _checked_options(rows, *, flux_tol, length_cm, weighting, uncertainty, n_boot) -> tuple[float, float | None]:
+    """The flux tolerance and cell length as numbers; InputError for a bad option or rows."""
     tol = _check_tol(flux_tol)
     if weighting not in WEIGHTINGS:
         raise InputError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
@@ -282,10 +307,12 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
         raise InputError(f"n_boot must be an integer >= 2, got {n_boot!r}")
     if isinstance(rows, Mapping) or isinstance(rows, (str, bytes)):
         raise InputError("rows must be a list of catalog rows (dicts)")
+    return tol, length_cm
 
-    fixed, var, notes = parse_rows(rows)
-    notes = sorted(notes)  # row notes name runs: sorted, the result does not depend on row order
 
+def _fit_fixed(fixed: list[FixedRun], tol: float, weighting: str, notes: list[str]):
+    """(fit or None, the group fits, the censored runs checked outside any group);
+    what went wrong or was not possible is appended to `notes`."""
     fit: FitResult | None = None
     if any(not r.censored for r in fixed):
         try:
@@ -294,19 +321,20 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
             notes.append(f"fixed-h fit failed: {exc}")
     if fit is not None:
         notes.extend(fit.notes)
-        group_fits = list(fit.groups)
-        loose_checks = list(fit.unassigned_censored)
+        return fit, list(fit.groups), list(fit.unassigned_censored)
+    if any(not r.censored for r in fixed):
+        pass  # the failure is noted above
+    elif fixed:
+        notes.append("no fixed-h run with a transition: no fit; censored fixed-h runs unchecked")
     else:
-        group_fits = []
-        if any(not r.censored for r in fixed):
-            pass  # the failure is noted above
-        elif fixed:
-            notes.append("no fixed-h run with a transition: no fit; censored fixed-h runs unchecked")
-        else:
-            notes.append("no usable fixed-h runs: no fit")
-        _, loose = group_runs(fixed, tol)
-        loose_checks = check_censored(loose, None)
+        notes.append("no usable fixed-h runs: no fit")
+    _, loose = group_runs(fixed, tol)
+    return None, [], check_censored(loose, None)
 
+
+def _predictions(var: list[VariableRun], group_fits: list[GroupFit], tol: float, notes: list[str], *,
+                 length_cm: float | None, uncertainty: str, n_boot: int, seed: int) -> list[dict]:
+    """Each variable-h run (by run id) predicted from the group of its flux, if any."""
     fluxes = [g.group.F_in_cm2_s for g in group_fits]
     preds = []
     for v in sorted(var, key=lambda r: r.run_id):
@@ -319,10 +347,12 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
             notes.append(f"run {v.run_id}: prediction failed: {exc}")
             continue
         preds.append(_prediction_dict(p, uncertainty))
+    return preds
 
-    groups = [_group_dict(g) for g in group_fits]
 
-    # overall
+def _overall(fit: FitResult | None, fixed: list[FixedRun], groups: list[dict], preds: list[dict],
+             loose_checks: list, weighting: str) -> dict:
+    """The overall P, alpha of Table 1, the counts and the mean prediction errors."""
     overall_P = fit.overall if fit else None
     th_fixed = [r.theta_s_deg for r in fixed if r.theta_s_deg is not None and not r.censored]
     th_alpha = float(np.mean(th_fixed)) if th_fixed else PAPER.theta_s_deg
@@ -334,7 +364,7 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
     tr = [abs(p["t_c_rel_err"]) for p in preds if p["t_c_rel_err"] is not None]
     n_cens = sum(g["n_censored"] for g in groups) + len(loose_checks)
     n_cons = sum(g["n_censored_consistent"] for g in groups) + sum(1 for c in loose_checks if c.consistent)
-    overall = {
+    return {
         "P_s_cm1_5": None if overall_P is None else overall_P.P_s_cm1_5,
         "P_stderr": None if overall_P is None else overall_P.P_stderr,
         "n_runs": 0 if overall_P is None else overall_P.n,
@@ -356,19 +386,6 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
         "P_paper_stderr": P_PAPER_STDERR_S_CM1_5,
         "weighting": weighting,
     }
-    result = {
-        "groups": groups,
-        "predictions": preds,
-        "overall": overall,
-        "notes": notes,
-        "params": {"flux_tol": tol, "length_cm": length_cm, "weighting": weighting,
-                   "uncertainty": uncertainty, "n_boot": n_boot, "seed": seed},
-    }
-    bad: list[str] = []
-    result = clean(result, bad=bad)
-    if bad:
-        result["notes"].append("non-finite values replaced by null at: " + ", ".join(bad))
-    return result
 
 
 # --------------------------------------------------------------------------- table

@@ -269,8 +269,10 @@ def _boot_std(draws: np.ndarray) -> tuple[float | None, str | None]:
     return float(np.std(ok, ddof=1)), None
 
 
-def _x_estimate(X: float, dX_dparam: float, param_se: float | None, h0: float, T: float,
+def _x_estimate(X: float, *, dX_dparam: float, param_se: float | None, h0: float, T: float,
                 L: float, draws_fn, uncertainty: str, n_boot: int, rng) -> Estimate:
+    """The crossing X with its stderr (delta method from dX/dparam and the parameter's
+    stderr, or the spread of `draws_fn(generator, n_boot)`), and h at the crossing."""
     if not math.isfinite(X):
         return Estimate(None, None, "non-finite crossing")
     if X > L:
@@ -313,7 +315,8 @@ def predict_x_c(quad: QuadFit, h0_cm: float, theta_s_deg: float, *,
         return out
 
     dX_da = X * X / (2.0 * a * X + T)
-    return _x_estimate(X, dX_da, quad.a_stderr, h0_cm, T, L, draws_fn, uncertainty, n_boot, rng)
+    return _x_estimate(X, dX_dparam=dX_da, param_se=quad.a_stderr, h0=h0_cm, T=T, L=L, draws_fn=draws_fn,
+                       uncertainty=uncertainty, n_boot=n_boot, rng=rng)
 
 
 def predict_x_c_from_P(P_s_cm1_5: float, P_stderr: float | None, F_in_cm2_s: float,
@@ -343,7 +346,8 @@ def predict_x_c_from_P(P_s_cm1_5: float, P_stderr: float | None, F_in_cm2_s: flo
         return out
 
     dX_dP = 2.0 * X * X / (P_s_cm1_5 * (2.0 * X + q * q * T)) if X > 0 else 0.0
-    return _x_estimate(X, dX_dP, P_stderr, h0_cm, T, L, draws_fn, uncertainty, n_boot, rng)
+    return _x_estimate(X, dX_dparam=dX_dP, param_se=P_stderr, h0=h0_cm, T=T, L=L, draws_fn=draws_fn,
+                       uncertainty=uncertainty, n_boot=n_boot, rng=rng)
 
 
 def predict_t_c(line: LinearFit, h0_cm: float, F_in_cm2_s: float, theta_s_deg: float, *,
