@@ -28,7 +28,7 @@ def ingest(
             fail(f"ingest: {video} not found")
         if not video.is_dir():
             fail("ingest: --meta META.json is required for a single video (or give a folder of runs)", 2)
-        from ..batch import ingest_folder
+        from ..ingest import ingest_folder
 
         def report(r: dict) -> None:
             if not json_out:

@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .archive import layout
-from .archive.location import parse_location
-from .archive.repo import Archive
-from .errors import InputError, NotFoundError
-from .inputs import metadata as md
-from .inputs import video as vid
-from .inputs.riglog import RigLog, load_rig_log
+from ..archive import layout
+from ..archive.location import parse_location
+from ..archive.repo import Archive
+from ..errors import InputError, NotFoundError
+from ..inputs import metadata as md
+from ..inputs import video as vid
+from ..inputs.riglog import RigLog, load_rig_log
 
 
 @dataclass

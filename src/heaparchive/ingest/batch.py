@@ -50,8 +50,8 @@ def ingest_folder(archive, folder: Path, *, on_run: Callable[[dict], None] | Non
     report has `stem`, `status` (ingested | exists | failed) and `run_id` or
     `error`. Any error of one run (even an unexpected one) is that run's
     failure; KeyboardInterrupt stops the batch (what was committed stays)."""
-    from .errors import HeapArchiveError, InputError
-    from .ingest import ingest
+    from ..errors import HeapArchiveError, InputError
+    from .run import ingest
 
     reports: list[dict] = []
     for c in find_runs(Path(folder)):
