@@ -22,7 +22,7 @@ from heaparchive.ingest import ingest  # noqa: E402
 from heaparchive.pipeline import kernels  # noqa: E402
 from heaparchive.pipeline.process import commit_products, compute_run, plan_run, process  # noqa: E402
 from heaparchive.pipeline.spec import load_spec  # noqa: E402
-from heaparchive.reprocess import single_instance  # noqa: E402
+from heaparchive.reprocess import reprocess, single_instance  # noqa: E402
 from heap_scenes import SceneCache, products  # noqa: E402
 
 runner = CliRunner()
@@ -235,3 +235,33 @@ def test_products_another_writer_made_current_are_not_committed_twice(three):
     head = Archive.open(arch).head()
     assert commit_products(A, c, spec, rp, *out[:3], head) is None
     assert Archive.open(arch).head() == head
+
+
+def test_reprocess_as_a_library_call(three, tmp_path):
+    arch, (a, b, c) = three
+    quick = load_spec("quick")
+    head = Archive.open(arch).head()
+
+    dry = reprocess(arch, quick, dry_run=True)
+    assert [(p.run_id, p.action) for p in dry.plans] == [(a, "current"), (b, "current"), (c, "full")]
+    assert dry.to_dict() == {"dry_run": True, "pipeline": "quick", "pipeline_sha256": quick.sha256,
+                             "plan": [{"run_id": a, "action": "current"}, {"run_id": b, "action": "current"},
+                                      {"run_id": c, "action": "full"}]}
+    with single_instance(parse_location(arch)) as got:
+        assert got
+        held = reprocess(arch, quick)
+    assert held.to_dict() == {"runs": [], "failed": [],
+                              "skipped": "another heaparchive reprocess is running on this archive; nothing done"}
+    assert held.exit_code == 0 and Archive.open(arch).head() == head
+
+    done = reprocess(Archive.open(arch), quick)
+    assert [r.run_id for r in done.reports] == [c] and done.reports[0].status == "processed"
+    assert done.counts() == {"processed": 1, "current": 2, "failed": 0} and done.exit_code == 0
+    d = done.to_dict()
+    assert list(d) == ["runs", "failed", "pipeline", "pipeline_sha256"]
+    assert d["failed"] == [] and d["runs"] == [done.reports[0].to_dict()] and d["pipeline_sha256"] == quick.sha256
+    assert [v.metadata["run_id"] for v in _commits_since(arch, head)] == [c]
+
+    again = reprocess(arch, quick)
+    assert again.reports == [] and again.to_dict() == {
+        "runs": [], "failed": [], "message": "all 3 runs are current with pipeline quick; no commit made"}

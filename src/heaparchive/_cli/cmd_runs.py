@@ -169,41 +169,24 @@ def reprocess(
     """The scheduled job: bring every run up to date, skipping runs whose products are current.
 
     A second reprocess started while one runs exits 0 at once saying so."""
-    from ..archive.repo import Archive
-    from ..pipeline.process import default_progress, plan, process as do_process
+    from ..pipeline.process import default_progress
     from ..pipeline.spec import load_spec
-    from ..reprocess import single_instance
+    from ..reprocess import reprocess as do_reprocess
 
     if stale_only and force:
         fail("reprocess: --stale-only and --force contradict each other", 2)
-    spec = load_spec(pipeline)
-    arch = Archive.open(archive)
-    if dry_run:
-        plans = plan(arch, None, spec, force=force)
-        todo = [p for p in plans if p.analysis]
-        if json_out:
-            emit_json({"dry_run": True, "pipeline": spec.name, "pipeline_sha256": spec.sha256,
-                       "plan": [{"run_id": p.run_id, "action": p.action} for p in plans]})
-        else:
-            for p in plans:
-                typer.echo(f"{p.run_id}: {p.action}")
-            typer.echo(f"{len(todo)} of {len(plans)} runs would be recomputed")
-        return
-    with single_instance(arch.location) as got:
-        if not got:
-            msg = "another heaparchive reprocess is running on this archive; nothing done"
-            emit_json({"runs": [], "failed": [], "skipped": msg}) if json_out else typer.echo(msg)
-            return
-        plans = plan(arch, None, spec, force=force)  # planned under the lock: a reprocess before us may have done some
-        todo = [p for p in plans if p.analysis]
-        if not todo:
-            msg = f"all {len(plans)} runs are current with pipeline {spec.name}; no commit made"
-            emit_json({"runs": [], "failed": [], "message": msg}) if json_out else typer.echo(msg)
-            return
-        reports = do_process(arch.location, [p.run_id for p in todo], spec, workers=workers, scheduler=scheduler,
-                             force=force, progress_factory=default_progress(not json_out and sys.stderr.isatty()))
-    code = _print_reports(reports, json_out, {"pipeline": spec.name, "pipeline_sha256": spec.sha256})
-    if not json_out:
-        n = {k: sum(r.status == k for r in reports) for k in ("processed", "current", "failed")}
-        typer.echo(f"{n['processed']} processed, {len(plans) - len(todo) + n['current']} current, {n['failed']} failed")
-    raise typer.Exit(code)
+    res = do_reprocess(archive, load_spec(pipeline), force=force, dry_run=dry_run, workers=workers, scheduler=scheduler,
+                       progress_factory=default_progress(not json_out and sys.stderr.isatty()))
+    if json_out:
+        emit_json(res.to_dict())
+    elif res.dry_run:
+        for p in res.plans:
+            typer.echo(f"{p.run_id}: {p.action}")
+        typer.echo(f"{len(res.todo)} of {len(res.plans)} runs would be recomputed")
+    elif res.skipped or res.message:
+        typer.echo(res.skipped or res.message)
+    else:
+        _print_reports(res.reports, False)
+        n = res.counts()
+        typer.echo(f"{n['processed']} processed, {n['current']} current, {n['failed']} failed")
+    raise typer.Exit(res.exit_code)
