@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -85,7 +86,7 @@ def test_failure_leaves_no_partial_bundle(archive_env, tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(bundle, "_write_summary", boom)
+    monkeypatch.setitem(bundle.WRITERS, "netcdf", replace(bundle.WRITERS["netcdf"], write_summary=boom))
     with pytest.raises(RuntimeError):
         export_bundle(archive_env["archive"], tmp_path / "b")
     assert not (tmp_path / "b").exists()
@@ -94,7 +95,7 @@ def test_failure_leaves_no_partial_bundle(archive_env, tmp_path, monkeypatch):
     monkeypatch.undo()
     export_bundle(archive_env["archive"], tmp_path / "b", runs=["tiny-run"])
     before = (tmp_path / "b" / "manifest.json").read_bytes()
-    monkeypatch.setattr(bundle, "_write_summary", boom)
+    monkeypatch.setitem(bundle.WRITERS, "netcdf", replace(bundle.WRITERS["netcdf"], write_summary=boom))
     with pytest.raises(RuntimeError):
         export_bundle(archive_env["archive"], tmp_path / "b", force=True)
     assert (tmp_path / "b" / "manifest.json").read_bytes() == before

@@ -8,14 +8,13 @@ from typing import Annotated, List, Optional
 
 import typer
 
+from ..export.formats import FORMATS, help_text
 from .app import app
 from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, guarded
 
 
-class Format(str, Enum):
-    netcdf = "netcdf"
-    csv = "csv"
-    zarr = "zarr"
+#: the --format choices: the export formats' names
+Format = Enum("Format", [(name, name) for name in FORMATS], type=str)
 
 
 @app.command()
@@ -25,7 +24,7 @@ def export(
     runs: Annotated[Optional[List[str]], typer.Option("--runs", help="Run to export (repeat, or ID,ID,...); "
                                                       "default: every processed run.")] = None,
     where: Annotated[Optional[str], typer.Option("--where", help='Selection, e.g. \'mode == "fixed"\'.')] = None,
-    fmt: Annotated[Format, typer.Option("--format", help="netcdf (CF-1.10 NetCDF4), csv or zarr.")] = Format.netcdf,
+    fmt: Annotated[Format, typer.Option("--format", help=help_text())] = Format("netcdf"),
     with_raw: Annotated[bool, typer.Option("--with-raw", help="Add each run's video and rig log, bit-exact.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Replace a non-empty OUTDIR.")] = False,
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,

@@ -34,13 +34,11 @@ from ..definitions import SERIES_VARS, SUMMARY_VARS
 from ..errors import InputError, NotFoundError
 from . import cf
 from .dataset import Context, not_processed_reason, run_dataset, summary_dataset
-from .fmt_csv import write_series_csv, write_summary_csv
-from .fmt_netcdf import write_netcdf
-from .fmt_zarr import write_zarr
+from .formats import FORMATS, WRITERS
+from .writer import Writer
 from .names import check_run_id
 from .raw import write_raw
 
-FORMATS = ("netcdf", "csv", "zarr")
 MANIFEST = "manifest.json"
 SUMS = "SHA256SUMS"
 README = "README.txt"
@@ -211,23 +209,10 @@ def _file_entries(root: Path, known: dict[str, tuple[int, str]]) -> list[dict]:
 
 
 # ---- README -------------------------------------------------------------------------------
-_FILE_TEXT = {
-    "netcdf": ("summary.nc", "runs/<run_id>.nc",
-               "NetCDF4/HDF5, CF-1.10. Series area, X, theta, apex, h on the coordinate t; when measured, the "
-               "space-time fields surface (t_video, xpos) and wall_line (t_video, ypos); the summary numbers as scalar "
-               "variables; run metadata and provenance as global attributes."),
-    "csv": ("summary.csv", "runs/<run_id>.csv + runs/<run_id>.json",
-            "CSV of the series t, area, X, theta, apex, h (empty cell = missing); the .json beside it gives each "
-            "column's units and long_name, the run's metadata, summary and provenance. The space-time fields are "
-            "only in the netcdf and zarr formats."),
-    "zarr": ("summary.zarr/", "runs/<run_id>.zarr/",
-             "Zarr (format 2, consolidated) stores holding the same variables and attributes as the NetCDF files."),
-}
-
-
 def _readme(*, fmt: str, created: str, command: str, snapshot: str, tags: list[str], archive: str,
             runs: list[dict], skipped: list[dict], with_raw: bool) -> str:
-    summary_name, run_name, run_text = _FILE_TEXT[fmt]
+    w = WRITERS[fmt]
+    summary_name, run_name, run_text = w.summary_name, " + ".join(w.run_files("<run_id>")), w.description
     tag_text = f" (tag {', '.join(tags)})" if tags else " (untagged)"
     lines = [
         "heaparchive export bundle",
@@ -289,34 +274,10 @@ def _readme(*, fmt: str, created: str, command: str, snapshot: str, tags: list[s
 
 
 # ---- the export -------------------------------------------------------------------------------
-def _write_run(ds, fmt: str, runs_dir: Path, rid: str) -> None:
-    if fmt == "netcdf":
-        write_netcdf(ds, runs_dir / f"{rid}.nc")
-    elif fmt == "csv":
-        write_series_csv(ds, runs_dir / f"{rid}.csv")
-    else:
-        write_zarr(ds, runs_dir / f"{rid}.zarr")
-
-
-def _write_summary(ds, fmt: str, root: Path) -> None:
-    if fmt == "netcdf":
-        write_netcdf(ds, root / "summary.nc")
-    elif fmt == "csv":
-        write_summary_csv(ds, root / "summary.csv")
-    else:
-        write_zarr(ds, root / "summary.zarr")
-
-
-def _run_files(fmt: str, rid: str) -> list[str]:
-    return {"netcdf": [f"runs/{rid}.nc"], "csv": [f"runs/{rid}.csv", f"runs/{rid}.json"],
-            "zarr": [f"runs/{rid}.zarr/"]}[fmt]
-
-
 def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: str = "netcdf",
                   at: str | None = None, with_raw: bool = False, force: bool = False) -> ExportResult:
     """Export the selected runs of one archive version as a self-describing bundle at OUTDIR."""
     from ..archive.repo import Archive
-    from ..resources import data_dir
 
     if fmt not in FORMATS:
         raise InputError(f"export: unknown format {fmt!r} (choose {', '.join(FORMATS)})")
@@ -325,11 +286,7 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
     arch = archive if isinstance(archive, Archive) else Archive.open(archive)
     check_outdir(outdir, force=force, archive_path=arch.location.local)
     view = arch.read(at)
-    all_tags = arch.tags()
-    tags = sorted(t for t, sid in all_tags.items() if sid == view.snapshot)
-    if at in tags:
-        tags.remove(at)
-        tags.insert(0, at)
+    tags = _tags_of(arch, view.snapshot, at)
     chosen, skipped = select_runs(view.root, runs, where)
 
     created = dt.datetime.now(dt.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
@@ -342,34 +299,8 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
     tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
     try:
         known: dict[str, tuple[int, str]] = {}
-        runs_dir = tmp / "runs"
-        runs_dir.mkdir()
-        datasets, run_entries = [], []
-        for rid in chosen:
-            ds = run_dataset(view.root, rid, ctx)
-            _write_run(ds, fmt, runs_dir, rid)
-            info = layout.run_info(view.root, rid)
-            entry = {"run_id": rid, "files": _run_files(fmt, rid), "mode": ds.attrs.get("mode"),
-                     "input_sha256": info["ingest"].get("video_sha256"),
-                     "summary": info["summary"], "provenance": info["provenance"]}
-            if with_raw:
-                dest = tmp / "raw" / rid
-                files = write_raw(layout.run_group(view.root, rid), dest)
-                rels = []
-                for f in files:
-                    rel = f.path.relative_to(tmp).as_posix()
-                    known[rel] = (f.size, f.sha256)
-                    rels.append(rel)
-                entry["raw"] = rels
-            run_entries.append(entry)
-            datasets.append(ds.drop_vars([v for v in ds.data_vars if ds[v].ndim]))  # keep scalars + attrs
-        _write_summary(summary_dataset(datasets, ctx), fmt, tmp)
-
-        schemas = tmp / "schemas"
-        schemas.mkdir()
-        for f in sorted(data_dir("schemas").glob("*.json")):
-            shutil.copyfile(f, schemas / f.name)
-
+        run_entries = _write_runs(view.root, chosen, ctx, WRITERS[fmt], tmp, known, with_raw=with_raw)
+        _copy_schemas(tmp)
         (tmp / README).write_text(_readme(fmt=fmt, created=created, command=command, snapshot=view.snapshot,
                                           tags=tags, archive=ctx.archive, runs=run_entries, skipped=skipped,
                                           with_raw=with_raw), encoding="utf-8")
@@ -393,3 +324,53 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
         raise
     total = sum(e["size"] for e in entries) + (outdir / MANIFEST).stat().st_size
     return ExportResult(outdir, fmt, view.snapshot, tags, chosen, skipped, len(entries) + 1, total)
+
+
+def _tags_of(arch, snapshot: str, at: str | None) -> list[str]:
+    """The tags on `snapshot`, sorted, the one asked for (`at`) first."""
+    tags = sorted(t for t, sid in arch.tags().items() if sid == snapshot)
+    if at in tags:
+        tags.remove(at)
+        tags.insert(0, at)
+    return tags
+
+
+def _write_runs(root, chosen: list[str], ctx: Context, writer: Writer, tmp: Path,
+                known: dict[str, tuple[int, str]], *, with_raw: bool) -> list[dict]:
+    """Each run's files, its raw inputs when asked (their sizes and hashes into `known`),
+    then the summary; the runs' manifest entries."""
+    runs_dir = tmp / "runs"
+    runs_dir.mkdir()
+    datasets, run_entries = [], []
+    for rid in chosen:
+        ds = run_dataset(root, rid, ctx)
+        writer.write_run(ds, runs_dir / f"{rid}{writer.suffix}")
+        info = layout.run_info(root, rid)
+        entry = {"run_id": rid, "files": writer.run_files(rid), "mode": ds.attrs.get("mode"),
+                 "input_sha256": info["ingest"].get("video_sha256"),
+                 "summary": info["summary"], "provenance": info["provenance"]}
+        if with_raw:
+            entry["raw"] = _write_run_raw(root, rid, tmp, known)
+        run_entries.append(entry)
+        datasets.append(ds.drop_vars([v for v in ds.data_vars if ds[v].ndim]))  # keep scalars + attrs
+    writer.write_summary(summary_dataset(datasets, ctx), tmp / f"summary{writer.suffix}")
+    return run_entries
+
+
+def _write_run_raw(root, rid: str, tmp: Path, known: dict[str, tuple[int, str]]) -> list[str]:
+    """A run's inputs bit-exact under raw/<run_id>/; their bundle paths."""
+    rels = []
+    for f in write_raw(layout.run_group(root, rid), tmp / "raw" / rid):
+        rel = f.path.relative_to(tmp).as_posix()
+        known[rel] = (f.size, f.sha256)
+        rels.append(rel)
+    return rels
+
+
+def _copy_schemas(tmp: Path) -> None:
+    from ..resources import data_dir
+
+    schemas = tmp / "schemas"
+    schemas.mkdir()
+    for f in sorted(data_dir("schemas").glob("*.json")):
+        shutil.copyfile(f, schemas / f.name)

@@ -14,12 +14,15 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
 from .._json import dumps
-from .dataset import run_json
+from .writer import Writer
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 SUFFIX = ".csv"
 SIDECAR_SUFFIX = ".json"
@@ -56,6 +59,8 @@ def column_info(ds: xr.Dataset, cols: list[str]) -> dict:
 
 def write_series_csv(ds: xr.Dataset, path: str | Path) -> tuple[Path, Path]:
     """The series on `t` as CSV, and a JSON sidecar (same stem, .json) describing it."""
+    from .dataset import run_json
+
     path = Path(path)
     cols = _columns(ds, "t")
     _write_table(path, cols, {c: ds[c].values for c in cols})
@@ -80,3 +85,10 @@ def write_summary_csv(ds: xr.Dataset, path: str | Path) -> Path:
         data[c] = vals
     _write_table(path, cols, data)
     return path
+
+
+WRITER = Writer(
+    name="csv", suffix=SUFFIX, write_run=write_series_csv, write_summary=write_summary_csv, sidecars=(SIDECAR_SUFFIX,),
+    description="CSV of the series t, area, X, theta, apex, h (empty cell = missing); the .json beside it gives each "
+                "column's units and long_name, the run's metadata, summary and provenance. The space-time fields are "
+                "only in the netcdf and zarr formats.")

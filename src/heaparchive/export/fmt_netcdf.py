@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-
-import xarray as xr
+from typing import TYPE_CHECKING
 
 from . import cf
+from .writer import Writer
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 SUFFIX = ".nc"
 COMPRESS = {"zlib": True, "complevel": 4, "shuffle": True}
@@ -20,3 +23,10 @@ def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
     path = Path(path)
     ds.to_netcdf(path, mode="w", format="NETCDF4", engine="netcdf4", encoding=cf.encoding(ds, compress=COMPRESS))
     return path
+
+
+WRITER = Writer(
+    name="netcdf", suffix=SUFFIX, write_run=write_netcdf, write_summary=write_netcdf, label="netcdf (CF-1.10 NetCDF4)",
+    description="NetCDF4/HDF5, CF-1.10. Series area, X, theta, apex, h on the coordinate t; when measured, the "
+                "space-time fields surface (t_video, xpos) and wall_line (t_video, ypos); the summary numbers as "
+                "scalar variables; run metadata and provenance as global attributes.")

@@ -8,10 +8,13 @@ file, so `xarray.open_zarr` and `xarray.open_dataset` give the same Dataset.
 from __future__ import annotations
 
 from pathlib import Path
-
-import xarray as xr
+from typing import TYPE_CHECKING
 
 from . import cf
+from .writer import Writer
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 SUFFIX = ".zarr"
 ZARR_FORMAT = 2
@@ -21,3 +24,8 @@ def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
     path = Path(path)
     ds.to_zarr(path, mode="w-", zarr_format=ZARR_FORMAT, consolidated=True, encoding=cf.encoding(ds))
     return path
+
+
+WRITER = Writer(
+    name="zarr", suffix=SUFFIX, write_run=write_zarr, write_summary=write_zarr, folder=True,
+    description="Zarr (format 2, consolidated) stores holding the same variables and attributes as the NetCDF files.")
