@@ -244,16 +244,7 @@ def _readme(*, fmt: str, created: str, command: str, snapshot: str, tags: list[s
         lines.append(f"{r['run_id']}  mode={r.get('mode') or s.get('mode')}  {vals}")
     if skipped:
         lines += ["", "Not exported", "------------"] + [f"{s['run_id']}: {s['reason']}" for s in skipped]
-    lines += ["", "Quantities (units in UDUNITS form)", "----------"]
-    for name, (units, long_name) in SERIES_VARS.items():
-        lines.append(f"{name:<14} {units:<9} {long_name}")
-    lines.append(f"{'surface':<14} {'cm':<9} free-surface height above the floor at xpos, per video frame")
-    lines.append(f"{'wall_line':<14} {'-':<9} the space-time line along the closed wall at height ypos, per video "
-                 "frame (units and long_name in the file)")
-    lines.append(f"{'t_video':<14} {'s':<9} frame time on the video clock (0 = first video frame)")
-    lines.append(f"{'xpos, ypos':<14} {'cm':<9} distance from the closed wall along the floor; height above the floor")
-    for name, (units, long_name) in SUMMARY_VARS.items():
-        lines.append(f"{name:<14} {units or '-':<9} {long_name}")
+    lines += _readme_quantities()
     lines += [
         "",
         "t is in seconds since the first grains touched the cell floor (the video time of that instant is",
@@ -271,6 +262,21 @@ def _readme(*, fmt: str, created: str, command: str, snapshot: str, tags: list[s
         "",
     ]
     return "\n".join(lines)
+
+
+def _readme_quantities() -> list[str]:
+    """The README's table of the variables, with units and long names."""
+    lines = ["", "Quantities (units in UDUNITS form)", "----------"]
+    for name, (units, long_name) in SERIES_VARS.items():
+        lines.append(f"{name:<14} {units:<9} {long_name}")
+    lines.append(f"{'surface':<14} {'cm':<9} free-surface height above the floor at xpos, per video frame")
+    lines.append(f"{'wall_line':<14} {'-':<9} the space-time line along the closed wall at height ypos, per video "
+                 "frame (units and long_name in the file)")
+    lines.append(f"{'t_video':<14} {'s':<9} frame time on the video clock (0 = first video frame)")
+    lines.append(f"{'xpos, ypos':<14} {'cm':<9} distance from the closed wall along the floor; height above the floor")
+    for name, (units, long_name) in SUMMARY_VARS.items():
+        lines.append(f"{name:<14} {units or '-':<9} {long_name}")
+    return lines
 
 
 # ---- the export -------------------------------------------------------------------------------
