@@ -15,6 +15,7 @@ never NaN or inf.  Fits and predictions: see :mod:`.fits` and :mod:`.predict`.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, Iterable, Mapping
 
 import numpy as np
@@ -34,7 +35,7 @@ from .fits import (
 )
 from .model import PAPER, P_PAPER_S_CM1_5, P_PAPER_STDERR_S_CM1_5, alpha_from_P
 from .predict import UNCERTAINTIES, VariableRun, predict_run
-from .._json import finite_or_none
+from .._json import clean, finite_or_none
 
 __all__ = ["compare", "format_table", "parse_rows"]
 
@@ -63,70 +64,110 @@ def parse_rows(rows: Iterable[Mapping[str, Any]]) -> tuple[list[FixedRun], list[
     notes: list[str] = []
     seen: set[str] = set()
     for i, row in enumerate(rows):
-        if not isinstance(row, Mapping):
-            notes.append(f"row {i}: not a mapping, skipped")
+        r = _row_values(i, row, seen, notes)
+        if r is None:
             continue
-        rid = row.get("run_id")
-        if not isinstance(rid, str) or not rid:
-            notes.append(f"row {i}: no run_id, skipped")
-            continue
-        if rid in seen:
-            raise InputError(f"duplicate run_id in the catalog rows: {rid!r}")
-        seen.add(rid)
-        mode = row.get("mode")
-        if mode not in ("fixed", "variable"):
-            notes.append(f"run {rid}: mode {mode!r} is neither 'fixed' nor 'variable', skipped")
-            continue
-        F = _num(row, "F_in_cm2_s")
-        if F is None:
-            notes.append(f"run {rid}: no F_in_cm2_s (unprocessed?), skipped")
-            continue
-        if F <= 0:
-            notes.append(f"run {rid}: F_in_cm2_s = {F:g} <= 0, skipped")
-            continue
-        regime = row.get("regime")
-        if regime not in (None, "intermittent", "continuous"):
-            notes.append(f"run {rid}: unknown regime {regime!r}, skipped")
-            continue
-        theta = _num(row, "theta_s_deg")
-        if theta is not None and not (0 < theta < 90):
-            notes.append(f"run {rid}: theta_s_deg = {theta:g} outside (0, 90), ignored")
-            theta = None
-        X = _num(row, "X_c_cm")
-        t = _num(row, "t_c_s")
-        Xmin = _num(row, "X_c_min_cm")
-        if X is not None and X <= 0:
-            notes.append(f"run {rid}: X_c_cm = {X:g} <= 0, ignored")
-            X = None
-        if t is not None and t <= 0:
-            notes.append(f"run {rid}: t_c_s = {t:g} <= 0, ignored")
-            t = None
-        censored = regime == "continuous" or (regime is None and X is None and _pos(Xmin) is not None)
-        if mode == "fixed":
-            h = _num(row, "h_cm")
-            if h is None or h <= 0:
-                notes.append(f"run {rid}: no usable h_cm ({row.get('h_cm')!r}), skipped")
-                continue
-            if censored:
-                if _pos(Xmin) is None:
-                    notes.append(f"run {rid}: continuous regime without X_c_min_cm, skipped")
-                    continue
-                fixed.append(FixedRun(rid, F, h, None, None, theta, True, Xmin))
-            else:
-                if X is None:
-                    notes.append(f"run {rid}: no X_c_cm (unprocessed?), skipped")
-                    continue
-                fixed.append(FixedRun(rid, F, h, X, t, theta, False, None))
+        if r.mode == "fixed":
+            run = _fixed_run(r, row, notes)
+            if run is not None:
+                fixed.append(run)
         else:
-            h0 = _num(row, "h0_cm")
-            if h0 is None or h0 <= 0:
-                notes.append(f"run {rid}: no usable h0_cm ({row.get('h0_cm')!r}), skipped")
-                continue
-            if censored:
-                var.append(VariableRun(rid, F, h0, theta, None, None, True, _pos(Xmin)))
-            else:
-                var.append(VariableRun(rid, F, h0, theta, X, t, False, None))
+            run = _variable_run(r, row, notes)
+            if run is not None:
+                var.append(run)
     return fixed, var, notes
+
+
+@dataclass(frozen=True)
+class _RowValues:
+    """The values of one catalog row that both modes use (bad measured values as None)."""
+
+    rid: str
+    mode: str
+    F: float
+    theta: float | None
+    X: float | None
+    t: float | None
+    Xmin: float | None
+    censored: bool
+
+
+def _row_values(i: int, row, seen: set[str], notes: list[str]) -> _RowValues | None:
+    """The row's values, or None (with a note) for a row that cannot be used;
+    InputError for a run id seen before."""
+    if not isinstance(row, Mapping):
+        notes.append(f"row {i}: not a mapping, skipped")
+        return None
+    rid = row.get("run_id")
+    if not isinstance(rid, str) or not rid:
+        notes.append(f"row {i}: no run_id, skipped")
+        return None
+    if rid in seen:
+        raise InputError(f"duplicate run_id in the catalog rows: {rid!r}")
+    seen.add(rid)
+    mode = row.get("mode")
+    if mode not in ("fixed", "variable"):
+        notes.append(f"run {rid}: mode {mode!r} is neither 'fixed' nor 'variable', skipped")
+        return None
+    F = _num(row, "F_in_cm2_s")
+    if F is None:
+        notes.append(f"run {rid}: no F_in_cm2_s (unprocessed?), skipped")
+        return None
+    if F <= 0:
+        notes.append(f"run {rid}: F_in_cm2_s = {F:g} <= 0, skipped")
+        return None
+    regime = row.get("regime")
+    if regime not in (None, "intermittent", "continuous"):
+        notes.append(f"run {rid}: unknown regime {regime!r}, skipped")
+        return None
+    theta = _num(row, "theta_s_deg")
+    if theta is not None and not (0 < theta < 90):
+        notes.append(f"run {rid}: theta_s_deg = {theta:g} outside (0, 90), ignored")
+        theta = None
+    X = _num(row, "X_c_cm")
+    t = _num(row, "t_c_s")
+    Xmin = _num(row, "X_c_min_cm")
+    if X is not None and X <= 0:
+        notes.append(f"run {rid}: X_c_cm = {X:g} <= 0, ignored")
+        X = None
+    if t is not None and t <= 0:
+        notes.append(f"run {rid}: t_c_s = {t:g} <= 0, ignored")
+        t = None
+    censored = regime == "continuous" or (regime is None and X is None and _pos(Xmin) is not None)
+    return _RowValues(rid, mode, F, theta, X, t, Xmin, censored)
+
+
+def _height(r: _RowValues, row, key: str, notes: list[str]) -> float | None:
+    """The row's height `key` when > 0, else None with a note."""
+    h = _num(row, key)
+    if h is None or h <= 0:
+        notes.append(f"run {r.rid}: no usable {key} ({row.get(key)!r}), skipped")
+        return None
+    return h
+
+
+def _fixed_run(r: _RowValues, row, notes: list[str]) -> FixedRun | None:
+    h = _height(r, row, "h_cm", notes)
+    if h is None:
+        return None
+    if r.censored:
+        if _pos(r.Xmin) is None:
+            notes.append(f"run {r.rid}: continuous regime without X_c_min_cm, skipped")
+            return None
+        return FixedRun(r.rid, r.F, h, None, None, r.theta, True, r.Xmin)
+    if r.X is None:
+        notes.append(f"run {r.rid}: no X_c_cm (unprocessed?), skipped")
+        return None
+    return FixedRun(r.rid, r.F, h, r.X, r.t, r.theta, False, None)
+
+
+def _variable_run(r: _RowValues, row, notes: list[str]) -> VariableRun | None:
+    h0 = _height(r, row, "h0_cm", notes)
+    if h0 is None:
+        return None
+    if r.censored:
+        return VariableRun(r.rid, r.F, h0, r.theta, None, None, True, _pos(r.Xmin))
+    return VariableRun(r.rid, r.F, h0, r.theta, r.X, r.t, False, None)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -143,25 +184,6 @@ def _rel(pred: float | None, meas: float | None) -> float | None:
     if pred is None or meas is None or meas == 0:
         return None
     return _f((pred - meas) / meas)
-
-
-def _clean(obj, path: str, bad: list[str]):
-    """Plain JSON types; non-finite floats become None (and are reported)."""
-    if isinstance(obj, Mapping):
-        return {str(k): _clean(v, f"{path}.{k}", bad) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v, f"{path}[{i}]", bad) for i, v in enumerate(obj)]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        if not math.isfinite(f):
-            bad.append(path)
-            return None
-        return f
-    return obj
 
 
 def _group_dict(gf: GroupFit) -> dict:
@@ -284,6 +306,31 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
     ``n_boot`` and ``seed`` for the bootstrap (a generator per run, derived
     from (seed, run_id): the result does not depend on row order).
     """
+    tol, length_cm = _checked_options(rows, flux_tol=flux_tol, length_cm=length_cm, weighting=weighting,
+                                      uncertainty=uncertainty, n_boot=n_boot)
+    fixed, var, notes = parse_rows(rows)
+    notes = sorted(notes)  # row notes name runs: sorted, the result does not depend on row order
+    fit, group_fits, loose_checks = _fit_fixed(fixed, tol, weighting, notes)
+    preds = _predictions(var, group_fits, tol, notes, length_cm=length_cm, uncertainty=uncertainty,
+                         n_boot=n_boot, seed=seed)
+    groups = [_group_dict(g) for g in group_fits]
+    result = {
+        "groups": groups,
+        "predictions": preds,
+        "overall": _overall(fit, fixed, groups, preds, loose_checks, weighting),
+        "notes": notes,
+        "params": {"flux_tol": tol, "length_cm": length_cm, "weighting": weighting,
+                   "uncertainty": uncertainty, "n_boot": n_boot, "seed": seed},
+    }
+    bad: list[str] = []
+    result = clean(result, bad=bad)
+    if bad:
+        result["notes"].append("non-finite values replaced by null at: " + ", ".join(bad))
+    return result
+
+
+def _checked_options(rows, *, flux_tol, length_cm, weighting, uncertainty, n_boot) -> tuple[float, float | None]:
+    """The flux tolerance and cell length as numbers; InputError for a bad option or rows."""
     tol = _check_tol(flux_tol)
     if weighting not in WEIGHTINGS:
         raise InputError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
@@ -301,10 +348,12 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
         raise InputError(f"n_boot must be an integer >= 2, got {n_boot!r}")
     if isinstance(rows, Mapping) or isinstance(rows, (str, bytes)):
         raise InputError("rows must be a list of catalog rows (dicts)")
+    return tol, length_cm
 
-    fixed, var, notes = parse_rows(rows)
-    notes = sorted(notes)  # row notes name runs: sorted, the result does not depend on row order
 
+def _fit_fixed(fixed: list[FixedRun], tol: float, weighting: str, notes: list[str]):
+    """(fit or None, the group fits, the censored runs checked outside any group);
+    what went wrong or was not possible is appended to `notes`."""
     fit: FitResult | None = None
     if any(not r.censored for r in fixed):
         try:
@@ -313,19 +362,20 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
             notes.append(f"fixed-h fit failed: {exc}")
     if fit is not None:
         notes.extend(fit.notes)
-        group_fits = list(fit.groups)
-        loose_checks = list(fit.unassigned_censored)
+        return fit, list(fit.groups), list(fit.unassigned_censored)
+    if any(not r.censored for r in fixed):
+        pass  # the failure is noted above
+    elif fixed:
+        notes.append("no fixed-h run with a transition: no fit; censored fixed-h runs unchecked")
     else:
-        group_fits = []
-        if any(not r.censored for r in fixed):
-            pass  # the failure is noted above
-        elif fixed:
-            notes.append("no fixed-h run with a transition: no fit; censored fixed-h runs unchecked")
-        else:
-            notes.append("no usable fixed-h runs: no fit")
-        _, loose = group_runs(fixed, tol)
-        loose_checks = check_censored(loose, None)
+        notes.append("no usable fixed-h runs: no fit")
+    _, loose = group_runs(fixed, tol)
+    return None, [], check_censored(loose, None)
 
+
+def _predictions(var: list[VariableRun], group_fits: list[GroupFit], tol: float, notes: list[str], *,
+                 length_cm: float | None, uncertainty: str, n_boot: int, seed: int) -> list[dict]:
+    """Each variable-h run (by run id) predicted from the group of its flux, if any."""
     fluxes = [g.group.F_in_cm2_s for g in group_fits]
     preds = []
     for v in sorted(var, key=lambda r: r.run_id):
@@ -338,10 +388,12 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
             notes.append(f"run {v.run_id}: prediction failed: {exc}")
             continue
         preds.append(_prediction_dict(p, uncertainty))
+    return preds
 
-    groups = [_group_dict(g) for g in group_fits]
 
-    # overall
+def _overall(fit: FitResult | None, fixed: list[FixedRun], groups: list[dict], preds: list[dict],
+             loose_checks: list, weighting: str) -> dict:
+    """The overall P, alpha of Table 1, the counts and the mean prediction errors."""
     overall_P = fit.overall if fit else None
     th_fixed = [r.theta_s_deg for r in fixed if r.theta_s_deg is not None and not r.censored]
     th_alpha = float(np.mean(th_fixed)) if th_fixed else PAPER.theta_s_deg
@@ -353,7 +405,7 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
     tr = [abs(p["t_c_rel_err"]) for p in preds if p["t_c_rel_err"] is not None]
     n_cens = sum(g["n_censored"] for g in groups) + len(loose_checks)
     n_cons = sum(g["n_censored_consistent"] for g in groups) + sum(1 for c in loose_checks if c.consistent)
-    overall = {
+    return {
         "P_s_cm1_5": None if overall_P is None else overall_P.P_s_cm1_5,
         "P_stderr": None if overall_P is None else overall_P.P_stderr,
         "n_runs": 0 if overall_P is None else overall_P.n,
@@ -375,19 +427,6 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
         "P_paper_stderr": P_PAPER_STDERR_S_CM1_5,
         "weighting": weighting,
     }
-    result = {
-        "groups": groups,
-        "predictions": preds,
-        "overall": overall,
-        "notes": notes,
-        "params": {"flux_tol": tol, "length_cm": length_cm, "weighting": weighting,
-                   "uncertainty": uncertainty, "n_boot": n_boot, "seed": seed},
-    }
-    bad: list[str] = []
-    result = _clean(result, "", bad)
-    if bad:
-        result["notes"].append("non-finite values replaced by null at: " + ", ".join(bad))
-    return result
 
 
 # --------------------------------------------------------------------------- table

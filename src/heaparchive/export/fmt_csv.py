@@ -12,14 +12,17 @@ NetCDF and Zarr formats only.
 from __future__ import annotations
 
 import csv
-import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
-from .dataset import run_json
+from .._json import dumps
+from .writer import Writer
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 SUFFIX = ".csv"
 SIDECAR_SUFFIX = ".json"
@@ -56,6 +59,8 @@ def column_info(ds: xr.Dataset, cols: list[str]) -> dict:
 
 def write_series_csv(ds: xr.Dataset, path: str | Path) -> tuple[Path, Path]:
     """The series on `t` as CSV, and a JSON sidecar (same stem, .json) describing it."""
+    from .dataset import run_json
+
     path = Path(path)
     cols = _columns(ds, "t")
     _write_table(path, cols, {c: ds[c].values for c in cols})
@@ -63,7 +68,7 @@ def write_series_csv(ds: xr.Dataset, path: str | Path) -> tuple[Path, Path]:
     doc = {"file": path.name, "columns": column_info(ds, cols),
            "missing_values": "empty cell", **run_json(ds),
            "attributes": {k: v for k, v in ds.attrs.items() if not k.endswith("_json") and not k.startswith("metadata_")}}
-    side.write_text(json.dumps(doc, indent=2, sort_keys=False, allow_nan=False, default=_plain) + "\n", encoding="utf-8")
+    side.write_text(dumps(doc, indent=2, sort_keys=False) + "\n", encoding="utf-8")
     return path, side
 
 
@@ -82,9 +87,8 @@ def write_summary_csv(ds: xr.Dataset, path: str | Path) -> Path:
     return path
 
 
-def _plain(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
+WRITER = Writer(
+    name="csv", suffix=SUFFIX, write_run=write_series_csv, write_summary=write_summary_csv, sidecars=(SIDECAR_SUFFIX,),
+    description="CSV of the series t, area, X, theta, apex, h (empty cell = missing); the .json beside it gives each "
+                "column's units and long_name, the run's metadata, summary and provenance. The space-time fields are "
+                "only in the netcdf and zarr formats.")
