@@ -20,7 +20,9 @@ def test_standard_spec_hashes_are_pinned():
     }
 
 
-def test_provenance_keys_are_pinned():
+def test_provenance_keys_are_pinned(monkeypatch):
+    # pinned at the step versions they were computed with, so that a version bump does not hide a hashing change
+    monkeypatch.setattr(provenance, "STEP_VERSIONS", {"measure": "6", "analysis": "2"})
     s = load_spec("standard")
     m = provenance.measure_key(s, "ab" * 32, META)
     assert m == "319552b98da061103d7e8d76af2dede18b8c2f7df2f9e146f9145c480496ef68"
@@ -31,7 +33,8 @@ def test_provenance_keys_are_pinned():
     assert provenance.measure_key(q, "ab" * 32, META) == "4367988cdac5f228a677ca3958dd93514ca8e8df4649e24c8e51e58a9e288b12"
 
 
-def test_an_int_for_a_float_parameter_hashes_as_that_float():
+def test_an_int_for_a_float_parameter_hashes_as_that_float(monkeypatch):
+    monkeypatch.setattr(provenance, "STEP_VERSIONS", {"measure": "6", "analysis": "2"})
     a = parse_spec({"name": "x", "decode": {"stride": 2, "background_s": 1}})
     b = parse_spec({"name": "x", "decode": {"stride": 2, "background_s": 1.0}})
     assert a.sha256 == b.sha256 == "716c8e260181c7bfa3e70542a30d16e6d6d5244fbfa58acb413bae2af3741ef9"

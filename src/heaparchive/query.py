@@ -20,7 +20,8 @@ from .errors import InputError
 
 CATALOG_COLUMNS = ("run_id", "date", "mode", "material", "operator", "F_in_cm2_s", "h_cm", "h0_cm", "X_c_cm",
                    "X_c_min_cm", "t_c_s", "theta_s_deg", "regime", "n_avalanches", "t0_video_s", "n_frames", "fps",
-                   "width", "height", "processed", "pipeline", "current", "input_sha256")
+                   "width", "height", "processed", "pipeline", "current", "input_sha256",
+                   "quality", "quality_flags")
 
 
 def catalog_row(root, run_id: str) -> dict:
@@ -38,8 +39,19 @@ def catalog_row(root, run_id: str) -> dict:
         "n_frames": video.get("n_frames"), "fps": video.get("fps"), "width": video.get("width"),
         "height": video.get("height"), "processed": bool(info["summary"]),
         "pipeline": prov.get("pipeline"), "input_sha256": info["ingest"].get("video_sha256"),
+        "quality": _quality(summ).get("status"),
+        "quality_flags": [f["name"] for f in _quality(summ).get("flags", [])],
     }
     return row
+
+
+#: the per-run values that carry a `<key>_stderr` sibling (CONTRACT.md)
+STDERR_KEYS = ("X_c_cm", "t_c_s", "theta_s_deg", "F_in_cm2_s", "h_cm")
+
+
+def _quality(summ: dict) -> dict:
+    """A processed run's self-checks; runs processed before they existed have none (status None)."""
+    return summ.get("quality") or ({"status": None, "flags": []} if summ else {})
 
 
 def catalog(root, where: str | None = None) -> list[dict]:
@@ -128,6 +140,8 @@ def show_run(view, run_id: str) -> dict:
         "theta_s_deg": summ.get("theta_s_deg"), "regime": summ.get("regime"),
         "n_avalanches": summ.get("n_avalanches"), "t0_video_s": summ.get("t0_video_s"),
         "t_open_s": summ.get("t_open_s"), "processed": bool(info["summary"]),
+        **{f"{k}_stderr": (summ.get(f"{k}_stderr") if summ.get(k) is not None else None) for k in STDERR_KEYS},
+        "quality": _quality(summ) or None, "calibration": summ.get("calibration"),
         "provenance": {
             "pipeline": p.get("pipeline"), "pipeline_sha256": p.get("pipeline_sha256"),
             "code_version": p.get("code_version"), "input_sha256": info["ingest"].get("video_sha256"),
@@ -171,3 +185,13 @@ def run_products(view, run_id: str) -> dict:
                                          coords={"t": tm, other: np.asarray(m[other][:])},
                                          attrs=dict(m[name].attrs), name=name)
     return out
+
+
+def leave_out_suspect(rows: list[dict], include_suspect: bool = False) -> tuple[list[dict], list[dict]]:
+    """The rows a fit may use, and the suspect runs left out with their reasons
+    (`include_suspect` keeps them all and lists none)."""
+    if include_suspect:
+        return list(rows), []
+    kept = [r for r in rows if r.get("quality") != "suspect"]
+    out = [{"run_id": r["run_id"], "flags": r.get("quality_flags") or []} for r in rows if r.get("quality") == "suspect"]
+    return kept, out

@@ -58,8 +58,10 @@ def ingest(
 
 def _print_reports(reports, json_out: bool, extra: dict | None = None) -> int:
     failed = [r for r in reports if r.status == "failed"]
+    suspect = [r for r in reports if ((r.summary or {}).get("quality") or {}).get("status") == "suspect"]
     if json_out:
-        emit_json({"runs": [r.to_dict() for r in reports], "failed": [r.run_id for r in failed], **(extra or {})})
+        emit_json({"runs": [r.to_dict() for r in reports], "failed": [r.run_id for r in failed],
+                   "suspect": [r.run_id for r in suspect], "n_suspect": len(suspect), **(extra or {})})
     else:
         for r in reports:
             if r.status == "failed":
@@ -74,6 +76,9 @@ def _print_reports(reports, json_out: bool, extra: dict | None = None) -> int:
                 f_in = s.get("F_in_cm2_s")
                 typer.echo(f"{r.run_id}: processed ({r.action}, {r.frames_decoded} frames, {r.wall_s:.1f} s): "
                            f"F_in={f_in:.3f} cm2/s {desc}" if f_in is not None else f"{r.run_id}: processed")
+        for r in suspect:
+            flags = r.summary["quality"]["flags"]
+            typer.echo(f"{r.run_id}: SUSPECT: " + "; ".join(f"{f['name']}: {f['message']}" for f in flags), err=True)
     return 1 if failed else 0
 
 

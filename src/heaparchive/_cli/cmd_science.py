@@ -109,21 +109,25 @@ def compare(
     where: Annotated[Optional[str], typer.Option("--where", help="Select the runs taking part.")] = None,
     plot: Annotated[Optional[Path], typer.Option("--plot", help="Write the Fig. 5 analog (PNG/PDF/SVG).")] = None,
     uncertainty: Annotated[str, typer.Option("--uncertainty", help="delta, bootstrap or none.")] = "delta",
+    include_suspect: Annotated[bool, typer.Option("--include-suspect", help="Also fit runs whose self-checks failed (left out by default).")] = False,
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Fixed-h transitions against variable-h predictions."""
     from ..analysis.compare import compare as do_compare, format_table
     from ..archive.repo import Archive
     from ..errors import InputError
-    from ..query import catalog
+    from ..query import catalog, leave_out_suspect
 
     if uncertainty not in ("delta", "bootstrap", "none"):
         raise InputError(f"--uncertainty: expected delta, bootstrap or none, got {uncertainty!r}")
     view = Archive.open(archive).read(at)
-    rows = catalog(view.root, where)
+    rows, suspect = leave_out_suspect(catalog(view.root, where), include_suspect)
     length = _cell_length(view.root, rows)
     result = do_compare(rows, flux_tol=flux_tol, length_cm=length, uncertainty=uncertainty)
     result["snapshot"] = view.snapshot
+    result["suspect_left_out"] = suspect
+    for s in suspect:
+        typer.echo(f"left out (suspect): {s['run_id']}: {', '.join(s['flags'])} (--include-suspect keeps it)", err=True)
     if plot is not None:
         from ..plots import plot_compare
 

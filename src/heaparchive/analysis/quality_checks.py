@@ -151,7 +151,8 @@ def dropped_frames(q: QualityInputs) -> Check | None:
         return None
     nom = r.frame_interval_s
     gaps = np.diff(r.t)
-    big = gaps > 1.5 * nom
+    # before t0 the pipeline may sample the empty cell sparsely (skip_before_t0): only the run counts
+    big = (gaps > 1.5 * nom) & (r.t[:-1] >= 0)
     missing = int(np.sum(np.round(gaps[big] / nom) - 1))
     grow = r.t[1:] > 0
     same = np.ones(gaps.size, bool)

@@ -185,7 +185,7 @@ def run_info(root: zarr.Group, run_id: str) -> dict:
 
 
 def write_products(g: zarr.Group, *, measure: dict | None, series: dict | None, summary: dict,
-                   provenance: dict, coords: dict) -> None:
+                   provenance: dict, coords: dict, measure_attrs: dict | None = None) -> None:
     """Replace the run's products. `measure`/`series` map name -> (dims, data, units, long_name);
     None keeps the existing group of that stage (its provenance entry is kept too)."""
     p = g.require_group("products")
@@ -202,5 +202,7 @@ def write_products(g: zarr.Group, *, measure: dict | None, series: dict | None, 
             elif data.ndim == 1 and data.shape[0] > 65536:
                 chunks = (65536,)
             _array(grp, name, data, dims, units=units, long_name=long_name, chunks=chunks)
+        if stage == "measure" and measure_attrs:
+            grp.attrs.update(json.loads(json.dumps(measure_attrs, allow_nan=False)))
     p.attrs["summary"] = json.loads(json.dumps(summary, allow_nan=False))
     p.attrs["provenance"] = json.loads(json.dumps(provenance, allow_nan=False))

@@ -97,7 +97,9 @@ def _stored_keys(g) -> tuple[str | None, str | None]:
 
 def _read_measure(g) -> dict:
     m = g["products/measure"]
-    return {k: np.asarray(m[k][:]) for k in m.array_keys()}
+    out = {k: np.asarray(m[k][:]) for k in m.array_keys()}
+    out["_calibration"] = dict(m.attrs).get("calibration")  # None for runs measured before calibration
+    return out
 
 
 def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, workers: int = 1,
@@ -122,7 +124,7 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
         timings["frames_decoded"] = 0
     t = time.perf_counter()
     rig = layout.read_rig(g)
-    series, summary = stages.analyse(measure, meta, rig, spec)
+    series, summary = stages.analyse(measure, meta, rig, spec, fps=float(dict(g.attrs["video"])["fps"]))
     timings["analysis_s"] = time.perf_counter() - t
     summary = {"run_id": run_id, **summary}
     return measure, series, summary, timings
@@ -137,9 +139,11 @@ def _measure(arch: Archive, g, meta: dict, spec: PipelineSpec, timings: dict, *,
     timings["extract_s"] = time.perf_counter() - t
     t = time.perf_counter()
     ex = plan_execution(info, spec, workers=workers, scheduler=scheduler, spill_dir=spill_dir)
-    ahead = run_passes.start_coarse_decoding(path, info, meta, spec, ex)
+    cal = stages.calibrate_run(path, info, meta, spec)
+    timings["calibration_s"] = time.perf_counter() - t
+    ahead = run_passes.start_coarse_decoding(path, info, meta, spec, ex, cal)
     try:
-        setup = stages.build_setup(path, info, meta, spec)
+        setup = stages.build_setup(path, info, meta, spec, cal)
         timings["setup_s"] = time.perf_counter() - t
         run = run_passes.RunPasses(path=path, info=info, setup=setup, meta=meta, spec=spec, plan=ex,
                                    progress=progress)
@@ -148,6 +152,7 @@ def _measure(arch: Archive, g, meta: dict, spec: PipelineSpec, timings: dict, *,
         if ahead is not None:
             ahead.close()
     measure = stages.measure_products(out, info, setup)
+    measure["_calibration"] = {**cal.choice.to_dict(), "check": cal.choice.quality_input()}
     timings["frames_measured"] = int(len(out["index"]))
     timings["frames_decoded"] = int(out["decoded"])
     return measure
@@ -167,7 +172,8 @@ def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan,
         p = prov.build(spec, input_sha256=sha, m_key=rp.m_key, a_key=rp.a_key, input_snapshot=input_snapshot,
                        measure_reused=not write_measure)
         layout.write_products(g, measure=stages.measure_vars(measure) if write_measure else None,
-                              series=stages.series_vars(series), summary=summary, provenance=p, coords={})
+                              series=stages.series_vars(series), summary=summary, provenance=p, coords={},
+                              measure_attrs={"calibration": measure.get("_calibration")})
         return True
 
     wrote = arch.write(f"process {run_id} with pipeline {spec.name}", body, command="process", run_id=run_id,

@@ -45,12 +45,12 @@ class RunPasses:
 
 
 def start_coarse_decoding(path: Path, info: VideoInfo, meta: dict, spec: PipelineSpec,
-                          plan: ExecutionPlan) -> DecodeAhead | None:
+                          plan: ExecutionPlan, cal: stages.RunCalibration | None = None) -> DecodeAhead | None:
     """The coarse pass's frames decoded from now on, while the background model is
     built (None: the plan decodes nothing ahead). Close it when done."""
     if plan.prefetch_depth <= 0:
         return None
-    crop, _ = stages.decode_crop(info, meta, spec)
+    crop, _ = stages.decode_crop(info, meta, spec, cal)
     return tasks.start_decoding(path, info, plan.coarse.indices, crop=crop, threads=plan.prefetch_threads,
                                 keyframes_only=plan.coarse.keyframes_only, depth=plan.prefetch_depth)
 

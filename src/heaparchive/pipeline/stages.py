@@ -20,6 +20,11 @@ from ..errors import AnalysisError, VideoError
 from ..inputs.video import VideoInfo, read_frames
 from ..measure import BackgroundModel, CellGeometry, MeasureParams, measure_frames
 from ..analysis.transition import TransitionParams, analyze_transition
+from ..analysis.quality import QualityInputs, run_quality
+from ..analysis.uncertainty import StderrInputs, run_stderrs
+from ..calibrate import calibrate_frame, empty_cell_frame
+from ..measure.calibration_choice import CalibrationChoice, choose_calibration
+from ..measure.rectify import Rectifier, build_rectifier
 
 PER_FRAME = ("area", "X", "theta", "apex")
 
@@ -34,6 +39,7 @@ class MeasureSetup:
     x_cm: np.ndarray
     y_cm: np.ndarray
     crop: tuple[int, int, int, int] | None = None  # (row0, row1, col0, col1) applied at decode
+    rectify: Rectifier | None = None  # resampling of the decoded frames into the cell's frame (rolled camera, lens)
 
 
 def roi_crop(geometry: CellGeometry, info: VideoInfo) -> tuple[tuple[int, int, int, int], CellGeometry]:
@@ -44,30 +50,77 @@ def roi_crop(geometry: CellGeometry, info: VideoInfo) -> tuple[tuple[int, int, i
     return (r.row0, r.row1, r.col0, r.col1), g
 
 
-def decode_crop(info: VideoInfo, meta: dict, spec) -> tuple[tuple[int, int, int, int] | None, CellGeometry]:
-    """The crop applied at decode (None: whole frames) and the geometry of the decoded frames."""
+@dataclass(frozen=True, eq=False)
+class RunCalibration:
+    """The calibration a run is measured with (`calibration_choice`), the
+    resampling it needs, and the empty-cell frames it was found in (whole)."""
+
+    choice: CalibrationChoice
+    rectifier: Rectifier | None
+    geometry: CellGeometry | None  # of the rectified frames (None: not rectified)
+    first: tuple[np.ndarray, ...]
+
+
+def _n_background(info: VideoInfo, spec) -> int:
+    n_bg = int(np.clip(round(spec.decode.background_s * info.fps), 1, 9))
+    return min(n_bg, max(1, info.n_frames // 20))
+
+
+def calibrate_run(path: Path, info: VideoInfo, meta: dict, spec) -> RunCalibration:
+    """Find the floor, wall and roll in the first frames (the background model's
+    frames, before the first grains) and decide what to measure with."""
+    first = tuple(f for _, f in read_frames(path, info, 0, _n_background(info, spec)))
+    if not first:
+        raise VideoError("video: no frame could be decoded for the background model")
+    found, model = calibrate_frame(empty_cell_frame(list(first)), meta)
+    closed = meta["cell"].get("closed_wall", "left")
+    choice = choose_calibration(meta["camera"], closed, found, has_model=model is not None)
+    if not choice.rectify:
+        return RunCalibration(choice, None, None, first)
+    rect, geometry = build_rectifier(CellGeometry.from_metadata(meta), (info.height, info.width),
+                                     corner_xy=choice.corner_xy, roll_deg=choice.roll_deg, model=model)
+    return RunCalibration(choice, rect, geometry, first)
+
+
+def decode_crop(info: VideoInfo, meta: dict, spec, cal: RunCalibration | None = None
+                ) -> tuple[tuple[int, int, int, int] | None, CellGeometry]:
+    """The crop applied at decode (None: whole frames) and the geometry of the decoded frames
+    (after the resampling, when `cal` resamples)."""
+    if cal is not None and cal.rectifier is not None:
+        return cal.rectifier.crop, cal.geometry
     geometry = CellGeometry.from_metadata(meta)
     if spec.decode.roi_only:
         return roi_crop(geometry, info)
     return None, geometry
 
 
-def build_setup(path: Path, info: VideoInfo, meta: dict, spec) -> MeasureSetup:
-    crop, geometry = decode_crop(info, meta, spec)
+def _cut(frame: np.ndarray, crop, rect: Rectifier | None) -> np.ndarray:
+    if crop is not None:
+        frame = frame[crop[0]:crop[1], crop[2]:crop[3]]
+    return rect(frame) if rect is not None else frame
+
+
+def build_setup(path: Path, info: VideoInfo, meta: dict, spec, cal: RunCalibration | None = None) -> MeasureSetup:
+    crop, geometry = decode_crop(info, meta, spec, cal)
+    rect = cal.rectifier if cal is not None else None
     params: MeasureParams = spec.measure_params()
-    n_bg = int(np.clip(round(spec.decode.background_s * info.fps), 1, 9))
-    n_bg = min(n_bg, max(1, info.n_frames // 20))
-    first = [f for _, f in read_frames(path, info, 0, n_bg, crop=crop)]
+    n_bg = _n_background(info, spec)
+    if cal is not None:
+        first = [_cut(f, crop, rect) for f in cal.first]
+    else:
+        first = [f for _, f in read_frames(path, info, 0, n_bg, crop=crop)]
     if not first:
         raise VideoError("video: no frame could be decoded for the background model")
     late_idx = max(n_bg, int(0.9 * (info.n_frames - 1)))
-    late = next((f for _, f in read_frames(path, info, late_idx, late_idx + 1, crop=crop)), None)
+    late = next((_cut(f, None, rect) for _, f in read_frames(path, info, late_idx, late_idx + 1, crop=crop)), None)
     bg = BackgroundModel.from_frames(np.stack(first), geometry, sand_frame=late)
     ny, nx = bg.ref.shape  # the oriented ROI: one surface height per column, one wall pixel per row
-    return MeasureSetup(geometry, bg, params, geometry.x_cm(nx), geometry.y_cm(ny), crop)
+    return MeasureSetup(geometry, bg, params, geometry.x_cm(nx), geometry.y_cm(ny), crop, rect)
 
 
 def measure(batch: list[np.ndarray], setup: MeasureSetup, *, keep_surface: bool, keep_wall: bool) -> dict:
+    if setup.rectify is not None:
+        batch = [setup.rectify(f) for f in batch]
     out = measure_frames(batch, setup.geometry, setup.bg, setup.params)  # views: no stacking copy
     res = {k: out[k] for k in PER_FRAME}
     if keep_surface:
@@ -108,15 +161,17 @@ def measure_products(out: dict, info: VideoInfo, setup: MeasureSetup) -> dict:
 
 
 def measure_vars(m: dict) -> dict:
-    return {k: (MEASURE_VARS[k][0], m[k], MEASURE_VARS[k][1], MEASURE_VARS[k][2]) for k in m}
+    """The stored arrays of a measure dict (its "_calibration" entry is stored as an attribute)."""
+    return {k: (MEASURE_VARS[k][0], m[k], MEASURE_VARS[k][1], MEASURE_VARS[k][2]) for k in m if not k.startswith("_")}
 
 
 def series_vars(s: dict) -> dict:
     return {k: (("t",), s[k], SERIES_VARS[k][0], SERIES_VARS[k][1]) for k in s}
 
 
-def analyse(m: dict, meta: dict, rig, spec) -> tuple[dict, dict]:
-    """Contract series on t (since t0, up to the open end) and the run summary."""
+def analyse(m: dict, meta: dict, rig, spec, *, fps: float | None = None) -> tuple[dict, dict]:
+    """Contract series on t (since t0, up to the open end) and the run summary,
+    with each value's stderr and the run's self-checks (`quality`)."""
     tp: TransitionParams = spec.transition_params()
     length = float(meta["cell"]["length_cm"])
     tv = np.asarray(m["t_video_s"], float)
@@ -171,4 +226,23 @@ def analyse(m: dict, meta: dict, rig, spec) -> tuple[dict, dict]:
     if feed["mode"] == "variable" and t_c is not None:
         k = int(np.searchsorted(series["t"], t_c))
         summary["h_at_transition_cm"] = finite_or_none(series["h"][min(k, len(series["h"]) - 1)]) if len(series["h"]) else None
+    _trust(summary, m, meta, spec, d, h=h, container=container if feed["mode"] == "fixed" and rig is not None else None,
+           fps=fps)
     return series, summary
+
+
+def _trust(summary: dict, m: dict, meta: dict, spec, d: dict, *, h, container, fps: float | None) -> None:
+    """Add the stderrs, the calibration block and the self-checks to a summary (in place)."""
+    tv = np.asarray(m["t_video_s"], float)
+    if fps is None or not fps > 0:
+        dt = np.diff(tv)
+        fps = 1.0 / float(np.median(dt[dt > 0])) if np.any(dt > 0) else 30.0
+    inp = StderrInputs.from_series(tv, m["area"], m["X"], m["theta"], m["apex"], h, d,
+                                   px_per_cm=float(meta["camera"]["px_per_cm"]), fps=float(fps),
+                                   h_cm=summary["h_cm"], container_cm=container, stride=int(spec.decode.stride))
+    se = run_stderrs(inp)
+    summary.update(se)
+    cal = m.get("_calibration")
+    summary["calibration"] = cal
+    qin = QualityInputs.from_meta(inp, meta, stderrs=se, calibration=(cal or {}).get("check"))
+    summary["quality"] = run_quality(qin).to_dict()
