@@ -180,7 +180,7 @@ def test_a_failing_run_is_named_the_others_committed(three, monkeypatch, exc):
     real = stages.analyse
     bad_meta_id = layout.run_group(Archive.open(arch).read().root, b).attrs["metadata"]["run_id"]
 
-    def analyse(m, meta, rig, spec):
+    def analyse(m, meta, rig, spec, **kw):
         if meta.get("run_id") == bad_meta_id:
             raise exc
         return real(m, meta, rig, spec)

@@ -214,6 +214,10 @@ def calibration(q: QualityInputs) -> Check | None:
         bad.append((px, 3.0, f"the corner found in the image is {px:.1f} px from the metadata's (> 3 px)"))
     if _fin(deg) and abs(deg) > 0.3:
         bad.append((abs(deg), 0.3, f"the camera roll found differs from the metadata's by {abs(deg):.2f} deg (> 0.3)"))
+    if c.get("used") == "metadata":
+        bad.append((resid if _fin(resid) else None, 1.0,
+                    "the floor and wall found in the image are not consistent (residual > 1 px or a wall not "
+                    "perpendicular to the floor): measured with the metadata's corner, unverified"))
     if _fin(bow):
         thr = max(1.0, 3.0 * resid) if _fin(resid) else 1.0
         if bow > thr:

@@ -49,7 +49,9 @@ _ANGLE_STEP_DEG = 0.1  # the coarse search's step; the line fit refines the angl
 #: how far from the metadata's corner an edge is searched for: max(px, cm * px_per_cm)
 _SEARCH_PX, _SEARCH_CM = 6.0, 0.25
 #: refinement window around the coarse line (px)
-_REFINE_PX = 5
+_REFINE_PX = 4
+#: the first refinement, around the straight coarse line, reaches further (a bowed line leaves it)
+_FIRST_REACH_PX = 7
 #: a maximum of the line score counts when it is this fraction of the strongest
 _SIGNIFICANT_FRAC = 0.3
 #: ... and this many noise sigmas of the score
@@ -164,17 +166,20 @@ def _coarse_line(grad: np.ndarray, s: np.ndarray, pos0: float, s_ref: float, slo
 
 
 def _refine_points(grad: np.ndarray, s: np.ndarray, coarse_pos: np.ndarray, sign: float,
-                   along_rows: bool, inward: int) -> np.ndarray:
+                   along_rows: bool, inward: int, reach: int = 0) -> np.ndarray:
     """Sub-pixel edge position (edge coordinate) at each s, NaN where there is none:
-    within `_REFINE_PX` of the coarse position, the innermost gradient peak of
-    the edge's sign that is at least half the window's strongest."""
+    within `_REFINE_PX` of the coarse position, the gradient peak of the edge's
+    sign, at least half the window's strongest, nearest to that position (the
+    coarse search already chose which edge; a jet or a second line close by
+    must not pull single points away)."""
     n = grad.shape[0] if along_rows else grad.shape[1]
     out = np.full(s.size, np.nan)
     for i, (si, p) in enumerate(zip(s.astype(int), coarse_pos)):
         if not np.isfinite(p):
             continue
-        lo = int(round(p - 1.0)) - _REFINE_PX
-        hi = int(round(p - 1.0)) + _REFINE_PX + 1
+        w = reach or _REFINE_PX
+        lo = int(round(p - 1.0)) - w
+        hi = int(round(p - 1.0)) + w + 1
         if lo < 1 or hi > n - 1:
             continue
         prof = sign * (grad[lo:hi, si] if along_rows else grad[si, lo:hi])
@@ -185,7 +190,8 @@ def _refine_points(grad: np.ndarray, s: np.ndarray, coarse_pos: np.ndarray, sign
                 if prof[k] >= 0.5 * top and prof[k] >= prof[k - 1] and prof[k] >= prof[k + 1]]
         if not cand:
             continue
-        k = max(cand, key=lambda j: inward * j)
+        expected = p - 1.0 - lo  # where the coarse line (or the fitted curve) puts the edge in `prof`
+        k = min(cand, key=lambda j: abs(j - expected))
         # parabola through the peak and its neighbours (a neighbour of the other
         # sign, the far side of a thin line, counts as no edge)
         y0, y1, y2 = max(prof[k - 1], 0.0), prof[k], max(prof[k + 1], 0.0)
@@ -235,9 +241,13 @@ def _refit(grad: np.ndarray, s: np.ndarray, line: EdgeLine, sign: float, along_r
            inward: int) -> EdgeLine:
     """Find the points again around the fitted parabola (a bowed line leaves
     the straight search window at its ends) and fit once more."""
-    again = _fit_line(s, _refine_points(grad, s, line.curve_at(s), sign, along_rows, inward), line.s_ref,
-                      line.contrast)
-    return again if again is not None and again.n_points >= line.n_points else line
+    for _ in range(2):
+        again = _fit_line(s, _refine_points(grad, s, line.curve_at(s), sign, along_rows, inward), line.s_ref,
+                          line.contrast)
+        if again is None or again.n_points < line.n_points:
+            break
+        line = again
+    return line
 
 
 # ------------------------------------------------------------------ the whole
@@ -278,7 +288,7 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
     if coarse is None:
         return None
     off, slope, sign, contrast = coarse
-    pts = _refine_points(gy, cols, floor0 + off + slope * (cols - wall0), sign, True, -1)
+    pts = _refine_points(gy, cols, floor0 + off + slope * (cols - wall0), sign, True, -1, _FIRST_REACH_PX)
     floor = _fit_line(cols, pts, wall0, contrast)
     floor = _refit(gy, cols, floor, sign, True, -1) if floor is not None else None
     if floor is None or abs(floor.b) > tmax * 1.01:
@@ -295,7 +305,7 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
     wc = _coarse_line(gx, rows[::step], wall0, floor0, wslopes, reach, False, inward=+1)
     if wc is None:
         return None
-    wpts = _refine_points(gx, rows, wall0 + wc[0] + wc[1] * (rows - floor0), wc[2], False, +1)
+    wpts = _refine_points(gx, rows, wall0 + wc[0] + wc[1] * (rows - floor0), wc[2], False, +1, _FIRST_REACH_PX)
     wall = _fit_line(rows, wpts, floor0, wc[3])
     wall = _refit(gx, rows, wall, wc[2], False, +1) if wall is not None else None
     if wall is None:

@@ -3,7 +3,9 @@
 The rule (docs/definitions.md, "Calibration"):
 
 * The image wins when its edges were found with a residual of at most
-  `MAX_RESIDUAL_PX`: it is measured sub-pixel on the run's own footage, while
+  `MAX_RESIDUAL_PX` and a wall within `MAX_WALL_TILT_DEG` of perpendicular to
+  the floor (a camera roll turns both lines alike; a wall that is not
+  perpendicular means one of them was misread): it is measured sub-pixel on the run's own footage, while
   the metadata's corner is an integer read off by eye and its roll (when
   given at all) comes from another day. Otherwise the metadata is used.
 * The frames are resampled (`rectify`) only when it matters: a camera model
@@ -22,7 +24,7 @@ from dataclasses import dataclass
 from heaparchive.measure.calibration import Calibration
 
 __all__ = ["CalibrationChoice", "choose_calibration", "MIN_ROLL_DEG", "MIN_SHIFT_PX", "DISAGREE_PX",
-           "DISAGREE_DEG", "MAX_RESIDUAL_PX"]
+           "DISAGREE_DEG", "MAX_RESIDUAL_PX", "MAX_WALL_TILT_DEG"]
 
 #: a roll below this moves a 28 cm heap's far end by < 0.025 cm: not worth resampling
 MIN_ROLL_DEG = 0.05
@@ -30,7 +32,8 @@ MIN_SHIFT_PX = 1.0
 #: "a few pixels or 0.3 deg" (the issue's wording; docs/definitions.md)
 DISAGREE_PX = 3.0
 DISAGREE_DEG = 0.3
-MAX_RESIDUAL_PX = 1.5
+MAX_RESIDUAL_PX = 1.0
+MAX_WALL_TILT_DEG = 0.5
 
 
 @dataclass(frozen=True)
@@ -56,7 +59,7 @@ class CalibrationChoice:
     def quality_input(self) -> dict:
         """What the `calibration` self-check reads."""
         f = self.found
-        return {"found": f is not None, "disagreement_px": self.disagreement_px or 0.0,
+        return {"found": f is not None, "used": self.used, "disagreement_px": self.disagreement_px or 0.0,
                 "disagreement_deg": self.disagreement_deg,
                 "bow_px": 0.0 if f is None else max(abs(f["floor_bow_px"]), abs(f["wall_bow_px"])),
                 "residual_px": 0.0 if f is None else f["residual_px"]}
@@ -74,7 +77,8 @@ def choose_calibration(camera: dict, closed_wall: str, found: Calibration | None
     given = {"floor_row_px": camera["floor_row_px"], "wall_col_px": camera["wall_col_px"],
              "roll_deg": given_roll, "model": bool(has_model)}
     meta_xy = (_corner_edge_x(camera["wall_col_px"], closed_wall), float(camera["floor_row_px"]))
-    usable = found is not None and found.residual_px <= MAX_RESIDUAL_PX
+    usable = (found is not None and found.residual_px <= MAX_RESIDUAL_PX
+              and abs(found.wall_tilt_deg) <= MAX_WALL_TILT_DEG)
     if usable:
         xy = (_corner_edge_x(found.wall_col_px, closed_wall), found.floor_row_px)
         roll = found.roll_deg
