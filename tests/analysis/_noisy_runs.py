@@ -32,7 +32,7 @@ class NoisyRun:
             t_end = tr["t_c_s"] if tr["regime"] == "intermittent" else tr["t_end_s"]
             cont &= s["t_video_s"] - tr["t0_video_s"] <= t_end
             h_cm = float(np.nanmean(s["h"][cont]))
-        return StderrInputs.from_series(s["t_video_s"], s["area"], s["X"], s["theta"], s["apex"], s["h"], tr,
+        return StderrInputs.from_series(s["t_video_s"], s["area"], s["X"], s["theta"], s["apex"], s["h"], tr=tr,
                                         px_per_cm=self.px_per_cm, fps=self.fps, h_cm=h_cm,
                                         container_cm=s["container_cm"])
 

@@ -64,7 +64,7 @@ def test_continuous_run_has_no_transition_stderrs():
     r = noisy_run(F=2.68, h=1.5, ppc=20.0, seed=0)
     tr = {**r.tr, "regime": "continuous", "t_c_s": None, "X_c_cm": None, "theta_s_deg": None}
     inp = StderrInputs.from_series(r.series["t_video_s"], r.series["area"], r.series["X"], r.series["theta"],
-                                   r.series["apex"], r.series["h"], tr, px_per_cm=r.px_per_cm, fps=r.fps)
+                                   r.series["apex"], r.series["h"], tr=tr, px_per_cm=r.px_per_cm, fps=r.fps)
     se = run_stderrs(inp)
     assert se["X_c_cm_stderr"] is None and se["t_c_s_stderr"] is None and se["theta_s_deg_stderr"] is None
     assert se["F_in_cm2_s_stderr"] is not None and se["h_cm_stderr"] is None  # no h_cm given

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from heaparchive.analysis.series_fit import median_smooth
+from heaparchive.analysis.series_fit import median_smooth, rise_then_flat_fit, rise_then_flat_sse
 
 if TYPE_CHECKING:
     from heaparchive.analysis.transition import TransitionParams
@@ -39,15 +39,7 @@ def _piecewise_break(t: np.ndarray, Y: np.ndarray, lo: float, hi: float, n_grid:
     (a smooth rise, then the constant a), by least squares on a grid with a
     parabolic refinement: (tb, a)."""
     grid = np.linspace(lo, hi, n_grid)
-    sses = np.full(grid.size, np.inf)
-    sols = []
-    for k, tb in enumerate(grid):
-        u = np.minimum(t, tb) - tb
-        M = np.stack([np.ones_like(u), u, u * u], axis=1)
-        sol, *_ = np.linalg.lstsq(M, Y, rcond=None)
-        r = Y - M @ sol
-        sses[k] = float(r @ r)
-        sols.append(sol)
+    sses = rise_then_flat_sse(t, Y, grid)
     k = int(np.argmin(sses))
     if not np.isfinite(sses[k]):
         return float("nan"), float("nan")
@@ -57,9 +49,7 @@ def _piecewise_break(t: np.ndarray, Y: np.ndarray, lo: float, hi: float, n_grid:
         den = y0 - 2 * y1 + y2
         if den > 0:
             tb += float(0.5 * (y0 - y2) / den * (grid[1] - grid[0]))
-    u = np.minimum(t, tb) - tb
-    M = np.stack([np.ones_like(u), u, u * u], axis=1)
-    sol, *_ = np.linalg.lstsq(M, Y, rcond=None)
+    sol = rise_then_flat_fit(t, Y, tb)[0]
     return tb, float(sol[0])
 
 

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LineFit", "robust_line", "median_smooth", "noise_sigma"]
+__all__ = ["LineFit", "robust_line", "median_smooth", "noise_sigma",
+           "rise_then_flat_fit", "rise_then_flat_sse"]
 
 
 @dataclass(frozen=True)
@@ -98,3 +99,21 @@ def noise_sigma(y: np.ndarray) -> float:
         return 0.0
     d2 = y[2:] - 2 * y[1:-1] + y[:-2]
     return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+
+
+def rise_then_flat_fit(t: np.ndarray, Y: np.ndarray, tb: float) -> tuple[np.ndarray, np.ndarray]:
+    """Least squares of Y = a + b u + c u^2, u = min(t, tb) - tb (a smooth rise,
+    then the constant a from tb on): the coefficients (a, b, c) and the residuals."""
+    u = np.minimum(t, tb) - tb
+    M = np.stack([np.ones_like(u), u, u * u], axis=1)
+    sol, *_ = np.linalg.lstsq(M, Y, rcond=None)
+    return sol, Y - M @ sol
+
+
+def rise_then_flat_sse(t: np.ndarray, Y: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """SSE of `rise_then_flat_fit` for each break tb in grid."""
+    out = np.empty(grid.size)
+    for k, tb in enumerate(grid):
+        r = rise_then_flat_fit(t, Y, tb)[1]
+        out[k] = float(r @ r)
+    return out

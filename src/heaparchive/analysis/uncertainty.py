@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from heaparchive._json import finite_or_none
-from heaparchive.analysis.series_fit import LineFit, robust_line
+from heaparchive.analysis.series_fit import LineFit, rise_then_flat_fit, rise_then_flat_sse, robust_line
 
 __all__ = ["StderrInputs", "run_stderrs", "ac_factor", "lag1_rho", "robust_slope", "window"]
 
@@ -106,7 +106,7 @@ class StderrInputs:
     n_motor_steps: int | None = None
 
     @classmethod
-    def from_series(cls, t_video_s, area, X, theta, apex, h, tr: dict, *, px_per_cm: float, fps: float,
+    def from_series(cls, t_video_s, area, X, theta, apex, h, *, tr: dict, px_per_cm: float, fps: float,
                     h_cm: float | None = None, container_cm=None, stride: int = 1) -> "StderrInputs":
         """Build from the per-frame series on the video clock (all analysed
         frames), `tr` = ``TransitionResult.to_dict()``, the camera's px_per_cm,
@@ -208,18 +208,6 @@ def f_in_stderr(inp: StderrInputs) -> float:
     return robust_slope(t, a)[1]
 
 
-def _sse_profile(t: np.ndarray, Y: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """SSE of Y = a + b u + c u^2, u = min(t, tb) - tb, for each tb in grid."""
-    out = np.empty(grid.size)
-    for k, tb in enumerate(grid):
-        u = np.minimum(t, tb) - tb
-        M = np.stack([np.ones_like(u), u, u * u], axis=1)
-        sol, *_ = np.linalg.lstsq(M, Y, rcond=None)
-        r = Y - M @ sol
-        out[k] = float(r @ r)
-    return out
-
-
 def break_fit_stderr(inp: StderrInputs) -> float:
     """Uncertainty of the break point t_c from the profile of the piecewise
     X^2 fit's SSE (see the module doc); NaN when it cannot be computed."""
@@ -234,12 +222,10 @@ def break_fit_stderr(inp: StderrInputs) -> float:
     grid = np.linspace(max(t[0] + dt, t_c - half), min(t[-1] - dt, t_c + half), 161)
     if grid[-1] <= grid[0]:
         return float("nan")
-    sse = _sse_profile(t, Y, grid)
+    sse = rise_then_flat_sse(t, Y, grid)
     k = int(np.argmin(sse))
     tb = grid[k]
-    u = np.minimum(t, tb) - tb
-    M = np.stack([np.ones_like(u), u, u * u], axis=1)
-    r = Y - M @ np.linalg.lstsq(M, Y, rcond=None)[0]
+    r = rise_then_flat_fit(t, Y, tb)[1]
     s2 = float(sse[k]) / max(t.size - 3, 1)
     inside = sse <= sse[k] + s2 * ac_factor(lag1_rho(r)) ** 2
     # the connected run of grid points around the minimum

@@ -237,7 +237,7 @@ def _trust(summary: dict, m: dict, meta: dict, spec, d: dict, *, h, container, f
     if fps is None or not fps > 0:
         dt = np.diff(tv)
         fps = 1.0 / float(np.median(dt[dt > 0])) if np.any(dt > 0) else 30.0
-    inp = StderrInputs.from_series(tv, m["area"], m["X"], m["theta"], m["apex"], h, d,
+    inp = StderrInputs.from_series(tv, m["area"], m["X"], m["theta"], m["apex"], h, tr=d,
                                    px_per_cm=float(meta["camera"]["px_per_cm"]), fps=float(fps),
                                    h_cm=summary["h_cm"], container_cm=container, stride=int(spec.decode.stride))
     se = run_stderrs(inp)
