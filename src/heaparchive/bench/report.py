@@ -141,7 +141,12 @@ def _scaling_targets(scaling: list[dict]) -> list[dict]:
             ("rss_flat", "peak RSS flat from 1000 to 9000 frames"),
             ("linear_frames", "run time linear in frames"),
             ("linear_pixels", "run time linear in pixels"))]
-    out = []
+    return [_rss_flat_target(g), _linear_frames_target(g), _linear_pixels_target(g)]
+
+
+def _rss_flat_target(g: dict[tuple[int, int], list[dict]]) -> dict:
+    """Peak RSS of the longest run of each frame size within max(50 MB, 10 %) of the shortest's."""
+    T = TARGETS
     flat, det = [], []
     for (w, h), rows in g.items():
         lo, hi = rows[0], rows[-1]
@@ -152,8 +157,13 @@ def _scaling_targets(scaling: list[dict]) -> list[dict]:
         flat.append(ok)
         det.append(f"{w}x{h}: {lo['peak_rss_mb']:.0f} MB at {lo['frames']} -> {hi['peak_rss_mb']:.0f} MB at "
                    f"{hi['frames']} frames ({d:+.0f} MB)")
-    out.append(_t("rss_flat", "peak RSS flat from 1000 to 9000 frames (within max(50 MB, 10 %))",
-                  None, all(flat) if flat else None, "; ".join(det)))
+    return _t("rss_flat", "peak RSS flat from 1000 to 9000 frames (within max(50 MB, 10 %))",
+              None, all(flat) if flat else None, "; ".join(det))
+
+
+def _linear_frames_target(g: dict[tuple[int, int], list[dict]]) -> dict:
+    """The marginal cost per frame of each frame size grows by at most `linear_frames_tol` with the length."""
+    T = TARGETS
     lin, det, worst = [], [], None
     for (w, h), rows in g.items():
         s = _slopes(rows)
@@ -167,8 +177,13 @@ def _scaling_targets(scaling: list[dict]) -> list[dict]:
         if c:
             txt += " (CPU " + " / ".join(f"{1e3 * x:.2f}" for x in c) + ")"
         det.append(txt)
-    out.append(_t("linear_frames", "run time linear in frames (marginal cost per frame grows < 20 % from "
-                  "1000-3000 to 3000-9000)", worst, all(lin) if lin else None, "; ".join(det)))
+    return _t("linear_frames", "run time linear in frames (marginal cost per frame grows < 20 % from "
+              "1000-3000 to 3000-9000)", worst, all(lin) if lin else None, "; ".join(det))
+
+
+def _linear_pixels_target(g: dict[tuple[int, int], list[dict]]) -> dict:
+    """The marginal cost per pixel-frame grows by at most `linear_pixels_tol` from the small to the large frame."""
+    T = TARGETS
     per_px, per_px_cpu = {}, {}
     for (w, h), rows in g.items():
         s = _slopes(rows)
@@ -183,11 +198,9 @@ def _scaling_targets(scaling: list[dict]) -> list[dict]:
         det = ", ".join(f"{w}x{h}: {1e9 * v:.2f}" for (w, h), v in per_px.items()) + " ns per extra pixel-frame"
         if len(per_px_cpu) >= 2:
             det += " (CPU " + ", ".join(f"{w}x{h}: {1e9 * v:.2f}" for (w, h), v in per_px_cpu.items()) + ")"
-        out.append(_t("linear_pixels", "run time linear in pixels (marginal cost per pixel-frame grows < 25 % "
-                      "from the small to the large frame)", growth, growth <= T["linear_pixels_tol"], det))
-    else:
-        out.append(_t("linear_pixels", "run time linear in pixels", None, None, "needs two resolutions"))
-    return out
+        return _t("linear_pixels", "run time linear in pixels (marginal cost per pixel-frame grows < 25 % "
+                  "from the small to the large frame)", growth, growth <= T["linear_pixels_tol"], det)
+    return _t("linear_pixels", "run time linear in pixels", None, None, "needs two resolutions")
 
 
 # ------------------------------------------------------------------- tables
@@ -283,7 +296,7 @@ def format_text(doc: dict) -> str:
                   settings_table(doc), ""]
     if doc.get("scaling"):
         parts += ["Scaling (standard, 1 worker)", scaling_table(doc), ""]
-    parts += ["Targets (issue 6)", targets_table(doc)]
+    parts += ["Targets", targets_table(doc)]
     prof = doc.get("profile")
     if prof:
         parts += ["", f"profile: standard on {prof['scene']} ({prof.get('frames')} frames), "
@@ -339,40 +352,8 @@ def plot(doc: dict, path: str | Path) -> Path:
     fig = Figure(figsize=(15.0, 5.2), dpi=100)
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, len(_PANELS))
-    for ax, (key, label, scale, floor) in zip(axes, _PANELS):
-        agg = []
-        for s in settings:
-            rs = [r for r in res if r["setting"] == s]
-            pts = [(r["ratio_to_decode"], (r.get("err") or {}).get(key)) for r in rs]
-            pts = [(x, y) for x, y in pts if y is not None]
-            if pts:
-                ax.scatter([x for x, _ in pts], [max(y * scale, floor) for _, y in pts], s=14, alpha=0.45,
-                           color=colors[s], linewidths=0)
-                xm = statistics.median(r["ratio_to_decode"] for r in rs)
-                ym = max(y for _, y in pts) * scale
-                agg.append((xm, max(ym, floor), s))
-                ax.scatter([xm], [max(ym, floor)], s=70, color=colors[s], edgecolors="black", linewidths=0.8,
-                           label=s, zorder=3)
-        if key != "F_in_rel":  # transitions the setting missed have no error to plot: say so
-            missed = {}
-            for r in res:
-                if r.get("regime_truth") == "intermittent" and (r.get("err") or {}).get(key) is None:
-                    missed[r["setting"]] = missed.get(r["setting"], 0) + 1
-            if missed:
-                ax.text(0.02, 0.02, "transition missed (not plotted): "
-                        + ", ".join(f"{s} ({n})" for s, n in missed.items()),
-                        transform=ax.transAxes, va="bottom", fontsize=7, color="firebrick")
-        front = pareto_front(agg)
-        if len(front) >= 1:
-            ax.plot([p[0] for p in front], [p[1] for p in front], "k--", lw=1, zorder=2,
-                    drawstyle="steps-post", label="Pareto front")
-            for x, y, s in front:
-                ax.annotate(s, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
-        ax.set_yscale("log")
-        ax.set_xlabel("wall time / decode-only time")
-        ax.set_ylabel(label)
-        ax.axvline(1.0, color="grey", lw=0.6, ls=":")
-        ax.grid(True, which="both", alpha=0.25)
+    for ax, panel in zip(axes, _PANELS):
+        _panel(ax, res, colors, panel)
     fig.suptitle("heaparchive bench: run time against error (small dots: scenes; large: median ratio, "
                  "worst error per setting)", fontsize=10, y=0.995)
     handles, labels = axes[-1].get_legend_handles_labels()
@@ -383,3 +364,46 @@ def plot(doc: dict, path: str | Path) -> Path:
     p = Path(path)
     fig.savefig(p, format="png", dpi=100)
     return p
+
+
+def _panel(ax, res: list[dict], colors: dict[str, Any], panel: tuple) -> None:
+    """One error panel: each setting's scenes, its aggregate point and the Pareto front of the aggregates."""
+    key, label, scale, floor = panel
+    agg = []
+    for s in colors:
+        rs = [r for r in res if r["setting"] == s]
+        pts = [(r["ratio_to_decode"], (r.get("err") or {}).get(key)) for r in rs]
+        pts = [(x, y) for x, y in pts if y is not None]
+        if pts:
+            ax.scatter([x for x, _ in pts], [max(y * scale, floor) for _, y in pts], s=14, alpha=0.45,
+                       color=colors[s], linewidths=0)
+            xm = statistics.median(r["ratio_to_decode"] for r in rs)
+            ym = max(y for _, y in pts) * scale
+            agg.append((xm, max(ym, floor), s))
+            ax.scatter([xm], [max(ym, floor)], s=70, color=colors[s], edgecolors="black", linewidths=0.8,
+                       label=s, zorder=3)
+    if key != "F_in_rel":
+        _note_missed(ax, res, key)
+    front = pareto_front(agg)
+    if len(front) >= 1:
+        ax.plot([p[0] for p in front], [p[1] for p in front], "k--", lw=1, zorder=2,
+                drawstyle="steps-post", label="Pareto front")
+        for x, y, s in front:
+            ax.annotate(s, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time / decode-only time")
+    ax.set_ylabel(label)
+    ax.axvline(1.0, color="grey", lw=0.6, ls=":")
+    ax.grid(True, which="both", alpha=0.25)
+
+
+def _note_missed(ax, res: list[dict], key: str) -> None:
+    """Transitions a setting missed have no error to plot: say so in the panel."""
+    missed: dict[str, int] = {}
+    for r in res:
+        if r.get("regime_truth") == "intermittent" and (r.get("err") or {}).get(key) is None:
+            missed[r["setting"]] = missed.get(r["setting"], 0) + 1
+    if missed:
+        ax.text(0.02, 0.02, "transition missed (not plotted): "
+                + ", ".join(f"{s} ({n})" for s, n in missed.items()),
+                transform=ax.transAxes, va="bottom", fontsize=7, color="firebrick")

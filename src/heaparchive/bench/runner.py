@@ -158,11 +158,22 @@ def _result_row(prep: _Prepared, setting: S.Setting, runs: list[dict], decodes_p
     return row
 
 
-def _run_matrix(preps: list[_Prepared], settings: tuple[S.Setting, ...], specs: dict[str, dict], repeat: int,
-                archive: Path, log: LogFn, label: str) -> list[dict]:
+@dataclass(frozen=True)
+class _Place:
+    """Where a bench run works: its output folder, the scene cache, the bench archive, and its log."""
+
+    out: Path
+    cache: Path
+    archive: Path
+    log: LogFn
+
+
+def _run_matrix(preps: list[_Prepared], settings: tuple[S.Setting, ...], specs: dict[str, dict], place: _Place, *,
+                repeat: int, label: str) -> list[dict]:
     total = len(preps) * len(settings) * repeat
     k = 0
     rows = []
+    archive, log = place.archive, place.log
     for prep in preps:
         runs: dict[str, list[dict]] = {s.name: [] for s in settings}
         dec: dict[str, list[dict]] = {s.name: [] for s in settings}
@@ -188,20 +199,29 @@ def _run_matrix(preps: list[_Prepared], settings: tuple[S.Setting, ...], specs: 
                 if "error" in r:
                     msg += f"  FAILED: {r['error']}"
                 log(msg)
-        decode_scene = _median([d.get("wall_s") for ds in dec.values() for d in ds if "error" not in d])
-        decode_cpu = _median([d.get("cpu_s") for ds in dec.values() for d in ds if "error" not in d])
-        ok_split = [d for ds in split.values() for d in ds if "error" not in d]
-        split_s = _median([d.get("wall_s") for d in ok_split])
-        baseline = {"single_decoder_s": decode_scene, "split_decoders_s": split_s}
-        if split_s is not None and decode_scene is not None and split_s < decode_scene:
-            # the faster decode-only is the baseline (the one-worker pipeline decodes this video that way)
-            decode_scene = split_s
-            decode_cpu = _median([d.get("cpu_s") for d in ok_split])
-            dec = split
-        for s in settings:
-            row = _result_row(prep, s, runs[s.name], dec[s.name], decode_scene, decode_cpu)
-            row["decode_only_by_decoder"] = baseline
-            rows.append(row)
+        rows += _scene_rows(prep, settings, runs, dec, split)
+    return rows
+
+
+def _scene_rows(prep: _Prepared, settings: tuple[S.Setting, ...], runs: dict[str, list[dict]],
+                dec: dict[str, list[dict]], split: dict[str, list[dict]]) -> list[dict]:
+    """One row per setting of a scene, against the scene's decode-only baseline: the
+    faster of the single-decoder and the split-decoder (all-intra) decode-only passes."""
+    decode_scene = _median([d.get("wall_s") for ds in dec.values() for d in ds if "error" not in d])
+    decode_cpu = _median([d.get("cpu_s") for ds in dec.values() for d in ds if "error" not in d])
+    ok_split = [d for ds in split.values() for d in ds if "error" not in d]
+    split_s = _median([d.get("wall_s") for d in ok_split])
+    baseline = {"single_decoder_s": decode_scene, "split_decoders_s": split_s}
+    if split_s is not None and decode_scene is not None and split_s < decode_scene:
+        # the faster decode-only is the baseline (the one-worker pipeline decodes this video that way)
+        decode_scene = split_s
+        decode_cpu = _median([d.get("cpu_s") for d in ok_split])
+        dec = split
+    rows = []
+    for s in settings:
+        row = _result_row(prep, s, runs[s.name], dec[s.name], decode_scene, decode_cpu)
+        row["decode_only_by_decoder"] = baseline
+        rows.append(row)
     return rows
 
 
@@ -225,7 +245,7 @@ def _scaling_rows(matrix: list[dict]) -> list[dict]:
     return out
 
 
-def _profile(name: str, quick: bool, cache: Path, archive: Path, out: Path, spec: dict, log: LogFn) -> dict:
+def _profile(name: str, spec: dict, place: _Place, *, quick: bool) -> dict:
     """One pyinstrument-profiled `standard` run (1 worker) of the scene `name`."""
     try:
         import pyinstrument  # noqa: F401
@@ -233,11 +253,11 @@ def _profile(name: str, quick: bool, cache: Path, archive: Path, out: Path, spec
         raise InputError("bench --profile needs pyinstrument (pip install pyinstrument, or the [dev] extra)") from None
     known = S.FULL_SCENES + S.TINY_SCENES + S.scaling_scenes(quick)
     scene = S.select(known, [name], "scene")[0]
-    prep = _prepare(scene, cache, archive, log)
-    target = out / f"profile-{scene.name}.txt"
-    r = measure({"kind": "process", "archive": str(archive), "run_id": prep.run_id, "spec": spec, "workers": 1,
-                 "profile": str(target)})
-    log(f"[profile] {scene.name} / standard: wall {_fmt_s(r.get('wall_s'))} (profiled) -> {target}")
+    prep = _prepare(scene, place.cache, place.archive, place.log)
+    target = place.out / f"profile-{scene.name}.txt"
+    r = measure({"kind": "process", "archive": str(place.archive), "run_id": prep.run_id, "spec": spec,
+                 "workers": 1, "profile": str(target)})
+    place.log(f"[profile] {scene.name} / standard: wall {_fmt_s(r.get('wall_s'))} (profiled) -> {target}")
     doc = {"scene": scene.name, "setting": "standard", "workers": 1, "frames": prep.cached.n_frames,
            "wall_s_profiled": r.get("wall_s"), "text": str(target) if target.is_file() else None,
            "timings": r.get("timings")}
@@ -285,45 +305,28 @@ def run_bench(out: str | Path = "bench-out", *, scenes: list[str] | None = None,
     profile of `standard` on the scene named `profile`); write bench.json,
     bench.txt and bench.png (and profile-<scene>.txt) into `out`; return the
     JSON document."""
-    from . import report
-
     if repeat < 1:
         raise InputError(f"bench: --repeat must be >= 1, got {repeat}")
-    log = log or (lambda _m: None)
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"bench: --out {str(out)!r} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    cache = Path(cache) if cache is not None else out / "cache"
-    archive = cache / "archive"
-
-    all_scenes = S.TINY_SCENES if quick_suite else S.FULL_SCENES
-    the_scenes = S.select(all_scenes, scenes, "scene") if suite else ()
-    default_settings = [s for s in S.SETTINGS if s.name in S.TINY_SETTINGS] if quick_suite else list(S.SETTINGS)
-    the_settings = S.select(S.SETTINGS, settings, "setting") if settings else tuple(default_settings)
-    specs = {s.name: S.spec_dict(s) for s in the_settings}
-    std = S.select(S.SETTINGS, ["standard"], "setting")
-    specs.setdefault("standard", S.spec_dict(std[0]))
-    for s in the_settings:  # validate every spec before any work
-        S.build_spec(s)
+    place = _open_place(out, cache, log or (lambda _m: None))
+    the_scenes, the_settings, specs, std = _choose(quick_suite, scenes, settings, suite)
 
     t_start = time.perf_counter()
     load_start = _load()
     started = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
     results: list[dict] = []
-    suite_preps = [_prepare(sc, cache, archive, log) for sc in the_scenes] if the_settings else []
+    suite_preps = [_prepare(sc, place.cache, place.archive, place.log) for sc in the_scenes] if the_settings else []
     if suite_preps:
-        results = _run_matrix(suite_preps, the_settings, specs, repeat, archive, log, "suite")
+        results = _run_matrix(suite_preps, the_settings, specs, place, repeat=repeat, label="suite")
 
     profile_doc = None
     if profile:
-        profile_doc = _profile(profile, quick_suite, cache, archive, out, specs["standard"], log)
+        profile_doc = _profile(profile, specs["standard"], place, quick=quick_suite)
 
     scaling_rows = None
     if scaling:
         sc_scenes = S.scaling_scenes(quick_suite)
-        preps = [_prepare(sc, cache, archive, log) for sc in sc_scenes]
-        scaling_rows = _scaling_rows(_run_matrix(preps, std, specs, repeat, archive, log, "scaling"))
+        preps = [_prepare(sc, place.cache, place.archive, place.log) for sc in sc_scenes]
+        scaling_rows = _scaling_rows(_run_matrix(preps, std, specs, place, repeat=repeat, label="scaling"))
 
     doc: dict[str, Any] = {
         "results": results,
@@ -341,6 +344,40 @@ def run_bench(out: str | Path = "bench-out", *, scenes: list[str] | None = None,
         "elapsed_s": None,
     }
     doc["machine"]["load_avg_1m_start"] = load_start
+    return _finish(doc, place.out, t_start)
+
+
+def _open_place(out: str | Path, cache: str | Path | None, log: LogFn) -> _Place:
+    """The output folder (created; refused when it is a file), the scene cache and the bench archive in it."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"bench: --out {str(out)!r} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    cache = Path(cache) if cache is not None else out / "cache"
+    return _Place(out=out, cache=cache, archive=cache / "archive", log=log)
+
+
+def _choose(quick_suite: bool, scenes: list[str] | None, settings: list[str] | None,
+            suite: bool) -> tuple[tuple[S.Scene, ...], tuple[S.Setting, ...], dict[str, dict], tuple[S.Setting, ...]]:
+    """The scenes and settings to run, their spec dicts (always with `standard`),
+    and the `standard` setting; every spec is validated before any work."""
+    all_scenes = S.TINY_SCENES if quick_suite else S.FULL_SCENES
+    the_scenes = S.select(all_scenes, scenes, "scene") if suite else ()
+    default_settings = [s for s in S.SETTINGS if s.name in S.TINY_SETTINGS] if quick_suite else list(S.SETTINGS)
+    the_settings = S.select(S.SETTINGS, settings, "setting") if settings else tuple(default_settings)
+    specs = {s.name: S.spec_dict(s) for s in the_settings}
+    std = S.select(S.SETTINGS, ["standard"], "setting")
+    specs.setdefault("standard", S.spec_dict(std[0]))
+    for s in the_settings:
+        S.build_spec(s)
+    return the_scenes, the_settings, specs, std
+
+
+def _finish(doc: dict[str, Any], out: Path, t_start: float) -> dict:
+    """Add the targets and the elapsed time, write bench.json, bench.txt and bench.png; return the clean doc."""
+    from . import report
+
+    results, profile_doc = doc["results"], doc["profile"]
     doc["targets"] = report.targets(doc)
     doc["elapsed_s"] = round(time.perf_counter() - t_start, 1)
     doc = report.clean(doc)
