@@ -210,7 +210,7 @@ def test_concurrent_change_of_the_measure_is_caught_at_commit(three, tmp_path):
     quick_measure = {k: v for k, v in products(arch, a).items() if k.startswith("measure/")}
     other = spec_file(tmp_path, "other", decode={"stride": 5})
     assert process(arch, [a], load_spec(other))[0].action == "full"  # the other writer
-    sid = commit_products(A, a, spec, rp, measure, series, summary, snap)
+    sid = commit_products(A, a, spec, rp, measure=measure, series=series, summary=summary, input_snapshot=snap)
     assert sid is not None
     g = Archive.open(arch).read().root[f"runs/{a}/products"]
     assert g.attrs["provenance"]["steps"]["measure"]["key"] == rp.m_key
@@ -230,7 +230,8 @@ def test_products_another_writer_made_current_are_not_committed_twice(three):
     out = compute_run(A, c, spec, rp)
     assert process(arch, [c], spec)[0].status == "processed"  # the other writer was faster
     head = Archive.open(arch).head()
-    assert commit_products(A, c, spec, rp, *out[:3], head) is None
+    assert commit_products(A, c, spec, rp, measure=out[0], series=out[1], summary=out[2],
+                           input_snapshot=head) is None
     assert Archive.open(arch).head() == head
 
 

@@ -158,7 +158,7 @@ def _measure(arch: Archive, g, meta: dict, spec: PipelineSpec, timings: dict, *,
     return measure
 
 
-def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, measure: dict, series: dict,
+def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, measure: dict, series: dict,
                     summary: dict, input_snapshot: str) -> str | None:
     """Write one run's products in one commit; None when the tip already has them (another writer)."""
 
@@ -201,7 +201,8 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
             with scratch(arch.location) as tmp:
                 measure, series, summary, timings = compute_run(arch, rp.run_id, spec, rp, workers=workers,
                                                                 scheduler=scheduler, progress=progress, spill_dir=tmp)
-                sid = commit_products(arch, rp.run_id, spec, rp, measure, series, summary, snap)
+                sid = commit_products(arch, rp.run_id, spec, rp, measure=measure, series=series,
+                                      summary=summary, input_snapshot=snap)
                 del measure
             if sid is None:  # another writer committed the same products meanwhile
                 reports.append(RunReport(rp.run_id, "current", "current", summary, None, None,
