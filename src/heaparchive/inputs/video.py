@@ -108,18 +108,7 @@ def _probe_file(path: Path, fps: float | None) -> VideoInfo:
         if not container.streams.video:
             raise VideoError(f"video: {path.name} has no video stream")
         stream = container.streams.video[0]
-        pts: list[int] = []
-        keys: list[bool] = []
-        sizes: list[int] = []
-        try:
-            for packet in container.demux(stream):
-                if packet.size == 0:
-                    continue
-                pts.append(packet.pts if packet.pts is not None else (packet.dts if packet.dts is not None else len(pts)))
-                keys.append(bool(packet.is_keyframe))
-                sizes.append(packet.size)
-        except Exception as e:
-            raise VideoError(f"video: {path.name} is damaged or truncated ({_short(e)})") from None
+        pts, keys = _packet_times(container, stream, path.name)
         if not pts:
             raise VideoError(f"video: {path.name} holds no frames")
         declared = stream.frames or 0
@@ -159,6 +148,22 @@ def _probe_file(path: Path, fps: float | None) -> VideoInfo:
     info = VideoInfo("file", n, int(width), int(height), fps_used, src, codec, t, pts_a, keys_a, tuple(notes))
     _check_tail_decodes(path, info)
     return info
+
+
+def _packet_times(container, stream, name: str) -> tuple[list[int], list[bool]]:
+    """Timestamps (pts, else dts, else the packet's index) and keyframe flags of the
+    stream's non-empty packets, in file order."""
+    pts: list[int] = []
+    keys: list[bool] = []
+    try:
+        for packet in container.demux(stream):
+            if packet.size == 0:
+                continue
+            pts.append(packet.pts if packet.pts is not None else (packet.dts if packet.dts is not None else len(pts)))
+            keys.append(bool(packet.is_keyframe))
+    except Exception as e:
+        raise VideoError(f"video: {name} is damaged or truncated ({_short(e)})") from None
+    return pts, keys
 
 
 def _short(e: Exception) -> str:

@@ -206,6 +206,14 @@ class SceneParams:
     px_per_cm: float | None = None
 
     def __post_init__(self) -> None:
+        self._check_rig()
+        self._check_video()
+        self._check_look()
+        self._check_camera()
+        self._check_physics()
+
+    def _check_rig(self) -> None:
+        """Feed mode, flux, heights, slope, cell and motor: each in its range."""
         s = object.__setattr__
         s(self, "mode", _choice("mode", self.mode, ("fixed", "variable")))
         s(self, "F_cm2_s", _real("F_cm2_s", self.F_cm2_s, 0, 100, lo_open=True))
@@ -221,6 +229,10 @@ class SceneParams:
         if self.laser_offset_cm is not None:
             s(self, "laser_offset_cm",
               _real("laser_offset_cm", self.laser_offset_cm, 0, 100, lo_open=True))
+
+    def _check_video(self) -> None:
+        """Frame size, rate, duration, start time, codec and container."""
+        s = object.__setattr__
         for name in ("width_px", "height_px"):
             v = _int(name, getattr(self, name), 64, 8192)
             if v % 2:
@@ -247,6 +259,10 @@ class SceneParams:
                 raise _err("video_ext", exp, self.video_ext)
             s(self, "video_ext", ext)
         s(self, "qscale", _int("qscale", self.qscale, 1, 31))
+
+    def _check_look(self) -> None:
+        """Rendering (polarity, noise, light, jet, container), timing faults, seed, run id and date."""
+        s = object.__setattr__
         s(self, "polarity", _choice("polarity", self.polarity, ("bright", "dark")))
         s(self, "noise", _real("noise", self.noise, 0, 64))
         s(self, "texture", _real("texture", self.texture, 0, 1))
@@ -264,6 +280,10 @@ class SceneParams:
             raise _err("run_id", f"None or a string matching {RUN_ID_PATTERN.pattern}", self.run_id)
         if not isinstance(self.date, str) or not _DATE_PATTERN.match(self.date):
             raise _err("date", "a date YYYY-MM-DD", self.date)
+
+    def _check_camera(self) -> None:
+        """Lens roll and distortion, the camera model in the metadata, occluder and scale."""
+        s = object.__setattr__
         s(self, "roll_deg", _real("roll_deg", self.roll_deg, -5, 5))
         s(self, "k1", _real("k1", self.k1, -0.3, 0.3))
         s(self, "camera_model_in_meta", _bool("camera_model_in_meta", self.camera_model_in_meta))
@@ -276,7 +296,6 @@ class SceneParams:
             if self.px_per_cm > fit:
                 raise _err("px_per_cm", f"at most {fit:g} px/cm, so the {self.length_cm:g} cm cell and "
                            f"its tallest heap fit in {self.width_px}x{self.height_px} px", self.px_per_cm)
-        self._check_physics()
 
     def _check_physics(self) -> None:
         """Cross-field checks: refuse scenes the rig could not produce."""
