@@ -86,9 +86,9 @@ def write_bytes(group: zarr.Group, name: str, chunks_iter: Iterable[bytes], size
     """Store a byte stream bit-exact as a 1-D uint8 array (uncompressed: videos already are).
 
     The pieces are gathered into whole chunks before they are written: a write
-    into part of a chunk reads the chunk back and rewrites all of it, which made
-    the 727 small files of a frame folder take 40 s to store instead of ~0.3 s
-    (timed by hand)."""
+    into part of a chunk reads the chunk back and rewrites all of it, which makes
+    many small pieces (the files of a frame folder) slow to store (docs/benchmarks.md,
+    "Notes moved from the code")."""
     chunk = min(RAW_CHUNK, max(size, 1))
     arr = group.create_array(name, shape=(size,), dtype="uint8", chunks=(chunk,),
                              compressors=None, dimension_names=["byte"], overwrite=True)

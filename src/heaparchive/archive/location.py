@@ -70,17 +70,6 @@ class Location:
             return (self.repo_path / "repo").exists() or (self.repo_path / "refs").exists()
         return True  # decided by opening it
 
-    def storage(self):
-        import icechunk
-
-        if self.local is not None:
-            return icechunk.local_filesystem_storage(str(self.repo_path))
-        endpoint = os.environ.get("AWS_ENDPOINT_URL") or os.environ.get("HEAPARCHIVE_S3_ENDPOINT")
-        return icechunk.s3_storage(
-            bucket=self.bucket, prefix=self.prefix or "", from_env=True, endpoint_url=endpoint,
-            allow_http=bool(endpoint and endpoint.startswith("http://")), force_path_style=bool(endpoint),
-            region=os.environ.get("AWS_REGION") or os.environ.get("AWS_DEFAULT_REGION") or ("us-east-1" if endpoint else None))
-
 
 def parse_location(value: str | os.PathLike | None) -> Location:
     """`--archive` value (or $HEAPARCHIVE_ARCHIVE, or ./heap-archive) as a Location."""

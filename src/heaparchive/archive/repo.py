@@ -66,6 +66,18 @@ def _let_icechunk_threads_settle() -> None:
     time.sleep(0.05)
 
 
+def _storage(ic, loc: Location):
+    """The icechunk storage of a location: its local folder, or its S3 prefix
+    (settings from the AWS_* variables; see archive.location)."""
+    if loc.local is not None:
+        return ic.local_filesystem_storage(str(loc.repo_path))
+    endpoint = os.environ.get("AWS_ENDPOINT_URL") or os.environ.get("HEAPARCHIVE_S3_ENDPOINT")
+    return ic.s3_storage(
+        bucket=loc.bucket, prefix=loc.prefix or "", from_env=True, endpoint_url=endpoint,
+        allow_http=bool(endpoint and endpoint.startswith("http://")), force_path_style=bool(endpoint),
+        region=os.environ.get("AWS_REGION") or os.environ.get("AWS_DEFAULT_REGION") or ("us-east-1" if endpoint else None))
+
+
 def _icechunk():
     import icechunk
 
@@ -127,14 +139,14 @@ class Archive:
                     if loc.repo_path.exists():
                         _clear_interrupted_creation(loc.repo_path)
                     try:
-                        repo = ic.Repository.create(loc.storage())
+                        repo = ic.Repository.create(_storage(ic, loc))
                     except Exception as e:
                         raise ArchiveError(f"archive: cannot create {loc.url}: {_first_line(e)}") from None
                     arch = cls(loc, repo)
                     arch._init_layout_locked()
                     return arch
         try:
-            storage = loc.storage()
+            storage = _storage(ic, loc)
             if loc.local is None and not create and not ic.Repository.exists(storage):
                 raise NotFoundError(f"no archive at {loc.url} (ingest a run to create one, or check the bucket, "
                                     "prefix and AWS_* settings)")

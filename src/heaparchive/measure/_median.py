@@ -1,10 +1,11 @@
 """Per-pixel temporal median and MAD of a few frames (numba, GIL released).
 
 `np.median(stack, axis=0)` partitions along the slow axis of a (n, H, W)
-stack: ~25 ms for nine 446x576 frames, and as much again for the MAD. The
-background model needs both once per run; a compiled sorting network over the
-n (<= a few dozen) values, one image row at a time so each step is a vector
-min/max across the columns, gives the same numbers in a few ms.
+stack, and the MAD costs as much again. The background model needs both once
+per run; a compiled sorting network over the n (<= a few dozen) values, one
+image row at a time so each step is a vector min/max across the columns,
+gives the same numbers several times faster (docs/benchmarks.md, "Notes moved
+from the code").
 """
 
 from __future__ import annotations
@@ -95,7 +96,7 @@ def _finite_median(g, r0, r1, c0, c1, buf):  # pragma: no cover - compiled
 def nan_median_filter(g, w):  # pragma: no cover - compiled
     """Median of the finite values of `g` in the (2w+1) x (2w+1) window around
     each cell (NaN where there are none): `np.nanmedian` over sliding windows,
-    without materialising them (~20 ms -> ~1 ms on a 45 x 58 grid)."""
+    without materialising them."""
     gy, gx = g.shape
     out = np.empty((gy, gx), np.float32)
     buf = np.empty((2 * w + 1) * (2 * w + 1), np.float32)

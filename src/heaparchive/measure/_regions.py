@@ -1,11 +1,10 @@
-"""Hole filling with OpenCV's connected components: the same result as
-`scipy.ndimage.binary_fill_holes` with its default (4-connected) structure,
-4 ms instead of 23 ms on a 1024x768 ROI (timed by hand); the background
-model's repair fills the holes of its mask on every run. `label4` finds the
-same 4-connected regions as `scipy.ndimage.label` (its default structure) but
-numbers them differently, so it is only used where the numbers do not matter:
-the repair's four labellings, which made the setup of a 1024x768 run ~10 %
-faster with the same reference (timed by hand)."""
+"""Hole filling and region labelling with OpenCV's connected components, faster
+than scipy.ndimage's (docs/benchmarks.md, "Notes moved from the code").
+`fill_holes4` gives the same result as `scipy.ndimage.binary_fill_holes` with
+its default (4-connected) structure; the background model's repair fills the
+holes of its mask on every run. `label4` finds the same 4-connected regions as
+`scipy.ndimage.label` (its default structure) but numbers them differently, so
+it is only used where the numbers do not matter: the repair's labellings."""
 
 from __future__ import annotations
 

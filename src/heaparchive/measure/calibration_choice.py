@@ -11,7 +11,7 @@ The rule (docs/definitions.md, "Calibration"):
 * The frames are resampled (`rectify`) only when it matters: a camera model
   is given, the roll in use is at least `MIN_ROLL_DEG`, or the corner in use
   is at least `MIN_SHIFT_PX` off the metadata's pixel. A level camera whose
-  corner agrees is measured on its own pixels, exactly as before.
+  corner agrees is measured on its own pixels.
 * Metadata and image disagreeing by more than `DISAGREE_PX` at the corner or
   `DISAGREE_DEG` in roll is reported (a quality flag), whichever was used.
 """
@@ -29,7 +29,7 @@ __all__ = ["CalibrationChoice", "choose_calibration", "MIN_ROLL_DEG", "MIN_SHIFT
 #: a roll below this moves a 28 cm heap's far end by < 0.025 cm: not worth resampling
 MIN_ROLL_DEG = 0.05
 MIN_SHIFT_PX = 1.0
-#: "a few pixels or 0.3 deg" (the issue's wording; docs/definitions.md)
+#: a disagreement beyond these is a quality flag (docs/definitions.md, "calibration")
 DISAGREE_PX = 3.0
 DISAGREE_DEG = 0.3
 MAX_RESIDUAL_PX = 1.0

@@ -6,7 +6,7 @@ metadata's pixel, or a lens model is given, each decoded frame is resampled
 once (`cv2.remap`, bilinear) onto the cell ROI of a level, undistorted camera
 whose corner is exactly at the metadata's `floor_row_px` / `wall_col_px`:
 the kernels then run unchanged. Runs whose camera is level and whose corner
-agrees with the metadata skip this (no resampling, the same pixels as before).
+agrees with the metadata skip this (no resampling: their own pixels).
 """
 
 from __future__ import annotations

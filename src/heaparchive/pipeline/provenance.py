@@ -24,11 +24,8 @@ from .. import __version__
 from .._hashing import canonical_sha256, floats_by_type
 from .spec import PipelineSpec
 
-#: Bump a stage's version when its algorithm changes its output (measure 5: inter-coded
-#: video is measured from the head pass's start to where the pass stopped itself;
-#: 6: the reference repair takes the whole old place of an object the sand frame's
-#: heap covers, even where the sand there has the object's grey level; 16-bit frame
-#: folders are scaled by their significant bits).
+#: The code version of each stage, hashed into its key: bumped when the stage's output changes
+#: (what each version changed: docs/architecture.md, "Step versions").
 STEP_VERSIONS = {"measure": "7", "analysis": "3"}
 
 

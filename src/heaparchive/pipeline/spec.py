@@ -1,6 +1,8 @@
 """Pipeline specs: TOML files in pipelines/ (or a user's file), validated, hashed.
 
-A spec is a frozen dataclass tree; its sha256 is taken over the canonical JSON
+A spec is a frozen dataclass: its `decode` and `products` steps are frozen
+dataclasses, its `measure` and `transition` steps plain tables, checked and
+normalised by `MeasureParams` / `TransitionParams`. Its sha256 is taken over the canonical JSON
 of the *normalised* spec (every default filled in), so comments, key order and
 spelled-out defaults do not change it, while any real parameter change does.
 Each step's part is hashed separately too: that is what lets reprocessing redo

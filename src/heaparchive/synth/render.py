@@ -3,7 +3,7 @@
 Everything that does not change between frames (back plate, illumination,
 grain texture, floor, closed wall, container texture, noise banks) is built
 once in `Renderer.__init__`; a frame then costs a handful of vectorised
-operations on the rows the heap occupies (~2-4 ms at 640x480):
+operations on the rows the heap occupies (docs/benchmarks.md, "Notes moved from the code"):
 
 * sand coverage per pixel from the surface height of each column (the top
   pixel is partially covered: anti-aliased surface),
