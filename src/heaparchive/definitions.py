@@ -35,6 +35,22 @@ MEASURE_VARS: dict[str, tuple[tuple[str, ...], str, str]] = {
     "y": (("y",), "cm", "height above the cell floor"),
 }
 
+#: The event catalog (products/events, one entry per avalanche on the `event`
+#: dimension; docs/definitions.md "Avalanches and fronts"): name -> (unit, long_name).
+EVENT_VARS: dict[str, tuple[str, str]] = {
+    "t_s": ("s", "avalanche start (slope maximum) since the first grains touched the floor"),
+    "plateau_start_s": ("s", "start of the plateau before the avalanche (t_c, or the previous avalanche's end)"),
+    "plateau_s": ("s", "plateau duration: from its start to the avalanche start"),
+    "plateau_mass_s": ("s", "plateau duration from mass conservation: d(tan theta) X^2 / (2 F_in)"),
+    "dX_cm": ("cm", "step of the base length X made by the avalanche"),
+    "theta_before_deg": ("degree", "mean slope at the avalanche start (sawtooth maximum)"),
+    "theta_after_deg": ("degree", "mean slope minimum after the avalanche"),
+    "front_speed_cm_s": ("cm s-1", "speed of the uphill deposit front during the plateau (positive uphill)"),
+    "avalanche_s": ("s", "avalanche duration: from its start to its end on the surface or at the toe"),
+    "avalanche_speed_cm_s": ("cm s-1", "speed of the avalanche head down the slope"),
+    "partial": ("1", "avalanche that did not reach the toe (1), did (0), unknown (-1)"),
+}
+
 #: Summary values: name -> (unit, long_name). None unit = dimensionless/text.
 SUMMARY_VARS: dict[str, tuple[str | None, str]] = {
     "F_in_cm2_s": ("cm2 s-1", "input flux: slope of area against t in the continuous regime"),

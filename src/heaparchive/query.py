@@ -195,3 +195,19 @@ def leave_out_suspect(rows: list[dict], include_suspect: bool = False) -> tuple[
     kept = [r for r in rows if r.get("quality") != "suspect"]
     out = [{"run_id": r["run_id"], "flags": r.get("quality_flags") or []} for r in rows if r.get("quality") == "suspect"]
     return kept, out
+
+
+def run_events(view, run_id: str) -> dict:
+    """`events --json`: a processed run's avalanche catalog at a version (CONTRACT.md):
+    {"run_id", "events": [...]} in time order, null where not measurable."""
+    from .analysis.events import events_from_columns
+    from .errors import NotFoundError
+
+    g = layout.run_group(view.root, run_id)
+    if "products" not in g or "series" not in g["products"]:
+        raise NotFoundError(f"run {run_id!r} has not been processed yet (heaparchive process {run_id})")
+    cols = layout.read_events(g)
+    if cols is None:
+        raise NotFoundError(f"run {run_id!r} has no event catalog: it was processed before the catalog existed "
+                            f"(heaparchive process {run_id})")
+    return {"run_id": run_id, "events": events_from_columns(cols)}

@@ -13,6 +13,9 @@
             measure/        per-frame, video clock: t_video_s, area, X, theta, apex (frame,),
                             surface (frame, x) cm, wall_line (frame, y) uint8, x, y
             series/         contract series on t (s since t0): t, area, X, theta, apex, h
+            events/         the avalanche catalog, one entry per avalanche (event,): t_s, plateau_start_s,
+                            plateau_s, plateau_mass_s, dX_cm, theta_*_deg, *_speed_cm_s, avalanche_s (NaN:
+                            not measurable), partial int8 (1/0, -1 unknown); written with the series
 Every product array carries `units` and `long_name` and zarr dimension_names,
 so `xarray.open_zarr(store, group=...)` opens each product group as a Dataset.
 The full description (files beside the repository, provenance, commits, how
@@ -184,11 +187,36 @@ def run_info(root: zarr.Group, run_id: str) -> dict:
             "video": attrs.get("video", {}), "summary": prod.get("summary"), "provenance": prod.get("provenance", {})}
 
 
+def _write_events(p: zarr.Group, events: dict | None) -> None:
+    if "events" in p:
+        del p["events"]
+    if events is None:
+        return
+    grp = p.create_group("events")
+    for name, (dims, data, units, long_name) in events.items():
+        extra = {"flag_values": [-1, 0, 1], "flag_meanings": "unknown reaches_toe partial"} \
+            if np.asarray(data).dtype.kind == "i" else {}
+        data = np.asarray(data)
+        _array(grp, name, data, dims, units=units, long_name=long_name, chunks=(max(1, data.shape[0]),), **extra)
+
+
+def read_events(g: zarr.Group) -> dict | None:
+    """The stored event catalog of a run group as name -> array (None: not stored)."""
+    if "products" not in g or "events" not in g["products"]:
+        return None
+    e = g["products/events"]
+    return {k: np.asarray(e[k][...]) for k in e.array_keys()}
+
+
 def write_products(g: zarr.Group, *, measure: dict | None, series: dict | None, summary: dict,
-                   provenance: dict, coords: dict, measure_attrs: dict | None = None) -> None:
-    """Replace the run's products. `measure`/`series` map name -> (dims, data, units, long_name);
-    None keeps the existing group of that stage (its provenance entry is kept too)."""
+                   provenance: dict, coords: dict, measure_attrs: dict | None = None,
+                   events: dict | None = None) -> None:
+    """Replace the run's products. `measure`/`series`/`events` map name -> (dims, data, units, long_name);
+    None keeps the existing group of that stage (its provenance entry is kept too). The event
+    catalog belongs to the analysis: new series without `events` remove a stored catalog."""
     p = g.require_group("products")
+    if series is not None:
+        _write_events(p, events)
     for stage, content in (("measure", measure), ("series", series)):
         if content is None:
             continue

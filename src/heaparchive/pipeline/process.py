@@ -173,6 +173,7 @@ def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan,
                        measure_reused=not write_measure)
         layout.write_products(g, measure=stages.measure_vars(measure) if write_measure else None,
                               series=stages.series_vars(series), summary=summary, provenance=p, coords={},
+                              events=stages.events_vars(series),
                               measure_attrs={"calibration": measure.get("_calibration")})
         return True
 

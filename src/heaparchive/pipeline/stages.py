@@ -15,10 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from .._json import finite_or_none
-from ..definitions import MEASURE_VARS, SERIES_VARS
+from ..definitions import EVENT_VARS, MEASURE_VARS, SERIES_VARS
 from ..errors import AnalysisError, VideoError
 from ..inputs.video import VideoInfo, read_frames
 from ..measure import BackgroundModel, CellGeometry, MeasureParams, measure_frames
+from ..analysis.events import EventInputs, event_columns, event_stats, find_events
 from ..analysis.transition import TransitionParams, analyze_transition
 from ..analysis.quality import QualityInputs, run_quality
 from ..analysis.uncertainty import StderrInputs, run_stderrs
@@ -166,12 +167,46 @@ def measure_vars(m: dict) -> dict:
 
 
 def series_vars(s: dict) -> dict:
-    return {k: (("t",), s[k], SERIES_VARS[k][0], SERIES_VARS[k][1]) for k in s}
+    """The stored arrays of a series dict (its "_events" entry is the event catalog: `events_vars`)."""
+    return {k: (("t",), s[k], SERIES_VARS[k][0], SERIES_VARS[k][1]) for k in s if not k.startswith("_")}
+
+
+def events_vars(s: dict) -> dict | None:
+    """The event catalog of a series dict as arrays on the `event` dimension (None: not computed)."""
+    if "_events" not in s:
+        return None
+    cols = event_columns(s["_events"])
+    return {k: (("event",), cols[k], EVENT_VARS[k][0], EVENT_VARS[k][1]) for k in cols}
+
+
+def _rows(field, i0: int, i1: int) -> np.ndarray:
+    """Rows i0..i1-1 of a space-time product held in memory or spilled to disk (`spill.RowFile`)."""
+    return field.read_block(i0, i1) if hasattr(field, "read_block") else np.asarray(field[i0:i1])
+
+
+def run_events(m: dict, meta: dict, d: dict, t: np.ndarray, sel: np.ndarray) -> list[dict]:
+    """The event catalog of the analysed frames from t_c on (`analysis.events`);
+    the surface field is used when the measure kept it."""
+    t_c = d["t_c_s"]
+    if d["regime"] != "intermittent" or t_c is None:
+        return []
+    idx = np.flatnonzero(sel & (t >= t_c))
+    if idx.size < 5:
+        return []
+    i0, i1 = int(idx[0]), int(idx[-1]) + 1
+    surface = _rows(m["surface"], i0, i1) if m.get("surface") is not None and "x" in m else None
+    sig = d.get("X_sigma_cm")
+    inp = EventInputs(t[i0:i1], np.asarray(m["X"], float)[i0:i1], np.asarray(m["theta"], float)[i0:i1],
+                      t_c=float(t_c), F_in=float(d["F_in_cm2_s"]), X_sigma=float("nan") if sig is None else sig,
+                      px_cm=1.0 / float(meta["camera"]["px_per_cm"]), surface=surface,
+                      x=np.asarray(m["x"], float) if surface is not None else None)
+    return find_events(inp)
 
 
 def analyse(m: dict, meta: dict, rig, spec, *, fps: float | None = None) -> tuple[dict, dict]:
-    """Contract series on t (since t0, up to the open end) and the run summary,
-    with each value's stderr and the run's self-checks (`quality`)."""
+    """Contract series on t (since t0, up to the open end; "_events": the event
+    catalog) and the run summary, with each value's stderr, the run's
+    self-checks (`quality`) and the catalog's statistics (`events`)."""
     tp: TransitionParams = spec.transition_params()
     length = float(meta["cell"]["length_cm"])
     tv = np.asarray(m["t_video_s"], float)
@@ -226,6 +261,9 @@ def analyse(m: dict, meta: dict, rig, spec, *, fps: float | None = None) -> tupl
     if feed["mode"] == "variable" and t_c is not None:
         k = int(np.searchsorted(series["t"], t_c))
         summary["h_at_transition_cm"] = finite_or_none(series["h"][min(k, len(series["h"]) - 1)]) if len(series["h"]) else None
+    events = run_events(m, meta, d, t, sel)
+    summary["events"] = event_stats(events)
+    series["_events"] = events
     _trust(summary, m, meta, spec, d, h=h, container=container if feed["mode"] == "fixed" and rig is not None else None,
            fps=fps)
     return series, summary
