@@ -211,3 +211,17 @@ def run_events(view, run_id: str) -> dict:
         raise NotFoundError(f"run {run_id!r} has no event catalog: it was processed before the catalog existed "
                             f"(heaparchive process {run_id})")
     return {"run_id": run_id, "events": events_from_columns(cols)}
+
+
+def events_over_runs(view, where: str | None = None) -> list[dict]:
+    """The catalog rows (`--where`) of the processed runs that have an event catalog,
+    each with its `events` (for the statistics over runs)."""
+    out = []
+    for row in catalog(view.root, where):
+        g = layout.run_group(view.root, row["run_id"])
+        cols = layout.read_events(g) if row["processed"] else None
+        if cols is not None:
+            from .analysis.events import events_from_columns
+
+            out.append({**row, "events": events_from_columns(cols)})
+    return out

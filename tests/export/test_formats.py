@@ -13,6 +13,6 @@ def test_the_registry_lists_the_formats_in_order():
 
 def test_each_writer_names_its_files():
     assert WRITERS["netcdf"].run_files("r1") == ["runs/r1.nc"] and WRITERS["netcdf"].summary_name == "summary.nc"
-    assert WRITERS["csv"].run_files("r1") == ["runs/r1.csv", "runs/r1.json"]
+    assert WRITERS["csv"].run_files("r1") == ["runs/r1.csv", "runs/r1.json", "runs/r1_events.csv"]
     assert WRITERS["zarr"].run_files("r1") == ["runs/r1.zarr/"] and WRITERS["zarr"].summary_name == "summary.zarr/"
     assert all(w.description for w in WRITERS.values())

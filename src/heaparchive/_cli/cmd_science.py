@@ -147,28 +147,46 @@ def _cell_length(root, rows) -> float:
     return min(lengths) if lengths else 28.0
 
 
+def _events_or_none(view, run_id: str) -> list:
+    """The run's catalog, or none when it was processed before the catalog existed."""
+    from ..errors import NotFoundError
+    from ..query import run_events
+
+    try:
+        return run_events(view, run_id)["events"]
+    except NotFoundError:
+        return []
+
+
 class PlotKind(str, Enum):
     series = "series"
     spacetime = "spacetime"
     scaling = "scaling"
+    events = "events"
 
 
 @app.command()
 @guarded
 def plot(
     run_id: Annotated[Optional[str], typer.Argument(help="Run id (series, spacetime).")] = None,
+    where: Annotated[Optional[str], typer.Option("--where", help="Select the runs (events).")] = None,
     kind: Annotated[PlotKind, typer.Option("--kind")] = PlotKind.series,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Output file (.png, .pdf, .svg).")] = None,
     flux_tol: Annotated[float, typer.Option("--flux-tol")] = 0.15,
     at: AtOpt = None, archive: ArchiveOpt = None, debug: DebugOpt = False,
 ) -> None:
-    """Figures: a run's X(t)/theta(t) series or space-time diagrams; the scaling of X_c over runs."""
-    from .. import plots
+    """Figures: a run's X(t)/theta(t) series or space-time diagrams (dh/dt with the fronts and
+    avalanches, the wall line with apex and container); the scaling of X_c and the avalanche
+    statistics (events) over runs."""
+    from .. import plots, plots_events
     from ..archive.repo import Archive
-    from ..query import catalog, run_products
+    from ..query import catalog, events_over_runs, run_products
 
     view = Archive.open(archive).read(at)
-    if kind is PlotKind.scaling:
+    if kind is PlotKind.events:
+        target = out or Path("events.png")
+        plots_events.plot_event_stats(events_over_runs(view, where), target)
+    elif kind is PlotKind.scaling:
         from ..analysis.compare import compare as do_compare
 
         rows = catalog(view.root)
@@ -184,5 +202,6 @@ def plot(
         else:
             if prods.get("surface") is None or prods.get("wall_line") is None:
                 fail(f"run {run_id} has no space-time products (processed with a pipeline that skips them)")
-            plots.plot_spacetime(prods["surface"], prods["wall_line"], target)
+            plots_events.plot_event_spacetime(prods["surface"], prods["wall_line"], prods["series"],
+                                              _events_or_none(view, run_id), target)
     typer.echo(str(target))

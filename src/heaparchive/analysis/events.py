@@ -22,9 +22,11 @@ since the first grains), their X, theta, and optionally the surface field
    that erodes; without the field, for a full avalanche, to the time X
    reaches its new level.
 4. Plateau k starts at t_c (k = 0) or where avalanche k-1 ended; its
-   mass-conservation duration is tau = (tan theta_before - tan theta_low) X^2 /
-   (2 F_in) (`model.t_c_triangular_s`), theta_low the slope minimum since the
-   previous avalanche.
+   mass-conservation duration is tau = (tan theta_before - tan theta_start) X^2 /
+   (2 F_in) (`model.t_c_triangular_s`), theta_start the slope at the plateau
+   start (the minimum since the previous avalanche when that start is unknown).
+   A fall of theta with no rise before it, no X step and no erosion is no
+   avalanche (a step front entering the slope's fit window dips the slope).
 
 Values that cannot be measured are None (never a made-up number).
 """
@@ -99,30 +101,51 @@ def _none(v) -> float | None:
     return float(v) if v is not None and np.isfinite(v) else None
 
 
-def _swings(y: np.ndarray, drop: float) -> list[tuple[int, int, bool]]:
-    """Peaks and the troughs after them of a zigzag with reversal threshold
-    `drop`: (i_peak, i_trough, trough_final). A trough is final when y rose
-    again by `drop` after it (else the data ended in the fall)."""
+@dataclass(frozen=True)
+class _Swing:
+    """A fall of the zigzag: its peak and trough frames; `final` when y rose again
+    by the threshold after the trough (else the data ended in the fall); `rose`
+    when y had risen by the threshold before the peak (a sawtooth tooth)."""
+
+    peak: int
+    trough: int
+    final: bool
+    rose: bool
+
+
+def _swings(y: np.ndarray, drop: float) -> list[_Swing]:
+    """The falls of a zigzag over y with reversal threshold `drop`, in order."""
     fin = np.flatnonzero(np.isfinite(y))
-    out: list[tuple[int, int, bool]] = []
+    out: list[_Swing] = []
     if fin.size < 3:
         return out
     up, i_hi, i_lo = True, int(fin[0]), int(fin[0])
+    base = low = float(y[fin[0]])  # base: the lowest value before the current peak
     for i in fin[1:]:
         if up:
             if y[i] >= y[i_hi]:
-                i_hi = int(i)
+                i_hi, base = int(i), low
             elif y[i_hi] - y[i] >= drop:
                 up, i_lo = False, int(i)
+            low = min(low, float(y[i]))
         else:
             if y[i] <= y[i_lo]:
                 i_lo = int(i)
             elif y[i] - y[i_lo] >= drop:
-                out.append((i_hi, i_lo, True))
-                up, i_hi = True, int(i)
+                out.append(_Swing(i_hi, i_lo, True, bool(y[i_hi] - base >= drop)))
+                up, i_hi, base, low = True, int(i), float(y[i_lo]), float(y[i_lo])
     if not up:
-        out.append((i_hi, i_lo, i_lo != int(fin[-1])))
+        out.append(_Swing(i_hi, i_lo, i_lo != int(fin[-1]), bool(y[i_hi] - base >= drop)))
     return out
+
+
+def _drop_start(y: np.ndarray, ip: int, iq: int, tol: float) -> int:
+    """The last frame before the fall from the peak ip: a flat top (the front
+    above the slope's fit window) ends where y first falls `tol` below the peak."""
+    i = ip
+    while i + 1 < iq and np.isfinite(y[i + 1]) and y[i + 1] >= y[ip] - tol:
+        i += 1
+    return i
 
 
 def _extreme(y: np.ndarray, i: int, half: int, largest: bool) -> int:
@@ -273,40 +296,56 @@ class _Run:
     field: _Field | None
     thr_x: float
     F_in: float
+    theta_sigma: float
     p: EventParams
 
 
 def _avalanche(r: _Run, ip: int, stop: int, x_after: float | None, partial: bool | None
-               ) -> tuple[float | None, float | None]:
-    """(End time, head speed) of the avalanche starting at frame ip: the last
-    eroding frame on the surface field, else (full avalanches) when X reaches
-    its new level."""
+               ) -> tuple[float | None, float | None, bool]:
+    """(End time, head speed, eroded) of the avalanche starting at frame ip: the
+    last eroding frame on the surface field, else (full avalanches) when X
+    reaches its new level."""
     last, speed = _avalanche_track(r.field, r.t, ip, stop, r.p)
     if last is not None:
-        return float(r.t[last]), speed
+        return float(r.t[last]), speed, True
     if partial is False and x_after is not None:
-        return _crossing(r.t, r.X, ip, stop, x_after - r.thr_x), None
-    return None, None
+        return _crossing(r.t, r.X, ip, stop, x_after - r.thr_x), None, False
+    return None, None, False
 
 
-def _event(r: _Run, swing: tuple[int, int, bool], prev_trough: int, next_peak: int,
-           plateau_start: float | None) -> tuple[dict, float | None]:
-    """One catalog entry (contract fields) and the time its avalanche ended."""
+def _plateau_start_theta(r: _Run, i_ps: int | None, prev_trough: int, ip: int) -> float | None:
+    """The slope where the plateau starts (median-smoothed), for tau: a step front
+    entering the slope's fit window lowers the mean slope for a while after, so
+    the minimum would overstate the rise. Unknown start: the minimum since the last trough."""
+    if i_ps is not None and i_ps < r.t.size:
+        lo = max(0, i_ps - r.p.smooth_frames // 2)
+        return _none(np.nanmedian(r.theta[lo:i_ps + r.p.smooth_frames // 2 + 1]))
+    low = r.theta[prev_trough:ip + 1]
+    return _none(np.nanmin(low)) if np.any(np.isfinite(low)) else None
+
+
+def _event(r: _Run, swing: _Swing, prev_trough: int, next_peak: int,
+           plateau_start: float | None) -> tuple[dict | None, float | None]:
+    """One catalog entry (contract fields) and the time its avalanche ended. None
+    for a fall that is no avalanche: no rise before it, no X step, no erosion
+    (the slope dips as a step front enters its fit window)."""
     half = r.p.smooth_frames // 2
-    ip = _extreme(r.theta, swing[0], half, True)
-    iq = _extreme(r.theta, swing[1], half, False)
-    final = swing[2]
-    th_before = _none(r.theta[ip])
+    i_max = _extreme(r.theta, swing.peak, half, True)
+    iq = _extreme(r.theta, swing.trough, half, False)
+    ip = _drop_start(r.theta, i_max, iq, 3.0 * r.theta_sigma)
+    final = swing.final
+    th_before = _none(r.theta[i_max])
     th_after = _none(r.theta[iq]) if final else None
     x_before = _median(r.X, prev_trough, ip + 1)
     x_after = _median(r.X, iq, next_peak + 1) if final else None
     dX = x_after - x_before if x_before is not None and x_after is not None else None
     partial = bool(dX < r.thr_x) if dX is not None else None
-    low = r.theta[prev_trough:ip + 1]
-    th_low = _none(np.nanmin(low)) if np.any(np.isfinite(low)) else None
-    t_end, av_speed = _avalanche(r, ip, next_peak, x_after, partial)
-    t_s = float(r.t[ip])
     i_ps = int(np.searchsorted(r.t, plateau_start)) if plateau_start is not None else None
+    th_low = _plateau_start_theta(r, i_ps, prev_trough, ip)
+    t_end, av_speed, eroded = _avalanche(r, ip, next_peak, x_after, partial)
+    if not (swing.rose or eroded or partial is False):
+        return None, plateau_start
+    t_s = float(r.t[ip])
     front = _uphill_front(r.field, r.t, i_ps, ip, x_before if x_before is not None else np.nan, r.p) \
         if i_ps is not None else None
     ev = {
@@ -339,7 +378,7 @@ def _run(inp: EventInputs, p: EventParams) -> _Run | None:
                       None if inp.surface is None else inp.surface[i0:end], inp.x)
     sigma_x = inp.X_sigma if np.isfinite(inp.X_sigma) else noise_sigma(sub.X)
     thr_x = max(p.step_sigmas * sigma_x, 0.5 * inp.px_cm)
-    return _Run(sub.t, sub.X, sub.theta, _field(sub, end - i0, p), thr_x, float(inp.F_in), p)
+    return _Run(sub.t, sub.X, sub.theta, _field(sub, end - i0, p), thr_x, float(inp.F_in), noise_sigma(sub.theta), p)
 
 
 def find_events(inp: EventInputs, params: EventParams | None = None) -> list[dict]:
@@ -350,16 +389,17 @@ def find_events(inp: EventInputs, params: EventParams | None = None) -> list[dic
     if r is None:
         return []
     ths = median_smooth(r.theta, p.smooth_frames)
-    drop = max(p.drop_sigmas * noise_sigma(r.theta), p.drop_min_deg)
+    drop = max(p.drop_sigmas * r.theta_sigma, p.drop_min_deg)
     swings = _swings(ths, drop)
     out: list[dict] = []
     start: float | None = float(inp.t_c)
     prev_trough = 0
     for k, sw in enumerate(swings):
-        next_peak = swings[k + 1][0] if k + 1 < len(swings) else r.t.size - 1
+        next_peak = swings[k + 1].peak if k + 1 < len(swings) else r.t.size - 1
         ev, t_end = _event(r, sw, prev_trough, next_peak, start)
-        out.append(ev)
-        start, prev_trough = t_end, sw[1]
+        if ev is not None:
+            out.append(ev)
+        start, prev_trough = t_end, sw.trough
     return out
 
 

@@ -30,7 +30,7 @@ import xarray as xr
 
 from .. import __version__
 from ..archive import layout
-from ..definitions import SERIES_VARS, SUMMARY_VARS
+from ..definitions import EVENT_VARS, SERIES_VARS, SUMMARY_VARS
 from ..errors import ArchiveError, NotFoundError
 from . import cf
 
@@ -179,11 +179,34 @@ def run_dataset(root, run_id: str, ctx: Context) -> xr.Dataset:
                               {"units": units or "1", "long_name": long_name})
         variables[name] = var
 
+    variables.update(event_variables(g))
     coords = {k: variables.pop(k) for k in ("t", VIDEO_TIME, *POSITION.values()) if k in variables}
     _check_case(run_id, [*coords, *variables])
     ds = xr.Dataset(variables, coords=coords)
     ds.attrs = _global_attrs(run_id, info, summary, prov, ctx)
     return ds
+
+
+#: The dimension of the event catalog in a run Dataset (one entry per avalanche).
+EVENT_DIM = "event"
+
+
+def event_variables(g) -> dict[str, xr.Variable]:
+    """The run's avalanche catalog (products/events) as variables on the `event`
+    dimension: floats with NaN where not measurable; `partial` int8 with CF flags."""
+    cols = layout.read_events(g)
+    if cols is None:
+        return {}
+    out = {}
+    for name, data in cols.items():
+        units, long_name = EVENT_VARS.get(name, ("1", name))
+        if name == "partial":
+            attrs = {"long_name": long_name, "flag_values": np.array([-1, 0, 1], np.int8),
+                     "flag_meanings": "unknown reaches_toe partial"}
+            out[name] = xr.Variable((EVENT_DIM,), np.asarray(data, np.int8), attrs)
+        else:
+            out[name] = xr.Variable((EVENT_DIM,), np.asarray(data, np.float64), {"units": units, "long_name": long_name})
+    return out
 
 
 def _check_case(run_id: str, names: list[str]) -> None:

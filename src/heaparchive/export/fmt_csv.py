@@ -1,4 +1,5 @@
-"""CSV writer: a run Dataset's series -> `<run>.csv` + `<run>.json`; summary -> `summary.csv`.
+"""CSV writer: a run Dataset's series -> `<run>.csv` + `<run>.json`, its avalanche catalog ->
+`<run>_events.csv`; summary -> `summary.csv`.
 
 Knows nothing of the archive. Values are written with Python's shortest
 round-trip repr, so parsing them gives the stored float64 exactly; a missing
@@ -26,6 +27,7 @@ if TYPE_CHECKING:
 
 SUFFIX = ".csv"
 SIDECAR_SUFFIX = ".json"
+EVENTS_SUFFIX = "_events.csv"
 
 
 def _cell(v) -> str:
@@ -57,8 +59,9 @@ def column_info(ds: xr.Dataset, cols: list[str]) -> dict:
     return {c: {k: ds[c].attrs[k] for k in ("units", "long_name") if k in ds[c].attrs} for c in cols}
 
 
-def write_series_csv(ds: xr.Dataset, path: str | Path) -> tuple[Path, Path]:
-    """The series on `t` as CSV, and a JSON sidecar (same stem, .json) describing it."""
+def write_series_csv(ds: xr.Dataset, path: str | Path) -> tuple[Path, Path, Path]:
+    """The series on `t` as CSV, a JSON sidecar (same stem, .json) describing it, and the
+    avalanche catalog beside them."""
     from .dataset import run_json
 
     path = Path(path)
@@ -69,7 +72,22 @@ def write_series_csv(ds: xr.Dataset, path: str | Path) -> tuple[Path, Path]:
            "missing_values": "empty cell", **run_json(ds),
            "attributes": {k: v for k, v in ds.attrs.items() if not k.endswith("_json") and not k.startswith("metadata_")}}
     side.write_text(dumps(doc, indent=2, sort_keys=False) + "\n", encoding="utf-8")
-    return path, side
+    return path, side, write_events_csv(ds, path.with_name(path.stem + EVENTS_SUFFIX))
+
+
+def write_events_csv(ds: xr.Dataset, path: Path) -> Path:
+    """The avalanche catalog (variables on `event`) as `<run>_events.csv`, one row per
+    avalanche (a header only when the run has none; partial: 1, 0, empty = unknown)."""
+    from .dataset import EVENT_DIM
+
+    from ..definitions import EVENT_VARS
+
+    cols = _columns(ds, EVENT_DIM) or list(EVENT_VARS)  # a run processed before the catalog: header only
+    data = {c: ds[c].values if c in ds.variables else np.zeros(0) for c in cols}
+    if "partial" in data:
+        data["partial"] = np.array([None if v < 0 else int(v) for v in data["partial"]], dtype=object)
+    _write_table(path, cols, data)
+    return path
 
 
 def write_summary_csv(ds: xr.Dataset, path: str | Path) -> Path:
@@ -88,7 +106,8 @@ def write_summary_csv(ds: xr.Dataset, path: str | Path) -> Path:
 
 
 WRITER = Writer(
-    name="csv", suffix=SUFFIX, write_run=write_series_csv, write_summary=write_summary_csv, sidecars=(SIDECAR_SUFFIX,),
+    name="csv", suffix=SUFFIX, write_run=write_series_csv, write_summary=write_summary_csv, sidecars=(SIDECAR_SUFFIX, EVENTS_SUFFIX),
     description="CSV of the series t, area, X, theta, apex, h (empty cell = missing); the .json beside it gives each "
-                "column's units and long_name, the run's metadata, summary and provenance. The space-time fields are "
+                "column's units and long_name, the run's metadata, summary and provenance; <run_id>_events.csv is the "
+                "avalanche catalog (one row per avalanche, units in docs/definitions.md). The space-time fields are "
                 "only in the netcdf and zarr formats.")
