@@ -11,6 +11,7 @@
                                              ignored, e.g. a Zarr store on macOS or Windows)
     variables    area, X, theta, apex, h (t) and any other series of products/series
                  surface (t_video, xpos) cm, wall_line (t_video, ypos)   when the run has them
+                 t_s, plateau_s, ..., partial (event)   the avalanche catalog, when the run has one
                  F_in_cm2_s, X_c_cm, ... ()  the summary numbers as scalars (NaN = missing)
     attributes   Conventions, title, source, history, references, comment, run_id,
                  mode, regime, metadata_* (flattened), metadata_json / summary_json /
@@ -198,7 +199,9 @@ def event_variables(g) -> dict[str, xr.Variable]:
     if cols is None:
         return {}
     out = {}
-    for name, data in cols.items():
+    order = list(EVENT_VARS)
+    for name in sorted(cols, key=lambda n: (order.index(n) if n in order else len(order), n)):
+        data = cols[name]
         units, long_name = EVENT_VARS.get(name, ("1", name))
         if name == "partial":
             attrs = {"long_name": long_name, "flag_values": np.array([-1, 0, 1], np.int8),
