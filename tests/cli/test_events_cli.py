@@ -19,16 +19,11 @@ from heaparchive.synth import generate
 from heaparchive.synth.scene import SceneParams
 from heaparchive.synth.truth import build_model
 from helpers import one_error_line
+from test_end_to_end import cli  # the CLI call that must succeed, shared with the end-to-end tests
 
 runner = CliRunner()
 SCENE = dict(mode="fixed", F_cm2_s=2.0, h_cm=1.0, seed=1, width_px=320, height_px=240, fps=20, codec="mjpeg",
              duration_s=15.0)
-
-
-def cli(*args):
-    res = runner.invoke(app, [str(a) for a in args])
-    assert res.exit_code == 0, res.output
-    return res.stdout
 
 
 @pytest.fixture(scope="module")
