@@ -204,17 +204,15 @@ def run_events(m: dict, meta: dict, d: dict, t: np.ndarray, sel: np.ndarray) -> 
 
 
 def analyse(m: dict, meta: dict, rig, spec, *, fps: float | None = None) -> tuple[dict, dict]:
-    """Contract series on t (since t0, up to the open end; "_events": the event
-    catalog) and the run summary, with each value's stderr, the run's
-    self-checks (`quality`) and the catalog's statistics (`events`)."""
+    """Contract series on t (since t0, up to the open end; "_events": the event catalog) and the run
+    summary, with each value's stderr, the self-checks (`quality`), the catalog's statistics (`events`)."""
     tp: TransitionParams = spec.transition_params()
     length = float(meta["cell"]["length_cm"])
     tv = np.asarray(m["t_video_s"], float)
     if tv.size < 5:
         raise AnalysisError(f"run has only {tv.size} analysed frames; at least 5 are needed")
     tr = analyze_transition(tv, m["area"], m["X"], m["theta"], length_cm=length, params=tp)
-    t0 = tr.t0_video_s
-    t = tv - t0
+    t = tv - tr.t0_video_s
     end = tr.t_open_s if np.isfinite(tr.t_open_s) else np.inf
     sel = (t >= 0) & (t <= end)
     feed = meta["feed"]
@@ -261,9 +259,7 @@ def analyse(m: dict, meta: dict, rig, spec, *, fps: float | None = None) -> tupl
     if feed["mode"] == "variable" and t_c is not None:
         k = int(np.searchsorted(series["t"], t_c))
         summary["h_at_transition_cm"] = finite_or_none(series["h"][min(k, len(series["h"]) - 1)]) if len(series["h"]) else None
-    events = run_events(m, meta, d, t, sel)
-    summary["events"] = event_stats(events)
-    series["_events"] = events
+    summary["events"] = event_stats(series.setdefault("_events", run_events(m, meta, d, t, sel)))
     _trust(summary, m, meta, spec, d, h=h, container=container if feed["mode"] == "fixed" and rig is not None else None,
            fps=fps)
     return series, summary
