@@ -39,7 +39,7 @@ class Mode(str, Enum):
 @guarded
 def synth(
     outdir: Annotated[Path, typer.Argument(help="Folder for the video, metadata, rig log and truth.json.")],
-    F: Annotated[float, typer.Option("--F", help="Input flux F_in, cm2/s.")] = 2.68,
+    F: Annotated[float, typer.Option("--F", help="Input (poured) flux, cm2/s; the visible heap grows at (1 - --mass-loss-frac) times it.")] = 2.68,
     h: Annotated[Optional[float], typer.Option("--h", help="Fixed-h run: deposition height, cm.")] = None,
     h0: Annotated[Optional[float], typer.Option("--h0", help="Variable-h run: container height above the floor, cm.")] = None,
     mode: Annotated[Optional[Mode], typer.Option("--mode", help="fixed or variable (default: variable when --h0 is given).")] = None,
@@ -65,6 +65,11 @@ def synth(
     occluder: Annotated[Occluder, typer.Option("--occluder", help="none, or hand: a hand crosses the frame in front of the cell for 0.7 s.")] = Occluder.none,
     occluder_t: Annotated[Optional[float], typer.Option("--occluder-t", help="Video time the hand enters the frame, s (default: 60 % into the continuous regime).")] = None,
     px_per_cm: Annotated[Optional[float], typer.Option("--px-per-cm", help="Image scale, px/cm (default: the largest that fits the cell and the tallest heap).")] = None,
+    sawtooth_cv: Annotated[float, typer.Option("--sawtooth-cv", help="Relative spread of each sawtooth cycle's amplitude (0..1; 0: off).")] = 0.0,
+    partial: Annotated[float, typer.Option("--partial-avalanche-frac", help="Fraction of avalanches that stop before the toe (0..0.5; 0: off).")] = 0.0,
+    slope_noise: Annotated[float, typer.Option("--pre-onset-slope-noise-deg", help="Std of the slope fluctuation before the onset, deg (0..2; 0: off).")] = 0.0,
+    mass_loss: Annotated[float, typer.Option("--mass-loss-frac", help="Fraction of the poured flux --F that never joins the visible heap (0..0.9; 0: off).")] = 0.0,
+    law_break: Annotated[float, typer.Option("--law-break-frac", help="Variable-h: X_c is (1 + this) times the fixed-h law's crossing (-0.5..1; 0: off).")] = 0.0,
     seed: Annotated[int, typer.Option("--seed")] = 0,
     stem: Annotated[str, typer.Option("--stem", help="File name stem of the outputs.")] = "run",
     run_id: Annotated[Optional[str], typer.Option("--run-id")] = None,
@@ -81,7 +86,9 @@ def synth(
                   light_drift=light_drift, closed_wall=closed_wall, show_jet=not no_jet,
                   show_container=not no_container, frame_jitter_s=jitter, drop_frames=drop_frames, seed=seed,
                   run_id=run_id, roll_deg=roll_deg, k1=k1, camera_model_in_meta=camera_model,
-                  occluder=occluder.value, occluder_t_s=occluder_t, px_per_cm=px_per_cm)
+                  occluder=occluder.value, occluder_t_s=occluder_t, px_per_cm=px_per_cm,
+                  sawtooth_cv=sawtooth_cv, partial_avalanche_frac=partial,
+                  pre_onset_slope_noise_deg=slope_noise, mass_loss_frac=mass_loss, law_break_frac=law_break)
     if h is not None:
         params["h_cm"] = h
     if h0 is not None:

@@ -38,6 +38,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from heaparchive.synth.fluctuation import NOISE_POS, NOISE_SIG, SlopeNoise
+from heaparchive.synth.schedule import SCHEDULE_KEYS, Avalanche, avalanche_X, build_schedule
+from heaparchive.synth.shape import (FRONT_WIDTH_CM, front_position, lobe, smoothstep, wedge,
+                                     wedge_area)
+
 __all__ = [
     "HeapKinematics",
     "HeapState",
@@ -52,20 +57,8 @@ __all__ = [
 
 PHASE_EMPTY, PHASE_CONTINUOUS, PHASE_PLATEAU, PHASE_AVALANCHE = 0, 1, 2, 3
 
-#: apex rounding: radius min(R_MAX, R_FRAC * X) of the parabolic cap at x = 0
-R_MAX_CM = 0.4
-R_FRAC = 0.3
 #: continuous-regime slope: theta_s + D_LO at X = 0 rising linearly to theta_s + D_HI at X_c
 D_LO_DEG, D_HI_DEG = -2.0, 0.5
-#: intermittent sawtooth: theta_hi ~ theta_s + SAW, theta_lo ~ theta_s - SAW, jitter std
-SAW_DEG, SAW_JITTER_DEG = 1.0, 0.2
-#: the rise is slow while the front is below the fit window and fast near the
-#: apex, so the sawtooth is skewed; its extremes are shifted up by this much so
-#: that its time mean (the paper's theta_s) is theta_s
-SAW_BIAS_DEG = 0.45
-#: width of the step-front face and height of its step (cm)
-FRONT_WIDTH_CM = 0.15
-FRONT_STEP_CM = 0.08
 #: fine x grid of the truth profile (cm)
 DX_CM = 0.005
 
@@ -90,61 +83,7 @@ def transition_length(mode: str, F: float, P: float, theta_s_deg: float, *,
     return 2.0 * c / (b + math.sqrt(b * b + 4.0 * c))
 
 
-# ---------------------------------------------------------------- the shape
-def _r0(X: np.ndarray) -> np.ndarray:
-    return np.minimum(R_MAX_CM, R_FRAC * X)
-
-
-def _shape(x: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """G(x; X): distance to the toe with a parabolic cap of radius r0 at the
-    wall (C1 at r0), zero beyond the toe. A heap of slope theta is tan(theta) G."""
-    r0 = np.maximum(_r0(X), 1e-12)
-    lin = X - x
-    cap = X - (x * x + r0 * r0) / (2.0 * r0)
-    g = np.where(x < r0, cap, lin)
-    return np.where((x >= 0) & (x <= X), np.maximum(g, 0.0), 0.0)
-
-
-def _shape_area(X: np.ndarray) -> np.ndarray:
-    """Area of G: X^2/2 - r0^2/6."""
-    X = np.asarray(X, dtype=float)
-    r0 = _r0(X)
-    return X * X / 2.0 - r0 * r0 / 6.0
-
-
-_X_KNEE = R_MAX_CM / R_FRAC
-_A_KNEE = float(_shape_area(np.array(_X_KNEE)))
-
-
-def _shape_area_inv(a: np.ndarray) -> np.ndarray:
-    """X such that area of G(.; X) = a (closed form on both branches of r0)."""
-    a = np.maximum(np.asarray(a, dtype=float), 0.0)
-    big = np.sqrt(2.0 * (a + R_MAX_CM**2 / 6.0))
-    small = np.sqrt(a / (0.5 - R_FRAC**2 / 6.0))
-    return np.where(a >= _A_KNEE, big, small)
-
-
-def _smoothstep(s: np.ndarray) -> np.ndarray:
-    s = np.clip(s, 0.0, 1.0)
-    return s * s * (3.0 - 2.0 * s)
-
-
 # ---------------------------------------------------------------- the state
-@dataclass(frozen=True)
-class Avalanche:
-    """One downhill avalanche (times on the t clock, s)."""
-
-    t_start: float
-    t_end: float
-    X_before: float
-    X_after: float
-    theta_hi_deg: float
-    theta_lo_deg: float
-
-    def to_dict(self) -> dict[str, float]:
-        return {k: round(float(v), 6) for k, v in self.__dict__.items()}
-
-
 @dataclass(frozen=True)
 class HeapState:
     """Parameters of the heap's shape at some times (arrays of one shape).
@@ -187,7 +126,8 @@ class HeapKinematics:
 
     def __init__(self, *, F: float, X_c: float, theta_s_deg: float, length_cm: float,
                  rng: np.random.Generator, ceiling_cm: float | None = None,
-                 max_events: int = 200_000) -> None:
+                 max_events: int = 200_000, sawtooth_cv: float = 0.0, partial_frac: float = 0.0,
+                 slope_noise_deg: float = 0.0, noise_rng: np.random.Generator | None = None) -> None:
         if F <= 0 or X_c <= 0 or length_cm <= 0:
             raise ValueError("F, X_c and length_cm must be > 0")
         self.F = float(F)
@@ -205,15 +145,21 @@ class HeapKinematics:
             self.X_c: float | None = self.X_c_law
             self.t_c: float | None = float(self._cont_area(np.array(self.X_c_law))) / self.F
             self.theta_c = self._cont_theta(np.array(self.X_c_law)).item()
-            self._build_schedule(rng, max_events)
+            self._sched, self.avalanches, self.t_open = build_schedule(
+                F=self.F, L=self.L, theta_s=self.theta_s, start=(self.t_c, self.X_c, self.theta_c),
+                rng=rng, sawtooth_cv=sawtooth_cv, partial_frac=partial_frac, max_events=max_events)
         else:
             self.X_c = None
             self.t_c = None
             self.theta_c = float("nan")
             self.t_open = float(self._cont_area(np.array(self.L))) / self.F
-            self._sched = {k: np.zeros(0) for k in (
-                "tp0", "tp1", "Xp", "tlo", "thi", "ta1", "Xa1", "tlo_next")}
+            self._sched = {k: np.zeros(0) for k in SCHEDULE_KEYS}
             self.avalanches: list[Avalanche] = []
+        self.noise: SlopeNoise | None = None
+        if slope_noise_deg > 0:
+            assert noise_rng is not None
+            self.noise = SlopeNoise(slope_noise_deg, self.t_c if self.transition else self.t_open,
+                                    noise_rng)
         #: when growth stops, and why ("open_end" or "choked")
         self.t_stop = self.t_open
         self.stop_reason = "open_end"
@@ -257,58 +203,10 @@ class HeapKinematics:
         return self.theta_s + D_LO_DEG + (D_HI_DEG - D_LO_DEG) * frac
 
     def _cont_area(self, X: np.ndarray) -> np.ndarray:
-        return np.tan(np.radians(self._cont_theta(X))) * _shape_area(X)
+        return np.tan(np.radians(self._cont_theta(X))) * wedge_area(X)
 
     def _cont_X(self, A: np.ndarray) -> np.ndarray:
         return np.interp(np.sqrt(np.maximum(A, 0.0)), self._sqrtA, self._Xtab)
-
-    # intermittent schedule --------------------------------------------------
-    def _build_schedule(self, rng: np.random.Generator, max_events: int) -> None:
-        """Draw the plateau/avalanche sequence from t_c until the toe passes L."""
-        F, L, ts = self.F, self.L, self.theta_s
-        t, X, th_lo = float(self.t_c), float(self.X_c), float(self.theta_c)
-        tp0, tp1, Xp, tlo, thi, ta1, Xa1, tlo_next = ([] for _ in range(8))
-        self.avalanches = []
-        self.t_open = math.inf
-        for k in range(max_events):
-            th_hi = ts + SAW_BIAS_DEG + SAW_DEG + SAW_JITTER_DEG * float(rng.standard_normal())
-            th_hi = max(th_hi, th_lo + 0.3)
-            tau_p = (math.tan(math.radians(th_hi)) - math.tan(math.radians(th_lo))) \
-                * float(_shape_area(np.array(X))) / F
-            ta0 = t + tau_p
-            # avalanche duration: front crossing the slope at ~50-100 cm/s
-            tau_a = min(max(0.1 + 0.012 * X, 0.2), 0.5) * (1.0 + 0.15 * float(rng.standard_normal()))
-            tau_a = min(max(tau_a, 0.15), 0.6)
-            th_next = ts + SAW_BIAS_DEG - SAW_DEG + SAW_JITTER_DEG * float(rng.standard_normal())
-            th_next = min(th_next, th_hi - 0.5)
-            X_next = float(_shape_area_inv(F * (ta0 + tau_a) / math.tan(math.radians(th_next))))
-            tp0.append(t); tp1.append(ta0); Xp.append(X); tlo.append(th_lo); thi.append(th_hi)
-            ta1.append(ta0 + tau_a); Xa1.append(X_next); tlo_next.append(th_next)
-            self.avalanches.append(Avalanche(ta0, ta0 + tau_a, X, X_next, th_hi, th_next))
-            if X_next >= L:
-                self.t_open = self._avalanche_time_at(ta0, tau_a, th_hi, th_next, L)
-                break
-            t, X, th_lo = ta0 + tau_a, X_next, th_next
-        else:  # pragma: no cover - guarded by validation ranges
-            raise RuntimeError("intermittent schedule did not reach the open end")
-        self._sched = {k: np.asarray(v, dtype=float) for k, v in dict(
-            tp0=tp0, tp1=tp1, Xp=Xp, tlo=tlo, thi=thi, ta1=ta1, Xa1=Xa1,
-            tlo_next=tlo_next).items()}
-
-    def _avalanche_X(self, t, ta0, tau_a, th_hi, th_lo):
-        s = (t - ta0) / tau_a
-        th = th_hi + (th_lo - th_hi) * _smoothstep(s)
-        return _shape_area_inv(self.F * t / np.tan(np.radians(th))), th, np.clip(s, 0, 1)
-
-    def _avalanche_time_at(self, ta0, tau_a, th_hi, th_lo, X_target) -> float:
-        lo, hi = ta0, ta0 + tau_a
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if float(self._avalanche_X(np.array(mid), ta0, tau_a, th_hi, th_lo)[0]) < X_target:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi)
 
     # evaluation ---------------------------------------------------------------
     def state(self, t: np.ndarray | float) -> HeapState:
@@ -351,6 +249,10 @@ class HeapKinematics:
         st.flow_top[cont] = np.minimum(2.0 * dbar, 0.35 * Xc * st.tan_a[cont])
         st.flow_end[cont] = Xc
         st.flow_taper[cont] = 1.0
+        if self.noise is not None:
+            st.lobe_amp[cont] = self.noise.lobe_amp(tc, Xc, th)
+            st.lobe_pos[cont] = NOISE_POS * Xc
+            st.lobe_sigma[cont] = np.maximum(NOISE_SIG * Xc, 1e-6)
 
     def _set_intermittent(self, st: HeapState, ti: np.ndarray, idx: np.ndarray) -> None:
         """Fill `st` (in place) at indices `idx`, times `ti` after t_c (plateaus and avalanches)."""
@@ -363,10 +265,10 @@ class HeapKinematics:
         thi = np.tan(np.radians(sc["thi"][k]))
         dur = np.maximum(sc["tp1"][k] - sc["tp0"][k], 1e-12)
         phi = np.clip((ti - sc["tp0"][k]) / dur, 0.0, 1.0)
-        u_p, s_p = _front_position(phi, Xk, thi - tlo)
+        u_p, s_p = front_position(phi, Xk, thi - tlo)
         # avalanche
-        Xa, tha, s = self._avalanche_X(ti, sc["tp1"][k], sc["ta1"][k] - sc["tp1"][k],
-                                       sc["thi"][k], sc["tlo_next"][k])
+        Xa, tha, s = avalanche_X(self.F, ti, sc["tp1"][k], sc["ta1"][k] - sc["tp1"][k],
+                                 sc["thi"][k], sc["tlo_next"][k])
         tan_av = np.tan(np.radians(tha))
         env = np.sin(np.pi * s)
         st.phase[idx] = np.where(in_plateau, PHASE_PLATEAU, PHASE_AVALANCHE)
@@ -384,13 +286,38 @@ class HeapKinematics:
         st.flow_top[idx] = np.where(in_plateau, 0.08, 0.25)
         st.flow_end[idx] = np.where(in_plateau, u_p, np.minimum(s * Xa + sig, Xa))
         st.flow_taper[idx] = 0.0
+        if np.any(sc["part"]):
+            self._set_partial(st, ti, idx, k, in_plateau, phi)
+
+    def _set_partial(self, st: HeapState, ti: np.ndarray, idx: np.ndarray, k: np.ndarray,
+                     in_plateau: np.ndarray, phi: np.ndarray) -> None:
+        """Overwrite partial avalanches (X fixed, the base line holding the
+        area F t, a lobe running down to where it stops) and the burial of
+        their lobe during the next plateau (its amplitude falls as phi rises)."""
+        sc = self._sched
+        part = ~in_plateau & (sc["part"][k] > 0)
+        j, kp = idx[part], k[part]
+        if j.size:
+            X = sc["Xp"][kp]
+            s = np.clip((ti[part] - sc["tp1"][kp]) / np.maximum(sc["ta1"][kp] - sc["tp1"][kp], 1e-12), 0, 1)
+            st.X[j] = X
+            st.tan_a[j] = st.tan_b[j] = self.F * ti[part] / wedge_area(X)
+            st.lobe_amp[j] = sc["lamp"][kp] * smoothstep(s)
+            st.lobe_pos[j] = s * sc["lpos"][kp]
+            st.lobe_sigma[j] = sc["lsig"][kp]
+            st.flow_end[j] = np.minimum(s * sc["lpos"][kp] + sc["lsig"][kp], X)
+        buried = in_plateau & (sc["ramp"][k] != 0)
+        j, kb = idx[buried], k[buried]
+        st.lobe_amp[j] = sc["ramp"][kb] * (1.0 - phi[buried])
+        st.lobe_pos[j] = sc["rpos"][kb]
+        st.lobe_sigma[j] = sc["rsig"][kb]
 
     @staticmethod
     def shape(st: HeapState, x: np.ndarray) -> np.ndarray:
         """Unscaled profile H (cm) of states st (n,) at positions x (m,): (n, m)."""
         X = st.X[:, None]
         xx = np.asarray(x, dtype=float)[None, :]
-        G = _shape(xx, X)
+        G = wedge(xx, X)
         u = st.u[:, None]
         H = st.tan_a[:, None] * G
         if np.any(st.tan_b != st.tan_a):
@@ -399,12 +326,9 @@ class HeapKinematics:
             raise_ = (st.tan_b - st.tan_a)[:, None] * (r * G + (1.0 - r) * (X - u)) \
                 - st.step[:, None] * (1.0 - r)
             H = H + np.where(inside, np.maximum(raise_, 0.0), 0.0)
-        if np.any(st.lobe_amp > 0):
-            sig = st.lobe_sigma[:, None]
-            z = (xx - st.lobe_pos[:, None]) / sig
-            taper = np.clip((X - xx) / (0.5 * sig), 0.0, 1.0)
-            lobe = st.lobe_amp[:, None] * (z * np.exp(0.5 - z * z) * math.sqrt(2.0)) * taper
-            H = np.where(G > 0, np.maximum(H + lobe, 0.0), 0.0)
+        if np.any(st.lobe_amp != 0):
+            bump = lobe(xx, X, st.lobe_amp[:, None], st.lobe_pos[:, None], st.lobe_sigma[:, None])
+            H = np.where(G > 0, np.maximum(H + bump, 0.0), 0.0)
         return H
 
     @staticmethod
@@ -460,26 +384,3 @@ def first_crossing(f, t_from: float, t_end: float, level: float, *,
         i0 = i1
         n = min(n * 2, 1 << 16)
     return None
-
-
-def _front_position(phi: np.ndarray, X: np.ndarray, dtan: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Front position u and step height when a fraction phi of the plateau's
-    mass has arrived (straight-heap approximation; the exact area is restored
-    by the profile scaling).
-
-    Deposit area with the front at u: dtan (X - u)^2 / 2 while the step is
-    still growing (u > u1 = X - S/dtan), dtan (X^2 - u^2)/2 - S u after; the
-    total dtan X^2 / 2 is reached at u = 0. Both branches invert in closed form.
-    """
-    S = FRONT_STEP_CM
-    dtan = np.maximum(dtan, 1e-12)
-    A = np.clip(phi, 0.0, 1.0) * dtan * X * X / 2.0
-    u1 = np.maximum(X - S / dtan, 0.0)
-    A1 = dtan * (X - u1) ** 2 / 2.0
-    u_near = X - np.sqrt(2.0 * A / dtan)
-    disc = np.maximum(S * S - dtan * (2.0 * A - dtan * X * X), 0.0)
-    u_far = (-S + np.sqrt(disc)) / dtan
-    u = np.clip(np.where(A <= A1, u_near, u_far), 0.0, X)
-    step = np.minimum(S, dtan * (X - u))
-    return u, step

@@ -163,6 +163,20 @@ class SceneParams:
     Identity
         seed, run_id (None: derived from the parameters), date (written to the
         metadata; fixed so the outputs are reproducible).
+    Variability (all 0 = off: the scene, its frames and its draws are those
+        of the plain model)
+        sawtooth_cv: relative standard deviation of each cycle's sawtooth
+            amplitude (theta_hi - theta_lo), seeded.
+        partial_avalanche_frac: fraction of the avalanches that stop before
+            the toe (X does not step; never two in a row, so at most 0.5).
+        pre_onset_slope_noise_deg: standard deviation of a smooth fluctuation
+            of the measured slope over the continuous regime (X keeps growing).
+        mass_loss_frac: fraction of the poured flux F_cm2_s that never joins
+            the visible heap; the heap grows at (1 - loss) F_cm2_s, which is
+            the truth's F_in_cm2_s (what the area's slope shows) and the flux
+            of the transition law.
+        law_break_frac: variable runs only: X_c is (1 + law_break_frac) times
+            the fixed-h law's crossing (the truth gives both).
     """
 
     mode: str = "fixed"
@@ -204,6 +218,11 @@ class SceneParams:
     occluder: str = "none"
     occluder_t_s: float | None = None
     px_per_cm: float | None = None
+    sawtooth_cv: float = 0.0
+    partial_avalanche_frac: float = 0.0
+    pre_onset_slope_noise_deg: float = 0.0
+    mass_loss_frac: float = 0.0
+    law_break_frac: float = 0.0
 
     def __post_init__(self) -> None:
         s = object.__setattr__
@@ -276,6 +295,13 @@ class SceneParams:
             if self.px_per_cm > fit:
                 raise _err("px_per_cm", f"at most {fit:g} px/cm, so the {self.length_cm:g} cm cell and "
                            f"its tallest heap fit in {self.width_px}x{self.height_px} px", self.px_per_cm)
+        s(self, "sawtooth_cv", _real("sawtooth_cv", self.sawtooth_cv, 0, 1))
+        s(self, "partial_avalanche_frac",
+          _real("partial_avalanche_frac", self.partial_avalanche_frac, 0, 0.5))
+        s(self, "pre_onset_slope_noise_deg",
+          _real("pre_onset_slope_noise_deg", self.pre_onset_slope_noise_deg, 0, 2))
+        s(self, "mass_loss_frac", _real("mass_loss_frac", self.mass_loss_frac, 0, 0.9))
+        s(self, "law_break_frac", _real("law_break_frac", self.law_break_frac, -0.5, 1))
         self._check_physics()
 
     def _check_physics(self) -> None:
@@ -286,8 +312,16 @@ class SceneParams:
                 raise _err("motor_step_cm", f"a step smaller than 2 * h_cm = {2 * self.h_cm:g}"
                            " (the default laser offset h_cm - step/2 must be > 0)",
                            self.motor_step_cm)
+        if self.law_break_frac != 0 and self.mode != "variable":
+            raise _err("law_break_frac", "0 for a fixed-h run (the fixed-h runs define the law; "
+                       "only variable-h runs break it)", self.law_break_frac)
 
     # ------------------------------------------------------------------ derived
+    @property
+    def F_visible(self) -> float:
+        """The flux the visible heap grows with: (1 - mass_loss_frac) F_cm2_s."""
+        return self.F_cm2_s * (1.0 - self.mass_loss_frac)
+
     @property
     def laser_offset(self) -> float:
         """Laser beam height below the outlet (resolved default)."""

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from heaparchive.analysis.model import t_c_triangular_s
 from heaparchive.definitions import mean_slope_deg
 from heaparchive.errors import InputError
 from heaparchive.synth.kinematics import HeapKinematics, HeapState, transition_length
@@ -38,7 +39,7 @@ OPEN_END_TAIL_S = 2.0
 #: variable-h: the feed chokes when the apex comes this close to the outlet
 CHOKE_GAP_CM = 0.3
 SERIES_KEYS = ("t_video_s", "t", "area", "X", "theta", "apex", "h", "container_cm")
-_STREAMS = {"schedule": 1, "clock": 2, "static": 3, "dynamic": 4, "occluder": 5}
+_STREAMS = {"schedule": 1, "clock": 2, "static": 3, "dynamic": 4, "occluder": 5, "slope_noise": 6}
 
 
 def rng_for(seed: int, stream: str) -> np.random.Generator:
@@ -121,12 +122,16 @@ def _mean_h_continuous(kin: HeapKinematics, track: ContainerTrack) -> float:
 
 def build_model(p: SceneParams) -> SceneModel:
     """Kinematics (seeded schedule), duration, frame clock and rig track."""
-    X_c_law = transition_length(p.mode, p.F_cm2_s, p.P_s_cm1_5, p.theta_s_deg,
+    X_c_law = transition_length(p.mode, p.F_visible, p.P_s_cm1_5, p.theta_s_deg,
                                 h_cm=p.h_cm, h0_cm=p.h0_cm)
     ceiling = p.h0_cm - CHOKE_GAP_CM if p.mode == "variable" else None
-    kin = HeapKinematics(F=p.F_cm2_s, X_c=X_c_law, theta_s_deg=p.theta_s_deg,
-                         length_cm=p.length_cm, rng=rng_for(p.seed, "schedule"),
-                         ceiling_cm=ceiling)
+    noise = p.pre_onset_slope_noise_deg
+    kin = HeapKinematics(F=p.F_visible, X_c=X_c_law * (1.0 + p.law_break_frac),
+                         theta_s_deg=p.theta_s_deg, length_cm=p.length_cm,
+                         rng=rng_for(p.seed, "schedule"), ceiling_cm=ceiling,
+                         sawtooth_cv=p.sawtooth_cv, partial_frac=p.partial_avalanche_frac,
+                         slope_noise_deg=noise,
+                         noise_rng=rng_for(p.seed, "slope_noise") if noise > 0 else None)
     duration = _resolve_duration(p, kin)
     t_cap, t_vid, n_cap = _frame_clock(p, duration)
     t_end = max(0.0, float(t_cap[-1]) - p.t0_video_s) + 0.1
@@ -194,7 +199,7 @@ def summarize(model: SceneModel, series: dict[str, np.ndarray]) -> dict[str, Any
     seen = kin.transition_before_stop and kin.t_c <= t_last
     summary: dict[str, Any] = {
         "mode": p.mode,
-        "F_in_cm2_s": p.F_cm2_s,
+        "F_in_cm2_s": p.F_visible,
         "h_cm": None,
         "h0_cm": p.h0_cm if p.mode == "variable" else None,
         "X_c_cm": _r(kin.X_c) if seen else None,
@@ -207,6 +212,11 @@ def summarize(model: SceneModel, series: dict[str, np.ndarray]) -> dict[str, Any
         else None,
         "n_avalanches": 0,
         "P_s_cm1_5": p.P_s_cm1_5,
+        "F_pour_cm2_s": p.F_cm2_s,
+        "X_c_law_cm": _r(model.X_c_law),
+        "n_partial_avalanches": 0,
+        "tc_ratio": None,
+        "tc_ratio_pour": None,
     }
     if p.mode == "fixed":
         t_cont_end = min(kin.t_c if seen else math.inf, t_an)
@@ -217,10 +227,24 @@ def summarize(model: SceneModel, series: dict[str, np.ndarray]) -> dict[str, Any
         sel = (t >= kin.t_c) & (t <= t_an) & np.isfinite(series["theta"])
         if np.any(sel):
             summary["theta_s_deg"] = _r(float(np.mean(series["theta"][sel])))
-        summary["n_avalanches"] = sum(1 for a in kin.avalanches if kin.t_c <= a.t_start <= t_an)
+        seen_avs = [a for a in kin.avalanches if kin.t_c <= a.t_start <= t_an]
+        summary["n_avalanches"] = len(seen_avs)
+        summary["n_partial_avalanches"] = sum(1 for a in seen_avs if a.partial)
+        summary.update(_tc_ratios(summary))
     else:
         summary["X_c_min_cm"] = _r(float(kin.state(max(t_an, 0.0)).X[0]))
     return summary
+
+
+def _tc_ratios(summary: dict[str, Any]) -> dict[str, float | None]:
+    """t_c against the triangular heap's X_c^2 tan(theta_s) / (2 F): with the
+    visible flux F_in_cm2_s (what a perfect analysis reports) and with the
+    poured flux (differs by 1 / (1 - mass_loss_frac))."""
+    X, t, th = summary["X_c_cm"], summary["t_c_s"], summary["theta_s_deg"]
+    if X is None or t is None or th is None:
+        return {}
+    return {"tc_ratio": _r(t / float(t_c_triangular_s(X, th, summary["F_in_cm2_s"]))),
+            "tc_ratio_pour": _r(t / float(t_c_triangular_s(X, th, summary["F_pour_cm2_s"])))}
 
 
 def model_info(model: SceneModel) -> dict[str, Any]:
@@ -241,12 +265,23 @@ def model_info(model: SceneModel) -> dict[str, Any]:
     }
 
 
+def _measured_theta(kin: HeapKinematics, t: float) -> float | None:
+    H, st, _ = kin.profile(t)
+    return _r(mean_slope_deg(kin.x, H, float(st.X[0])))
+
+
 def events_info(model: SceneModel) -> dict[str, Any]:
-    t0 = model.params.t0_video_s
+    """Every avalanche of the schedule (also those after the video ends):
+    model times and angles, `partial`, and what the truth profile shows at its
+    start and end (theta_before/after_deg by the contract's mean slope, dX_cm)."""
+    t0, kin = model.params.t0_video_s, model.kin
     avs = []
-    for a in model.kin.avalanches:
+    for a in kin.avalanches:
         d = a.to_dict()
         d["t_start_video_s"] = round(a.t_start + t0, 6)
+        d["dX_cm"] = round(a.X_after - a.X_before, 6)
+        d["theta_before_deg"] = _measured_theta(kin, a.t_start)
+        d["theta_after_deg"] = _measured_theta(kin, a.t_end)
         avs.append(d)
     return {"avalanches": avs,
             "rig": [{"t": round(t, 6), "event": e, "container_cm": round(c, 6)}
