@@ -283,6 +283,13 @@ class SceneParams:
             raise _err("run_id", f"None or a string matching {RUN_ID_PATTERN.pattern}", self.run_id)
         if not isinstance(self.date, str) or not _DATE_PATTERN.match(self.date):
             raise _err("date", "a date YYYY-MM-DD", self.date)
+        self._check_camera()
+        self._check_variability()
+        self._check_physics()
+
+    def _check_camera(self) -> None:
+        """Camera effects and the image scale (after the frame size and the cell)."""
+        s = object.__setattr__
         s(self, "roll_deg", _real("roll_deg", self.roll_deg, -5, 5))
         s(self, "k1", _real("k1", self.k1, -0.3, 0.3))
         s(self, "camera_model_in_meta", _bool("camera_model_in_meta", self.camera_model_in_meta))
@@ -295,6 +302,10 @@ class SceneParams:
             if self.px_per_cm > fit:
                 raise _err("px_per_cm", f"at most {fit:g} px/cm, so the {self.length_cm:g} cm cell and "
                            f"its tallest heap fit in {self.width_px}x{self.height_px} px", self.px_per_cm)
+
+    def _check_variability(self) -> None:
+        """The run-to-run variability knobs (0 = off)."""
+        s = object.__setattr__
         s(self, "sawtooth_cv", _real("sawtooth_cv", self.sawtooth_cv, 0, 1))
         s(self, "partial_avalanche_frac",
           _real("partial_avalanche_frac", self.partial_avalanche_frac, 0, 0.5))
@@ -302,7 +313,6 @@ class SceneParams:
           _real("pre_onset_slope_noise_deg", self.pre_onset_slope_noise_deg, 0, 2))
         s(self, "mass_loss_frac", _real("mass_loss_frac", self.mass_loss_frac, 0, 0.9))
         s(self, "law_break_frac", _real("law_break_frac", self.law_break_frac, -0.5, 1))
-        self._check_physics()
 
     def _check_physics(self) -> None:
         """Cross-field checks: refuse scenes the rig could not produce."""
