@@ -199,7 +199,7 @@ def summarize(model: SceneModel, series: dict[str, np.ndarray]) -> dict[str, Any
     seen = kin.transition_before_stop and kin.t_c <= t_last
     summary: dict[str, Any] = {
         "mode": p.mode,
-        "F_in_cm2_s": p.F_visible,
+        "F_in_cm2_s": round(p.F_visible, 9),
         "h_cm": None,
         "h0_cm": p.h0_cm if p.mode == "variable" else None,
         "X_c_cm": _r(kin.X_c) if seen else None,
