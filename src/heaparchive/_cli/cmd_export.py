@@ -27,12 +27,14 @@ def export(
     fmt: Annotated[Format, typer.Option("--format", help=help_text())] = Format("netcdf"),
     with_raw: Annotated[bool, typer.Option("--with-raw", help="Add each run's video and rig log, bit-exact.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Replace a non-empty OUTDIR.")] = False,
+    report: Annotated[bool, typer.Option("--report", help="Add the browsable HTML report of the runs (report/).")] = False,
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """A self-describing bundle for collaborators: data files, manifest.json (sha256), README.txt, schemas."""
     from ..export import export_bundle
 
-    res = export_bundle(archive, outdir, runs=runs, where=where, fmt=fmt.value, at=at, with_raw=with_raw, force=force)
+    res = export_bundle(archive, outdir, runs=runs, where=where, fmt=fmt.value, at=at, with_raw=with_raw, force=force,
+                        with_report=report)
     if json_out:
         emit_json(res.to_dict())
         return

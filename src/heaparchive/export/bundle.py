@@ -9,6 +9,7 @@
       summary.nc | summary.csv | summary.zarr/           one row per run
       runs/<run_id>.nc | runs/<run_id>.csv + .json | runs/<run_id>.zarr/
       raw/<run_id>/...     with `with_raw`: the inputs exactly as ingested
+      report/index.html    with `with_report`: the browsable HTML report of the exported runs
 
 The bundle is built in a hidden temporary folder next to OUTDIR and renamed into
 place only when complete, so a failure (or an interrupt) never leaves a partial
@@ -63,7 +64,8 @@ class ExportResult:
                 "runs": self.runs, "skipped": self.skipped, "files": self.n_files, "bytes": self.n_bytes}
 
 
-def command_line(outdir, *, runs=None, where=None, fmt="netcdf", at=None, with_raw=False, force=False) -> str:
+def command_line(outdir, *, runs=None, where=None, fmt="netcdf", at=None, with_raw=False, force=False,
+                 with_report=False) -> str:
     """The `heaparchive export` command equivalent to these options (for history and the manifest)."""
     args = ["heaparchive", "export", str(outdir), "--format", fmt]
     for r in runs or []:
@@ -74,6 +76,8 @@ def command_line(outdir, *, runs=None, where=None, fmt="netcdf", at=None, with_r
         args += ["--at", at]
     if with_raw:
         args.append("--with-raw")
+    if with_report:
+        args.append("--report")
     if force:
         args.append("--force")
     return shlex.join(args)
@@ -210,7 +214,7 @@ def _file_entries(root: Path, known: dict[str, tuple[int, str]]) -> list[dict]:
 
 # ---- README -------------------------------------------------------------------------------
 def _readme(*, fmt: str, created: str, command: str, snapshot: str, tags: list[str], archive: str,
-            runs: list[dict], skipped: list[dict], with_raw: bool) -> str:
+            runs: list[dict], skipped: list[dict], with_raw: bool, with_report: bool = False) -> str:
     w = WRITERS[fmt]
     summary_name, run_name, run_text = w.summary_name, " + ".join(w.run_files("<run_id>")), w.description
     tag_text = f" (tag {', '.join(tags)})" if tags else " (untagged)"
@@ -236,6 +240,8 @@ def _readme(*, fmt: str, created: str, command: str, snapshot: str, tags: list[s
     if with_raw:
         lines += [f"{'raw/<run_id>/':<22} the video (or frame folder) and rig log of each run, bit-exact as "
                   "ingested (their sha256 are the input_sha256 of the provenance)"]
+    if with_report:
+        lines += [f"{'report/index.html':<22} the browsable report of these runs (open it in a web browser, offline)"]
     lines += ["", f"Runs ({len(runs)})", "----"]
     for r in runs:
         s = r.get("summary") or {}
@@ -281,7 +287,8 @@ def _readme_quantities() -> list[str]:
 
 # ---- the export -------------------------------------------------------------------------------
 def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: str = "netcdf",
-                  at: str | None = None, with_raw: bool = False, force: bool = False) -> ExportResult:
+                  at: str | None = None, with_raw: bool = False, force: bool = False,
+                  with_report: bool = False) -> ExportResult:
     """Export the selected runs of one archive version as a self-describing bundle at OUTDIR."""
     from ..archive.repo import Archive
 
@@ -296,7 +303,8 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
     chosen, skipped = select_runs(view.root, runs, where)
 
     created = dt.datetime.now(dt.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
-    command = command_line(given, runs=_split_ids(runs), where=where, fmt=fmt, at=at, with_raw=with_raw, force=force)
+    command = command_line(given, runs=_split_ids(runs), where=where, fmt=fmt, at=at, with_raw=with_raw, force=force,
+                           with_report=with_report)
     ctx = Context(snapshot=view.snapshot, tags=tuple(tags),
                   history=f"{created} heaparchive {__version__}: {command} (archive snapshot {view.snapshot})",
                   archive=str(arch.location.url))
@@ -307,9 +315,13 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
         known: dict[str, tuple[int, str]] = {}
         run_entries = _write_runs(view.root, chosen, ctx, WRITERS[fmt], tmp, known, with_raw=with_raw)
         _copy_schemas(tmp)
+        if with_report:
+            from ..report import build_report
+
+            build_report(view, tmp / "report", f"run_id in {dumps(chosen)}", ref=at)
         (tmp / README).write_text(_readme(fmt=fmt, created=created, command=command, snapshot=view.snapshot,
                                           tags=tags, archive=ctx.archive, runs=run_entries, skipped=skipped,
-                                          with_raw=with_raw), encoding="utf-8")
+                                          with_raw=with_raw, with_report=with_report), encoding="utf-8")
         body = _file_entries(tmp, known)
         (tmp / SUMS).write_text("".join(f"{e['sha256']}  {e['path']}\n" for e in body), encoding="utf-8")
         entries = _file_entries(tmp, {**known, **{e["path"]: (e["size"], e["sha256"]) for e in body}})
@@ -318,7 +330,7 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
             "created": created, "code_version": __version__, "command": command,
             "archive": {"location": ctx.archive, "ref": at or "main", "snapshot": view.snapshot,
                         "tag": tags[0] if tags else None, "tags": tags},
-            "export": {"format": fmt, "with_raw": with_raw, "runs": _split_ids(runs) or None, "where": where},
+            "export": {"format": fmt, "with_raw": with_raw, "with_report": with_report, "runs": _split_ids(runs) or None, "where": where},
             "runs": run_entries, "skipped": skipped,
             "files": entries,
         }

@@ -1,0 +1,118 @@
+"""`heaparchive report OUTDIR`: a static site of one archive version, opened from the file system.
+
+    OUTDIR/
+      index.html            the catalog: sortable, filterable (assets/report.js)
+      runs/<run_id>.html    one page per run: summary, quality, calibration, provenance, figures, events
+      compare.html          Fig. 5 analogue, prediction table, scaling figures; suspect runs left out
+      figures/*.png         drawn by plots.py
+      assets/report.css, assets/report.js
+
+Nothing is fetched from the network: every link is relative, the CSS and the
+script are local files. The site is built in a hidden folder next to OUTDIR and
+renamed into place when complete, so a failure never leaves half a report.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from .. import __version__
+from ..analysis.compare import compare
+from ..errors import InputError, NotFoundError
+from ..export.bundle import _place  # the one rename-into-place (an earlier OUTDIR kept until the new one is there)
+from ..query import catalog, leave_out_suspect, run_products, show_run
+from . import pages
+from .events import EVENT_COLUMNS, run_events
+from .figures import compare_figures, run_figures
+from .render import GENERATOR, copy_assets, render
+
+#: the cell length when no run gives one (the paper's cell), cm
+DEFAULT_LENGTH_CM = 28.0
+
+
+def build_report(view, outdir, where: str | None = None, *, ref: str | None = None, force: bool = False,
+                 include_suspect: bool = False) -> list[Path]:
+    """Write the report of the runs selected by `where` at this archive version; the files written
+    (paths under OUTDIR). OUTDIR must be absent or empty, or (with `force`) an earlier report.
+    The comparison leaves suspect runs out, as `compare` does, unless `include_suspect`."""
+    outdir = Path(outdir).absolute()
+    check_outdir(outdir, force=force)
+    rows = catalog(view.root, where)
+    shows = {r["run_id"]: show_run(view, r["run_id"]) for r in rows}
+    site = {"snapshot": view.snapshot, "ref": ref or "main", "where": where, "version": __version__,
+            "created": dt.datetime.now(dt.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")}
+    outdir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
+    try:
+        copy_assets(tmp)
+        index = [pages.index_row(r, shows[r["run_id"]]) for r in rows]
+        for i, row in enumerate(rows):
+            neighbours = (rows[i - 1]["run_id"] if i else None, rows[i + 1]["run_id"] if i + 1 < len(rows) else None)
+            _run_page(view, shows[row["run_id"]], neighbours, site, tmp)
+        _compare_page(leave_out_suspect(rows, include_suspect), shows, site, tmp)
+        render("index.html.j2", tmp / "index.html", root="", site=site, rows=index, columns=pages.INDEX_COLUMNS,
+               menus={k: pages.choices(index, k) for k in ("mode", "regime", "quality")})
+        _place(tmp, outdir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return sorted(p for p in outdir.rglob("*") if p.is_file())
+
+
+def check_outdir(outdir: Path, *, force: bool) -> None:
+    """Refuse a file, and a non-empty folder unless `force` is given and the folder is an earlier report."""
+    if not outdir.exists():
+        return
+    if not outdir.is_dir() or outdir.is_symlink():
+        raise InputError(f"report: {outdir} exists and is not a folder")
+    if not any(outdir.iterdir()):
+        return
+    if not force:
+        raise InputError(f"report: {outdir} is not empty (pass --force to replace an earlier report)")
+    index = outdir / "index.html"
+    if not (index.is_file() and f'content="{GENERATOR}"' in index.read_text(encoding="utf-8", errors="replace")):
+        raise InputError(f"report: refusing to replace {outdir}: it does not hold a heaparchive report")
+
+
+def _products(view, show: Mapping[str, Any]) -> dict | None:
+    if not show.get("processed"):
+        return None
+    try:
+        return run_products(view, show["run_id"])
+    except NotFoundError:
+        return None
+
+
+def _run_page(view, show: Mapping[str, Any], neighbours: tuple, site: dict, outdir: Path) -> Path:
+    """One run's page with its figures (drawn into OUTDIR/figures/)."""
+    rid = show["run_id"]
+    figs = run_figures(_products(view, show), rid, outdir)
+    events = run_events(view, rid) if show.get("processed") else None
+    return render("run.html.j2", outdir / "runs" / f"{rid}.html", root="../", site=site, run=show,
+                  summary=pages.summary_rows(show), flags=pages.quality_flags(show),
+                  calibration=pages.calibration(show), provenance=pages.provenance(show),
+                  metadata=pages.metadata_items(show.get("metadata") or {}), figures=figs, events=events,
+                  event_columns=EVENT_COLUMNS, previous=neighbours[0], next=neighbours[1])
+
+
+def cell_length_cm(shows: Sequence[Mapping[str, Any]]) -> float:
+    """The open end of the comparison: the shortest cell among the runs compared."""
+    lengths = [((s.get("metadata") or {}).get("cell") or {}).get("length_cm") for s in shows]
+    lengths = [float(x) for x in lengths if x is not None]
+    return min(lengths) if lengths else DEFAULT_LENGTH_CM
+
+
+def _compare_page(selection: tuple[list[dict], list[dict]], shows: Mapping[str, Mapping], site: dict,
+                  outdir: Path) -> Path:
+    """Fixed-h against variable-h, as `heaparchive compare` does it: (rows kept, suspect runs left out)."""
+    kept, suspect = selection
+    result = compare(kept, length_cm=cell_length_cm([shows[r["run_id"]] for r in kept]))
+    figs = compare_figures(result, kept, outdir)
+    return render("compare.html.j2", outdir / "compare.html", root="", site=site, figures=figs,
+                  groups=pages.group_rows(result), predictions=pages.prediction_rows(result),
+                  overall=pages.overall(result), notes=result.get("notes") or [], suspect=suspect,
+                  params=result.get("params") or {}, suspect_kept=[r["run_id"] for r in kept if r.get("quality") == "suspect"])
