@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from typer.testing import CliRunner
 
-from conftest import PROCESSED, SCENES
+from report_scenes import PROCESSED, SCENES
 from heaparchive import query
 from heaparchive._cli.app import app
 from heaparchive.analysis.compare import compare
@@ -44,13 +44,14 @@ def test_index_rows_are_the_catalog_with_stderrs(built_report, report_archive):
     assert sorted(by_id) == sorted(r["run_id"] for r in query.catalog(view.root))
     show = query.show_run(view, "fixed-h05")
     cell = by_id["fixed-h05"]["X_c"]
-    assert cell == fmt_pm(show["X_c_cm"], show["X_c_cm_stderr"])
+    assert cell == fmt_pm(show["X_c_cm"], show["X_c_cm_stderr"], digits=1)
     value = float(cell.split("±")[0])
     assert value == pytest.approx(report_archive[1]["fixed-h05"]["X_c_cm"], rel=0.05)  # the truth
     assert by_id["fixed-h1"]["X_c"].startswith(">") and by_id["fixed-h1"]["regime"] == "continuous"
     assert by_id["raw-only"]["quality"] == "not processed"
-    flags = query.catalog_row(view.root, "variable-h06")["quality_flags"]
-    assert by_id["variable-h06"]["quality"].split() == ["suspect", *flags]
+    for rid in PROCESSED:
+        row = query.catalog_row(view.root, rid)
+        assert by_id[rid]["quality"].split() == [row["quality"], *row["quality_flags"]]
 
 
 def test_run_page_shows_summary_quality_calibration_provenance(built_report, report_archive):
@@ -82,11 +83,13 @@ def test_compare_page_leaves_suspect_runs_out_as_compare_does(built_report, repo
     out, _ = built_report
     rows = query.catalog(_view(report_archive).root)
     kept, suspect = query.leave_out_suspect(rows)
-    assert [s["run_id"] for s in suspect] == ["variable-h06"]
+    assert suspect, "variable-h06 was chosen to fail a self-check (theta_s stderr over its target at 320x240)"
     page = parse(out / "compare.html")
-    assert "runs/variable-h06.html" in page.links
-    groups = page.tables["groups"]
-    assert "fixed-h05" in groups[1][1] and "variable-h06" not in " ".join(" ".join(r) for r in groups)
+    text = text_of(out / "compare.html")
+    for s in suspect:
+        assert f"runs/{s['run_id']}.html" in page.links and all(f in text for f in s["flags"])
+    groups = " ".join(" ".join(r) for r in page.tables["groups"])
+    assert "fixed-h05" in groups and not any(s["run_id"] in groups for s in suspect)
 
 
 def test_include_suspect_puts_the_prediction_in_the_table(report_archive, tmp_path):

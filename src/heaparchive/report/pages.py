@@ -34,14 +34,14 @@ def unit_text(key: str) -> str:
     return _UNIT_TEXT.get(unit, unit) if unit else ""
 
 
-def decimals_for(stderr: float | None) -> int | None:
-    """Decimals that show two significant digits of the stderr (None: no stderr to go by)."""
+def decimals_for(stderr: float | None, digits: int = 2) -> int | None:
+    """Decimals that show `digits` significant digits of the stderr (None: no stderr to go by)."""
     if stderr is None or not math.isfinite(stderr) or stderr <= 0:
         return None
-    return max(0, 1 - math.floor(math.log10(stderr)))
+    return max(0, digits - 1 - math.floor(math.log10(stderr)))
 
 
-def fmt_value(v: Any, stderr: float | None = None) -> str:
+def fmt_value(v: Any, stderr: float | None = None, digits: int = 2) -> str:
     """A value as text: rounded to its stderr when there is one, else 4 significant digits; '–' when missing."""
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "–"
@@ -49,16 +49,16 @@ def fmt_value(v: Any, stderr: float | None = None) -> str:
         return str(v)
     if isinstance(v, int):
         return str(v)
-    d = decimals_for(stderr)
+    d = decimals_for(stderr, digits)
     return f"{v:.{d}f}" if d is not None else f"{v:.4g}"
 
 
-def fmt_pm(v: Any, stderr: float | None) -> str:
-    """`value ± stderr`, or the value alone."""
+def fmt_pm(v: Any, stderr: float | None, digits: int = 2) -> str:
+    """`value ± stderr` with `digits` significant digits of the stderr, or the value alone."""
     if v is None or stderr is None:
         return fmt_value(v)
-    d = decimals_for(stderr)
-    return f"{fmt_value(v, stderr)} ± {stderr:.{d if d is not None else 2}f}"
+    d = decimals_for(stderr, digits)
+    return f"{fmt_value(v, stderr, digits)} ± {stderr:.{d if d is not None else 2}f}"
 
 
 def index_row(row: Mapping[str, Any], show: Mapping[str, Any]) -> dict:
@@ -68,7 +68,7 @@ def index_row(row: Mapping[str, Any], show: Mapping[str, Any]) -> dict:
         v = row.get(key)
         text, sort = fmt_value(v), v
         if key in STDERR_KEYS:
-            text = fmt_pm(v, show.get(f"{key}_stderr"))
+            text = fmt_pm(v, show.get(f"{key}_stderr"), digits=1)  # the catalog: one digit, to stay narrow
         if key == "X_c_cm" and v is None and row.get("X_c_min_cm") is not None:
             text, sort = f"> {fmt_value(row['X_c_min_cm'])}", row["X_c_min_cm"]
         if key == "quality":
@@ -164,11 +164,12 @@ def overall(result: Mapping[str, Any]) -> dict:
     ov = result.get("overall") or {}
     return {"P": fmt_pm(ov.get("P_s_cm1_5"), ov.get("P_stderr")), "n_runs": ov.get("n_runs", 0),
             "P_paper": fmt_pm(ov.get("P_paper_s_cm1_5"), ov.get("P_paper_stderr")),
-            "X_c_err": _percent(ov.get("X_c_rel_err_mean_abs")), "t_c_err": _percent(ov.get("t_c_rel_err_mean_abs"))}
+            "X_c_err": _percent(ov.get("X_c_rel_err_mean_abs"), "."),
+            "t_c_err": _percent(ov.get("t_c_rel_err_mean_abs"), ".")}
 
 
-def _percent(v: float | None) -> str:
-    return "–" if v is None else f"{100 * v:+.1f} %"
+def _percent(v: float | None, spec: str = "+.") -> str:
+    return "–" if v is None else f"{100 * v:{spec}1f} %"
 
 
 def choices(rows: Sequence[Mapping[str, Any]], key: str) -> list[str]:
