@@ -68,7 +68,9 @@ def test_run_page_shows_summary_quality_calibration_provenance(built_report, rep
     text = text_of(out / "runs" / "fixed-h05.html")
     for key in ("pipeline_sha256", "input_sha256", "snapshot"):
         assert show["provenance"][key] in text
-    assert "No event catalog for this run." in text
+    # the event table lists the run's avalanche catalog (`heaparchive events`), one row per event
+    events = query.run_events(_view(report_archive), "fixed-h05")["events"]
+    assert len(events) > 0 and len(page.tables["events"]) == len(events) + 1
     suspect = text_of(out / "runs" / "variable-h06.html")
     for f in show_flags(report_archive, "variable-h06"):
         assert f["name"] in suspect and f["message"] in suspect
