@@ -63,3 +63,25 @@ def one_error_line(res, match: str) -> str:
     assert match in lines[0], lines[0]
     assert "Traceback" not in res.output
     return lines[0]
+
+
+def in_ci() -> bool:
+    """Set by .ci/run (HEAPARCHIVE_CI=1) or a CI service (CI=1): outside programs must be there."""
+    import os
+
+    return any(os.environ.get(k, "").lower() not in ("", "0", "false") for k in ("HEAPARCHIVE_CI", "CI"))
+
+
+def need_program(name: str, why: str) -> str:
+    """The path of program `name`; skip the test (saying why) when it is missing, fail in CI."""
+    import shutil
+
+    import pytest
+
+    path = shutil.which(name)
+    if path is None:
+        msg = f"{name} not installed ({why}); .ci/run installs it"
+        if in_ci():
+            pytest.fail(msg + ", but it is missing in CI")
+        pytest.skip(msg)
+    return path

@@ -1,6 +1,7 @@
 """A small archive with three runs, built once per session:
 
-    tiny-run     fixed-h, MJPEG video + rig log, processed with space-time fields (intermittent)
+    tiny-run     fixed-h, MJPEG video + rig log, processed with space-time fields (intermittent, suspect,
+                 with stderrs; a non-ASCII material name)
     frames-run   variable-h, PNG frame folder, processed, series only (continuous, values missing)
     raw-only     ingested, not processed
 plus a tag `v1` on the version after tiny-run was processed and before frames-run was.
@@ -17,6 +18,9 @@ from heaparchive.archive.repo import Archive
 from heaparchive.ingest import ingest
 from helpers import RIG, write_frames, write_meta, write_video
 
+#: tiny-run's material: non-ASCII text, which NetCDF files hold transliterated (plus the UTF-8 original)
+MATERIAL = "arena de Cañón (Martínez)"
+
 
 @pytest.fixture(scope="session")
 def archive_env(tmp_path_factory):
@@ -27,7 +31,7 @@ def archive_env(tmp_path_factory):
     video = write_video(inputs / "tiny.avi")
     rig = inputs / "tiny.rig.csv"
     rig.write_text(RIG)
-    ingest(arch_path, video, write_meta(inputs / "tiny.json", institution="Test Lab"), rig)
+    ingest(arch_path, video, write_meta(inputs / "tiny.json", institution="Test Lab", material__name=MATERIAL), rig)
 
     frames = write_frames(inputs / "frames_dir", n=8, size=(64, 48))
     meta_b = write_meta(inputs / "frames.json", run_id="frames-run", camera__fps=30.0, camera__floor_row_px=40,

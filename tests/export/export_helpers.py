@@ -17,7 +17,10 @@ def _products(n_frames: int, n_series: int, *, spacetime: bool, seed: int):
     x = (np.arange(nx) + 0.5) * 0.1
     y = (np.arange(ny) + 0.5) * 0.1
     X = np.linspace(0.5, 3.0, n_frames)
-    surface = np.where(x[None, :] < X[:, None], (X[:, None] - x[None, :]) * 0.6, np.nan).astype(np.float32)
+    # the archive stores the floor (0.0) beyond the toe, as the pipeline does; the export makes it NaN
+    surface = np.where(x[None, :] < X[:, None], (X[:, None] - x[None, :]) * 0.6, 0.0).astype(np.float32)
+    surface[:2] = 0.0          # frames before the heap: no X, no surface
+    X[:2] = np.nan
     wall = rng.integers(0, 256, size=(n_frames, ny), dtype=np.uint8)
     measure = {
         "t_video_s": (("frame",), t_video, "s", "frame time on the video clock"),
@@ -66,10 +69,28 @@ def process_fake(arch: Archive, run_id: str, *, spacetime: bool, summary: dict, 
 
 SUMMARY_A = {"mode": "fixed", "F_in_cm2_s": 2.68, "h_cm": 1.5, "h0_cm": None, "X_c_cm": 10.3, "X_c_min_cm": None,
              "t_c_s": 13.4, "theta_s_deg": 33.4, "regime": "intermittent", "n_avalanches": 12, "t0_video_s": 0.1333,
-             "t_open_s": None}
+             "t_open_s": None, "X_c_cm_stderr": 0.04, "t_c_s_stderr": 0.11, "theta_s_deg_stderr": 0.2,
+             "F_in_cm2_s_stderr": 0.013, "h_cm_stderr": 0.02,
+             "quality": {"status": "suspect", "flags": [
+                 {"name": "h_vs_feed", "value": 0.45, "threshold": 0.2, "message": "h differs from feed.h_cm"},
+                 {"name": "early_transition", "value": 1.0, "threshold": 2.0, "message": "too early"}]}}
 SUMMARY_B = {"mode": "variable", "F_in_cm2_s": 0.75, "h_cm": None, "h0_cm": 23.5, "X_c_cm": None, "X_c_min_cm": 5.25,
              "t_c_s": None, "theta_s_deg": None, "regime": "continuous", "n_avalanches": None, "t0_video_s": 0.0,
-             "t_open_s": 0.5}
+             "t_open_s": 0.5, "X_c_cm_stderr": 0.3, "F_in_cm2_s_stderr": 0.01}  # processed before the checks
+#: the export's stderr of a value: missing where the value is (SUMMARY_B's X_c_cm_stderr)
+STDERR_KEYS = ("X_c_cm", "t_c_s", "theta_s_deg", "F_in_cm2_s", "h_cm")
+
+
+def exported_stderr(summary: dict, key: str):
+    return summary.get(f"{key}_stderr") if summary.get(key) is not None else None
+
+
+def exported_surface(measure: dict) -> np.ndarray:
+    """The archive's surface with NaN beyond the toe (xpos > X) and in frames without X."""
+    out = measure["surface"].astype(np.float32).copy()
+    for i, X in enumerate(measure["X"]):
+        out[i, ~(measure["x"] <= X)] = np.nan
+    return out
 
 
 def read_series(archive_path: Path, run_id: str, group: str = "series", ref: str | None = None) -> dict:

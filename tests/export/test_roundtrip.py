@@ -11,11 +11,13 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from export_helpers import SUMMARY_A, SUMMARY_B, read_series
+from conftest import MATERIAL
+from export_helpers import STDERR_KEYS, SUMMARY_A, SUMMARY_B, exported_stderr, exported_surface, read_series
 from heaparchive.definitions import SUMMARY_VARS
 
 SERIES = ("t", "area", "X", "theta", "apex", "h")
 NUMBERS = [k for k in SUMMARY_VARS if k != "regime"]
+QUALITY = {"tiny-run": ("suspect", "h_vs_feed early_transition"), "frames-run": ("unknown", "")}
 
 
 def _num(v):
@@ -36,6 +38,11 @@ def _check_run_dataset(ds: xr.Dataset, env, run_id: str, summary: dict, spacetim
     for name in NUMBERS:
         got = ds[name].values.item()
         _eq(got, _num(summary.get(name)))
+    for key in STDERR_KEYS:
+        _eq(ds[f"{key}_stderr"].values.item(), _num(exported_stderr(summary, key)))
+        assert ds[f"{key}_stderr"].attrs["units"] == (SUMMARY_VARS[key][0] or "1")
+        assert ds[key].attrs["ancillary_variables"] == f"{key}_stderr"
+    assert (ds.attrs["quality"], ds.attrs["quality_flags"]) == QUALITY[run_id]
     assert ds.attrs["run_id"] == run_id and ds.attrs["regime"] == summary["regime"]
     assert ds.attrs["Conventions"] == "CF-1.10"
     prov = json.loads(ds.attrs["provenance_json"])
@@ -43,7 +50,8 @@ def _check_run_dataset(ds: xr.Dataset, env, run_id: str, summary: dict, spacetim
     assert json.loads(ds.attrs["summary_json"])["regime"] == summary["regime"]
     if spacetime:
         m = read_series(env["archive"], run_id, "measure")
-        _eq(ds["surface"].values, m["surface"])
+        _eq(ds["surface"].values, exported_surface(m))
+        assert np.isnan(ds["surface"].values).any() and (m["surface"] == 0).any()
         assert ds["surface"].dtype == np.float32 and ds["surface"].dims == ("t_video", "xpos")
         _eq(ds["wall_line"].values, m["wall_line"])
         assert ds["wall_line"].dtype == np.uint8 and ds["wall_line"].dims == ("t_video", "ypos")
@@ -73,7 +81,7 @@ def test_netcdf_h5py(bundles, archive_env):
     with h5py.File(out / "runs" / "tiny-run.nc", "r") as f:
         for name in SERIES:
             _eq(f[name][...], want[name])
-        _eq(f["surface"][...], m["surface"])
+        _eq(f["surface"][...], exported_surface(m))
         _eq(f["wall_line"][...], m["wall_line"])
         assert f["X_c_cm"][()] == SUMMARY_A["X_c_cm"] and np.isnan(f["t_open_s"][()])
         assert f["n_avalanches"][()] == 12
@@ -81,7 +89,7 @@ def test_netcdf_h5py(bundles, archive_env):
         assert (units.decode() if isinstance(units, bytes) else units) == "cm2"
         assert f.attrs["run_id"] in ("tiny-run", b"tiny-run")
     with h5py.File(out / "summary.nc", "r") as f:
-        ids = [s.decode() if isinstance(s, bytes) else s for s in f["run_id"][...]]
+        ids = [b"".join(row).decode() for row in f["run_id"][...]]  # NC_CHAR: a char array per run
         assert ids == ["frames-run", "tiny-run"]
         assert list(f["n_avalanches"][...]) == [-1, 12]
 
@@ -92,8 +100,12 @@ def test_netcdf_summary(bundles):
         for i, s in enumerate((SUMMARY_B, SUMMARY_A)):
             for name in NUMBERS:
                 _eq(ds[name].values[i], _num(s.get(name)))
+            for key in STDERR_KEYS:
+                _eq(ds[f"{key}_stderr"].values[i], _num(exported_stderr(s, key)))
             assert ds["regime"].values[i] == s["regime"] and ds["mode"].values[i] == s["mode"]
-        assert ds["F_in_cm2_s"].attrs["units"] == "cm2 s-1"
+        assert ds["F_in_cm2_s"].attrs["units"] == "cm2 s-1" and ds["F_in_cm2_s_stderr"].attrs["units"] == "cm2 s-1"
+        assert [tuple(ds[k].values[i] for k in ("quality", "quality_flags")) for i in range(2)] == \
+            [QUALITY["frames-run"], QUALITY["tiny-run"]]
 
 
 def test_zarr(bundles, archive_env):
@@ -128,7 +140,12 @@ def test_csv(bundles, archive_env):
     for i, summ in enumerate((SUMMARY_B, SUMMARY_A)):
         for name in NUMBERS:
             _eq(s[name].to_numpy(dtype=float)[i], _num(summ.get(name)))
+        for key in STDERR_KEYS:
+            _eq(s[f"{key}_stderr"].to_numpy(dtype=float)[i], _num(exported_stderr(summ, key)))
         assert s["regime"][i] == summ["regime"]
+    assert list(s["quality"]) == ["unknown", "suspect"]
+    assert list(s["quality_flags"].fillna("")) == ["", "h_vs_feed early_transition"]
+    assert list(s["material"]) == ["test sand", MATERIAL]  # CSV keeps UTF-8
     assert not (out / "runs" / "tiny-run.nc").exists()
 
 

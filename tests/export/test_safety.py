@@ -106,7 +106,7 @@ def test_failure_leaves_no_partial_bundle(archive_env, tmp_path, monkeypatch):
 # ---- a hand-made archive with hostile names ------------------------------------------------
 def _mini_archive(path, run_id, *, video_name="v.avi", processed=True):
     arch = Archive.open(path, create=True)
-    data = b"not really a video"
+    data = f"not really a video: {run_id}".encode()
     import hashlib
 
     sha = hashlib.sha256(data).hexdigest()
@@ -139,8 +139,26 @@ def test_raw_file_name_cannot_escape(tmp_path):
 def test_unsafe_run_id_refused(tmp_path):
     _mini_archive(tmp_path / "arch", "..hidden")
     with pytest.raises(InputError, match="cannot be used as a file name"):
+        export_bundle(tmp_path / "arch", tmp_path / "b", runs=["..hidden"])
+    with pytest.raises(InputError, match="none exportable"):
         export_bundle(tmp_path / "arch", tmp_path / "b")
     assert not (tmp_path / "b").exists()
+
+
+def test_reserved_run_id_is_skipped_and_the_others_exported(tmp_path):
+    """A run stored as `con` (ingest refuses such ids now; older archives may hold one) does not block the rest."""
+    _mini_archive(tmp_path / "arch", "CON.txt")
+    _mini_archive(tmp_path / "arch", "good-run")
+    res = _export({"archive": tmp_path / "arch"}, tmp_path / "b", "--json")
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["runs"] == ["good-run"]
+    assert out["skipped"][0]["run_id"] == "CON.txt" and "reserved device name on Windows" in \
+        out["skipped"][0]["reason"]
+    assert (tmp_path / "b" / "runs" / "good-run.nc").is_file()
+    res = _export({"archive": tmp_path / "arch"}, tmp_path / "c", "--runs", "CON.txt")
+    one_error_line(res, "reserved device name on Windows")
+    assert not (tmp_path / "c").exists()
 
 
 def test_force_never_replaces_the_archive(tmp_path):

@@ -36,7 +36,7 @@ from . import cf
 from .dataset import Context, not_processed_reason, run_dataset, summary_dataset
 from .formats import FORMATS, WRITERS
 from .writer import Writer
-from .names import check_run_id
+from .names import check_run_id, run_id_problem
 from .raw import write_raw
 
 MANIFEST = "manifest.json"
@@ -116,7 +116,7 @@ def select_runs(root, runs=None, where: str | None = None) -> tuple[list[str], l
     else:
         chosen = []
         for row in catalog(root, where):
-            why = not_processed_reason(root, row["run_id"])
+            why = run_id_problem(row["run_id"]) or not_processed_reason(root, row["run_id"])
             if why is None:
                 chosen.append(row["run_id"])
             else:

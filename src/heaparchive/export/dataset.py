@@ -10,10 +10,14 @@
                                              because `x` and `X` would collide where case is
                                              ignored, e.g. a Zarr store on macOS or Windows)
     variables    area, X, theta, apex, h (t) and any other series of products/series
-                 surface (t_video, xpos) cm, wall_line (t_video, ypos)   when the run has them
-                 F_in_cm2_s, X_c_cm, ... ()  the summary numbers as scalars (NaN = missing)
+                 surface (t_video, xpos) cm (NaN beyond the toe), wall_line (t_video, ypos)
+                                             when the run has them
+                 F_in_cm2_s, X_c_cm, ... ()  the summary numbers as scalars (NaN = missing), each of
+                                             X_c_cm, t_c_s, theta_s_deg, F_in_cm2_s, h_cm with its
+                                             <key>_stderr (named by its `ancillary_variables`)
     attributes   Conventions, title, source, history, references, comment, run_id,
-                 mode, regime, metadata_* (flattened), metadata_json / summary_json /
+                 mode, regime, quality (ok | suspect | unknown), quality_flags (names,
+                 space-separated), metadata_* (flattened), metadata_json / summary_json /
                  provenance_json (lossless JSON), archive_snapshot, archive_tag
 
 `summary_dataset` makes the one-row-per-run table from run Datasets alone.
@@ -32,6 +36,7 @@ from .. import __version__
 from ..archive import layout
 from ..definitions import SERIES_VARS, SUMMARY_VARS
 from ..errors import ArchiveError, NotFoundError
+from ..query import STDERR_KEYS
 from . import cf
 
 #: Space-time fields taken from products/measure (with their coordinates).
@@ -40,11 +45,27 @@ FRAME_DIM = "frame"           # dimension name in the archive's measure group
 VIDEO_TIME = "t_video"        # its name in the export
 #: Archive names -> export names of the space-time coordinates.
 POSITION = {"x": "xpos", "y": "ypos"}
-#: Summary numbers exported as scalar variables, in this order.
-SUMMARY_NUMBERS = tuple(k for k in SUMMARY_VARS if k != "regime")
+#: Standard errors of the summary numbers that have one: name -> (its value's name, unit, long_name).
+STDERR_VARS = {f"{k}_stderr": (k, SUMMARY_VARS[k][0], f"standard error of {k}: {SUMMARY_VARS[k][1]}")
+               for k in STDERR_KEYS}
+
+
+def _numbers() -> tuple[str, ...]:
+    out: list[str] = []
+    for k in SUMMARY_VARS:
+        if k != "regime":
+            out += [k, f"{k}_stderr"] if k in STDERR_KEYS else [k]
+    return tuple(out)
+
+
+#: Summary numbers exported as scalar variables, in this order (each stderr after its value).
+SUMMARY_NUMBERS = _numbers()
 INT_SUMMARY = ("n_avalanches",)
 #: Text columns of the summary table (global attributes of a run Dataset).
-SUMMARY_TEXT = ("run_id", "date", "mode", "material", "regime", "pipeline", "code_version", "input_sha256")
+SUMMARY_TEXT = ("run_id", "date", "mode", "material", "regime", "quality", "quality_flags", "pipeline",
+                "code_version", "input_sha256")
+#: `quality` of a run processed before the self-checks existed.
+QUALITY_UNKNOWN = "unknown"
 
 COORD_ATTRS = {
     "t": ("s", SERIES_VARS["t"][1]),
@@ -101,6 +122,7 @@ def _global_attrs(run_id: str, info: dict, summary: dict, prov: dict, ctx: Conte
     meta = info["metadata"] or {}
     feed = meta.get("feed", {}) or {}
     material = (meta.get("material") or {}).get("name")
+    quality = summary.get("quality") or {}
     attrs = {
         "Conventions": cf.CONVENTIONS,
         "title": f"Growing granular heap in a Hele-Shaw cell: run {run_id}",
@@ -114,6 +136,8 @@ def _global_attrs(run_id: str, info: dict, summary: dict, prov: dict, ctx: Conte
         "institution": meta.get("institution"),
         "run_id": run_id, "date": meta.get("date"), "mode": feed.get("mode"), "material": material,
         "regime": summary.get("regime"), "operator": meta.get("operator"),
+        "quality": quality.get("status") or QUALITY_UNKNOWN,
+        "quality_flags": " ".join(f.get("name", "?") for f in quality.get("flags") or []),
         "pipeline": prov.get("pipeline"), "pipeline_sha256": prov.get("pipeline_sha256"),
         "code_version": prov.get("code_version"), "input_sha256": info["ingest"].get("video_sha256"),
         "input_snapshot": prov.get("input_snapshot"),
@@ -146,18 +170,7 @@ def run_dataset(root, run_id: str, ctx: Context) -> xr.Dataset:
         variables[name] = _variable(series[name], name, defaults=SERIES_VARS.get(name))
 
     if "measure" in g["products"]:
-        m = g["products/measure"]
-        present = [v for v in SPACETIME_VARS if v in m]
-        if present:
-            rename = {FRAME_DIM: VIDEO_TIME, **POSITION}
-            for name in present:
-                variables[name] = _variable(m[name], name, rename)
-            needed = {d for name in present for d in variables[name].dims}
-            if VIDEO_TIME in needed and "t_video_s" in m:
-                variables[VIDEO_TIME] = _variable(m["t_video_s"], VIDEO_TIME, rename)
-            for c, new in POSITION.items():
-                if new in needed and c in m:
-                    variables[new] = _variable(m[c], new, rename)
+        variables.update(_spacetime_variables(g["products/measure"]))
 
     for c, (units, long_name) in COORD_ATTRS.items():
         if c in variables:
@@ -167,23 +180,59 @@ def run_dataset(root, run_id: str, ctx: Context) -> xr.Dataset:
                 variables[c].attrs.pop(k, None)
 
     for name in SUMMARY_NUMBERS:
-        units, long_name = SUMMARY_VARS[name]
-        v = summary.get(name)
-        if name in INT_SUMMARY:
-            var = xr.Variable((), np.int32(cf.INT_FILL if v is None else int(v)),
-                              {"units": units or "1", "long_name": long_name})
-            if v is None:
-                var.encoding["_FillValue"] = cf.INT_FILL
-        else:
-            var = xr.Variable((), np.float64(np.nan if v is None else float(v)),
-                              {"units": units or "1", "long_name": long_name})
-        variables[name] = var
-
+        variables[name] = number_variable(name, [summary_value(summary, name)], ())
     coords = {k: variables.pop(k) for k in ("t", VIDEO_TIME, *POSITION.values()) if k in variables}
     _check_case(run_id, [*coords, *variables])
     ds = xr.Dataset(variables, coords=coords)
     ds.attrs = _global_attrs(run_id, info, summary, prov, ctx)
     return ds
+
+
+def _spacetime_variables(m) -> dict[str, xr.Variable]:
+    """The space-time fields of a measure group and their coordinates, on (t_video, xpos|ypos).
+    `surface` is NaN beyond the toe (xpos > X of its frame) and where the frame has no X:
+    there is no heap surface there (the archive stores the floor, 0.0)."""
+    present = [v for v in SPACETIME_VARS if v in m]
+    if not present:
+        return {}
+    rename = {FRAME_DIM: VIDEO_TIME, **POSITION}
+    out = {name: _variable(m[name], name, rename) for name in present}
+    needed = {d for name in present for d in out[name].dims}
+    if VIDEO_TIME in needed and "t_video_s" in m:
+        out[VIDEO_TIME] = _variable(m["t_video_s"], VIDEO_TIME, rename)
+    for c, new in POSITION.items():
+        if new in needed and c in m:
+            out[new] = _variable(m[c], new, rename)
+    if "surface" in out and "X" in m and "x" in m:
+        toe = np.asarray(m["X"][...], np.float64)
+        beyond = ~(np.asarray(m["x"][...], np.float64)[None, :] <= toe[:, None])  # NaN X: no heap in that frame
+        data = np.array(out["surface"].values, copy=True)
+        data[beyond] = np.nan
+        out["surface"] = out["surface"].copy(data=data)
+    return out
+
+
+def summary_value(summary: dict, name: str):
+    """A summary number; a stderr is missing where its value is (CONTRACT.md)."""
+    if name in STDERR_VARS and summary.get(STDERR_VARS[name][0]) is None:
+        return None
+    return summary.get(name)
+
+
+def number_variable(name: str, values: list, dims: tuple[str, ...]) -> xr.Variable:
+    """A summary number (or its stderr) as a CF variable: float64 with NaN for missing, or for a count
+    int32 that always declares `_FillValue = -1` (so every file of a kind has the same schema)."""
+    units, long_name = STDERR_VARS[name][1:] if name in STDERR_VARS else SUMMARY_VARS[name]
+    attrs = {"units": units or "1", "long_name": long_name}
+    if name in INT_SUMMARY:
+        data = np.array([cf.INT_FILL if v is None or v == cf.INT_FILL else int(v) for v in values], np.int32)
+        var = xr.Variable(dims, data.reshape(()) if not dims else data, attrs)
+        var.encoding["_FillValue"] = cf.INT_FILL
+        return var
+    data = np.array([np.nan if v is None else float(v) for v in values], np.float64)
+    if name in SUMMARY_VARS and f"{name}_stderr" in STDERR_VARS:
+        attrs["ancillary_variables"] = f"{name}_stderr"
+    return xr.Variable(dims, data.reshape(()) if not dims else data, attrs)
 
 
 def _check_case(run_id: str, names: list[str]) -> None:
@@ -214,18 +263,8 @@ def summary_dataset(runs: list[xr.Dataset], ctx: Context) -> xr.Dataset:
         variables[name] = xr.Variable(("run",), np.array([str(r.attrs.get(name, "")) for r in runs], dtype=object),
                                       {"long_name": _TEXT_LONG_NAMES[name]})
     for name in SUMMARY_NUMBERS:
-        units, long_name = SUMMARY_VARS[name]
         vals = [r[name].values.item() if name in r else None for r in runs]
-        if name in INT_SUMMARY:
-            missing = [v is None or v == cf.INT_FILL for v in vals]
-            var = xr.Variable(("run",), np.array([cf.INT_FILL if m else v for v, m in zip(vals, missing)], np.int32),
-                              {"units": units or "1", "long_name": long_name})
-            if any(missing):
-                var.encoding["_FillValue"] = cf.INT_FILL
-        else:
-            var = xr.Variable(("run",), np.array([np.nan if v is None else v for v in vals], np.float64),
-                              {"units": units or "1", "long_name": long_name})
-        variables[name] = var
+        variables[name] = number_variable(name, vals, ("run",))
     run_ids = xr.Variable(("run",), np.array([str(r.attrs["run_id"]) for r in runs], dtype=object),
                           {"long_name": "run identifier (file runs/<run_id>.* holds its series)"})
     ds = xr.Dataset(variables, coords={"run_id": run_ids})
@@ -248,6 +287,8 @@ def summary_dataset(runs: list[xr.Dataset], ctx: Context) -> xr.Dataset:
 _TEXT_LONG_NAMES = {
     "date": "date of the run (ISO 8601)", "mode": "feed mode: fixed (h kept constant) or variable (h0 fixed)",
     "material": "granular material", "regime": SUMMARY_VARS["regime"][1],
+    "quality": "self-checks of the run: ok, suspect (a check failed) or unknown (processed before the checks)",
+    "quality_flags": "names of the failed self-checks, space-separated (docs/definitions.md)",
     "pipeline": "pipeline that computed the products", "code_version": "heaparchive version that computed them",
     "input_sha256": "sha256 of the raw video (or frame folder)",
 }

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import cf
+from . import cf, nctext
 from .writer import Writer
 
 if TYPE_CHECKING:
@@ -18,10 +18,15 @@ COMPRESS = {"zlib": True, "complevel": 4, "shuffle": True}
 def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
     """Write `ds` as NetCDF4/HDF5 with CF encodings (NaN fill, none on coordinates).
 
-    Text variables are netCDF-4 strings; readable by xarray/netCDF4, h5py and
-    MATLAB ncread/h5read."""
+    Every text (attribute or variable) is NC_CHAR in ASCII, the UTF-8 original
+    beside it where it differs (`nctext`): readable by xarray/netCDF4, h5py,
+    R ncdf4, MATLAB and Octave (which cannot read NC_STRING)."""
     path = Path(path)
-    ds.to_netcdf(path, mode="w", format="NETCDF4", engine="netcdf4", encoding=cf.encoding(ds, compress=COMPRESS))
+    ds, text = nctext.char_dataset(ds)
+    enc = cf.encoding(ds, compress=COMPRESS)
+    for name, e in text.items():
+        enc[name] = {**enc.get(name, {}), **e}
+    ds.to_netcdf(path, mode="w", format="NETCDF4", engine="netcdf4", encoding=enc)
     return path
 
 

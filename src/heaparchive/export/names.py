@@ -13,16 +13,24 @@ import re
 from pathlib import PurePosixPath
 
 from ..errors import InputError
-from ..inputs.metadata import RUN_ID_RE
+from ..inputs.metadata import RUN_ID_RE, WINDOWS_RESERVED_RE as _WINDOWS_RESERVED, reserved_run_id_reason
 
 _BAD_CHARS = re.compile(r"[\x00-\x1f\x7f/\\:]")
-_WINDOWS_RESERVED = re.compile(r"^(con|prn|aux|nul|com[0-9]|lpt[0-9])(\..*)?$", re.I)
+
+
+def run_id_problem(run_id) -> str | None:
+    """Why `run_id` cannot be a file name in a bundle, or None."""
+    if not isinstance(run_id, str) or not RUN_ID_RE.match(run_id):
+        return (f"run id {run_id!r} cannot be used as a file name "
+                "(letters, digits, . _ - only, starting with a letter or digit)")
+    why = reserved_run_id_reason(run_id)
+    return None if why is None else f"run id {why.replace('; choose another run_id', '')}"
 
 
 def check_run_id(run_id: str) -> str:
-    if not isinstance(run_id, str) or not RUN_ID_RE.match(run_id) or _WINDOWS_RESERVED.match(run_id):
-        raise InputError(f"export: run id {run_id!r} cannot be used as a file name "
-                         "(letters, digits, . _ - only, starting with a letter or digit)")
+    why = run_id_problem(run_id)
+    if why is not None:
+        raise InputError(f"export: {why}")
     return run_id
 
 

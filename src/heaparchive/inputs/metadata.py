@@ -19,6 +19,17 @@ from ..errors import MetadataError
 from ..resources import schema_path
 
 RUN_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+#: Device names Windows reserves in every folder, in any case and with any extension
+#: ("con", "NUL.txt", "com1.tar.gz"): a run id like this could never be an export's file name.
+WINDOWS_RESERVED_RE = re.compile(r"^(con|prn|aux|nul|com[0-9]|lpt[0-9])(\..*)?$", re.I)
+
+
+def reserved_run_id_reason(run_id: str) -> str | None:
+    """Why `run_id` cannot name a file on every system, or None when it can."""
+    if WINDOWS_RESERVED_RE.match(run_id):
+        return (f"{run_id!r} is a reserved device name on Windows (CON, PRN, AUX, NUL, COM0-9, LPT0-9, in any case, "
+                "also with an extension), so no export could write its files; choose another run_id")
+    return None
 
 
 @lru_cache(maxsize=None)
@@ -70,6 +81,9 @@ def validate_metadata(meta: Any) -> dict:
     if not isinstance(meta, dict):
         raise MetadataError(f"metadata: expected a JSON object, got {type(meta).__name__}")
     _reject_non_finite(meta)
+    why = reserved_run_id_reason(meta["run_id"]) if isinstance(meta.get("run_id"), str) else None
+    if why is not None:
+        raise MetadataError(f"metadata: run_id: {why}")
     errors = sorted(_validator("run_metadata").iter_errors(meta), key=lambda e: (len(list(e.absolute_path)), e.message))
     if errors:
         best = jsonschema.exceptions.best_match(errors)
