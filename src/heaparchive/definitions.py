@@ -27,6 +27,7 @@ SERIES_VARS: dict[str, tuple[str, str]] = {
 #: name -> (dimensions, UDUNITS unit, long_name). The per-frame quantities of the
 #: series keep their unit and long name.
 MEASURE_VARS: dict[str, tuple[tuple[str, ...], str, str]] = {
+    "frame": (("frame",), "1", "index of the video frame (0 = first frame)"),
     "t_video_s": (("frame",), "s", "frame time on the video clock"),
     **{k: (("frame",), *SERIES_VARS[k]) for k in ("area", "X", "theta", "apex")},
     "surface": (("frame", "x"), "cm", "free-surface height above the floor"),

@@ -190,3 +190,34 @@ def test_backup_refs_first_then_objects_is_consistent(versioned, tmp_path, scene
         np.testing.assert_array_equal(v, products(backup, rid1)[k])
     # a backup is an archive: it takes new commits
     assert ingest(backup, s3.video, s3.meta, s3.rig_log).status == "ingested"
+
+
+def _recipe(name: str) -> str:
+    """The python block after `<!-- recipe: NAME -->` in docs/archive-layout.md."""
+    from pathlib import Path
+
+    text = (Path(__file__).parents[2] / "docs" / "archive-layout.md").read_text()
+    return text.split(f"<!-- recipe: {name} -->\n```python\n", 1)[1].split("```", 1)[0]
+
+
+def test_icechunk_only_recipe_of_the_docs(versioned):
+    """The doc's recipe, run as written (only the archive, run and tag changed): no heaparchive import,
+    the values are the archive's, and the measure group's `frame` dimension has the video frame index."""
+    arch, rid1, rid2, q, s = versioned
+    Archive.open(arch).create_tag("std-v", s.snapshot)
+    code = _recipe("icechunk-only")
+    assert "heaparchive" not in code
+    line = next(ln for ln in code.splitlines() if ln.startswith("archive, run_id, tag ="))
+    ns: dict = {}
+    exec(compile(code.replace(line, f"archive, run_id, tag = {str(arch)!r}, {rid1!r}, 'std-v'"), "recipe", "exec"), ns)
+    want = products(arch, rid1)
+    np.testing.assert_array_equal(ns["series"].X.values, want["series/X"])
+    np.testing.assert_array_equal(ns["series"].t.values, want["series/t"])
+    assert ns["summary"]["X_c_cm"] == Archive.open(arch).read().root[f"runs/{rid1}/products"].attrs["summary"]["X_c_cm"]
+    assert ns["metadata"]["feed"]["mode"] == "fixed"
+    m = ns["measure"]
+    assert "frame" in m.coords and m.frame.dtype == np.int64
+    tv = Archive.open(arch).read().root[f"runs/{rid1}/video/t_video_s"][:]
+    np.testing.assert_array_equal(tv[m.frame.values], m.t_video_s.values)  # the index of each row's frame
+    assert np.all(np.diff(m.frame.values) > 0)
+    np.testing.assert_array_equal(ns["profile"].values, want["measure/surface"][-1])

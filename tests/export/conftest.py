@@ -13,13 +13,10 @@ import json
 
 import pytest
 
-from export_helpers import SUMMARY_A, SUMMARY_B, process_fake
+from export_helpers import MATERIAL, SUMMARY_A, SUMMARY_B, process_fake
 from heaparchive.archive.repo import Archive
 from heaparchive.ingest import ingest
 from helpers import RIG, write_frames, write_meta, write_video
-
-#: tiny-run's material: non-ASCII text, which NetCDF files hold transliterated (plus the UTF-8 original)
-MATERIAL = "arena de Cañón (Martínez)"
 
 
 @pytest.fixture(scope="session")

@@ -51,6 +51,9 @@ def _products(n_frames: int, n_series: int, *, spacetime: bool, seed: int):
     return measure, series
 
 
+#: tiny-run's material: non-ASCII text, which NetCDF files hold transliterated (plus the UTF-8 original)
+MATERIAL = "arena de Cañón (Martínez)"
+
 PROV = {"pipeline": "standard", "pipeline_sha256": "ab" * 32, "code_version": "0.1.0",
         "input_sha256": None, "input_snapshot": None,
         "steps": {"measure": {"key": "k1", "code_version": "1"}, "analysis": {"key": "k2", "code_version": "1"}}}

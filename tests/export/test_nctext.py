@@ -9,7 +9,7 @@ import h5py
 import netCDF4
 import pytest
 
-from conftest import MATERIAL
+from export_helpers import MATERIAL
 from heaparchive.export import cf
 from heaparchive.export.nctext import ascii_text
 

@@ -11,8 +11,7 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from conftest import MATERIAL
-from export_helpers import STDERR_KEYS, SUMMARY_A, SUMMARY_B, exported_stderr, exported_surface, read_series
+from export_helpers import MATERIAL, STDERR_KEYS, SUMMARY_A, SUMMARY_B, exported_stderr, exported_surface, read_series
 from heaparchive.definitions import SUMMARY_VARS
 
 SERIES = ("t", "area", "X", "theta", "apex", "h")

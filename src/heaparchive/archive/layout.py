@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any, Iterable
 import numpy as np
 import zarr
 
+from ..definitions import MEASURE_VARS
 from ..errors import NotFoundError
 
 if TYPE_CHECKING:
@@ -184,6 +185,19 @@ def run_info(root: zarr.Group, run_id: str) -> dict:
             "video": attrs.get("video", {}), "summary": prod.get("summary"), "provenance": prod.get("provenance", {})}
 
 
+def frame_coordinate(g: zarr.Group, measure: dict) -> dict:
+    """The `frame` coordinate of a measure group: each row's index in the run's video (0 = first frame),
+    found from its frame time. {} when the measure has none to give (no t_video_s, or it is given)."""
+    if "frame" in measure or "t_video_s" not in measure or "video" not in g:
+        return {}
+    t = np.asarray(measure["t_video_s"][1], np.float64)
+    tv = np.asarray(g["video/t_video_s"][:], np.float64)
+    idx = np.clip(np.searchsorted(tv, t), 0, max(tv.size - 1, 0))
+    if tv.size == 0 or not np.array_equal(tv[idx], t):
+        return {}  # not frames of this video (hand-made products): no index to give
+    return {"frame": (MEASURE_VARS["frame"][0], idx.astype(np.int64), *MEASURE_VARS["frame"][1:])}
+
+
 def write_products(g: zarr.Group, *, measure: dict | None, series: dict | None, summary: dict,
                    provenance: dict, coords: dict, measure_attrs: dict | None = None) -> None:
     """Replace the run's products. `measure`/`series` map name -> (dims, data, units, long_name);
@@ -193,6 +207,8 @@ def write_products(g: zarr.Group, *, measure: dict | None, series: dict | None, 
         if content is None:
             continue
         grp = p.create_group(stage, overwrite=True)
+        if stage == "measure":
+            content = {**frame_coordinate(g, content), **content}
         for name, (dims, data, units, long_name) in {**coords.get(stage, {}), **content}.items():
             chunks = None
             if not hasattr(data, "read_block"):

@@ -276,6 +276,9 @@ def _readme_quantities() -> list[str]:
     lines.append(f"{'xpos, ypos':<14} {'cm':<9} distance from the closed wall along the floor; height above the floor")
     for name, (units, long_name) in SUMMARY_VARS.items():
         lines.append(f"{name:<14} {units or '-':<9} {long_name}")
+    lines.append(f"{'<key>_stderr':<14} {'of key':<9} standard error of X_c_cm, t_c_s, theta_s_deg, F_in_cm2_s, h_cm")
+    lines.append(f"{'quality':<14} {'-':<9} self-checks: ok, suspect (quality_flags names the failed checks) or "
+                 "unknown (processed before the checks)")
     return lines
 
 

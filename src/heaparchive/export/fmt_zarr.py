@@ -1,8 +1,10 @@
 """Zarr writer: one Dataset -> one consolidated Zarr store (a folder). Knows nothing of the archive.
 
-Zarr format 2 is written: zarr-python 2 and 3, xarray, and netCDF-C's NCZarr
-all read it (format 3 readers are fewer). Attributes are those of the NetCDF
-file, so `xarray.open_zarr` and `xarray.open_dataset` give the same Dataset.
+Zarr format 2 is written: zarr-python 2 and 3 and xarray read it (format 3
+readers are fewer). netCDF-C's NCZarr does not read these stores correctly
+(docs/export.md). The variables and attributes are the Dataset's (text in
+UTF-8; the NetCDF writer transliterates it to ASCII), so `xarray.open_zarr`
+and `xarray.open_dataset` give the same values.
 """
 
 from __future__ import annotations
