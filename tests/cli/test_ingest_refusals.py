@@ -115,6 +115,9 @@ def test_frame_folder_needs_fps(archive_with_run, tmp_path):
     ({"feed__mode": "sometimes"}, "feed.mode"),
     ({"cell__closed_wall": "top"}, "cell.closed_wall"),
     ({"run_id": "../escape"}, "run_id"),
+    ({"run_id": "con"}, "run_id: 'con' is a reserved device name on Windows"),
+    ({"run_id": "LPT1.csv"}, "reserved device name on Windows"),
+    ({"run_id": "Nul"}, "no export could write its files"),
     ({"camera__floor_row_px": 5000}, "camera.floor_row_px"),
     ({"date": 20260314}, "date"),
     ({"date": "2026-13-45"}, "date"),
@@ -191,3 +194,49 @@ def test_read_commands_on_missing_archive(tmp_path):
     for args in (["runs"], ["show", "x"], ["log"]):
         res = runner.invoke(app, [*args, "--archive", str(tmp_path / "missing")])
         assert res.exit_code == 1 and "no archive" in res.stderr
+
+
+def _rig(path, rows):
+    path.write_text("t_s,event,container_cm\n" + "".join(f"{t},position,{c}\n" for t, c in rows))
+    return path
+
+
+def test_rig_log_must_cover_the_video(archive_with_run, tmp_path):
+    """2 s of log for a 10 s video: refused, naming both spans."""
+    video = write_video(tmp_path / "long.avi", n=300, seed=9)
+    meta = write_meta(tmp_path / "m.json", run_id="long-run")
+    log = _rig(tmp_path / "short.rig.csv", [(0.1 * i, 1.6) for i in range(21)])
+    _refused(archive_with_run, [video, "--meta", meta, "--rig-log", log], "covers t = 0..2 s but the video runs")
+
+
+def test_rig_log_below_the_feed_height_is_refused(archive_with_run, tmp_path):
+    video = write_video(tmp_path / "v.avi", seed=9)
+    meta = write_meta(tmp_path / "m.json", run_id="low-run", feed__h_cm=5.0)
+    log = _rig(tmp_path / "low.rig.csv", [(0.0, 1.65), (0.5, 1.95)])
+    _refused(archive_with_run, [video, "--meta", meta, "--rig-log", log], "below feed.h_cm = 5 cm")
+
+
+def test_rig_log_of_another_feed_is_warned_loudly(tmp_path, tiny_run):
+    video, _, _ = tiny_run
+    meta = write_meta(tmp_path / "m.json", feed__h_cm=0.5)
+    log = _rig(tmp_path / "high.rig.csv", [(0.0, 2.6), (0.5, 2.9)])
+    res = runner.invoke(app, ["ingest", str(video), "--meta", str(meta), "--rig-log", str(log),
+                              "--archive", str(tmp_path / "a")])
+    assert res.exit_code == 0, res.output
+    assert "warning: rig log: the container is never lower than 2.6 cm" in res.stderr
+    info = layout.run_info(Archive.open(tmp_path / "a").read().root, "tiny-run")
+    assert any("another run" in w for w in info["ingest"]["warnings"])
+
+
+def test_same_video_again_still_checks_a_new_rig_log(archive_with_run, tiny_run, tmp_path):
+    """The duplicate check does not skip the log: a bad one is refused, another good one is named."""
+    video, meta, _ = tiny_run
+    bad = _rig(tmp_path / "bad.rig.csv", [(0.0, 0.2), (0.5, 0.2)])
+    _refused(archive_with_run, [video, "--meta", meta, "--rig-log", bad], "below feed.h_cm = 1.5 cm")
+    other = _rig(tmp_path / "other.rig.csv", [(0.0, 1.6), (0.5, 1.7)])
+    before = _state(archive_with_run)
+    res = runner.invoke(app, ["ingest", str(video), "--meta", str(meta), "--rig-log", str(other), "--json",
+                              "--archive", str(archive_with_run)])
+    assert res.exit_code == 0 and json.loads(res.stdout)["status"] == "exists"
+    assert any("heaparchive amend tiny-run --rig-log other.rig.csv" in w for w in json.loads(res.stdout)["warnings"])
+    assert _state(archive_with_run) == before

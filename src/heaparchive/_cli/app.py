@@ -15,6 +15,7 @@ from . import cmd_export  # noqa: E402,F401
 from . import cmd_bench  # noqa: E402,F401
 from . import cmd_study  # noqa: E402,F401
 from . import cmd_calibrate  # noqa: E402,F401
+from . import cmd_amend  # noqa: E402,F401
 
 
 def main() -> None:

@@ -129,26 +129,29 @@ def write_run_inputs(root: zarr.Group, run_id: str, *, meta: dict, ingest: dict,
     g.attrs.update({"metadata": meta, "ingest": ingest, "video": video})
     raw = g.create_group("raw")
     raw_writer(raw)
-    if rig_bytes is not None:
-        write_bytes(raw, "rig_log", [rig_bytes], len(rig_bytes), sha256=ingest["rig_log_sha256"],
-                    filename=ingest.get("rig_log_name"))
     v = g.create_group("video")
     _array(v, "t_video_s", t_video_s.astype(np.float64), ("frame",), units="s", long_name="frame time on the video clock")
     _array(v, "pts", pts.astype(np.int64), ("frame",), long_name="presentation timestamp")
     _array(v, "keyframe", keyframe.astype(bool), ("frame",), long_name="frame is a seek point")
     if rig is not None:
-        r = g.create_group("rig")
-        names = sorted(set(rig.event))
-        codes = np.array([names.index(e) for e in rig.event], dtype=np.int16)
-        _array(r, "t_s", rig.t_s, ("row",), units="s", long_name="time on the video clock")
-        _array(r, "container_cm", rig.container_cm, ("row",), units="cm", long_name="container outlet height above the floor")
-        _array(r, "event", codes, ("row",), long_name="event code", flag_values=list(range(len(names))), flag_meanings=names)
-        if rig.extra:
-            r.attrs["extra_columns"] = {k: list(v) for k, v in rig.extra.items()}
+        write_rig(g, rig, rig_bytes, sha256=ingest["rig_log_sha256"], filename=ingest.get("rig_log_name"))
     index = sha_index(root)
     index[ingest["video_sha256"]] = run_id
     root.attrs["sha256_index"] = index
     return g
+
+
+def write_rig(g: zarr.Group, rig: Any, rig_bytes: bytes, *, sha256: str, filename: str | None) -> None:
+    """A run's rig log: its bytes bit-exact (raw/rig_log) and parsed (rig/), replacing any stored one."""
+    write_bytes(g.require_group("raw"), "rig_log", [rig_bytes], len(rig_bytes), sha256=sha256, filename=filename)
+    r = g.create_group("rig", overwrite=True)
+    names = sorted(set(rig.event))
+    codes = np.array([names.index(e) for e in rig.event], dtype=np.int16)
+    _array(r, "t_s", rig.t_s, ("row",), units="s", long_name="time on the video clock")
+    _array(r, "container_cm", rig.container_cm, ("row",), units="cm", long_name="container outlet height above the floor")
+    _array(r, "event", codes, ("row",), long_name="event code", flag_values=list(range(len(names))), flag_meanings=names)
+    if rig.extra:
+        r.attrs["extra_columns"] = {k: list(v) for k, v in rig.extra.items()}
 
 
 def video_info(g: zarr.Group) -> VideoInfo:

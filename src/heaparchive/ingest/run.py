@@ -28,6 +28,7 @@ from ..archive.repo import Archive
 from ..errors import InputError, NotFoundError
 from ..inputs import metadata as md
 from ..inputs import video as vid
+from ..inputs.rig_check import check_rig_log
 from ..inputs.riglog import RigLog, load_rig_log
 
 
@@ -71,8 +72,8 @@ def plan_ingest(video_path: str | Path, meta_path: str | Path, rig_log_path: str
     if rig_log_path is not None:
         rig, rig_bytes = load_rig_log(rig_log_path)
         rig_name = Path(rig_log_path).name
-    elif meta["feed"]["mode"] == "fixed":
-        warnings.append("fixed-h run without a rig log: h will be taken as the nominal feed.h_cm")
+        warnings += check_rig_log(rig, meta, info.t_video_s)
+    warnings += _nominal_warnings(meta, rig_log_path)
     sha = sha256 or vid.sha256_of(vpath)
     run_id = md.derive_run_id(meta, vpath.name, sha)
     return IngestPlan(vpath, meta, info, sha, run_id, rig, rig_bytes, rig_name, warnings)
@@ -111,12 +112,23 @@ def _nominal_warnings(meta: dict, rig_log_path) -> list[str]:
     return []
 
 
-def _existing(arch: Archive, sha: str, warnings: list[str]) -> IngestResult | None:
+def _existing(arch: Archive, sha: str, meta: dict, rig_log_path) -> IngestResult | None:
+    """The run that already holds this video, or None. A rig log given with it is still checked
+    against that run (refused when it cannot be its log); one that differs from the stored log is
+    not stored: a warning says how to replace it."""
     root = arch.read().root
     rid = layout.sha_index(root).get(sha)
     if rid is None or not layout.has_run(root, rid):
         return None
-    v = dict(layout.run_group(root, rid).attrs.get("video", {}))
+    g = layout.run_group(root, rid)
+    warnings = _nominal_warnings(meta, rig_log_path)
+    if rig_log_path is not None:
+        rig, data = load_rig_log(rig_log_path)
+        warnings += check_rig_log(rig, meta, np.asarray(g["video/t_video_s"][:]))
+        if hashlib.sha256(data).hexdigest() != dict(g.attrs["ingest"]).get("rig_log_sha256"):
+            warnings.append(f"run {rid} is already in the archive with another rig log (or none); this one was "
+                            f"not stored: `heaparchive amend {rid} --rig-log {Path(rig_log_path).name}` replaces it")
+    v = dict(g.attrs.get("video", {}))
     return IngestResult(rid, "exists", sha, int(v.get("n_frames", 0)), float(v.get("fps", 0.0)), None, warnings)
 
 
@@ -143,7 +155,7 @@ def ingest(archive: str | Path | None, video_path: str | Path, meta_path: str | 
         except (OSError, InputError):
             sha = None  # let the full check name the problem
         if sha is not None:
-            found = _existing(arch, sha, _nominal_warnings(meta, rig_log_path))
+            found = _existing(arch, sha, meta, rig_log_path)
             if found is not None:
                 return found
     plan = plan_ingest(vpath, meta_path, rig_log_path, sha256=sha, meta=meta)
