@@ -22,10 +22,56 @@ from typing import Callable
 
 import numpy as np
 
+from .. import __version__
+from ..errors import InputError
 from . import stages
 from .tasks import ChunkJob, run_chunk
 
 ProgressFn = Callable[[int, int], None]  # (frames done, frames total)
+
+#: Seconds to wait for a distributed scheduler before refusing it (one try).
+CONNECT_TIMEOUT_S = 5.0
+#: Run on each worker by the builtin `eval`, so that nothing of heaparchive has to be unpickled there
+#: (a worker without it would fail to load our function, not report): heaparchive's version, or the
+#: import error (`client.run(..., on_error="return")` hands it back).
+_PROBE = "getattr(__import__('heaparchive'), '__version__', '?')"
+
+
+def is_distributed(scheduler: str | None) -> bool:
+    return bool(scheduler and "://" in scheduler)
+
+
+def version_problem(reports: dict[str, object], expected: str) -> str | None:
+    """Why the workers (address -> version or error, as `client.run` returns them) cannot run our
+    tasks, or None when every one has heaparchive `expected`."""
+    if not reports:
+        return "no worker is connected to it"
+    bad = {w: v for w, v in sorted(reports.items()) if v != expected}
+    if not bad:
+        return None
+    w, v = next(iter(bad.items()))
+    what = f"cannot import heaparchive ({type(v).__name__}: {v})" if isinstance(v, BaseException) \
+        else f"has heaparchive {v}"
+    more = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
+    return f"worker {w}{more} {what}, not {expected}"
+
+
+def check_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """Refuse, once and fast, a distributed scheduler that is not reachable or whose workers lack
+    this heaparchive version: otherwise each run would wait 30 s, or the client hang."""
+    from distributed import Client
+
+    try:
+        client = Client(address, timeout=timeout_s, set_as_default=False)
+    except (OSError, TimeoutError) as e:
+        raise InputError(f"--scheduler {address}: not reachable within {timeout_s:g} s ({type(e).__name__}); "
+                         "start it (`dask scheduler`) or fix the address, or run without --scheduler") from None
+    with client:
+        reports = client.run(eval, _PROBE, on_error="return") if client.scheduler_info().get("workers") else {}
+    why = version_problem(reports, __version__)
+    if why is not None:
+        raise InputError(f"--scheduler {address}: {why}; install heaparchive {__version__} on every worker "
+                         f"(pip install heaparchive=={__version__}, or the same checkout) and restart them")
 
 
 def run_jobs(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | None = None,
@@ -54,7 +100,7 @@ def run_job_parts(jobs: list[ChunkJob], *, workers: int = 1, scheduler: str | No
     def part(n: int) -> None:  # frames measured so far by the running task (one local worker)
         progress(min(done + n, total), total)
 
-    if scheduler and "://" in scheduler:
+    if is_distributed(scheduler):
         from distributed import Client, as_completed
 
         with Client(scheduler) as client:
