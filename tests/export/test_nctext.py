@@ -58,3 +58,19 @@ def test_ascii_text():
     assert ascii_text("Martínez, Ñandú, Ærø") == "Martinez, Nandu, ?r?"
     assert ascii_text("plain") == "plain"
     assert ascii_text("θ_s 5°") == "?_s 5?"
+
+
+@pytest.mark.parametrize("fmt,suffix,engine", [("netcdf", ".nc", "netcdf4"), ("zarr", ".zarr", "zarr")])
+def test_one_schema_per_file_kind(bundles, fmt, suffix, engine):
+    """n_avalanches has the same dtype and _FillValue whether it is missing (frames-run) or not (tiny-run),
+    and both run files have the same scalar variables."""
+    import xarray as xr
+
+    out = bundles[fmt].outdir
+    opened = [xr.open_dataset(out / "runs" / f"{r}{suffix}", decode_cf=False, engine=engine)
+              for r in ("tiny-run", "frames-run")]
+    schemas = [{k: (str(v.dtype), repr(v.attrs.get("_FillValue"))) for k, v in ds.variables.items() if not v.ndim}
+               for ds in opened]
+    assert schemas[0] == schemas[1]
+    assert schemas[0]["n_avalanches"][0] == "int32" and int(opened[1]["n_avalanches"].attrs["_FillValue"]) == -1
+    assert [int(ds["n_avalanches"].values) for ds in opened] == [12, -1]
