@@ -17,6 +17,7 @@ from . import cmd_study  # noqa: E402,F401
 from . import cmd_calibrate  # noqa: E402,F401
 from . import cmd_events  # noqa: E402,F401
 from . import cmd_report  # noqa: E402,F401
+from . import cmd_amend  # noqa: E402,F401
 
 
 def main() -> None:

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any, Iterable
 import numpy as np
 import zarr
 
+from ..definitions import MEASURE_VARS
 from ..errors import NotFoundError
 
 if TYPE_CHECKING:
@@ -131,26 +132,29 @@ def write_run_inputs(root: zarr.Group, run_id: str, *, meta: dict, ingest: dict,
     g.attrs.update({"metadata": meta, "ingest": ingest, "video": video})
     raw = g.create_group("raw")
     raw_writer(raw)
-    if rig_bytes is not None:
-        write_bytes(raw, "rig_log", [rig_bytes], len(rig_bytes), sha256=ingest["rig_log_sha256"],
-                    filename=ingest.get("rig_log_name"))
     v = g.create_group("video")
     _array(v, "t_video_s", t_video_s.astype(np.float64), ("frame",), units="s", long_name="frame time on the video clock")
     _array(v, "pts", pts.astype(np.int64), ("frame",), long_name="presentation timestamp")
     _array(v, "keyframe", keyframe.astype(bool), ("frame",), long_name="frame is a seek point")
     if rig is not None:
-        r = g.create_group("rig")
-        names = sorted(set(rig.event))
-        codes = np.array([names.index(e) for e in rig.event], dtype=np.int16)
-        _array(r, "t_s", rig.t_s, ("row",), units="s", long_name="time on the video clock")
-        _array(r, "container_cm", rig.container_cm, ("row",), units="cm", long_name="container outlet height above the floor")
-        _array(r, "event", codes, ("row",), long_name="event code", flag_values=list(range(len(names))), flag_meanings=names)
-        if rig.extra:
-            r.attrs["extra_columns"] = {k: list(v) for k, v in rig.extra.items()}
+        write_rig(g, rig, rig_bytes, sha256=ingest["rig_log_sha256"], filename=ingest.get("rig_log_name"))
     index = sha_index(root)
     index[ingest["video_sha256"]] = run_id
     root.attrs["sha256_index"] = index
     return g
+
+
+def write_rig(g: zarr.Group, rig: Any, rig_bytes: bytes, *, sha256: str, filename: str | None) -> None:
+    """A run's rig log: its bytes bit-exact (raw/rig_log) and parsed (rig/), replacing any stored one."""
+    write_bytes(g.require_group("raw"), "rig_log", [rig_bytes], len(rig_bytes), sha256=sha256, filename=filename)
+    r = g.create_group("rig", overwrite=True)
+    names = sorted(set(rig.event))
+    codes = np.array([names.index(e) for e in rig.event], dtype=np.int16)
+    _array(r, "t_s", rig.t_s, ("row",), units="s", long_name="time on the video clock")
+    _array(r, "container_cm", rig.container_cm, ("row",), units="cm", long_name="container outlet height above the floor")
+    _array(r, "event", codes, ("row",), long_name="event code", flag_values=list(range(len(names))), flag_meanings=names)
+    if rig.extra:
+        r.attrs["extra_columns"] = {k: list(v) for k, v in rig.extra.items()}
 
 
 def video_info(g: zarr.Group) -> VideoInfo:
@@ -208,6 +212,19 @@ def read_events(g: zarr.Group) -> dict | None:
     return {k: np.asarray(e[k][...]) for k in e.array_keys()}
 
 
+def frame_coordinate(g: zarr.Group, measure: dict) -> dict:
+    """The `frame` coordinate of a measure group: each row's index in the run's video (0 = first frame),
+    found from its frame time. {} when the measure has none to give (no t_video_s, or it is given)."""
+    if "frame" in measure or "t_video_s" not in measure or "video" not in g:
+        return {}
+    t = np.asarray(measure["t_video_s"][1], np.float64)
+    tv = np.asarray(g["video/t_video_s"][:], np.float64)
+    idx = np.clip(np.searchsorted(tv, t), 0, max(tv.size - 1, 0))
+    if tv.size == 0 or not np.array_equal(tv[idx], t):
+        return {}  # not frames of this video (hand-made products): no index to give
+    return {"frame": (MEASURE_VARS["frame"][0], idx.astype(np.int64), *MEASURE_VARS["frame"][1:])}
+
+
 def write_products(g: zarr.Group, *, measure: dict | None, series: dict | None, summary: dict,
                    provenance: dict, coords: dict, measure_attrs: dict | None = None,
                    events: dict | None = None) -> None:
@@ -221,6 +238,8 @@ def write_products(g: zarr.Group, *, measure: dict | None, series: dict | None, 
         if content is None:
             continue
         grp = p.create_group(stage, overwrite=True)
+        if stage == "measure":
+            content = {**frame_coordinate(g, content), **content}
         for name, (dims, data, units, long_name) in {**coords.get(stage, {}), **content}.items():
             chunks = None
             if not hasattr(data, "read_block"):

@@ -37,7 +37,7 @@ from . import cf
 from .dataset import Context, not_processed_reason, run_dataset, summary_dataset
 from .formats import FORMATS, WRITERS
 from .writer import Writer
-from .names import check_run_id
+from .names import check_run_id, run_id_problem
 from .raw import write_raw
 
 MANIFEST = "manifest.json"
@@ -120,7 +120,7 @@ def select_runs(root, runs=None, where: str | None = None) -> tuple[list[str], l
     else:
         chosen = []
         for row in catalog(root, where):
-            why = not_processed_reason(root, row["run_id"])
+            why = run_id_problem(row["run_id"]) or not_processed_reason(root, row["run_id"])
             if why is None:
                 chosen.append(row["run_id"])
             else:
@@ -282,6 +282,9 @@ def _readme_quantities() -> list[str]:
     lines.append(f"{'xpos, ypos':<14} {'cm':<9} distance from the closed wall along the floor; height above the floor")
     for name, (units, long_name) in SUMMARY_VARS.items():
         lines.append(f"{name:<14} {units or '-':<9} {long_name}")
+    lines.append(f"{'<key>_stderr':<14} {'of key':<9} standard error of X_c_cm, t_c_s, theta_s_deg, F_in_cm2_s, h_cm")
+    lines.append(f"{'quality':<14} {'-':<9} self-checks: ok, suspect (quality_flags names the failed checks) or "
+                 "unknown (processed before the checks)")
     return lines
 
 
