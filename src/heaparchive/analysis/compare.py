@@ -7,7 +7,8 @@ the ``compare --json`` document of the contract, extended::
 
 Rows that cannot be used (unprocessed: a needed value is None/NaN; unknown
 mode or regime; non-positive flux) are skipped with a note; nothing raises for
-a bad row except a duplicated ``run_id`` (InputError).  Every value in the
+a bad row except a duplicated ``run_id`` (InputError): see :mod:`.compare_rows`;
+the text table is :mod:`.compare_table`.  Every value in the
 result is a JSON-serialisable float, int, str, bool, list, dict or None --
 never NaN or inf.  Fits and predictions: see :mod:`.fits` and :mod:`.predict`.
 """
@@ -15,8 +16,7 @@ never NaN or inf.  Fits and predictions: see :mod:`.fits` and :mod:`.predict`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Mapping
 
 import numpy as np
 
@@ -34,140 +34,12 @@ from .fits import (
     match_group,
 )
 from .model import PAPER, P_PAPER_S_CM1_5, P_PAPER_STDERR_S_CM1_5, alpha_from_P
+from .compare_rows import parse_rows
+from .compare_table import format_table
 from .predict import UNCERTAINTIES, VariableRun, predict_run
-from .._json import clean, finite_or_none
+from .._json import clean
 
 __all__ = ["compare", "format_table", "parse_rows"]
-
-
-# --------------------------------------------------------------------------- rows
-
-
-def _num(row: Mapping[str, Any], key: str) -> float | None:
-    """Finite float or None (missing, None, NaN, inf, bool or not a number)."""
-    return finite_or_none(row.get(key))
-
-
-def _pos(f: float | None) -> float | None:
-    return f if (f is not None and f > 0) else None
-
-
-def parse_rows(rows: Iterable[Mapping[str, Any]]) -> tuple[list[FixedRun], list[VariableRun], list[str]]:
-    """Catalog rows -> (fixed runs, variable runs, notes about skipped rows).
-
-    Fixed rows need F_in_cm2_s > 0, h_cm > 0 and either X_c_cm (regime
-    "intermittent" or None) or X_c_min_cm (regime "continuous": censored).
-    Variable rows need F_in_cm2_s > 0 and h0_cm > 0; measured values are optional.
-    """
-    fixed: list[FixedRun] = []
-    var: list[VariableRun] = []
-    notes: list[str] = []
-    seen: set[str] = set()
-    for i, row in enumerate(rows):
-        r = _row_values(i, row, seen, notes)
-        if r is None:
-            continue
-        if r.mode == "fixed":
-            run = _fixed_run(r, row, notes)
-            if run is not None:
-                fixed.append(run)
-        else:
-            run = _variable_run(r, row, notes)
-            if run is not None:
-                var.append(run)
-    return fixed, var, notes
-
-
-@dataclass(frozen=True)
-class _RowValues:
-    """The values of one catalog row that both modes use (bad measured values as None)."""
-
-    rid: str
-    mode: str
-    F: float
-    theta: float | None
-    X: float | None
-    t: float | None
-    Xmin: float | None
-    censored: bool
-
-
-def _row_values(i: int, row, seen: set[str], notes: list[str]) -> _RowValues | None:
-    """The row's values, or None (with a note) for a row that cannot be used;
-    InputError for a run id seen before."""
-    if not isinstance(row, Mapping):
-        notes.append(f"row {i}: not a mapping, skipped")
-        return None
-    rid = row.get("run_id")
-    if not isinstance(rid, str) or not rid:
-        notes.append(f"row {i}: no run_id, skipped")
-        return None
-    if rid in seen:
-        raise InputError(f"duplicate run_id in the catalog rows: {rid!r}")
-    seen.add(rid)
-    mode = row.get("mode")
-    if mode not in ("fixed", "variable"):
-        notes.append(f"run {rid}: mode {mode!r} is neither 'fixed' nor 'variable', skipped")
-        return None
-    F = _num(row, "F_in_cm2_s")
-    if F is None:
-        notes.append(f"run {rid}: no F_in_cm2_s (unprocessed?), skipped")
-        return None
-    if F <= 0:
-        notes.append(f"run {rid}: F_in_cm2_s = {F:g} <= 0, skipped")
-        return None
-    regime = row.get("regime")
-    if regime not in (None, "intermittent", "continuous"):
-        notes.append(f"run {rid}: unknown regime {regime!r}, skipped")
-        return None
-    theta = _num(row, "theta_s_deg")
-    if theta is not None and not (0 < theta < 90):
-        notes.append(f"run {rid}: theta_s_deg = {theta:g} outside (0, 90), ignored")
-        theta = None
-    X = _num(row, "X_c_cm")
-    t = _num(row, "t_c_s")
-    Xmin = _num(row, "X_c_min_cm")
-    if X is not None and X <= 0:
-        notes.append(f"run {rid}: X_c_cm = {X:g} <= 0, ignored")
-        X = None
-    if t is not None and t <= 0:
-        notes.append(f"run {rid}: t_c_s = {t:g} <= 0, ignored")
-        t = None
-    censored = regime == "continuous" or (regime is None and X is None and _pos(Xmin) is not None)
-    return _RowValues(rid, mode, F, theta, X, t, Xmin, censored)
-
-
-def _height(r: _RowValues, row, key: str, notes: list[str]) -> float | None:
-    """The row's height `key` when > 0, else None with a note."""
-    h = _num(row, key)
-    if h is None or h <= 0:
-        notes.append(f"run {r.rid}: no usable {key} ({row.get(key)!r}), skipped")
-        return None
-    return h
-
-
-def _fixed_run(r: _RowValues, row, notes: list[str]) -> FixedRun | None:
-    h = _height(r, row, "h_cm", notes)
-    if h is None:
-        return None
-    if r.censored:
-        if _pos(r.Xmin) is None:
-            notes.append(f"run {r.rid}: continuous regime without X_c_min_cm, skipped")
-            return None
-        return FixedRun(r.rid, r.F, h, None, None, r.theta, True, r.Xmin)
-    if r.X is None:
-        notes.append(f"run {r.rid}: no X_c_cm (unprocessed?), skipped")
-        return None
-    return FixedRun(r.rid, r.F, h, r.X, r.t, r.theta, False, None)
-
-
-def _variable_run(r: _RowValues, row, notes: list[str]) -> VariableRun | None:
-    h0 = _height(r, row, "h0_cm", notes)
-    if h0 is None:
-        return None
-    if r.censored:
-        return VariableRun(r.rid, r.F, h0, r.theta, None, None, True, _pos(r.Xmin))
-    return VariableRun(r.rid, r.F, h0, r.theta, r.X, r.t, False, None)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -427,83 +299,3 @@ def _overall(fit: FitResult | None, fixed: list[FixedRun], groups: list[dict], p
         "P_paper_stderr": P_PAPER_STDERR_S_CM1_5,
         "weighting": weighting,
     }
-
-
-# --------------------------------------------------------------------------- table
-
-
-def _c(x, spec: str = ".4g", width: int = 9) -> str:
-    if x is None:
-        s = "-"
-    elif isinstance(x, bool):
-        s = "yes" if x else "NO"
-    elif isinstance(x, (int, float)):
-        s = format(x, spec)
-    else:
-        s = str(x)
-    return s.rjust(width)
-
-
-def _pm(v, e, spec=".4g", width=18) -> str:
-    if v is None:
-        return "-".rjust(width)
-    s = format(v, spec)
-    if e is not None:
-        s += " ± " + format(e, ".2g")
-    return s.rjust(width)
-
-
-def format_table(result: Mapping[str, Any]) -> str:
-    """A fixed-width text rendering of a :func:`compare` result."""
-    out: list[str] = []
-    groups = result.get("groups", [])
-    preds = result.get("predictions", [])
-    ov = result.get("overall", {})
-    params = result.get("params", {})
-    out.append(f"Fixed-h groups (flux_tol {params.get('flux_tol', '?')}, weighting "
-               f"{params.get('weighting', '?')})")
-    hdr = (f"{'F_in cm2/s':>11} {'n':>3} {'h range cm':>13} {'P s/cm^1.5':>18} "
-           f"{'a 1/cm':>18} {'t_c(h)=b0+b1 h  b0 s':>22} {'b1 s/cm':>18} {'cens ok/n':>10}")
-    out.append(hdr)
-    out.append("-" * len(hdr))
-    if not groups:
-        out.append("  (none)")
-    for g in groups:
-        hr = f"{g['h_min_cm']:.3g}..{g['h_max_cm']:.3g}"
-        out.append(f"{g['F_in_cm2_s']:>11.4g} {g['n_runs']:>3d} {hr:>13} "
-                   f"{_pm(g['P_s_cm1_5'], g['P_stderr'])} {_pm(g['a_cm-1'], g['a_stderr'])} "
-                   f"{_pm(g['tc_intercept_s'], g['tc_intercept_stderr'], width=22)} "
-                   f"{_pm(g['tc_slope_s_cm'], g['tc_slope_stderr'])} "
-                   f"{str(g['n_censored_consistent']) + '/' + str(g['n_censored']):>10}")
-    out.append("")
-    out.append(f"Variable-h predictions (open end {params.get('length_cm')} cm)")
-    wid = max([6] + [len(p["run_id"]) for p in preds])
-    hdr = (f"{'run_id':<{wid}} {'F_in':>7} {'h0 cm':>7} {'X_c pred cm':>18} {'X_c meas':>9} "
-           f"{'rel':>7} {'t_c pred s':>18} {'t_c meas':>9} {'rel':>7}  reason")
-    out.append(hdr)
-    out.append("-" * len(hdr))
-    if not preds:
-        out.append("  (none)")
-    for p in preds:
-        out.append(f"{p['run_id']:<{wid}} {_c(p['F_in_cm2_s'], '.4g', 7)} {_c(p['h0_cm'], '.4g', 7)} "
-                   f"{_pm(p['X_c_pred_cm'], p['X_c_pred_err_cm'])} {_c(p['X_c_meas_cm'])} "
-                   f"{_c(p['X_c_rel_err'], '+.1%', 7)} {_pm(p['t_c_pred_s'], p['t_c_pred_err_s'])} "
-                   f"{_c(p['t_c_meas_s'])} {_c(p['t_c_rel_err'], '+.1%', 7)}  {p['reason'] or ''}")
-    out.append("")
-    P = ov.get("P_s_cm1_5")
-    if P is None:
-        out.append("Overall: no P (no fixed-h run with a transition)")
-    else:
-        se = ov.get("P_stderr")
-        out.append(f"Overall: P = {P:.4g}" + (f" ± {se:.2g}" if se is not None else "")
-                   + f" s/cm^1.5 over {ov.get('n_runs')} fixed-h runs "
-                   f"(paper {ov.get('P_paper_s_cm1_5')} ± {ov.get('P_paper_stderr')}); "
-                   f"alpha (Table 1 constants) = {_c(ov.get('alpha_table1'), '.3g', 0).strip()}")
-    out.append(f"Censored fixed-h runs consistent with the fit: {ov.get('n_censored_consistent', 0)}"
-               f"/{ov.get('n_fixed_censored', 0)}")
-    notes = result.get("notes") or []
-    if notes:
-        out.append("")
-        out.append("Notes:")
-        out.extend(f"  - {n}" for n in notes)
-    return "\n".join(out) + "\n"

@@ -133,6 +133,13 @@ def _check(a: np.ndarray, name: str, *, lo: float | None = None, lo_open: bool =
             raise InputError(f"{name} must be {rel} {hi:g}, got {fin[bad][0]!r}")
 
 
+def _nonneg(x: Any, name: str) -> np.ndarray:
+    """``x`` as an array whose finite entries are >= 0 (InputError otherwise)."""
+    a = _arr(x, name)
+    _check(a, name, lo=0.0)
+    return a
+
+
 def _theta_rad(theta_s_deg: Any) -> np.ndarray:
     th = _arr(theta_s_deg, "theta_s_deg")
     _check(th, "theta_s_deg", lo=0.0, lo_open=True, hi=90.0, hi_open=True)
@@ -155,8 +162,7 @@ def _geometry(w_cm: Any, theta_s_deg: Any, mu_w: Any, delta_stop_cm: Any):
 def prefactor_P(*, alpha: Any, w_cm: Any, theta_s_deg: Any, mu_w: Any, delta_stop_cm: Any,
                 g_cm_s2: float = G_CM_S2) -> float | np.ndarray:
     """P = 3 alpha w sin(theta_s) / (sqrt(2 g) mu_w delta_stop^2), in s/cm^1.5."""
-    a = _arr(alpha, "alpha")
-    _check(a, "alpha", lo=0.0)
+    a = _nonneg(alpha, "alpha")
     w, th, mu, d = _geometry(w_cm, theta_s_deg, mu_w, delta_stop_cm)
     return _out(3.0 * a * w * np.sin(th) / (np.sqrt(2.0 * g_cm_s2) * mu * d * d))
 
@@ -164,20 +170,16 @@ def prefactor_P(*, alpha: Any, w_cm: Any, theta_s_deg: Any, mu_w: Any, delta_sto
 def alpha_from_P(P_s_cm1_5: Any, *, w_cm: Any, theta_s_deg: Any, mu_w: Any,
                  delta_stop_cm: Any, g_cm_s2: float = G_CM_S2) -> float | np.ndarray:
     """Inverse of :func:`prefactor_P`: alpha = P sqrt(2 g) mu_w delta_stop^2 / (3 w sin theta_s)."""
-    P = _arr(P_s_cm1_5, "P_s_cm1_5")
-    _check(P, "P_s_cm1_5", lo=0.0)
+    P = _nonneg(P_s_cm1_5, "P_s_cm1_5")
     w, th, mu, d = _geometry(w_cm, theta_s_deg, mu_w, delta_stop_cm)
     return _out(P * np.sqrt(2.0 * g_cm_s2) * mu * d * d / (3.0 * w * np.sin(th)))
 
 
 def x_c_from_P_cm(P_s_cm1_5: Any, F_in_cm2_s: Any, h_cm: Any) -> float | np.ndarray:
     """X_c = P F_in sqrt(h), cm."""
-    P = _arr(P_s_cm1_5, "P_s_cm1_5")
-    F = _arr(F_in_cm2_s, "F_in_cm2_s")
-    h = _arr(h_cm, "h_cm")
-    _check(P, "P_s_cm1_5", lo=0.0)
-    _check(F, "F_in_cm2_s", lo=0.0)
-    _check(h, "h_cm", lo=0.0)
+    P = _nonneg(P_s_cm1_5, "P_s_cm1_5")
+    F = _nonneg(F_in_cm2_s, "F_in_cm2_s")
+    h = _nonneg(h_cm, "h_cm")
     return _out(P * F * np.sqrt(h))
 
 
@@ -191,12 +193,9 @@ def x_c_cm(F_in_cm2_s: Any, h_cm: Any, *, alpha: Any, w_cm: Any, theta_s_deg: An
 
 def t_c_from_P_s(P_s_cm1_5: Any, F_in_cm2_s: Any, h_cm: Any, theta_s_deg: Any) -> float | np.ndarray:
     """t_c = P^2 tan(theta_s) F_in h / 2, s (Eq. transition2 written with P)."""
-    P = _arr(P_s_cm1_5, "P_s_cm1_5")
-    F = _arr(F_in_cm2_s, "F_in_cm2_s")
-    h = _arr(h_cm, "h_cm")
-    _check(P, "P_s_cm1_5", lo=0.0)
-    _check(F, "F_in_cm2_s", lo=0.0)
-    _check(h, "h_cm", lo=0.0)
+    P = _nonneg(P_s_cm1_5, "P_s_cm1_5")
+    F = _nonneg(F_in_cm2_s, "F_in_cm2_s")
+    h = _nonneg(h_cm, "h_cm")
     th = _theta_rad(theta_s_deg)
     return _out(0.5 * P * P * np.tan(th) * F * h)
 
@@ -205,13 +204,10 @@ def t_c_s(F_in_cm2_s: Any, h_cm: Any, *, alpha: Any, w_cm: Any, theta_s_deg: Any
           mu_w: Any, delta_stop_cm: Any, g_cm_s2: float = G_CM_S2) -> float | np.ndarray:
     """Transition time t_c (s), the paper's Eq. (transition2):
     9 alpha^2 w^2 sin^2 tan / (4 g mu_w^2 delta_stop^4) F_in h."""
-    a = _arr(alpha, "alpha")
-    _check(a, "alpha", lo=0.0)
+    a = _nonneg(alpha, "alpha")
     w, th, mu, d = _geometry(w_cm, theta_s_deg, mu_w, delta_stop_cm)
-    F = _arr(F_in_cm2_s, "F_in_cm2_s")
-    h = _arr(h_cm, "h_cm")
-    _check(F, "F_in_cm2_s", lo=0.0)
-    _check(h, "h_cm", lo=0.0)
+    F = _nonneg(F_in_cm2_s, "F_in_cm2_s")
+    h = _nonneg(h_cm, "h_cm")
     s = np.sin(th)
     coef = 9.0 * a * a * w * w * s * s * np.tan(th) / (4.0 * g_cm_s2 * mu * mu * d ** 4)
     return _out(coef * F * h)
@@ -220,9 +216,8 @@ def t_c_s(F_in_cm2_s: Any, h_cm: Any, *, alpha: Any, w_cm: Any, theta_s_deg: Any
 def t_c_triangular_s(X_c_cm: Any, theta_s_deg: Any, F_in_cm2_s: Any) -> float | np.ndarray:
     """t_c = X_c^2 tan(theta_s) / (2 F_in), s: a triangular heap of slope theta_s
     fed at F_in (mass conservation, Eq. B1).  F_in must be > 0."""
-    X = _arr(X_c_cm, "X_c_cm")
+    X = _nonneg(X_c_cm, "X_c_cm")
     F = _arr(F_in_cm2_s, "F_in_cm2_s")
-    _check(X, "X_c_cm", lo=0.0)
     _check(F, "F_in_cm2_s", lo=0.0, lo_open=True)
     th = _theta_rad(theta_s_deg)
     return _out(X * X * np.tan(th) / (2.0 * F))
@@ -231,10 +226,8 @@ def t_c_triangular_s(X_c_cm: Any, theta_s_deg: Any, F_in_cm2_s: Any) -> float | 
 def x_triangular_cm(t_s: Any, F_in_cm2_s: Any, theta_s_deg: Any) -> float | np.ndarray:
     """Base length of a triangular heap of slope theta_s after time t at flux F_in:
     X = sqrt(2 F t / tan(theta_s)), cm (the X ~ t^(1/2) law of Fig. 2)."""
-    t = _arr(t_s, "t_s")
-    F = _arr(F_in_cm2_s, "F_in_cm2_s")
-    _check(t, "t_s", lo=0.0)
-    _check(F, "F_in_cm2_s", lo=0.0)
+    t = _nonneg(t_s, "t_s")
+    F = _nonneg(F_in_cm2_s, "F_in_cm2_s")
     th = _theta_rad(theta_s_deg)
     return _out(np.sqrt(2.0 * F * t / np.tan(th)))
 
@@ -243,8 +236,7 @@ def variable_h_of_x(h0_cm: Any, x_cm: Any, theta_s_deg: Any) -> float | np.ndarr
     """Deposition height of a variable-h run against base length: h = h0 - X tan(theta_s), cm.
     (Negative values mean the heap would have reached the container.)"""
     h0 = _arr(h0_cm, "h0_cm")
-    x = _arr(x_cm, "x_cm")
-    _check(x, "x_cm", lo=0.0)
+    x = _nonneg(x_cm, "x_cm")
     th = _theta_rad(theta_s_deg)
     return _out(h0 - x * np.tan(th))
 
@@ -252,9 +244,7 @@ def variable_h_of_x(h0_cm: Any, x_cm: Any, theta_s_deg: Any) -> float | np.ndarr
 def variable_h_of_t(h0_cm: Any, t_s: Any, F_in_cm2_s: Any, theta_s_deg: Any) -> float | np.ndarray:
     """Deposition height of a variable-h run against time: h = h0 - sqrt(2 F t tan(theta_s)), cm."""
     h0 = _arr(h0_cm, "h0_cm")
-    t = _arr(t_s, "t_s")
-    F = _arr(F_in_cm2_s, "F_in_cm2_s")
-    _check(t, "t_s", lo=0.0)
-    _check(F, "F_in_cm2_s", lo=0.0)
+    t = _nonneg(t_s, "t_s")
+    F = _nonneg(F_in_cm2_s, "F_in_cm2_s")
     th = _theta_rad(theta_s_deg)
     return _out(h0 - np.sqrt(2.0 * F * t * np.tan(th)))
