@@ -28,7 +28,7 @@ __all__ = ["FIGSIZE", "SUFFIXES", "plot_compare", "plot_series", "plot_spacetime
 
 #: (width, height) in inches of each figure.
 FIGSIZE = {
-    "compare": (11.0, 4.8),
+    "compare": (11.0, 6.2),
     "series": (7.0, 6.0),
     "spacetime": (7.0, 6.5),
     "scaling": (10.0, 8.0),
@@ -93,15 +93,42 @@ class _Extent:
     h: float = 1.0
 
 
+@dataclass(frozen=True)
+class _Curve:
+    """A variable-h run's measured series: t (s since t0), X (cm), h (cm)."""
+
+    t: np.ndarray
+    X: np.ndarray
+    h: np.ndarray
+
+
+def _curves(series: Mapping[str, Any] | None) -> dict[str, _Curve]:
+    """The variable-h runs' measured series by run id: each a mapping (or xarray
+    Dataset) with t, X and h; one without them is left out."""
+    out: dict[str, _Curve] = {}
+    for rid, ds in (series or {}).items():
+        try:
+            t, X, h = (np.asarray(ds[k], dtype=float).reshape(-1) for k in ("t", "X", "h"))
+        except (KeyError, TypeError, ValueError):
+            continue
+        if t.size and t.shape == X.shape == h.shape:
+            out[rid] = _Curve(t, X, h)
+    return out
+
+
 def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path, *,
-                 dpi: float = 100) -> Path:
+                 dpi: float = 100, series: Mapping[str, Any] | None = None) -> Path:
     """Fig. 5 analogue: (a) h against X, (b) h against t.
 
     Fixed-h transitions (X_c, h) / (t_c, h) as squares with the per-group
-    quadratic h = a X^2 and line t_c = b0 + b1 h; every variable-h run as its
-    line h0 - X tan(theta_s) / curve h0 - sqrt(2 F t tan(theta_s)) up to the open
-    end, the predicted crossing (star, with error bar) and the measured
-    transition (circle).  One colour per flux group; grey: no group."""
+    quadratic h = a X^2 and line t_c = b0 + b1 h (dashed; with per-flux scaling
+    also the curves at each variable-h run's own flux, thin dashed); every
+    variable-h run as its triangular-model line h0 - X tan(theta_s) / curve
+    h0 - sqrt(2 F t tan(theta_s)) (dotted), its measured h(X), h(t) from
+    ``series`` (solid: run id -> t, X, h), the predicted crossing (star, with the
+    95 % interval for a new run) and the measured transition (circle, at the
+    measured h); insets: the variable-h runs' X(t).  One colour per flux group;
+    grey: no group."""
     _target(path)
     fixed, _, _ = parse_rows(rows)
     groups = list(result.get("groups", []))
@@ -109,9 +136,9 @@ def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], p
     params = result.get("params", {})
     L = finite_or_none(params.get("length_cm"))
     tol = finite_or_none(params.get("flux_tol"))
-    tol = 0.15 if tol is None else tol
     cols = _colors(len(groups))
-    col_of = _colour_by_group([g["F_in_cm2_s"] for g in groups], cols, tol)
+    col_of = _colour_by_group([g["F_in_cm2_s"] for g in groups], cols, 0.15 if tol is None else tol)
+    curves = _curves(series)
 
     fig = _new_figure("compare", dpi)
     ax_x, ax_t = fig.subplots(1, 2)
@@ -120,9 +147,15 @@ def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], p
     _extend_to_predictions(ext, preds, L)
     _draw_group_fits(ax_x, ax_t, groups, cols, ext)
     for p in preds:
+        if params.get("flux_scaling") == "per-flux":
+            _draw_run_flux_curves(ax_x, ax_t, p, groups, col_of(p["F_in_cm2_s"]), ext)
         _draw_variable_run(ax_x, ax_t, p, col_of, L)
+        _draw_measured_run(ax_x, ax_t, p, curves.get(p["run_id"]), col_of(p["F_in_cm2_s"]))
     _finish_compare(ax_x, ax_t, ext, L)
-    fig.tight_layout()
+    _draw_insets(ax_x, ax_t, preds, curves, col_of)
+    handles, labels = ax_x.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.13, 1, 1))
     return _save(fig, path, dpi)
 
 
@@ -168,15 +201,40 @@ def _draw_group_fits(ax_x, ax_t, groups, cols, ext: _Extent) -> None:
             ax_x.plot(xs, a * xs * xs, ls="--", color=c, label=lab)
         b0, b1 = finite_or_none(g.get("tc_intercept_s")), finite_or_none(g.get("tc_slope_s_cm"))
         if b0 is not None and b1 is not None:
-            hs = np.linspace(0.0, ext.h * 1.05, 200)
-            ts = b0 + b1 * hs
-            ok = ts >= 0
-            ax_t.plot(ts[ok], hs[ok], ls="--", color=c, label=lab)
+            _draw_t_line(ax_t, b0, b1, ext, ls="--", color=c, label=lab)
+
+
+def _draw_t_line(ax_t, b0: float, b1: float, ext: _Extent, **kw) -> None:
+    hs = np.linspace(0.0, ext.h * 1.05, 200)
+    ts = b0 + b1 * hs
+    ok = ts >= 0
+    ax_t.plot(ts[ok], hs[ok], **kw)
+
+
+def _draw_run_flux_curves(ax_x, ax_t, p: Mapping[str, Any], groups, c, ext: _Extent) -> None:
+    """The group's curves at the variable-h run's own flux (per-flux scaling), which its
+    predicted crossing lies on: h = (X / (P F))^2 and t = F (b0' + b1' h)."""
+    g = next((g for g in groups if g["F_in_cm2_s"] == p.get("group_F_in_cm2_s")), None)
+    if g is None or g.get("P_s_cm1_5") is None:
+        return
+    F = p["F_in_cm2_s"]
+    xs = np.linspace(0.0, ext.x, 200)
+    ax_x.plot(xs, (xs / (g["P_s_cm1_5"] * F)) ** 2, ls="--", lw=0.7, color=c)
+    b0, b1 = finite_or_none(g.get("tc_per_flux_intercept_s2_cm2")), finite_or_none(g.get("tc_per_flux_slope_s2_cm3"))
+    if b0 is not None and b1 is not None:
+        _draw_t_line(ax_t, F * b0, F * b1, ext, ls="--", lw=0.7, color=c)
+
+
+def _interval_err(v, lo, hi):
+    """An errorbar's asymmetric [[below], [above]] from an interval, or None."""
+    if v is None or lo is None or hi is None:
+        return None
+    return [[max(v - lo, 0.0)], [max(hi - v, 0.0)]]
 
 
 def _draw_variable_run(ax_x, ax_t, p: Mapping[str, Any], col_of, L: float | None) -> None:
-    """One variable-h run: h(X) and h(t) up to the open end (or h = 0), its predicted
-    crossing (star, with error bar) and its measured transition (circle)."""
+    """One variable-h run's triangular-model h(X), h(t) up to the open end (or h = 0) and
+    its predicted crossing (star, with the 95 % interval for a new run)."""
     th = finite_or_none(p.get("theta_s_deg"))
     if th is None:
         return
@@ -185,24 +243,75 @@ def _draw_variable_run(ax_x, ax_t, p: Mapping[str, Any], col_of, L: float | None
     c = col_of(F)
     x_end = h0 / T if L is None else min(h0 / T, L)
     xs = np.linspace(0.0, x_end, 200)
-    ax_x.plot(xs, variable_h_of_x(h0, xs, th), color=c, lw=1.2, label=f"variable h: {p['run_id']}")
+    ratio = p.get("tc_ratio")
+    lab = f"variable h: {p['run_id']}" + ("" if ratio is None else f" (tc_ratio {ratio:.2f})")
+    ax_x.plot(xs, variable_h_of_x(h0, xs, th), color=c, lw=1.0, ls=":", label=lab + ", model")
     ts = np.linspace(0.0, t_c_triangular_s(x_end, th, F), 300)
-    ax_t.plot(ts, variable_h_of_t(h0, ts, F, th), color=c, lw=1.2, label=f"variable h: {p['run_id']}")
-    Xp, Xe = p.get("X_c_pred_cm"), p.get("X_c_pred_err_cm")
+    ax_t.plot(ts, variable_h_of_t(h0, ts, F, th), color=c, lw=1.0, ls=":", label=lab + ", model")
+    Xp = p.get("X_c_pred_cm")
     if Xp is not None:
-        ax_x.errorbar([Xp], [variable_h_of_x(h0, Xp, th)], xerr=None if Xe is None else [Xe], marker="*",
-                      ms=11, color=c, mec="k", ls="none")
-    Xm = p.get("X_c_meas_cm")
-    if Xm is not None:
-        ax_x.plot([Xm], [variable_h_of_x(h0, Xm, th)], marker="o", ms=8, mfc="none", mec=c, mew=1.5, ls="none")
-    tp, te = p.get("t_c_pred_s"), p.get("t_c_pred_err_s")
+        ax_x.errorbar([Xp], [variable_h_of_x(h0, Xp, th)],
+                      xerr=_interval_err(Xp, p.get("X_c_pred_lo_cm"), p.get("X_c_pred_hi_cm")),
+                      marker="*", ms=11, color=c, mec="k", ls="none", capsize=3)
+    tp = p.get("t_c_pred_s")
     if tp is not None:
-        ax_t.errorbar([tp], [variable_h_of_t(h0, tp, F, th)], xerr=None if te is None else [te],
-                      marker="*", ms=11, color=c, mec="k", ls="none")
-    tm = p.get("t_c_meas_s")
-    if tm is not None:
-        ax_t.plot([tm], [variable_h_of_t(h0, tm, F, th)], marker="o", ms=8, mfc="none",
-                  mec=c, mew=1.5, ls="none")
+        ax_t.errorbar([tp], [variable_h_of_t(h0, tp, F, th)],
+                      xerr=_interval_err(tp, p.get("t_c_pred_lo_s"), p.get("t_c_pred_hi_s")),
+                      marker="*", ms=11, color=c, mec="k", ls="none", capsize=3)
+
+
+def measured_transition_h(p: Mapping[str, Any], curve: _Curve | None) -> tuple[float | None, str]:
+    """The measured deposition height at a variable-h run's transition and where it comes
+    from: the run's own ``h_c_meas_cm``, else its series h at t_c, else the triangular
+    model at X_c ("model": no measurement)."""
+    if p.get("h_c_meas_cm") is not None:
+        return float(p["h_c_meas_cm"]), "measured"
+    tc, Xc, th = p.get("t_c_meas_s"), p.get("X_c_meas_cm"), finite_or_none(p.get("theta_s_deg"))
+    if curve is not None and tc is not None:
+        ok = np.isfinite(curve.t) & np.isfinite(curve.h)
+        if np.count_nonzero(ok) >= 2 and curve.t[ok][0] <= tc <= curve.t[ok][-1]:
+            return float(np.interp(tc, curve.t[ok], curve.h[ok])), "measured"
+    if Xc is not None and th is not None:
+        return float(variable_h_of_x(p["h0_cm"], Xc, th)), "model"
+    return None, "none"
+
+
+def _draw_measured_run(ax_x, ax_t, p: Mapping[str, Any], curve: _Curve | None, c) -> None:
+    """The run's measured h(X) and h(t) (solid) and its measured transition (circle at the
+    measured h; a dashed circle when only the model gives h)."""
+    if curve is not None:
+        grown = curve.t >= 0
+        ax_x.plot(curve.X[grown], curve.h[grown], color=c, lw=1.6)
+        ax_t.plot(curve.t[grown], curve.h[grown], color=c, lw=1.6)
+    h, src = measured_transition_h(p, curve)
+    if h is None:
+        return
+    kw = dict(marker="o", ms=8, mfc="none", mec=c, mew=1.5, ls="none")
+    if src == "model":
+        kw["mew"] = 0.8
+    if p.get("X_c_meas_cm") is not None:
+        ax_x.plot([p["X_c_meas_cm"]], [h], **kw)
+    if p.get("t_c_meas_s") is not None:
+        ax_t.plot([p["t_c_meas_s"]], [h], **kw)
+
+
+def _draw_insets(ax_x, ax_t, preds, curves: dict[str, _Curve], col_of) -> None:
+    """Insets (as the paper's): X(t) of the variable-h runs with a series, t_c marked."""
+    runs = [p for p in preds if p["run_id"] in curves]
+    if not runs:
+        return
+    for ax in (ax_x, ax_t):
+        ins = ax.inset_axes([0.62, 0.62, 0.35, 0.33])
+        for p in runs:
+            cv, c = curves[p["run_id"]], col_of(p["F_in_cm2_s"])
+            ins.plot(cv.t, cv.X, color=c, lw=1.0)
+            if p.get("t_c_meas_s") is not None and p.get("X_c_meas_cm") is not None:
+                ins.plot([p["t_c_meas_s"]], [p["X_c_meas_cm"]], "o", mfc="none", mec=c, ms=5)
+        ins.set_xlabel("t (s)", fontsize=6)
+        ins.set_ylabel("X (cm)", fontsize=6)
+        ins.tick_params(labelsize=6)
+        ins.set_xlim(left=0)
+        ins.set_ylim(bottom=0)
 
 
 def _finish_compare(ax_x, ax_t, ext: _Extent, L: float | None) -> None:
@@ -210,8 +319,9 @@ def _finish_compare(ax_x, ax_t, ext: _Extent, L: float | None) -> None:
     if L is not None:
         ax_x.axvline(L, color="k", ls=":", lw=1)
     ax_x.plot([], [], marker="s", ls="none", color="k", label="fixed-h transition")
-    ax_x.plot([], [], marker="*", ls="none", color="k", ms=10, label="predicted crossing")
-    ax_x.plot([], [], marker="o", ls="none", mfc="none", mec="k", label="measured (variable h)")
+    ax_x.plot([], [], marker="*", ls="none", color="k", ms=10, label="predicted (95 % for a new run)")
+    ax_x.plot([], [], color="k", lw=1.6, label="measured h (variable h)")
+    ax_x.plot([], [], marker="o", ls="none", mfc="none", mec="k", label="measured transition")
     ax_x.set_xlim(0, ext.x)
     ax_t.set_xlim(0, ext.t)
     for ax in (ax_x, ax_t):
@@ -222,7 +332,6 @@ def _finish_compare(ax_x, ax_t, ext: _Extent, L: float | None) -> None:
     ax_t.set_xlabel("time t (s)")
     ax_x.set_title("(a) h against X")
     ax_t.set_title("(b) h against t")
-    ax_x.legend(fontsize=7, loc="upper right")
 
 
 # --------------------------------------------------------------------------- Fig. 2
@@ -352,38 +461,51 @@ def plot_scaling(rows: Sequence[Mapping[str, Any]], result: Mapping[str, Any], p
     """Figs. 3-4 analogue over the fixed-h runs: (a) X_c against F_in, model lines
     X_c = P F sqrt(h) at each h level (h values clustered within ``h_tol``);
     (b) X_c against h, model lines at each flux group; (c), (d) P per run
-    against F_in and h with the fitted P and its band P +- stderr.  Censored runs
-    (no transition) are drawn as lower-bound triangles at X_c_min."""
+    against F_in and h with the fitted P, the band of the runs' spread (sd) and
+    the narrower band of P's stderr.  Dotted: the paper's Table 1 model (its
+    constants, with w and delta_stop of the runs' setup).  Censored runs (no
+    transition) are drawn as lower-bound triangles at X_c_min."""
     _target(path)
     fixed, _, _ = parse_rows(rows)
     ov = result.get("overall", {})
     P = finite_or_none(ov.get("P_s_cm1_5"))
-    Pse = finite_or_none(ov.get("P_stderr"))
     fig = _new_figure("scaling", dpi)
     axes = fig.subplots(2, 2)
     pts = [r for r in fixed if not r.censored]
     cens = [r for r in fixed if r.censored]
     allr = pts + cens
-    Fmax = max([r.F_in_cm2_s for r in allr], default=1.0) * 1.1
-    hmax = max([r.h_cm for r in allr], default=1.0) * 1.1
+    lim = (max([r.F_in_cm2_s for r in allr], default=1.0) * 1.1, max([r.h_cm for r in allr], default=1.0) * 1.1)
     h_levels, F_levels = _scaling_levels(allr, result, h_tol)
     hcols, Fcols = _colors(len(h_levels)), _colors(len(F_levels))
-    hcol = _colour_by_group(h_levels, hcols, h_tol)
-    Fcol = _colour_by_group(F_levels, Fcols, 0.15)
-    _draw_scaling_runs(axes, pts, cens, hcol, Fcol)
+    _draw_scaling_runs(axes, pts, cens, _colour_by_group(h_levels, hcols, h_tol),
+                       _colour_by_group(F_levels, Fcols, 0.15))
     if P is not None:
-        (ax_XF, ax_Xh), (ax_PF, ax_Ph) = axes
-        Fs = np.linspace(0.0, Fmax, 100)
-        for h, c in zip(h_levels, hcols):
-            ax_XF.plot(Fs, x_c_from_P_cm(P, Fs, h), "--", color=c, label=f"h = {h:.3g} cm")
-        hs = np.linspace(0.0, hmax, 200)
-        for F, c in zip(F_levels, Fcols):
-            ax_Xh.plot(hs, x_c_from_P_cm(P, F, hs), "--", color=c, label=f"F = {F:.3g} cm$^2$/s")
-        for ax in (ax_PF, ax_Ph):
-            _draw_fitted_P(ax, P, Pse)
+        _draw_model_lines(axes, P, (h_levels, hcols), (F_levels, Fcols), lim, ls="--", label="fit")
+        for ax in axes[1]:
+            _draw_fitted_P(ax, P, finite_or_none(ov.get("P_sd")), finite_or_none(ov.get("P_sem")))
+    setups = result.get("setups", [])
+    P1 = finite_or_none(setups[0].get("P_table1_s_cm1_5")) if len(setups) == 1 else None
+    if P1 is not None:
+        _draw_model_lines(axes, P1, (h_levels, hcols), (F_levels, Fcols), lim, ls=":", label="Table 1")
+        for ax in axes[1]:
+            ax.axhline(P1, color="k", ls=":", lw=1, label=f"Table 1: P = {P1:.3g} s/cm$^{{1.5}}$")
     _finish_scaling(axes)
     fig.tight_layout()
     return _save(fig, path, dpi)
+
+
+def _draw_model_lines(axes, P: float, h_lv, F_lv, lim: tuple[float, float], *, ls: str, label: str) -> None:
+    """X_c = P F sqrt(h) against F at each h level (a) and against h at each flux (b)."""
+    (ax_XF, ax_Xh), _ = axes
+    per_line = label == "fit"  # the other lines share one legend entry
+    Fs = np.linspace(0.0, lim[0], 100)
+    for i, (h, c) in enumerate(zip(*h_lv)):
+        lab = f"{label}, h = {h:.3g} cm" if per_line else (f"{label} (P = {P:.3g})" if i == 0 else None)
+        ax_XF.plot(Fs, x_c_from_P_cm(P, Fs, h), ls=ls, color=c, label=lab)
+    hs = np.linspace(0.0, lim[1], 200)
+    for i, (F, c) in enumerate(zip(*F_lv)):
+        lab = f"{label}, F = {F:.3g} cm$^2$/s" if per_line else (f"{label} (P = {P:.3g})" if i == 0 else None)
+        ax_Xh.plot(hs, x_c_from_P_cm(P, F, hs), ls=ls, color=c, label=lab)
 
 
 def _scaling_levels(allr, result: Mapping[str, Any], h_tol: float) -> tuple[list[float], list[float]]:
@@ -419,13 +541,14 @@ def _draw_scaling_runs(axes, pts, cens, hcol, Fcol) -> None:
                    label="lower bound (no transition)")
 
 
-def _draw_fitted_P(ax, P: float, Pse: float | None) -> None:
-    """The fitted P as a line, and its band P +- stderr when known."""
-    ax.axhline(P, color="k", ls="--", lw=1,
-               label=f"P = {P:.3g}" + (f" ± {Pse:.2g}" if Pse is not None else "")
-               + " s/cm$^{1.5}$")
-    if Pse is not None:
-        ax.axhspan(P - Pse, P + Pse, color="0.8", alpha=0.6, lw=0)
+def _draw_fitted_P(ax, P: float, sd: float | None, sem: float | None) -> None:
+    """The fitted P as a line, the runs' spread P +- sd (light band) and P's stderr
+    P +- sem (darker band): two kinds of uncertainty, drawn apart."""
+    ax.axhline(P, color="k", ls="--", lw=1, label=f"fit: P = {P:.3g} s/cm$^{{1.5}}$")
+    if sd is not None:
+        ax.axhspan(P - sd, P + sd, color="0.88", lw=0, label=f"runs spread: sd {sd:.2g}")
+    if sem is not None:
+        ax.axhspan(P - sem, P + sem, color="0.65", lw=0, label=f"stderr of P: {sem:.2g}")
 
 
 def _finish_scaling(axes) -> None:

@@ -21,7 +21,8 @@ from .errors import InputError
 CATALOG_COLUMNS = ("run_id", "date", "mode", "material", "operator", "F_in_cm2_s", "h_cm", "h0_cm", "X_c_cm",
                    "X_c_min_cm", "t_c_s", "theta_s_deg", "regime", "n_avalanches", "t0_video_s", "n_frames", "fps",
                    "width", "height", "processed", "pipeline", "current", "input_sha256",
-                   "quality", "quality_flags")
+                   "quality", "quality_flags", "cell_width_mm", "grain_diameter_mm", "h_at_transition_cm",
+                   "X_c_cm_stderr", "t_c_s_stderr", "theta_s_deg_stderr", "F_in_cm2_s_stderr", "h_cm_stderr")
 
 
 def catalog_row(root, run_id: str) -> dict:
@@ -41,6 +42,10 @@ def catalog_row(root, run_id: str) -> dict:
         "pipeline": prov.get("pipeline"), "input_sha256": info["ingest"].get("video_sha256"),
         "quality": _quality(summ).get("status"),
         "quality_flags": [f["name"] for f in _quality(summ).get("flags", [])],
+        "cell_width_mm": (meta.get("cell") or {}).get("width_mm"),
+        "grain_diameter_mm": (meta.get("material") or {}).get("grain_diameter_mm"),
+        "h_at_transition_cm": summ.get("h_at_transition_cm"),
+        **{f"{k}_stderr": (summ.get(f"{k}_stderr") if summ.get(k) is not None else None) for k in STDERR_KEYS},
     }
     return row
 

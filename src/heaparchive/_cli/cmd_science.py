@@ -110,6 +110,7 @@ def compare(
     plot: Annotated[Optional[Path], typer.Option("--plot", help="Write the Fig. 5 analog (PNG/PDF/SVG).")] = None,
     uncertainty: Annotated[str, typer.Option("--uncertainty", help="delta, bootstrap or none.")] = "delta",
     include_suspect: Annotated[bool, typer.Option("--include-suspect", help="Also fit runs whose self-checks failed (left out by default).")] = False,
+    flux_scaling: Annotated[str, typer.Option("--flux-scaling", help="per-flux: the group's curves at each variable-h run's own flux (X_c/F_in = P sqrt(h)); group: as fitted, at the group's mean flux.")] = "per-flux",
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Fixed-h transitions against variable-h predictions."""
@@ -120,10 +121,13 @@ def compare(
 
     if uncertainty not in ("delta", "bootstrap", "none"):
         raise InputError(f"--uncertainty: expected delta, bootstrap or none, got {uncertainty!r}")
+    if flux_scaling not in ("per-flux", "group"):
+        raise InputError(f"--flux-scaling: expected per-flux or group, got {flux_scaling!r}")
     view = Archive.open(archive).read(at)
     rows, suspect = leave_out_suspect(catalog(view.root, where), include_suspect)
     length = _cell_length(view.root, rows)
-    result = do_compare(rows, flux_tol=flux_tol, length_cm=length, uncertainty=uncertainty)
+    result = do_compare(rows, flux_tol=flux_tol, length_cm=length, uncertainty=uncertainty,
+                        flux_scaling=flux_scaling)
     result["snapshot"] = view.snapshot
     result["suspect_left_out"] = suspect
     for s in suspect:
@@ -131,13 +135,28 @@ def compare(
     if plot is not None:
         from ..plots import plot_compare
 
-        plot_compare(result, rows, plot)
+        plot_compare(result, rows, plot, series=_variable_series(view, rows))
     if json_out:
         emit_json(result)
     else:
         typer.echo(format_table(result))
         if plot is not None:
             typer.echo(f"plot: {plot}")
+
+
+def _variable_series(view, rows) -> dict:
+    """The measured series (t, X, h) of the processed variable-h runs, for Fig. 5."""
+    from ..errors import NotFoundError
+    from ..query import run_products
+
+    out = {}
+    for r in rows:
+        if r.get("mode") == "variable" and r.get("processed"):
+            try:
+                out[r["run_id"]] = run_products(view, r["run_id"])["series"]
+            except NotFoundError:
+                continue
+    return out
 
 
 def _cell_length(root, rows) -> float:

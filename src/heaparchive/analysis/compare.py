@@ -3,7 +3,14 @@
 :func:`compare` takes catalog rows (dicts, the ``runs --json`` rows) and returns
 the ``compare --json`` document of the contract, extended::
 
-    {"groups": [...], "predictions": [...], "overall": {...}, "notes": [...], "params": {...}}
+    {"groups": [...], "predictions": [...], "setups": [...], "overall": {...},
+     "notes": [...], "params": {...}}
+
+Runs are fitted per setup (material, cell width, grain size: different sands or
+cells are never pooled into one P), and per flux group inside a setup; a
+variable-h run is predicted from the group of its setup and flux.  ``overall``
+holds the one setup's P when there is one, and no P (a note) when there are
+several: see ``setups``.
 
 Rows that cannot be used (unprocessed: a needed value is None/NaN; unknown
 mode or regime; non-positive flux) are skipped with a note; nothing raises for
@@ -22,145 +29,26 @@ import numpy as np
 
 from heaparchive.errors import AnalysisError, InputError
 
+from .compare_dicts import group_dict, prediction_dict, setup_dict
+from .compare_rows import parse_rows
+from .compare_table import format_table
 from .fits import (
     WEIGHTINGS,
     FitResult,
     FixedRun,
     GroupFit,
+    Setup,
     _check_tol,
     check_censored,
     fit_groups,
     group_runs,
     match_group,
 )
-from .model import PAPER, P_PAPER_S_CM1_5, P_PAPER_STDERR_S_CM1_5, alpha_from_P
-from .compare_rows import parse_rows
-from .compare_table import format_table
-from .predict import UNCERTAINTIES, VariableRun, predict_run
+from .model import P_PAPER_S_CM1_5, P_PAPER_SD_S_CM1_5
+from .predict import FLUX_SCALINGS, UNCERTAINTIES, VariableRun, predict_run
 from .._json import clean
 
 __all__ = ["compare", "format_table", "parse_rows"]
-
-
-# --------------------------------------------------------------------------- helpers
-
-
-def _f(x) -> float | None:
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def _rel(pred: float | None, meas: float | None) -> float | None:
-    if pred is None or meas is None or meas == 0:
-        return None
-    return _f((pred - meas) / meas)
-
-
-def _group_dict(gf: GroupFit) -> dict:
-    g = gf.group
-    line = gf.tc_line
-    runs = []
-    for r, P_i, xr, hr, ratio in zip(g.runs, gf.P.P_per_run, gf.quad.residuals_cm,
-                                     gf.quad.residuals_h_cm, gf.tc_ratio):
-        t_res = None
-        if line is not None and r.t_c_s is not None:
-            t_res = _f(r.t_c_s - line.value_s(r.h_cm))
-        runs.append({
-            "run_id": r.run_id, "F_in_cm2_s": r.F_in_cm2_s, "h_cm": r.h_cm,
-            "X_c_cm": r.X_c_cm, "t_c_s": r.t_c_s, "theta_s_deg": r.theta_s_deg,
-            "P_s_cm1_5": _f(P_i), "X_c_resid_cm": _f(xr), "h_resid_cm": _f(hr),
-            "t_c_resid_s": t_res, "tc_ratio": _f(ratio),
-        })
-    ratios = [x for x in gf.tc_ratio if x is not None]
-    cens = [{"run_id": c.run_id, "F_in_cm2_s": c.F_in_cm2_s, "h_cm": c.h_cm,
-             "X_c_min_cm": c.X_c_min_cm, "X_c_pred_cm": c.X_c_pred_cm,
-             "consistent": c.consistent} for c in gf.censored_checks]
-    hs = [r.h_cm for r in g.runs]
-    return {
-        "F_in_cm2_s": g.F_in_cm2_s,
-        "F_min_cm2_s": g.F_min_cm2_s,
-        "F_max_cm2_s": g.F_max_cm2_s,
-        "fixed_runs": [r.run_id for r in g.runs],
-        "n_runs": len(g.runs),
-        "P_s_cm1_5": gf.P.P_s_cm1_5,
-        "P_stderr": gf.P.P_stderr,
-        "a_cm-1": gf.quad.a_cm_1,
-        "a_stderr": gf.quad.a_stderr,
-        "c_cm0_5": gf.quad.c_cm0_5,
-        "c_stderr": gf.quad.c_stderr,
-        "tc_intercept_s": None if line is None else line.intercept_s,
-        "tc_slope_s_cm": None if line is None else line.slope_s_cm,
-        "tc_intercept_stderr": None if line is None else line.intercept_stderr,
-        "tc_slope_stderr": None if line is None else line.slope_stderr,
-        "tc_cov_s2": None if (line is None or line.cov is None) else [list(r) for r in line.cov],
-        "tc_n_runs": 0 if line is None else line.n,
-        "h_min_cm": min(hs),
-        "h_max_cm": max(hs),
-        "theta_s_deg": gf.theta_s_mean_deg,
-        "tc_ratio_mean": float(np.mean(ratios)) if ratios else None,
-        "runs": runs,
-        "censored_runs": cens,
-        "n_censored": len(cens),
-        "n_censored_consistent": sum(1 for c in gf.censored_checks if c.consistent),
-        "notes": list(gf.notes),
-    }
-
-
-def _prediction_dict(p, uncertainty: str) -> dict:
-    r = p.run
-    x, xp, t, tt = p.X_c, p.X_c_from_P, p.t_c, p.t_c_triangular
-    reasons: list[str] = []
-
-    def why(label: str, est, *, err: bool = True):
-        if est.value is None:
-            reasons.append(f"{label}: {est.reason or 'no prediction'}")
-        elif err and est.stderr is None and uncertainty != "none":
-            reasons.append(f"{label} stderr: {est.reason or 'not available'}")
-
-    why("X_c_pred", x)
-    why("t_c_pred", t)
-    if r.X_c_cm is None:
-        reasons.append("X_c_meas: " + ("censored run (no transition seen), see X_c_min_cm"
-                                       if r.censored else "not measured"))
-    if r.t_c_s is None:
-        reasons.append("t_c_meas: " + ("censored run" if r.censored else "not measured"))
-    consistent = None
-    if r.censored and r.X_c_min_cm is not None and x.value is not None:
-        consistent = bool(x.value >= r.X_c_min_cm)
-    # de-duplicate, keep order
-    seen, uniq = set(), []
-    for s in reasons:
-        if s not in seen:
-            seen.add(s)
-            uniq.append(s)
-    return {
-        "run_id": r.run_id,
-        "h0_cm": r.h0_cm,
-        "F_in_cm2_s": r.F_in_cm2_s,
-        "theta_s_deg": p.theta_s_deg,
-        "theta_s_source": p.theta_s_source,
-        "regime": "continuous" if r.censored else ("intermittent" if r.X_c_cm is not None else None),
-        "X_c_pred_cm": x.value,
-        "X_c_pred_err_cm": x.stderr,
-        "X_c_meas_cm": r.X_c_cm,
-        "X_c_rel_err": _rel(x.value, r.X_c_cm),
-        "X_c_min_cm": r.X_c_min_cm,
-        "X_c_bound_consistent": consistent,
-        "h_c_pred_cm": x.h_cm,
-        "X_c_pred_P_cm": xp.value,
-        "X_c_pred_P_err_cm": xp.stderr,
-        "X_c_P_rel_err": _rel(xp.value, r.X_c_cm),
-        "t_c_pred_s": t.value,
-        "t_c_pred_err_s": t.stderr,
-        "t_c_meas_s": r.t_c_s,
-        "t_c_rel_err": _rel(t.value, r.t_c_s),
-        "t_c_pred_triangular_s": tt.value,
-        "t_c_pred_triangular_err_s": tt.stderr,
-        "group_F_in_cm2_s": p.group_F_in_cm2_s,
-        "reason": "; ".join(uniq) if uniq else None,
-    }
 
 
 # --------------------------------------------------------------------------- compare
@@ -168,37 +56,58 @@ def _prediction_dict(p, uncertainty: str) -> dict:
 
 def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None = 28.0,
             weighting: str = "relative", uncertainty: str = "delta", n_boot: int = 1000,
-            seed: int = 0) -> dict:
-    """Fixed-h fits per flux group, variable-h predictions, overall P.
+            seed: int = 0, flux_scaling: str = "per-flux") -> dict:
+    """Fixed-h fits per setup and flux group, variable-h predictions, P per setup.
 
     Parameters: ``flux_tol`` relative flux tolerance of the groups (and of a
     variable run's match to a group); ``length_cm`` the cell length (None: no
     open end); ``weighting`` "relative" (default) or "uniform" (see
     :mod:`.fits`); ``uncertainty`` "delta" (default), "bootstrap" or "none";
     ``n_boot`` and ``seed`` for the bootstrap (a generator per run, derived
-    from (seed, run_id): the result does not depend on row order).
+    from (seed, run_id): the result does not depend on row order);
+    ``flux_scaling`` "per-flux" (default) or "group" (see :mod:`.predict`).
     """
     tol, length_cm = _checked_options(rows, flux_tol=flux_tol, length_cm=length_cm, weighting=weighting,
                                       uncertainty=uncertainty, n_boot=n_boot)
+    if flux_scaling not in FLUX_SCALINGS:
+        raise InputError(f"flux_scaling must be one of {FLUX_SCALINGS}, got {flux_scaling!r}")
     fixed, var, notes = parse_rows(rows)
     notes = sorted(notes)  # row notes name runs: sorted, the result does not depend on row order
-    fit, group_fits, loose_checks = _fit_fixed(fixed, tol, weighting, notes)
-    preds = _predictions(var, group_fits, tol, notes, length_cm=length_cm, uncertainty=uncertainty,
-                         n_boot=n_boot, seed=seed)
-    groups = [_group_dict(g) for g in group_fits]
+    opts = dict(length_cm=length_cm, uncertainty=uncertainty, n_boot=n_boot, seed=seed,
+                flux_scaling=flux_scaling)
+    groups, preds, setups, fits, loose = [], [], [], [], []
+    if not fixed:
+        notes.append("no usable fixed-h runs: no fit")
+    for s in _setups(fixed, var):
+        fx = [r for r in fixed if (r.setup or Setup()) == s]
+        fit, group_fits, loose_checks = _fit_fixed(fx, tol, weighting, notes) if fx else (None, [], [])
+        groups += [group_dict(g) for g in group_fits]
+        preds += _predictions([v for v in var if (v.setup or Setup()) == s], group_fits, tol, notes, **opts)
+        if fx:
+            setups.append(setup_dict(s, fx, fit))
+            fits.append(fit)
+        loose += loose_checks
     result = {
         "groups": groups,
-        "predictions": preds,
-        "overall": _overall(fit, fixed, groups, preds, loose_checks, weighting),
+        "predictions": sorted(preds, key=lambda p: p["run_id"]),
+        "setups": setups,
+        "overall": {**_overall(fits, setups, groups, preds, loose, notes), "weighting": weighting},
         "notes": notes,
         "params": {"flux_tol": tol, "length_cm": length_cm, "weighting": weighting,
-                   "uncertainty": uncertainty, "n_boot": n_boot, "seed": seed},
+                   "uncertainty": uncertainty, "n_boot": n_boot, "seed": seed,
+                   "flux_scaling": flux_scaling},
     }
     bad: list[str] = []
     result = clean(result, bad=bad)
     if bad:
         result["notes"].append("non-finite values replaced by null at: " + ", ".join(bad))
     return result
+
+
+def _setups(fixed: list[FixedRun], var: list[VariableRun]) -> list[Setup]:
+    """The setups of the runs, in a fixed order (None = not in the metadata)."""
+    found = {r.setup or Setup() for r in fixed} | {v.setup or Setup() for v in var}
+    return sorted(found, key=lambda s: s.key())
 
 
 def _checked_options(rows, *, flux_tol, length_cm, weighting, uncertainty, n_boot) -> tuple[float, float | None]:
@@ -235,18 +144,15 @@ def _fit_fixed(fixed: list[FixedRun], tol: float, weighting: str, notes: list[st
     if fit is not None:
         notes.extend(fit.notes)
         return fit, list(fit.groups), list(fit.unassigned_censored)
-    if any(not r.censored for r in fixed):
-        pass  # the failure is noted above
-    elif fixed:
+    if not any(not r.censored for r in fixed):  # else: the failure is noted above
         notes.append("no fixed-h run with a transition: no fit; censored fixed-h runs unchecked")
-    else:
-        notes.append("no usable fixed-h runs: no fit")
     _, loose = group_runs(fixed, tol)
     return None, [], check_censored(loose, None)
 
 
 def _predictions(var: list[VariableRun], group_fits: list[GroupFit], tol: float, notes: list[str], *,
-                 length_cm: float | None, uncertainty: str, n_boot: int, seed: int) -> list[dict]:
+                 length_cm: float | None, uncertainty: str, n_boot: int, seed: int,
+                 flux_scaling: str) -> list[dict]:
     """Each variable-h run (by run id) predicted from the group of its flux, if any."""
     fluxes = [g.group.F_in_cm2_s for g in group_fits]
     preds = []
@@ -255,33 +161,38 @@ def _predictions(var: list[VariableRun], group_fits: list[GroupFit], tol: float,
         gf = group_fits[j] if j is not None else None
         try:
             p = predict_run(v, gf, length_cm=length_cm, uncertainty=uncertainty,
-                            n_boot=n_boot, seed=seed)
+                            n_boot=n_boot, seed=seed, flux_scaling=flux_scaling)
         except AnalysisError as exc:  # pragma: no cover - defensive
             notes.append(f"run {v.run_id}: prediction failed: {exc}")
             continue
-        preds.append(_prediction_dict(p, uncertainty))
+        preds.append(prediction_dict(p, uncertainty))
     return preds
 
 
-def _overall(fit: FitResult | None, fixed: list[FixedRun], groups: list[dict], preds: list[dict],
-             loose_checks: list, weighting: str) -> dict:
-    """The overall P, alpha of Table 1, the counts and the mean prediction errors."""
-    overall_P = fit.overall if fit else None
-    th_fixed = [r.theta_s_deg for r in fixed if r.theta_s_deg is not None and not r.censored]
-    th_alpha = float(np.mean(th_fixed)) if th_fixed else PAPER.theta_s_deg
-    alpha = None
-    if overall_P is not None:
-        alpha = _f(alpha_from_P(overall_P.P_s_cm1_5, w_cm=PAPER.w_cm, theta_s_deg=th_alpha,
-                                mu_w=PAPER.mu_w, delta_stop_cm=PAPER.delta_stop_cm))
+def _overall(fits: list[FitResult | None], setups: list[dict], groups: list[dict], preds: list[dict],
+             loose_checks: list, notes: list[str]) -> dict:
+    """The one setup's P (none when runs come from several setups), counts, mean errors."""
+    fitted = [(f, s) for f, s in zip(fits, setups) if f is not None]
+    one = fitted[0] if len(fitted) == 1 else None
+    if len(fitted) > 1:
+        notes.append(f"fixed-h runs from {len(fitted)} setups (material, cell width, grain size): "
+                     "no pooled P, see setups")
+    P = None if one is None else one[0].overall
+    s = {} if one is None else one[1]
     xr = [abs(p["X_c_rel_err"]) for p in preds if p["X_c_rel_err"] is not None]
     tr = [abs(p["t_c_rel_err"]) for p in preds if p["t_c_rel_err"] is not None]
     n_cens = sum(g["n_censored"] for g in groups) + len(loose_checks)
     n_cons = sum(g["n_censored_consistent"] for g in groups) + sum(1 for c in loose_checks if c.consistent)
     return {
-        "P_s_cm1_5": None if overall_P is None else overall_P.P_s_cm1_5,
-        "P_stderr": None if overall_P is None else overall_P.P_stderr,
-        "n_runs": 0 if overall_P is None else overall_P.n,
+        "P_s_cm1_5": None if P is None else P.P_s_cm1_5,
+        "P_stderr": None if P is None else P.P_sem,
+        "P_sem": None if P is None else P.P_sem,
+        "P_sd": None if P is None else P.P_sd,
+        "P_censored_s_cm1_5": s.get("P_censored_s_cm1_5"),
+        "P_censored_sem": s.get("P_censored_sem"),
+        "n_runs": sum(f.overall.n for f, _ in fitted),
         "n_groups": len(groups),
+        "n_setups": len(setups),
         "n_fixed_censored": n_cens,
         "n_censored_consistent": n_cons,
         "unassigned_censored_runs": [
@@ -293,9 +204,8 @@ def _overall(fit: FitResult | None, fixed: list[FixedRun], groups: list[dict], p
         "n_predicted_t_c": sum(1 for p in preds if p["t_c_pred_s"] is not None),
         "X_c_rel_err_mean_abs": float(np.mean(xr)) if xr else None,
         "t_c_rel_err_mean_abs": float(np.mean(tr)) if tr else None,
-        "alpha_table1": alpha,
-        "alpha_theta_s_deg": th_alpha if alpha is not None else None,
+        "alpha_table1": s.get("alpha_table1_mu_w"),
+        "alpha_theta_s_deg": s.get("theta_s_deg") if s.get("alpha_table1_mu_w") is not None else None,
         "P_paper_s_cm1_5": P_PAPER_S_CM1_5,
-        "P_paper_stderr": P_PAPER_STDERR_S_CM1_5,
-        "weighting": weighting,
+        "P_paper_sd": P_PAPER_SD_S_CM1_5,
     }

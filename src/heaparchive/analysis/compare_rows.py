@@ -11,7 +11,7 @@ from typing import Any, Iterable, Mapping
 
 from heaparchive.errors import InputError
 
-from .fits import FixedRun
+from .fits import FixedRun, RunStderrs, Setup
 from .predict import VariableRun
 from .._json import finite_or_none
 
@@ -33,6 +33,9 @@ def parse_rows(rows: Iterable[Mapping[str, Any]]) -> tuple[list[FixedRun], list[
     Fixed rows need F_in_cm2_s > 0, h_cm > 0 and either X_c_cm (regime
     "intermittent" or None) or X_c_min_cm (regime "continuous": censored).
     Variable rows need F_in_cm2_s > 0 and h0_cm > 0; measured values are optional.
+    Optional columns: the ``<key>_stderr`` of X_c_cm, t_c_s, F_in_cm2_s, h_cm (the
+    run's own stderrs), ``material``, ``cell_width_mm``, ``grain_diameter_mm`` (its
+    setup) and ``h_at_transition_cm`` (a variable run's measured h at t_c).
     """
     fixed: list[FixedRun] = []
     var: list[VariableRun] = []
@@ -65,6 +68,7 @@ class _RowValues:
     t: float | None
     Xmin: float | None
     censored: bool
+    setup: Setup
 
 
 def _row_values(i: int, row, seen: set[str], notes: list[str]) -> _RowValues | None:
@@ -109,7 +113,20 @@ def _row_values(i: int, row, seen: set[str], notes: list[str]) -> _RowValues | N
         notes.append(f"run {rid}: t_c_s = {t:g} <= 0, ignored")
         t = None
     censored = regime == "continuous" or (regime is None and X is None and _pos(Xmin) is not None)
-    return _RowValues(rid, mode, F, theta, X, t, Xmin, censored)
+    return _RowValues(rid, mode, F, theta, X, t, Xmin, censored, _setup(row))
+
+
+def _setup(row) -> Setup:
+    mat = row.get("material")
+    return Setup(mat if isinstance(mat, str) and mat else None, _pos(_num(row, "cell_width_mm")),
+                 _pos(_num(row, "grain_diameter_mm")))
+
+
+def _stderrs(row) -> RunStderrs | None:
+    """The row's stderrs (non-negative finite values only); None when it has none."""
+    vals = {k: _num(row, f"{k}_stderr") for k in ("X_c_cm", "t_c_s", "F_in_cm2_s", "h_cm")}
+    vals = {k: (v if v is not None and v >= 0 else None) for k, v in vals.items()}
+    return RunStderrs(**vals) if any(v is not None for v in vals.values()) else None
 
 
 def _height(r: _RowValues, row, key: str, notes: list[str]) -> float | None:
@@ -129,11 +146,11 @@ def _fixed_run(r: _RowValues, row, notes: list[str]) -> FixedRun | None:
         if _pos(r.Xmin) is None:
             notes.append(f"run {r.rid}: continuous regime without X_c_min_cm, skipped")
             return None
-        return FixedRun(r.rid, r.F, h, None, None, r.theta, True, r.Xmin)
+        return FixedRun(r.rid, r.F, h, None, None, r.theta, True, r.Xmin, setup=r.setup)
     if r.X is None:
         notes.append(f"run {r.rid}: no X_c_cm (unprocessed?), skipped")
         return None
-    return FixedRun(r.rid, r.F, h, r.X, r.t, r.theta, False, None)
+    return FixedRun(r.rid, r.F, h, r.X, r.t, r.theta, False, None, stderr=_stderrs(row), setup=r.setup)
 
 
 def _variable_run(r: _RowValues, row, notes: list[str]) -> VariableRun | None:
@@ -141,5 +158,7 @@ def _variable_run(r: _RowValues, row, notes: list[str]) -> VariableRun | None:
     if h0 is None:
         return None
     if r.censored:
-        return VariableRun(r.rid, r.F, h0, r.theta, None, None, True, _pos(r.Xmin))
-    return VariableRun(r.rid, r.F, h0, r.theta, r.X, r.t, False, None)
+        return VariableRun(r.rid, r.F, h0, r.theta, None, None, True, _pos(r.Xmin), setup=r.setup)
+    hc = _num(row, "h_at_transition_cm") if r.X is not None else None
+    return VariableRun(r.rid, r.F, h0, r.theta, r.X, r.t, False, None, setup=r.setup,
+                       h_c_meas_cm=hc if hc is not None and hc > 0 else None)

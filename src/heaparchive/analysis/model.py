@@ -42,9 +42,13 @@ __all__ = [
     "PaperConstants",
     "PAPER",
     "P_PAPER_S_CM1_5",
+    "P_PAPER_SD_S_CM1_5",
     "P_PAPER_STDERR_S_CM1_5",
     "prefactor_P",
     "alpha_from_P",
+    "identifiable_group_cm_2",
+    "delta_stop_from_grain_cm",
+    "DELTA_STOP_PER_GRAIN",
     "x_c_cm",
     "x_c_from_P_cm",
     "t_c_s",
@@ -58,9 +62,15 @@ __all__ = [
 #: Gravitational acceleration used by the paper, cm/s^2.
 G_CM_S2 = 981.0
 
-#: The paper's fitted prefactor and its standard error (Fig. 4 caption), s/cm^1.5.
+#: delta_stop in grain diameters (Table 1: 15 d = 0.15 cm for d = 100 um).
+DELTA_STOP_PER_GRAIN = 15.0
+
+#: The paper's fitted prefactor and its "+-" (Fig. 4 caption), s/cm^1.5.  The 0.65 is the
+#: run-to-run spread of P (about 20 %, the paper's "within 18 %"), not a standard error of
+#: the mean, though the caption calls it a standard error.
 P_PAPER_S_CM1_5 = 3.27
-P_PAPER_STDERR_S_CM1_5 = 0.65
+P_PAPER_SD_S_CM1_5 = 0.65
+P_PAPER_STDERR_S_CM1_5 = P_PAPER_SD_S_CM1_5  # the old, misleading name
 
 
 @dataclass(frozen=True)
@@ -170,9 +180,27 @@ def prefactor_P(*, alpha: Any, w_cm: Any, theta_s_deg: Any, mu_w: Any, delta_sto
 def alpha_from_P(P_s_cm1_5: Any, *, w_cm: Any, theta_s_deg: Any, mu_w: Any,
                  delta_stop_cm: Any, g_cm_s2: float = G_CM_S2) -> float | np.ndarray:
     """Inverse of :func:`prefactor_P`: alpha = P sqrt(2 g) mu_w delta_stop^2 / (3 w sin theta_s)."""
+    _, _, mu, d = _geometry(w_cm, theta_s_deg, mu_w, delta_stop_cm)
+    G = identifiable_group_cm_2(P_s_cm1_5, w_cm=w_cm, theta_s_deg=theta_s_deg, g_cm_s2=g_cm_s2)
+    return _out(G * mu * d * d)
+
+
+def identifiable_group_cm_2(P_s_cm1_5: Any, *, w_cm: Any, theta_s_deg: Any,
+                            g_cm_s2: float = G_CM_S2) -> float | np.ndarray:
+    """alpha / (mu_w delta_stop^2) = P sqrt(2 g) / (3 w sin theta_s), cm^-2: all that X_c
+    data determine of alpha, mu_w and delta_stop (they enter P only as this group)."""
     P = _nonneg(P_s_cm1_5, "P_s_cm1_5")
-    w, th, mu, d = _geometry(w_cm, theta_s_deg, mu_w, delta_stop_cm)
-    return _out(P * np.sqrt(2.0 * g_cm_s2) * mu * d * d / (3.0 * w * np.sin(th)))
+    w = _arr(w_cm, "w_cm")
+    _check(w, "w_cm", lo=0.0, lo_open=True)
+    th = _theta_rad(theta_s_deg)
+    return _out(P * np.sqrt(2.0 * g_cm_s2) / (3.0 * w * np.sin(th)))
+
+
+def delta_stop_from_grain_cm(grain_diameter_cm: Any) -> float | np.ndarray:
+    """delta_stop = 15 d (Table 1, after Lemieux & Durian), cm."""
+    d = _arr(grain_diameter_cm, "grain_diameter_cm")
+    _check(d, "grain_diameter_cm", lo=0.0, lo_open=True)
+    return _out(DELTA_STOP_PER_GRAIN * d)
 
 
 def x_c_from_P_cm(P_s_cm1_5: Any, F_in_cm2_s: Any, h_cm: Any) -> float | np.ndarray:

@@ -21,6 +21,15 @@ these curves cross the fixed-h transition curves of the same flux group:
   way); ``b1 = 0`` gives ``t = b0``.  ``C <= 0`` means the line gives no
   positive t_c at h0: no crossing (:func:`crossing_t_s`).
 
+Flux scaling (``flux_scaling``): a group holds runs whose fluxes differ by up
+to ``flux_tol``, and X_c is proportional to F_in, so the group's curves are
+used at the variable-h run's own flux: ``X = P F_run sqrt(h)`` (P the group's
+fit of X_c/(F_in sqrt(h)), i.e. "X_c from P" above) and ``t = F_run (b0' +
+b1' h)``, the line fitted to t_c/F_in (``"per-flux"``, the default).
+``"group"`` uses the curves as fitted, which puts the group's mean flux in
+place of the run's (a 14 % flux mismatch shifts X_c by about -6 to -10 %).
+Prediction intervals for the new run: :mod:`.predict_interval`.
+
 A crossing beyond the open end of the cell (``X > length_cm``), or at a negative
 deposition height, is not a prediction: the result is None with a reason.
 
@@ -38,19 +47,21 @@ from __future__ import annotations
 import math
 import zlib
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from heaparchive.errors import AnalysisError, InputError
 
-from .fits import GroupFit, LinearFit, QuadFit
+from .crossings import _positive_root, _tan, crossing_t_s, crossing_x_cm, crossing_x_P_cm
+from .fits import GroupFit, LinearFit, QuadFit, Setup
+from .predict_interval import Interval, t_interval, x_interval
 
 __all__ = [
     "VariableRun",
     "Estimate",
     "RunPrediction",
     "UNCERTAINTIES",
+    "FLUX_SCALINGS",
     "crossing_x_cm",
     "crossing_x_P_cm",
     "crossing_t_s",
@@ -62,6 +73,7 @@ __all__ = [
 ]
 
 UNCERTAINTIES = ("delta", "bootstrap", "none")
+FLUX_SCALINGS = ("per-flux", "group")
 DEFAULT_LENGTH_CM = 28.0
 
 
@@ -84,6 +96,8 @@ class VariableRun:
     t_c_s: float | None = None
     censored: bool = False
     X_c_min_cm: float | None = None
+    setup: Setup | None = None
+    h_c_meas_cm: float | None = None  # measured deposition height at the transition
 
     def __post_init__(self) -> None:
         if not isinstance(self.run_id, str) or not self.run_id:
@@ -130,99 +144,15 @@ class RunPrediction:
     X_c_from_P: Estimate
     t_c: Estimate
     t_c_triangular: Estimate  # X_c_pred^2 tan(theta_s) / (2 F)
+    flux_scaling: str = "per-flux"
+    X_c_interval: Interval = Interval()  # LEVEL prediction interval for a new run
+    t_c_interval: Interval = Interval()
 
     @property
     def reasons(self) -> list[str]:
         """Why the X_c / t_c predictions (or their stderrs) are missing, labelled."""
         return [f"{label}: {e.reason}" for label, e in (("X_c", self.X_c), ("t_c", self.t_c))
                 if e.reason]
-
-
-# --------------------------------------------------------------------------- closed forms
-
-
-def _tan(theta_s_deg: Any) -> np.ndarray:
-    th = np.asarray(theta_s_deg, dtype=float)
-    if np.any((th <= 0) | (th >= 90)):
-        raise InputError("theta_s_deg must lie in (0, 90)")
-    return np.tan(np.radians(th))
-
-
-def _out(a):
-    a = np.asarray(a)
-    return float(a) if a.ndim == 0 else a
-
-
-def crossing_x_cm(a_cm_1: Any, h0_cm: Any, theta_s_deg: Any) -> float | np.ndarray:
-    """Positive root X of a X^2 + tan(theta_s) X - h0 = 0 (cm), vectorised:
-    X = 2 h0 / (T + sqrt(T^2 + 4 a h0)).  Requires a >= 0, h0 >= 0."""
-    a = np.asarray(a_cm_1, dtype=float)
-    h0 = np.asarray(h0_cm, dtype=float)
-    if np.any(a < 0) or np.any(h0 < 0):
-        raise InputError("crossing_x_cm needs a >= 0 and h0 >= 0")
-    T = _tan(theta_s_deg)
-    return _out(2.0 * h0 / (T + np.sqrt(T * T + 4.0 * a * h0)))
-
-
-def crossing_x_P_cm(P_s_cm1_5: Any, F_in_cm2_s: Any, h0_cm: Any, theta_s_deg: Any) -> float | np.ndarray:
-    """Root of X = P F sqrt(h0 - X tan(theta_s)) (cm), vectorised, in the form
-    X = 2 h0 q / (T q + sqrt((T q)^2 + 4 h0)) with q = P F (stable for q -> 0 and q -> inf)."""
-    P = np.asarray(P_s_cm1_5, dtype=float)
-    F = np.asarray(F_in_cm2_s, dtype=float)
-    h0 = np.asarray(h0_cm, dtype=float)
-    if np.any(P < 0) or np.any(F < 0) or np.any(h0 < 0):
-        raise InputError("crossing_x_P_cm needs P >= 0, F >= 0 and h0 >= 0")
-    T = _tan(theta_s_deg)
-    q = P * F
-    Tq = T * q
-    return _out(2.0 * h0 * q / (Tq + np.sqrt(Tq * Tq + 4.0 * h0)))
-
-
-def _positive_root(B: float, C: float) -> float | None:
-    """Unique positive root of s^2 + B s - C = 0 for C > 0 (None otherwise)."""
-    if not (C > 0) or not math.isfinite(B) or not math.isfinite(C):
-        return None
-    # sqrt(B^2 + 4C) without overflow for huge |B|
-    aB = abs(B)
-    if aB > 1e150:
-        root = aB * math.sqrt(1.0 + 4.0 * C / (aB * aB))
-    else:
-        root = math.sqrt(B * B + 4.0 * C)
-    if B >= 0:
-        s = 2.0 * C / (B + root)
-    else:
-        s = 0.5 * (root - B)
-    return s if (math.isfinite(s) and s > 0) else None
-
-
-def crossing_t_s(line: LinearFit | tuple[float, float], h0_cm: float, F_in_cm2_s: float,
-                 theta_s_deg: float) -> tuple[float | None, float | None, str | None]:
-    """Where h0 - sqrt(2 F t tan(theta_s)) meets t = b0 + b1 h.
-
-    ``line`` is a :class:`LinearFit` (evaluated in centred form) or ``(b0, b1)``.
-    Returns ``(t_s, h_cm at the crossing, None)`` or ``(None, None, reason)``."""
-    if F_in_cm2_s <= 0 or not math.isfinite(F_in_cm2_s):
-        raise InputError("F_in_cm2_s must be finite and > 0")
-    T = float(_tan(theta_s_deg))
-    k = math.sqrt(2.0 * F_in_cm2_s * T)
-    if isinstance(line, LinearFit):
-        b1 = line.slope_s_cm
-        C = line.value_s(h0_cm)
-    else:
-        b0, b1 = float(line[0]), float(line[1])
-        C = b0 + b1 * h0_cm
-    B = b1 * k
-    if not (C > 0):
-        return None, None, (f"the fixed-h line gives t_c = {C:.4g} s <= 0 at h0 = {h0_cm:.4g} cm: "
-                            "no crossing")
-    s = _positive_root(B, C)
-    if s is None:
-        return None, None, "no real crossing of h(t) with the fixed-h t_c(h) line"
-    h_c = h0_cm - k * s
-    if h_c < 0:
-        return None, None, (f"the crossing lies at h = {h_c:.4g} cm < 0 (heap would reach the "
-                            "container first)")
-    return s * s, h_c, None
 
 
 # --------------------------------------------------------------------------- predictions
@@ -397,45 +327,83 @@ def predict_t_c(line: LinearFit, h0_cm: float, F_in_cm2_s: float, theta_s_deg: f
     return Estimate(t, se, why, h_c)
 
 
+def _theta(run: VariableRun, group: GroupFit) -> tuple[float | None, str | None]:
+    """theta_s for the predictions: the run's own, else its group's mean."""
+    if run.theta_s_deg is not None:
+        return run.theta_s_deg, "run"
+    if group.theta_s_mean_deg is not None:
+        return group.theta_s_mean_deg, "group"
+    return None, None
+
+
+def _t_line(group: GroupFit, F_in_cm2_s: float, flux_scaling: str) -> tuple[LinearFit | None, str | None]:
+    """The fixed-h t_c(h) line at the run's flux ("per-flux": t_c/F_in fitted, times F_in)
+    or the group's own line ("group"); None with the reason when there is none."""
+    line = group.tc_line if flux_scaling == "group" else group.tc_per_flux
+    if line is None:
+        why = next((n[len("no t_c(h) line: "):] for n in group.notes if n.startswith("no t_c(h) line")),
+                   "no t_c(h) line for this group")
+        return None, f"no fixed-h t_c(h) line ({why})"
+    return (line if flux_scaling == "group" else line.scaled(F_in_cm2_s)), None
+
+
+def _x_interval(group: GroupFit, run: VariableRun, th: float, flux_scaling: str) -> Interval:
+    if flux_scaling == "group":
+        q = group.quad
+        return x_interval(q.c_cm0_5, q.c_stderr, q.c_sd, q.n, run.h0_cm, th)
+    P, F = group.P, run.F_in_cm2_s
+    return x_interval(P.P_s_cm1_5 * F, None if P.P_sem is None else P.P_sem * F,
+                      None if P.P_sd is None else P.P_sd * F, P.n, run.h0_cm, th)
+
+
+def _t_triangular(x: Estimate, th: float, F: float, uncertainty: str) -> Estimate:
+    """X_c_pred^2 tan(theta_s) / (2 F) with its delta-method stderr."""
+    if x.value is None:
+        return Estimate(None, None, x.reason)
+    T = math.tan(math.radians(th))
+    tv = x.value ** 2 * T / (2.0 * F)
+    tse = None if x.stderr is None else 2.0 * x.value * T / (2.0 * F) * x.stderr
+    return Estimate(tv, tse, None if tse is not None or uncertainty == "none" else x.reason, x.h_cm)
+
+
 def predict_run(run: VariableRun, group: GroupFit | None, *,
                 length_cm: float | None = DEFAULT_LENGTH_CM, uncertainty: str = "delta",
-                n_boot: int = 1000, seed: int = 0) -> RunPrediction:
+                n_boot: int = 1000, seed: int = 0, flux_scaling: str = "per-flux") -> RunPrediction:
     """All predictions for one variable-h run from its flux group's fits.
 
-    theta_s: the run's own, else the group's mean (``theta_s_source``); without
-    either, or without a group, every prediction is None with a reason.  The
-    bootstrap generator is :func:`run_rng` ``(seed, run_id)``."""
+    ``flux_scaling`` "per-flux" (default): the group's curves at the run's own
+    flux (X_c/F_in = P sqrt(h), t_c/F_in = b0' + b1' h); "group": the group's
+    curves as fitted, at the group's mean flux.  theta_s: the run's own, else
+    the group's mean (``theta_s_source``); without either, or without a group,
+    every prediction is None with a reason.  The bootstrap generator is
+    :func:`run_rng` ``(seed, run_id)``."""
     _check_unc(uncertainty, n_boot)
     _check_length(length_cm)
+    if flux_scaling not in FLUX_SCALINGS:
+        raise InputError(f"flux_scaling must be one of {FLUX_SCALINGS}, got {flux_scaling!r}")
     none = lambda why: Estimate(None, None, why)  # noqa: E731
     if group is None:
         why = f"no fixed-h group at F_in = {run.F_in_cm2_s:.4g} cm^2/s"
         return RunPrediction(run, None, run.theta_s_deg, "run" if run.theta_s_deg else None,
-                             none(why), none(why), none(why), none(why))
+                             none(why), none(why), none(why), none(why), flux_scaling,
+                             Interval(reason=why), Interval(reason=why))
     Fg = group.group.F_in_cm2_s
-    if run.theta_s_deg is not None:
-        th, src = run.theta_s_deg, "run"
-    elif group.theta_s_mean_deg is not None:
-        th, src = group.theta_s_mean_deg, "group"
-    else:
+    th, src = _theta(run, group)
+    if th is None:
         why = "no theta_s for the run nor for its fixed-h group"
-        return RunPrediction(run, Fg, None, None, none(why), none(why), none(why), none(why))
+        return RunPrediction(run, Fg, None, None, none(why), none(why), none(why), none(why), flux_scaling,
+                             Interval(reason=why), Interval(reason=why))
     kw = dict(length_cm=length_cm, uncertainty=uncertainty, n_boot=n_boot)
-    x = predict_x_c(group.quad, run.h0_cm, th, rng=run_rng(seed, run.run_id + "/X"), **kw)
     xp = predict_x_c_from_P(group.P.P_s_cm1_5, group.P.P_stderr, run.F_in_cm2_s, run.h0_cm, th,
                             rng=run_rng(seed, run.run_id + "/XP"), **kw)
-    if group.tc_line is None:
-        why = next((n[len("no t_c(h) line: "):] for n in group.notes if n.startswith("no t_c(h) line")),
-                   "no t_c(h) line for this group")
-        t = none(f"no fixed-h t_c(h) line ({why})")
+    if flux_scaling == "group":
+        x = predict_x_c(group.quad, run.h0_cm, th, rng=run_rng(seed, run.run_id + "/X"), **kw)
     else:
-        t = predict_t_c(group.tc_line, run.h0_cm, run.F_in_cm2_s, th,
-                        rng=run_rng(seed, run.run_id + "/T"), **kw)
-    if x.value is None:
-        ttri = none(x.reason)
-    else:
-        T = math.tan(math.radians(th))
-        tv = x.value ** 2 * T / (2.0 * run.F_in_cm2_s)
-        tse = None if x.stderr is None else 2.0 * x.value * T / (2.0 * run.F_in_cm2_s) * x.stderr
-        ttri = Estimate(tv, tse, None if tse is not None or uncertainty == "none" else x.reason, x.h_cm)
-    return RunPrediction(run, Fg, th, src, x, xp, t, ttri)
+        x = xp
+    line, why = _t_line(group, run.F_in_cm2_s, flux_scaling)
+    t = none(why) if line is None else predict_t_c(line, run.h0_cm, run.F_in_cm2_s, th,
+                                                   rng=run_rng(seed, run.run_id + "/T"), **kw)
+    ti = (t_interval(line, t.h_cm, run.h0_cm, run.F_in_cm2_s, th) if t.value is not None
+          else Interval(reason=t.reason))
+    return RunPrediction(run, Fg, th, src, x, xp, t, _t_triangular(x, th, run.F_in_cm2_s, uncertainty),
+                         flux_scaling, _x_interval(group, run, th, flux_scaling), ti)

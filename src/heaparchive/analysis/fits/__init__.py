@@ -10,6 +10,9 @@ All estimators are closed form (no iterative optimiser), one module each:
   t_c check against a triangular heap.
 * `groups`: flux groups of the runs, censored runs attached to them.
 * `group_fit`: all fits of every group, the censored runs checked against them.
+* `censored`: P with the censored runs as lower bounds (censored likelihood).
+* `exponents`: the free-exponent fit X_c = K F^a h^b and the trends of P.
+* `stats`: t quantiles, the normal tail, least squares with covariance.
 
 Standard errors need spare degrees of freedom: with too few points they are
 ``None`` (never NaN).  A zero residual gives a stderr of 0.0.
@@ -21,15 +24,26 @@ arguments (unknown weighting, negative flux_tol) raise
 
 from __future__ import annotations
 
+from .censored import CensoredPFit, fit_P_censored
 from .curves import LinearFit, QuadFit, fit_quadratic, fit_tc_line, tc_consistency
 from .group_fit import CensoredCheck, FitResult, GroupFit, check_censored, fit_group, fit_groups
 from .groups import FluxGroup, _check_tol, group_by_flux, group_runs, match_group  # noqa: F401 (_check_tol: compare)
 from .origin import WEIGHTINGS, OriginFit
-from .prefactor import PFit, fit_P, fit_P_runs, per_run_P
-from .runs import FixedRun
+from .exponents import ExponentFit, TrendFit, fit_exponents, fit_P_trend
+from .prefactor import PFit, P_rel_stderrs, fit_P, fit_P_runs, per_run_P
+from .runs import FixedRun, RunStderrs, Setup
 
 __all__ = [
     "FixedRun",
+    "RunStderrs",
+    "Setup",
+    "CensoredPFit",
+    "fit_P_censored",
+    "ExponentFit",
+    "TrendFit",
+    "fit_exponents",
+    "fit_P_trend",
+    "P_rel_stderrs",
     "OriginFit",
     "PFit",
     "QuadFit",

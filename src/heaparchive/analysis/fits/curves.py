@@ -14,7 +14,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -41,6 +41,7 @@ class QuadFit:
     weighting: str
     residuals_cm: tuple[float, ...]    # X_c - c sqrt(h)
     residuals_h_cm: tuple[float, ...]  # h - a X_c^2
+    c_sd: float | None = None  # run-to-run spread of c_i = X_c,i / sqrt(h_i) (ddof 1)
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,7 @@ class LinearFit:
     sum_w: float
     resid_var_s2: float | None
     residuals_s: tuple[float, ...]
+    h_ref_cm: float = 1.0  # the h whose weight is 1 ("relative": the smallest h)
 
     def value_s(self, h_cm: float) -> float:
         """b0 + b1 h in centred form."""
@@ -75,6 +77,27 @@ class LinearFit:
             return None
         d = h_cm - self.h_mean_cm
         return self.resid_var_s2 * (1.0 / self.sum_w + d * d / self.sxx_cm2)
+
+    def new_run_var_s2(self, h_cm: float) -> float | None:
+        """Variance of a new run's t_c at h about the fitted line: the scatter of one run
+        there (s^2 / w(h), w the fit's weight at h) plus the line's own variance."""
+        v = self.value_var_s2(h_cm)
+        if v is None:
+            return None
+        w = (self.h_ref_cm / h_cm) ** 2 if self.weighting == "relative" else 1.0
+        return self.resid_var_s2 / w + v
+
+    def scaled(self, k: float) -> "LinearFit":
+        """The same line for k t (times multiplied by k > 0): t_c/F_in fitted, k = F_in."""
+        k2 = k * k
+        return replace(
+            self, intercept_s=self.intercept_s * k, slope_s_cm=self.slope_s_cm * k,
+            intercept_stderr=None if self.intercept_stderr is None else self.intercept_stderr * k,
+            slope_stderr=None if self.slope_stderr is None else self.slope_stderr * k,
+            cov=None if self.cov is None else tuple(tuple(v * k2 for v in row) for row in self.cov),
+            t_mean_s=self.t_mean_s * k,
+            resid_var_s2=None if self.resid_var_s2 is None else self.resid_var_s2 * k2,
+            residuals_s=tuple(v * k for v in self.residuals_s))
 
     @property
     def t_mean_stderr(self) -> float | None:
@@ -97,9 +120,10 @@ def fit_quadratic(h_cm, X_c_cm, *, weighting: str = "relative") -> QuadFit:
     a_se = None if f.k_stderr is None else 2.0 * f.k_stderr / c ** 3
     if not math.isfinite(a) or a <= 0:
         raise AnalysisError(f"quadratic fit h = a X_c^2 gave a non-finite a ({a!r})")
+    c_sd = float(np.std(X / np.sqrt(h), ddof=1)) if h.size >= 2 else None
     return QuadFit(a_cm_1=a, a_stderr=finite_or_none(a_se), c_cm0_5=c, c_stderr=f.k_stderr,
                    n=f.n, weighting=weighting, residuals_cm=f.residuals,
-                   residuals_h_cm=tuple(float(v) for v in (h - a * X * X)))
+                   residuals_h_cm=tuple(float(v) for v in (h - a * X * X)), c_sd=c_sd)
 
 
 def fit_tc_line(h_cm, t_c_s, *, weighting: str = "relative") -> LinearFit:
@@ -151,7 +175,8 @@ def fit_tc_line(h_cm, t_c_s, *, weighting: str = "relative") -> LinearFit:
         raise AnalysisError("linear fit t_c(h): non-finite result (h values too close?)")
     return LinearFit(intercept_s=b0, slope_s_cm=b1, intercept_stderr=se0, slope_stderr=se1,
                      cov=cov, n=n, weighting=weighting, h_mean_cm=hm, t_mean_s=tm, sxx_cm2=sxx,
-                     sum_w=sw, resid_var_s2=s2, residuals_s=tuple(float(v) for v in resid))
+                     sum_w=sw, resid_var_s2=s2, residuals_s=tuple(float(v) for v in resid),
+                     h_ref_cm=float(np.min(h)))
 
 
 def tc_consistency(runs: Sequence[FixedRun]) -> list[float | None]:

@@ -11,11 +11,12 @@ import numpy as np
 from heaparchive._json import finite_or_none
 from heaparchive.errors import AnalysisError
 
+from .censored import CensoredPFit, fit_P_censored
 from .curves import LinearFit, QuadFit, fit_quadratic, fit_tc_line, tc_consistency
 from .groups import FluxGroup, group_runs
 from .origin import _check_weighting
-from .prefactor import PFit, fit_P, fit_P_runs
-from .runs import FixedRun
+from .prefactor import PFit, P_rel_stderrs, fit_P, fit_P_runs
+from .runs import FixedRun, _sort_key
 
 __all__ = ['CensoredCheck', 'GroupFit', 'FitResult', 'check_censored', 'fit_group', 'fit_groups']
 
@@ -43,6 +44,8 @@ class GroupFit:
     censored_checks: tuple[CensoredCheck, ...]
     theta_s_mean_deg: float | None
     notes: tuple[str, ...] = ()
+    tc_per_flux: LinearFit | None = None  # t_c / F_in = b0' + b1' h (times in s^2/cm^2)
+    P_censored: CensoredPFit | None = None  # with the censored runs as lower bounds
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,7 @@ class FitResult:
     overall: PFit
     unassigned_censored: tuple[CensoredCheck, ...]
     notes: tuple[str, ...] = field(default=())
+    overall_censored: CensoredPFit | None = None
 
     @property
     def n_censored(self) -> int:
@@ -90,14 +94,16 @@ def fit_group(group: FluxGroup, *, weighting: str = "relative") -> GroupFit:
         raise AnalysisError("flux group without runs with a transition")
     notes: list[str] = []
     P = fit_P([r.F_in_cm2_s for r in runs], [r.h_cm for r in runs], [r.X_c_cm for r in runs],
-              weighting=weighting)
+              weighting=weighting, P_rel_stderr=P_rel_stderrs(runs))
     quad = fit_quadratic([r.h_cm for r in runs], [r.X_c_cm for r in runs], weighting=weighting)
     if P.P_stderr is None:
         notes.append("one fixed-h run: no stderr for P and a")
     with_t = [r for r in runs if r.t_c_s is not None]
-    line = None
+    line = per_flux = None
     try:
         line = fit_tc_line([r.h_cm for r in with_t], [r.t_c_s for r in with_t], weighting=weighting)
+        per_flux = fit_tc_line([r.h_cm for r in with_t], [r.t_c_s / r.F_in_cm2_s for r in with_t],
+                               weighting=weighting)
         if line.cov is None:
             notes.append("t_c(h) line through exactly 2 runs: no stderr")
     except AnalysisError as exc:
@@ -106,7 +112,18 @@ def fit_group(group: FluxGroup, *, weighting: str = "relative") -> GroupFit:
     checks = check_censored(group.censored, P.P_s_cm1_5, P_source="group")
     return GroupFit(group=group, P=P, quad=quad, tc_line=line,
                     tc_ratio=tuple(tc_consistency(runs)), censored_checks=tuple(checks),
-                    theta_s_mean_deg=float(np.mean(ths)) if ths else None, notes=tuple(notes))
+                    theta_s_mean_deg=float(np.mean(ths)) if ths else None, notes=tuple(notes),
+                    tc_per_flux=per_flux, P_censored=censored_P(runs, group.censored, notes))
+
+
+def censored_P(runs, censored, notes: list[str]) -> CensoredPFit | None:
+    """The censored-likelihood P over `runs` (with a transition) and the `censored` bounds;
+    None (with a note) when it cannot be fitted."""
+    try:
+        return fit_P_censored([r.P_s_cm1_5 for r in runs], [r.P_min_s_cm1_5 for r in censored])
+    except AnalysisError as exc:
+        notes.append(f"no censored-likelihood P: {exc}")
+        return None
 
 
 def fit_groups(runs: Iterable[FixedRun], *, flux_tol: float = 0.15,
@@ -123,9 +140,12 @@ def fit_groups(runs: Iterable[FixedRun], *, flux_tol: float = 0.15,
     overall = fit_P_runs(runs, weighting=weighting)
     fits = tuple(fit_group(g, weighting=weighting) for g in groups)
     loose_checks = tuple(check_censored(loose, overall.P_s_cm1_5, P_source="overall"))
-    notes = []
+    notes: list[str] = []
     if loose:
         notes.append("censored run(s) with no fixed-h group at their flux, checked against the overall P: "
                      + ", ".join(r.run_id for r in loose))
+    pts = sorted((r for r in runs if not r.censored), key=_sort_key)  # order-independent sums
+    cens = sorted((r for r in runs if r.censored), key=_sort_key)
+    oc = censored_P(pts, cens, notes)
     return FitResult(groups=fits, overall=overall, unassigned_censored=loose_checks,
-                     notes=tuple(notes))
+                     notes=tuple(notes), overall_censored=oc)

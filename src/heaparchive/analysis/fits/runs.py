@@ -7,7 +7,49 @@ from dataclasses import dataclass
 
 from heaparchive.errors import AnalysisError
 
-__all__ = ['FixedRun']
+__all__ = ['FixedRun', 'RunStderrs', 'Setup']
+
+
+@dataclass(frozen=True)
+class RunStderrs:
+    """A run's measurement stderrs (the catalog's ``<key>_stderr``); None where unknown."""
+
+    X_c_cm: float | None = None
+    t_c_s: float | None = None
+    F_in_cm2_s: float | None = None
+    h_cm: float | None = None
+
+    def P_rel(self, X_c_cm: float, F_in_cm2_s: float, h_cm: float) -> float | None:
+        """Relative stderr of P = X_c / (F sqrt(h)) from those of X_c, F_in and h (first
+        order, independent); None unless the X_c stderr is known (the others count 0 when
+        unknown)."""
+        if self.X_c_cm is None:
+            return None
+        rx = self.X_c_cm / X_c_cm
+        rf = (self.F_in_cm2_s or 0.0) / F_in_cm2_s
+        rh = 0.5 * (self.h_cm or 0.0) / h_cm
+        return math.sqrt(rx * rx + rf * rf + rh * rh)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """The sand and the cell of a run: runs of different setups are never pooled into one
+    P (the prefactor holds w and delta_stop = 15 d).  None: not in the metadata."""
+
+    material: str | None = None
+    cell_width_mm: float | None = None
+    grain_diameter_mm: float | None = None
+
+    @property
+    def label(self) -> str:
+        w = "?" if self.cell_width_mm is None else f"{self.cell_width_mm:g}"
+        d = "?" if self.grain_diameter_mm is None else f"{self.grain_diameter_mm:g}"
+        return f"{self.material or '?'}, w = {w} mm, d = {d} mm"
+
+    def key(self) -> tuple:
+        """A sort key (None first)."""
+        return tuple((v is not None, v if v is not None else 0) for v in
+                     (self.material, self.cell_width_mm, self.grain_diameter_mm))
 
 
 def _finite_pos(value, name: str, run_id: str, *, allow_zero: bool = False) -> float:
@@ -32,6 +74,8 @@ class FixedRun:
     ``continuous``): ``X_c_cm`` and ``t_c_s`` must then be None and
     ``X_c_min_cm`` gives the lower bound.  Validation happens at construction:
     NaN, missing or non-positive F_in / h / X_c raise AnalysisError.
+    ``stderr``: the run's own measurement stderrs (None: not known);
+    ``setup``: the sand and cell it was measured in (None: not known).
     """
 
     run_id: str
@@ -42,6 +86,8 @@ class FixedRun:
     theta_s_deg: float | None = None
     censored: bool = False
     X_c_min_cm: float | None = None
+    stderr: "RunStderrs | None" = None
+    setup: "Setup | None" = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.run_id, str) or not self.run_id:
