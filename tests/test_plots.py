@@ -151,3 +151,24 @@ def test_pixel_edge_extents():
     surface, wall = _spacetime()
     t, y, v = plots._as_tz(wall, "y")
     assert y[0] < y[-1] and v[-1, 0] == 200 and v[-1, -1] == 30  # flipped to increasing y
+
+
+def _variable_series():
+    """A measured variable-h series whose h lies 1 cm below the triangular model."""
+    t = np.linspace(0, 60, 400)
+    X = np.sqrt(2 * 0.75 * t / TAN)
+    return {"t": t, "X": X, "h": 23.5 - X * TAN - 1.0}
+
+
+def test_plot_compare_with_measured_series(tmp_path):
+    rows = _rows()
+    res = compare(rows)
+    out = plots.plot_compare(res, rows, tmp_path / "cmp.png", dpi=DPI, series={"v0": _variable_series()})
+    _check(out, "compare")
+    p = next(p for p in res["predictions"] if p["run_id"] == "v0")
+    curve = plots._curves({"v0": _variable_series()})["v0"]
+    h, src = plots.measured_transition_h(p, curve)
+    model = 23.5 - p["X_c_meas_cm"] * TAN
+    assert src == "measured" and h == pytest.approx(model - 1.0, abs=0.02)
+    assert plots.measured_transition_h({**p, "h_c_meas_cm": 7.0}, curve) == (7.0, "measured")
+    assert plots.measured_transition_h(p, None) == (pytest.approx(model), "model")

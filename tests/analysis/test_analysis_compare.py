@@ -1,7 +1,9 @@
 """compare(): the contract's `compare --json` keys, row handling, table."""
 
 import json
+import math
 
+import numpy as np
 import pytest
 
 from heaparchive.analysis.compare import compare, format_table, parse_rows
@@ -166,3 +168,74 @@ def test_parse_rows_regimes():
     assert [r.censored for r in fixed] == [False, True, True]
     assert var[0].censored and var[0].X_c_min_cm == 20.0
     assert notes == []
+
+
+def _with(rows, **cols):
+    return [{**r, **cols} for r in rows]
+
+
+def test_spread_stderr_intervals_and_tc_ratio_keys():
+    rows, truth = campaign(3.27, [0.75, 2.43], [1.5, 3.0, 6.0, 10.0, 15.0], noise=0.2, seed=3)
+    for r in rows:  # a heap that is not triangular: measured t_c 1.5 x the mass-conservation value
+        if r["mode"] == "variable":
+            r["t_c_s"] *= 1.5
+    res = compare(rows, length_cm=None)
+    for g in res["groups"]:
+        assert g["P_stderr"] == g["P_sem"] and g["P_sd"] > 2 * g["P_sem"]
+        assert g["P_censored_s_cm1_5"] == pytest.approx(g["P_s_cm1_5"], rel=1e-6)  # no bounds: the mean
+    for p in res["predictions"]:
+        assert p["flux_scaling"] == "per-flux" and p["prediction_level"] == 0.95
+        assert p["X_c_pred_lo_cm"] < p["X_c_pred_cm"] < p["X_c_pred_hi_cm"]
+        assert p["t_c_pred_lo_s"] < p["t_c_pred_s"] < p["t_c_pred_hi_s"]
+        assert p["tc_ratio"] == pytest.approx(1.5, rel=1e-9)
+    text = format_table(res)
+    assert "spread sd" in text and "sem" in text and "tc_ratio" in text
+    assert "new run" in text and "fix-0-0" in text  # the runs used are listed
+    assert "± 0.65" not in text  # the paper's spread is not shown as a stderr
+
+
+def test_censored_runs_enter_a_censored_likelihood():
+    rng = np.random.default_rng(8)
+    rows = []
+    for j in range(40):
+        h = float(rng.uniform(2, 20))
+        X = 3.27 * 1.7 * math.sqrt(h) * (1 + 0.2 * rng.standard_normal())
+        rows.append(fixed_row(f"f{j}", 1.7, h, X, X * X * 0.662 / 3.4) if X < 14 else
+                    fixed_row(f"f{j}", 1.7, h, regime="continuous", X_min=14.0))
+    res = compare(rows, length_cm=None)
+    g, s = res["groups"][0], res["setups"][0]
+    assert g["n_censored_used"] == g["n_censored"] > 3
+    assert g["P_censored_s_cm1_5"] > g["P_s_cm1_5"]  # the bounds pull P up
+    assert s["P_censored_s_cm1_5"] == pytest.approx(g["P_censored_s_cm1_5"], rel=1e-9)
+    assert res["overall"]["P_censored_s_cm1_5"] == s["P_censored_s_cm1_5"]
+
+
+def test_setups_are_not_pooled_and_constants_come_from_the_metadata():
+    sand, _ = campaign(3.27, [0.75, 2.43], [1.5, 3.0, 6.0, 10.0], seed=1)
+    beads, _ = campaign(2.0, [0.75, 2.43], [1.5, 3.0, 6.0, 10.0], seed=2)
+    rows = (_with(sand, material="sand", cell_width_mm=12.0, grain_diameter_mm=0.1)
+            + [{**r, "run_id": "b-" + r["run_id"]} for r in _with(beads, material="beads", cell_width_mm=6.0,
+                                                                   grain_diameter_mm=0.2)])
+    res = compare(rows)
+    assert res["overall"]["P_s_cm1_5"] is None and "no pooled P" in " ".join(res["notes"])
+    by = {s["material"]: s for s in res["setups"]}
+    assert by["sand"]["P_s_cm1_5"] == pytest.approx(3.27, rel=0.03)
+    assert by["beads"]["P_s_cm1_5"] == pytest.approx(2.0, rel=0.03)
+    assert by["sand"]["w_source"] == "metadata" and by["sand"]["delta_stop_cm"] == pytest.approx(0.15)
+    assert by["sand"]["P_table1_s_cm1_5"] == pytest.approx(3.3228, abs=1e-3)
+    assert by["beads"]["w_cm"] == 0.6 and by["beads"]["delta_stop_cm"] == pytest.approx(0.3)
+    G = by["sand"]["P_s_cm1_5"] * math.sqrt(2 * 981) / (3 * 1.2 * math.sin(math.radians(33.5)))
+    assert by["sand"]["alpha_over_mu_w_delta_stop2_cm_2"] == pytest.approx(G, rel=1e-9)
+    assert by["sand"]["exponents"]["a_is_1"] and by["sand"]["exponents"]["b_is_half"]
+    assert len(res["groups"]) == 4 and {g["material"] for g in res["groups"]} == {"sand", "beads"}
+    for p in res["predictions"]:  # each variable run from its own setup's group
+        assert abs(p["X_c_rel_err"]) < 0.05
+
+
+def test_row_stderrs_are_used_and_reported():
+    rows, _ = campaign(3.27, [1.0], [2.0, 4.0, 8.0, 12.0], noise=0.1, seed=4)
+    rows = [{**r, "X_c_cm_stderr": 0.02 * (r["X_c_cm"] or 0)} if r["mode"] == "fixed" else r for r in rows]
+    res = compare(rows)
+    g = res["groups"][0]
+    assert g["P_stderr_weighted"] is True
+    assert all(r["X_c_cm_stderr"] is not None for r in g["runs"])

@@ -275,3 +275,76 @@ def test_duplicate_run_ids_refused():
     r = runs_for(3.3, 1.0, [2.0])[0]
     with pytest.raises(InputError, match="duplicate"):
         fits.fit_groups([r, r])
+
+
+# --------------------------------------------------------------------------- spread, stderr, censoring
+
+
+def test_t_quantile_against_scipy():
+    from heaparchive.analysis.fits.stats import t_quantile
+
+    for dof in (1, 2, 3, 4, 6, 10, 40):
+        tol = 4e-3 if dof == 3 else 1e-3
+        assert t_quantile(0.975, dof) == pytest.approx(stats.t.ppf(0.975, dof), abs=tol)
+        assert t_quantile(0.025, dof) == pytest.approx(stats.t.ppf(0.025, dof), abs=tol)
+
+
+def test_P_spread_is_not_the_stderr():
+    # 20 % run-to-run scatter (the paper's +-0.65 on 3.27): sd ~ 0.2 P, sem ~ sd / sqrt(n)
+    runs = runs_for(3.27, 1.0, np.linspace(1.0, 15.0, 200), noise=0.2, seed=4)
+    f = fits.fit_P_runs(runs)
+    assert f.P_sd == pytest.approx(0.2 * 3.27, rel=0.12)
+    assert f.P_sem == f.P_stderr == pytest.approx(f.P_sd / math.sqrt(200), rel=1e-12)
+
+
+def test_stderr_weighting_discounts_a_poorly_measured_run():
+    base = runs_for(3.0, 1.0, [1.0, 2.0, 4.0, 8.0, 12.0], noise=0.05, seed=1)
+    good = [FixedRun(r.run_id, r.F_in_cm2_s, r.h_cm, r.X_c_cm, r.t_c_s, r.theta_s_deg,
+                     stderr=fits.RunStderrs(X_c_cm=0.01 * r.X_c_cm)) for r in base]
+    bad_X = 3.0 * 1.0 * math.sqrt(6.0) * 1.6  # 60 % off, with a stderr that says so
+    bad = FixedRun("bad", 1.0, 6.0, bad_X, None, 33.5, stderr=fits.RunStderrs(X_c_cm=0.6 * bad_X))
+    plain = fits.fit_P_runs(base + [FixedRun("bad", 1.0, 6.0, bad_X, None, 33.5)])
+    weighted = fits.fit_P_runs(good + [bad])
+    assert weighted.stderr_weighted and not plain.stderr_weighted
+    assert abs(weighted.P_s_cm1_5 - 3.0) < 0.5 * abs(plain.P_s_cm1_5 - 3.0)
+    # small stderrs beside the scatter: (almost) the plain mean again
+    same = fits.fit_P_runs(good)
+    assert same.P_s_cm1_5 == pytest.approx(fits.fit_P_runs(base).P_s_cm1_5, rel=1e-3)
+
+
+def test_censored_likelihood_matches_scipy_and_recovers_the_truth():
+    from scipy import optimize
+
+    rng = np.random.default_rng(5)
+    P = 3.27 * (1 + 0.2 * rng.standard_normal(300))
+    cut = 3.5  # runs whose X_c lies beyond the open end: only a bound
+    obs, bounds = P[P < cut], np.full(int(np.sum(P >= cut)), cut)
+    f = fits.fit_P_censored(obs, bounds)
+
+    def nll(x):
+        s = math.exp(x[1])
+        return -(stats.norm.logpdf(obs, x[0], s).sum() + stats.norm.logsf(bounds, x[0], s).sum())
+
+    ref = optimize.minimize(nll, [3.0, math.log(0.5)], method="Nelder-Mead",
+                            options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})
+    assert f.P_s_cm1_5 == pytest.approx(ref.x[0], abs=1e-5)
+    assert f.P_sd == pytest.approx(math.exp(ref.x[1]), abs=1e-5)
+    assert abs(f.P_s_cm1_5 - 3.27) < 2.5 * f.P_sem  # truth recovered
+    assert np.mean(obs) < 3.27 - 5 * f.P_sem  # dropping the bounds biases P low
+    assert f.n_censored == bounds.size and f.n_runs == obs.size
+
+
+def test_free_exponents_and_trends():
+    hs = [1.5, 3.0, 6.0, 10.0, 15.0]
+    law = [FixedRun(f"r{F}-{h}", F, h, 3.27 * F * math.sqrt(h) * (1 + 0.05 * e), None, 33.5)
+           for F, e0 in ((0.75, 0), (1.7, 1), (2.43, 2)) for h, e in zip(hs, np.random.default_rng(e0).standard_normal(5))]
+    e = fits.fit_exponents(law)
+    assert e.a_is_1 and e.b_is_half and e.a_lo < e.a < e.a_hi
+    assert fits.fit_P_trend(law, "F_in_cm2_s").significant is False
+    steep = [FixedRun(r.run_id, r.F_in_cm2_s, r.h_cm, r.X_c_cm * r.h_cm ** 0.3, None, 33.5) for r in law]
+    e2 = fits.fit_exponents(steep)
+    assert e2.b == pytest.approx(0.8, abs=0.05) and e2.b_is_half is False
+    t = fits.fit_P_trend(steep, "h_cm")
+    assert t.significant and t.slope > 0
+    few = fits.fit_exponents(law[:3])
+    assert few.a is None and "needs" in few.reason

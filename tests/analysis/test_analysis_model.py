@@ -113,3 +113,19 @@ def test_scalings(F, h, alpha, th):
     assert m.x_c_cm(2 * F, h, **kw) == pytest.approx(2 * X, rel=1e-12)
     assert m.x_c_cm(F, 4 * h, **kw) == pytest.approx(2 * X, rel=1e-12)
     assert m.t_c_s(F, h, **kw) == pytest.approx(m.t_c_triangular_s(X, th, F), rel=1e-10)
+
+
+def test_identifiable_group_and_delta_stop_from_grain():
+    # alpha / (mu_w delta_stop^2) of Table 1: 0.30 / (0.18 * 0.15^2) = 74.07 cm^-2, and P with it
+    G = m.identifiable_group_cm_2(m.PAPER.P_s_cm1_5, w_cm=1.2, theta_s_deg=33.5)
+    assert G == pytest.approx(0.30 / (0.18 * 0.15 ** 2), rel=1e-12)
+    assert m.delta_stop_from_grain_cm(0.01) == pytest.approx(0.15)
+    # only the group is identifiable: alpha and mu_w delta_stop^2 scaled together give the same P
+    P1 = m.prefactor_P(alpha=0.3, w_cm=1.2, theta_s_deg=33.5, mu_w=0.18, delta_stop_cm=0.15)
+    P2 = m.prefactor_P(alpha=0.6, w_cm=1.2, theta_s_deg=33.5, mu_w=0.36, delta_stop_cm=0.15)
+    assert P1 == pytest.approx(P2, rel=1e-12)
+    assert m.alpha_from_P(3.27, **m.PAPER.geometry_kwargs()) == pytest.approx(
+        m.identifiable_group_cm_2(3.27, w_cm=1.2, theta_s_deg=33.5) * 0.18 * 0.15 ** 2, rel=1e-12)
+    with pytest.raises(InputError):
+        m.delta_stop_from_grain_cm(-0.01)
+    assert m.P_PAPER_SD_S_CM1_5 == 0.65

@@ -202,3 +202,59 @@ def test_bad_arguments():
     for kw in (dict(F_in_cm2_s=0.0), dict(h0_cm=float("nan")), dict(F_in_cm2_s=-2.0)):
         with pytest.raises(AnalysisError):
             VariableRun(**{**dict(run_id="v", F_in_cm2_s=1.0, h0_cm=15.0), **kw})
+
+
+# --------------------------------------------------------------------------- prediction intervals, flux scaling
+
+
+def _scatter_trial(rng, F=0.75, h0=23.5, sd=0.2, P=3.27, hs=(1.5, 3.0, 5.0, 8.0, 12.0, 15.0, 20.0, 25.0)):
+    """Fixed-h runs X_c = P F sqrt(h) (1 + eps), eps ~ N(0, sd), t_c from mass conservation,
+    and a new variable-h run drawn from the same law: (group fit, run, X_true, t_true)."""
+    runs = []
+    for j, h in enumerate(hs):
+        X = P * F * math.sqrt(h) * (1 + sd * rng.standard_normal())
+        runs.append(FixedRun(f"f{j}", F, h, X, X * X * TAN / (2 * F), TH))
+    gf = fits.fit_groups(runs).groups[0]
+    P_new = P * (1 + sd * rng.standard_normal())
+    X_true = predict.crossing_x_P_cm(P_new, F, h0, TH)
+    return gf, VariableRun("v", F, h0, TH), X_true, X_true ** 2 * TAN / (2 * F)
+
+
+def test_prediction_intervals_cover_a_new_run():
+    """With a known 20 % scatter the 95 % interval for a new run covers ~95 % of new runs;
+    the fitted curve's confidence band alone (value +- 1.96 stderr) covers far fewer."""
+    rng = np.random.default_rng(12)
+    n, inx, int_, band = 300, 0, 0, 0
+    for _ in range(n):
+        gf, v, Xt, tt = _scatter_trial(rng)
+        p = predict.predict_run(v, gf, length_cm=None)
+        inx += p.X_c_interval.lo <= Xt <= p.X_c_interval.hi
+        int_ += p.t_c_interval.lo <= tt <= p.t_c_interval.hi
+        band += abs(p.X_c.value - Xt) <= 1.96 * p.X_c.stderr
+    assert 0.91 <= inx / n <= 0.99
+    assert 0.88 <= int_ / n <= 0.995
+    assert band / n < 0.75
+
+
+def test_per_flux_scaling_removes_the_flux_mismatch_bias():
+    """A variable-h run at 1.14 x the group's flux (inside flux_tol 0.15): the group's curve
+    as fitted puts its mean flux in place of the run's and predicts X_c 6-10 % short;
+    per-flux scaling predicts the truth."""
+    F, P, h0 = 2.43, 3.27, 23.5
+    runs = [FixedRun(f"f{j}", F, h, P * F * math.sqrt(h), (P * F) ** 2 * h * TAN / (2 * F), TH)
+            for j, h in enumerate((1.5, 3.0, 6.0, 10.0, 15.0))]
+    gf = fits.fit_groups(runs).groups[0]
+    Fv = 1.14 * F
+    X_true = predict.crossing_x_P_cm(P, Fv, h0, TH)
+    t_true = X_true ** 2 * TAN / (2 * Fv)
+    v = VariableRun("v", Fv, h0, TH)
+    grp = predict.predict_run(v, gf, length_cm=None, flux_scaling="group")
+    per = predict.predict_run(v, gf, length_cm=None)
+    assert per.flux_scaling == "per-flux" and grp.flux_scaling == "group"
+    bias = grp.X_c.value / X_true - 1
+    assert -0.10 <= bias <= -0.06
+    assert per.X_c.value == pytest.approx(X_true, rel=1e-9)
+    assert per.t_c.value == pytest.approx(t_true, rel=1e-6)
+    assert grp.t_c.value / t_true - 1 < -0.05
+    with pytest.raises(InputError):
+        predict.predict_run(v, gf, flux_scaling="magic")
