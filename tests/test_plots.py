@@ -8,7 +8,7 @@ import pytest
 import xarray as xr
 from matplotlib import image as mpimg
 
-from heaparchive import plots
+from heaparchive import plot_fig5, plots
 from heaparchive.analysis.compare import compare
 from heaparchive.errors import InputError
 
@@ -166,9 +166,9 @@ def test_plot_compare_with_measured_series(tmp_path):
     out = plots.plot_compare(res, rows, tmp_path / "cmp.png", dpi=DPI, series={"v0": _variable_series()})
     _check(out, "compare")
     p = next(p for p in res["predictions"] if p["run_id"] == "v0")
-    curve = plots._curves({"v0": _variable_series()})["v0"]
-    h, src = plots.measured_transition_h(p, curve)
+    curve = plot_fig5.curves({"v0": _variable_series()})["v0"]
+    h, src = plot_fig5.measured_transition_h(p, curve)
     model = 23.5 - p["X_c_meas_cm"] * TAN
     assert src == "measured" and h == pytest.approx(model - 1.0, abs=0.02)
-    assert plots.measured_transition_h({**p, "h_c_meas_cm": 7.0}, curve) == (7.0, "measured")
-    assert plots.measured_transition_h(p, None) == (pytest.approx(model), "model")
+    assert plot_fig5.measured_transition_h({**p, "h_c_meas_cm": 7.0}, curve) == (7.0, "measured")
+    assert plot_fig5.measured_transition_h(p, None) == (pytest.approx(model), "model")
