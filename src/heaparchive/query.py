@@ -230,3 +230,17 @@ def events_over_runs(view, where: str | None = None) -> list[dict]:
 
             out.append({**row, "events": events_from_columns(cols)})
     return out
+
+
+def variable_series(view, rows: list[dict]) -> dict:
+    """The measured series (t, X, h) of the processed variable-h runs among `rows`, for Fig. 5."""
+    from .errors import NotFoundError
+
+    out = {}
+    for r in rows:
+        if r.get("mode") == "variable" and r.get("processed"):
+            try:
+                out[r["run_id"]] = run_products(view, r["run_id"])["series"]
+            except NotFoundError:
+                continue
+    return out

@@ -124,7 +124,7 @@ def compare(
     from ..analysis.compare import compare as do_compare, format_table
     from ..archive.repo import Archive
     from ..errors import InputError
-    from ..query import catalog, leave_out_suspect
+    from ..query import catalog, leave_out_suspect, variable_series
 
     if uncertainty not in ("delta", "bootstrap", "none"):
         raise InputError(f"--uncertainty: expected delta, bootstrap or none, got {uncertainty!r}")
@@ -142,28 +142,13 @@ def compare(
     if plot is not None:
         from ..plots import plot_compare
 
-        plot_compare(result, rows, plot, series=_variable_series(view, rows))
+        plot_compare(result, rows, plot, series=variable_series(view, rows))
     if json_out:
         emit_json(result)
     else:
         typer.echo(format_table(result))
         if plot is not None:
             typer.echo(f"plot: {plot}")
-
-
-def _variable_series(view, rows) -> dict:
-    """The measured series (t, X, h) of the processed variable-h runs, for Fig. 5."""
-    from ..errors import NotFoundError
-    from ..query import run_products
-
-    out = {}
-    for r in rows:
-        if r.get("mode") == "variable" and r.get("processed"):
-            try:
-                out[r["run_id"]] = run_products(view, r["run_id"])["series"]
-            except NotFoundError:
-                continue
-    return out
 
 
 def _cell_length(root, rows) -> float:

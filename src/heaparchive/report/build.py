@@ -24,7 +24,7 @@ from .. import __version__
 from ..analysis.compare import compare
 from ..errors import InputError, NotFoundError
 from ..export.bundle import _place  # the one rename-into-place (an earlier OUTDIR kept until the new one is there)
-from ..query import catalog, leave_out_suspect, run_products, show_run
+from ..query import catalog, leave_out_suspect, run_products, show_run, variable_series
 from . import pages
 from .events import EVENT_COLUMNS, run_events
 from .figures import compare_figures, run_figures
@@ -53,7 +53,8 @@ def build_report(view, outdir, where: str | None = None, *, ref: str | None = No
         for i, row in enumerate(rows):
             neighbours = (rows[i - 1]["run_id"] if i else None, rows[i + 1]["run_id"] if i + 1 < len(rows) else None)
             _run_page(view, shows[row["run_id"]], neighbours, site, tmp)
-        _compare_page(leave_out_suspect(rows, include_suspect), shows, site, tmp)
+        kept = leave_out_suspect(rows, include_suspect)
+        _compare_page(kept, shows, site, tmp, series=variable_series(view, kept[0]))
         render("index.html.j2", tmp / "index.html", root="", site=site, rows=index, columns=pages.INDEX_COLUMNS,
                menus={k: pages.choices(index, k) for k in ("mode", "regime", "quality")})
         _place(tmp, outdir)
@@ -107,11 +108,11 @@ def cell_length_cm(shows: Sequence[Mapping[str, Any]]) -> float:
 
 
 def _compare_page(selection: tuple[list[dict], list[dict]], shows: Mapping[str, Mapping], site: dict,
-                  outdir: Path) -> Path:
+                  outdir: Path, *, series: Mapping[str, Any] | None = None) -> Path:
     """Fixed-h against variable-h, as `heaparchive compare` does it: (rows kept, suspect runs left out)."""
     kept, suspect = selection
     result = compare(kept, length_cm=cell_length_cm([shows[r["run_id"]] for r in kept]))
-    figs = compare_figures(result, kept, outdir)
+    figs = compare_figures(result, kept, outdir, series)
     return render("compare.html.j2", outdir / "compare.html", root="", site=site, figures=figs,
                   groups=pages.group_rows(result), predictions=pages.prediction_rows(result),
                   overall=pages.overall(result), notes=result.get("notes") or [], suspect=suspect,

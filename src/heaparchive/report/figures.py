@@ -41,10 +41,11 @@ def run_figures(prods: Mapping[str, Any] | None, run_id: str, outdir: Path) -> d
     return out
 
 
-def compare_figures(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], outdir: Path) -> dict[str, dict]:
+def compare_figures(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], outdir: Path,
+                    series: Mapping[str, Any] | None = None) -> dict[str, dict]:
     """The Fig. 5 analogue and the scaling figures (Figs. 3-4 analogues) over the runs kept."""
     if not rows:
         why = "no run to compare"
         return {"compare": {"path": None, "reason": why}, "scaling": {"path": None, "reason": why}}
-    return {"compare": _figure(lambda p: plots.plot_compare(result, rows, p), f"{FIGURES}/compare.png", outdir),
+    return {"compare": _figure(lambda p: plots.plot_compare(result, rows, p, series=series), f"{FIGURES}/compare.png", outdir),
             "scaling": _figure(lambda p: plots.plot_scaling(rows, result, p), f"{FIGURES}/scaling.png", outdir)}
