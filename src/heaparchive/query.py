@@ -15,48 +15,43 @@ import ast
 import operator
 from typing import Any, Callable
 
+from .archive import catalog as _table
 from .archive import layout
 from .errors import InputError
 
-CATALOG_COLUMNS = ("run_id", "date", "mode", "material", "operator", "F_in_cm2_s", "h_cm", "h0_cm", "X_c_cm",
-                   "X_c_min_cm", "t_c_s", "theta_s_deg", "regime", "n_avalanches", "t0_video_s", "n_frames", "fps",
-                   "width", "height", "processed", "pipeline", "current", "input_sha256",
-                   "quality", "quality_flags")
-
-
-def catalog_row(root, run_id: str) -> dict:
-    info = layout.run_info(root, run_id)
-    meta, summ, video = info["metadata"], info["summary"] or {}, info["video"]
-    feed = meta.get("feed", {})
-    prov = info["provenance"] or {}
-    row = {
-        "run_id": run_id, "date": meta.get("date"), "mode": feed.get("mode"),
-        "material": (meta.get("material") or {}).get("name"), "operator": meta.get("operator"),
-        "F_in_cm2_s": summ.get("F_in_cm2_s"), "h_cm": summ.get("h_cm", feed.get("h_cm")),
-        "h0_cm": feed.get("h0_cm"), "X_c_cm": summ.get("X_c_cm"), "X_c_min_cm": summ.get("X_c_min_cm"),
-        "t_c_s": summ.get("t_c_s"), "theta_s_deg": summ.get("theta_s_deg"), "regime": summ.get("regime"),
-        "n_avalanches": summ.get("n_avalanches"), "t0_video_s": summ.get("t0_video_s"),
-        "n_frames": video.get("n_frames"), "fps": video.get("fps"), "width": video.get("width"),
-        "height": video.get("height"), "processed": bool(info["summary"]),
-        "pipeline": prov.get("pipeline"), "input_sha256": info["ingest"].get("video_sha256"),
-        "quality": _quality(summ).get("status"),
-        "quality_flags": [f["name"] for f in _quality(summ).get("flags", [])],
-    }
-    return row
-
+#: the catalog columns (`archive.catalog.COLUMNS`)
+CATALOG_COLUMNS = _table.COLUMNS
 
 #: the per-run values that carry a `<key>_stderr` sibling (CONTRACT.md)
 STDERR_KEYS = ("X_c_cm", "t_c_s", "theta_s_deg", "F_in_cm2_s", "h_cm")
 
+_quality = _table.quality
 
-def _quality(summ: dict) -> dict:
-    """A processed run's self-checks; runs processed before they existed have none (status None)."""
-    return summ.get("quality") or ({"status": None, "flags": []} if summ else {})
+
+def catalog_row(root, run_id: str) -> dict:
+    """One run's catalog row, from its group."""
+    return _table.row(layout.run_info(root, run_id))
+
+
+def catalog_entries(root) -> dict[str, dict]:
+    """Every run's catalog entry (row and planning inputs) by run id, in run-id order.
+
+    Read from the catalog table, which every commit keeps (`Archive.transaction`);
+    a version without one (made before it) is scanned run by run. A run the
+    table lacks but the root's sha256 index names (ingested by a writer that did
+    not keep the table: an older heaparchive) is read from its group. Listing the
+    run groups instead would cost as much as the scan (about 0.25 ms a run)."""
+    stored = _table.read(root)
+    if stored is None:
+        return _table.scan(root)
+    missing = sorted(set(layout.sha_index(root).values()) - set(stored))
+    fresh = _table.scan(root, [rid for rid in missing if layout.has_run(root, rid)]) if missing else {}
+    return dict(sorted({**stored, **fresh}.items()))
 
 
 def catalog(root, where: str | None = None) -> list[dict]:
     """All catalog rows, optionally filtered by EXPR."""
-    rows = [catalog_row(root, rid) for rid in layout.run_ids(root)]
+    rows = [_table.public(e) for e in catalog_entries(root).values()]
     if where:
         pred = compile_where(where)
         rows = [r for r in rows if pred(r)]

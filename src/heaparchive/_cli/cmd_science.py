@@ -122,7 +122,7 @@ def compare(
         raise InputError(f"--uncertainty: expected delta, bootstrap or none, got {uncertainty!r}")
     view = Archive.open(archive).read(at)
     rows, suspect = leave_out_suspect(catalog(view.root, where), include_suspect)
-    length = _cell_length(view.root, rows)
+    length = _cell_length(rows)
     result = do_compare(rows, flux_tol=flux_tol, length_cm=length, uncertainty=uncertainty)
     result["snapshot"] = view.snapshot
     result["suspect_left_out"] = suspect
@@ -140,10 +140,8 @@ def compare(
             typer.echo(f"plot: {plot}")
 
 
-def _cell_length(root, rows) -> float:
-    from ..archive import layout
-
-    lengths = {layout.run_info(root, r["run_id"])["metadata"]["cell"]["length_cm"] for r in rows}
+def _cell_length(rows) -> float:
+    lengths = {r["cell_length_cm"] for r in rows if r.get("cell_length_cm") is not None}
     return min(lengths) if lengths else 28.0
 
 
@@ -173,7 +171,7 @@ def plot(
 
         rows = catalog(view.root)
         target = out or Path("scaling.png")
-        plots.plot_scaling(rows, do_compare(rows, flux_tol=flux_tol, length_cm=_cell_length(view.root, rows)), target)
+        plots.plot_scaling(rows, do_compare(rows, flux_tol=flux_tol, length_cm=_cell_length(rows)), target)
     else:
         if not run_id:
             fail(f"plot --kind {kind.value}: name a RUN_ID", 2)

@@ -68,17 +68,15 @@ def _array(group: zarr.Group, name: str, data: np.ndarray, dims: tuple[str, ...]
     kw: dict[str, Any] = {}
     if not compress:
         kw["compressors"] = None
+    meta = {k: v for k, v in {"units": units, "long_name": long_name, **attrs}.items() if v is not None}
     arr = group.create_array(name, shape=data.shape, dtype=data.dtype, chunks=chunks or data.shape or (1,),
-                             dimension_names=list(dims), overwrite=True, **kw)
+                             dimension_names=list(dims), overwrite=True, attributes=meta or None, **kw)
     if blocks:
         step = arr.chunks[0] * max(1, 4096 // max(1, arr.chunks[0]))
         for r0 in range(0, data.shape[0], step):
             arr[r0:r0 + step] = data.read_block(r0, r0 + step)
     elif data.size:
         arr[...] = data
-    meta = {k: v for k, v in {"units": units, "long_name": long_name, **attrs}.items() if v is not None}
-    if meta:
-        arr.attrs.update(meta)
     return arr
 
 

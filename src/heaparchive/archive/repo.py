@@ -26,6 +26,7 @@ import zarr
 
 from .. import __version__
 from ..errors import ArchiveError, NotFoundError
+from . import catalog as _catalog
 from . import lock as _lock
 from .location import Location, check_creatable, parse_location
 
@@ -277,7 +278,9 @@ class Archive:
                     **metadata: Any) -> Iterator[zarr.Group]:
         """Write on the tip of main and commit once, under the cross-process lock.
 
-        The caller writes into the yielded root group. Nothing is committed if it
+        The caller writes into the yielded root group. Before the commit, the
+        catalog entries of the runs it changed are brought up to date in the same
+        commit (`catalog.refresh_changed`). Nothing is committed if it
         raises or if it changed nothing; the commit's snapshot id is then in
         `self.last_commit` (None when nothing was written). On object storage a
         conflicting concurrent commit raises ArchiveError: use `write` there,
@@ -291,6 +294,7 @@ class Archive:
             yield root
             if not session.has_uncommitted_changes:
                 return
+            _catalog.refresh_changed(root, _changed_paths(session.status()))
             try:
                 self.last_commit = self._commit(session, message, self._commit_meta(command, **metadata))
             except (ic.ConflictError, ic.RebaseFailedError) as e:
@@ -364,6 +368,12 @@ def _clear_interrupted_creation(repo_path) -> None:
         raise ArchiveError(f"archive: {repo_path} holds data but no refs (damaged, or not an icechunk repository); "
                            "not touching it — restore it from a backup or move it away")
     shutil.rmtree(repo_path)
+
+
+def _changed_paths(diff) -> set[str]:
+    """Every node path an uncommitted session changed (groups, arrays, chunks)."""
+    return (set(diff.new_groups) | set(diff.new_arrays) | set(diff.updated_groups) | set(diff.updated_arrays)
+            | set(diff.deleted_groups) | set(diff.deleted_arrays) | set(diff.updated_chunks))
 
 
 def _first_line(e: BaseException) -> str:

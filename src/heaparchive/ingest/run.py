@@ -151,29 +151,32 @@ def ingest(archive: str | Path | None, video_path: str | Path, meta_path: str | 
     return commit_plan(arch, plan)
 
 
-def commit_plan(arch: Archive, plan: IngestPlan) -> IngestResult:
+def write_plan(root, plan: IngestPlan) -> IngestResult:
+    """Store a checked plan's run in the root group of an open transaction, deciding on
+    what that tip holds (the same video: reported; the same run id: refused)."""
     info = plan.info
+    existing = layout.sha_index(root).get(plan.sha256)
+    if existing is not None:
+        return IngestResult(existing, "exists", plan.sha256, info.n_frames, info.fps, None, plan.warnings)
+    if layout.has_run(root, plan.run_id):
+        raise InputError(f"run id {plan.run_id!r} is already in the archive with a different video; "
+                         "give another run_id in the metadata")
+    ingest_attrs = {
+        "video_sha256": plan.sha256, "video_name": plan.video_path.name, "video_kind": info.kind,
+        "ingested_at": dt.datetime.now(dt.timezone.utc).isoformat(),
+        "rig_log_sha256": hashlib.sha256(plan.rig_bytes).hexdigest() if plan.rig_bytes is not None else None,
+        "rig_log_name": plan.rig_name, "warnings": plan.warnings,
+    }
+    layout.write_run_inputs(root, plan.run_id, meta=plan.meta, ingest=ingest_attrs, video=info.to_attrs(),
+                            t_video_s=info.t_video_s, pts=info.pts, keyframe=info.keyframe,
+                            raw_writer=_raw_writer(plan), rig=plan.rig, rig_bytes=plan.rig_bytes)
+    return IngestResult(plan.run_id, "ingested", plan.sha256, info.n_frames, info.fps, None, plan.warnings)
 
-    def body(root) -> IngestResult:
-        existing = layout.sha_index(root).get(plan.sha256)
-        if existing is not None:
-            return IngestResult(existing, "exists", plan.sha256, info.n_frames, info.fps, None, plan.warnings)
-        if layout.has_run(root, plan.run_id):
-            raise InputError(f"run id {plan.run_id!r} is already in the archive with a different video; "
-                             "give another run_id in the metadata")
-        ingest_attrs = {
-            "video_sha256": plan.sha256, "video_name": plan.video_path.name, "video_kind": info.kind,
-            "ingested_at": dt.datetime.now(dt.timezone.utc).isoformat(),
-            "rig_log_sha256": hashlib.sha256(plan.rig_bytes).hexdigest() if plan.rig_bytes is not None else None,
-            "rig_log_name": plan.rig_name, "warnings": plan.warnings,
-        }
-        layout.write_run_inputs(root, plan.run_id, meta=plan.meta, ingest=ingest_attrs, video=info.to_attrs(),
-                                t_video_s=info.t_video_s, pts=info.pts, keyframe=info.keyframe,
-                                raw_writer=_raw_writer(plan), rig=plan.rig, rig_bytes=plan.rig_bytes)
-        return IngestResult(plan.run_id, "ingested", plan.sha256, info.n_frames, info.fps, None, plan.warnings)
 
-    res = arch.write(f"ingest {plan.run_id}", body, command="ingest", run_id=plan.run_id, input_sha256=plan.sha256,
-                     video_name=plan.video_path.name)
+def commit_plan(arch: Archive, plan: IngestPlan) -> IngestResult:
+    """One commit of the run (its catalog entry is written in the same commit by `Archive.transaction`)."""
+    res = arch.write(f"ingest {plan.run_id}", lambda root: write_plan(root, plan), command="ingest",
+                     run_id=plan.run_id, input_sha256=plan.sha256, video_name=plan.video_path.name)
     if res.status == "ingested":
         res.snapshot = arch.last_commit
     return res

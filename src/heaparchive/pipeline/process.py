@@ -20,21 +20,20 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from ..archive import layout
+from ..archive import catalog, layout
 from ..archive.location import scratch
 from ..archive.repo import Archive
 from ..errors import HeapArchiveError, NotFoundError
+from ..query import catalog_entries
 from . import provenance as prov
-from . import run_passes
-from . import schedule as sched
-from . import stages
-from .execution import plan_execution
-from .source import local_video
 from .spec import PipelineSpec
+
+if TYPE_CHECKING:  # the measuring code (numba, cv2, PyAV, Dask) is imported where a run is computed:
+    from . import schedule as sched  # planning (`reprocess --dry-run`) does not load it
 
 
 @dataclass
@@ -70,23 +69,29 @@ class RunReport:
 
 
 def plan_run(root, run_id: str, spec: PipelineSpec, *, force: bool = False) -> RunPlan:
-    g = layout.run_group(root, run_id)
-    meta = dict(g.attrs["metadata"])
-    ingest = dict(g.attrs["ingest"])
-    m_key = prov.measure_key(spec, ingest["video_sha256"], meta)
-    a_key = prov.analysis_key(spec, m_key, meta, ingest.get("rig_log_sha256"))
-    stored = dict(g["products"].attrs).get("provenance") if "products" in g else None
+    """One run's plan, from its group."""
+    return plan_entry(run_id, catalog.entry(layout.run_info(root, run_id)), spec, force=force)
+
+
+def plan_entry(run_id: str, entry: dict, spec: PipelineSpec, *, force: bool = False) -> RunPlan:
+    """One run's plan from its catalog entry: the keys `spec` gives against the stored ones."""
+    inputs = entry[catalog.PLAN]
+    meta = {k: inputs[k] for k in catalog.KEY_METADATA}
+    m_key = prov.measure_key(spec, inputs["video_sha256"], meta)
+    a_key = prov.analysis_key(spec, m_key, meta, inputs["rig_log_sha256"])
+    stored = {"steps": {"measure": {"key": inputs["measure_key"]}, "analysis": {"key": inputs["analysis_key"]}}}
     m_stale, a_stale = (True, True) if force else prov.stale_stages(stored, m_key, a_key)
     return RunPlan(run_id, m_stale, a_stale, m_key, a_key, forced=force)
 
 
 def plan(arch: Archive, run_ids: list[str] | None, spec: PipelineSpec, *, force: bool = False) -> list[RunPlan]:
-    root = arch.read().root
-    ids = layout.run_ids(root) if not run_ids else run_ids
+    """The plans of `run_ids` (every run when None), from the catalog: no run group is opened."""
+    entries = catalog_entries(arch.read().root)
+    ids = list(entries) if not run_ids else run_ids
     for rid in ids:
-        if not layout.has_run(root, rid):
+        if rid not in entries:
             raise NotFoundError(f"no run {rid!r} in the archive")
-    return [plan_run(root, rid, spec, force=force) for rid in ids]
+    return [plan_entry(rid, entries[rid], spec, force=force) for rid in ids]
 
 
 def _stored_keys(g) -> tuple[str | None, str | None]:
@@ -122,6 +127,8 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
     else:
         measure = _read_measure(g)
         timings["frames_decoded"] = 0
+    from . import stages
+
     t = time.perf_counter()
     rig = layout.read_rig(g)
     series, summary = stages.analyse(measure, meta, rig, spec, fps=float(dict(g.attrs["video"])["fps"]))
@@ -133,6 +140,10 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
 def _measure(arch: Archive, g, meta: dict, spec: PipelineSpec, timings: dict, *, workers: int,
              scheduler: str | None, progress: sched.ProgressFn | None, spill_dir: Path | None) -> dict:
     """Decode and measure the run's frames in the passes `execution.plan_execution` plans."""
+    from . import run_passes, stages
+    from .execution import plan_execution
+    from .source import local_video
+
     info = layout.video_info(g)
     t = time.perf_counter()
     path = local_video(arch.location, g)
@@ -161,6 +172,8 @@ def _measure(arch: Archive, g, meta: dict, spec: PipelineSpec, timings: dict, *,
 def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, measure: dict, series: dict,
                     summary: dict, input_snapshot: str) -> str | None:
     """Write one run's products in one commit; None when the tip already has them (another writer)."""
+
+    from . import stages
 
     def body(root) -> bool:
         g = layout.run_group(root, run_id)
@@ -221,6 +234,8 @@ def default_progress(enabled: bool) -> Callable[[str], sched.ProgressFn | None]:
     def make(run_id: str):
         if not enabled:
             return None
+        from . import schedule as sched
+
         return sched.ProgressPrinter(f"process {run_id}", sys.stderr)
 
     return make

@@ -57,14 +57,29 @@ def _decode_params(spec: PipelineSpec) -> dict:
     return {k: v for k, v in d.items() if k not in EXECUTION_ONLY}
 
 
+_SPEC_PARTS: dict[int, tuple[PipelineSpec, dict]] = {}
+
+
+def _spec_parts(spec: PipelineSpec) -> dict:
+    """The spec's hashed parameters, worked out once per spec object (frozen): planning
+    10 000 runs asks for them 20 000 times (about 1 ms each)."""
+    held = _SPEC_PARTS.get(id(spec))
+    if held is None or held[0] is not spec:
+        held = _SPEC_PARTS[id(spec)] = (spec, {"decode": _decode_params(spec), "measure": _measure_params(spec),
+                                               "products": asdict(spec.products),
+                                               "transition": _transition_params(spec)})
+    return held[1]
+
+
 def measure_key(spec: PipelineSpec, input_sha256: str, meta: dict) -> str:
+    p = _spec_parts(spec)
     return _sha({"input": input_sha256, "camera": meta.get("camera"), "cell": meta.get("cell"),
-                 "decode": _decode_params(spec), "measure": _measure_params(spec),
-                 "products": asdict(spec.products), "version": STEP_VERSIONS["measure"]})
+                 "decode": p["decode"], "measure": p["measure"],
+                 "products": p["products"], "version": STEP_VERSIONS["measure"]})
 
 
 def analysis_key(spec: PipelineSpec, m_key: str, meta: dict, rig_sha256: str | None) -> str:
-    return _sha({"measure": m_key, "transition": _transition_params(spec), "feed": meta.get("feed"),
+    return _sha({"measure": m_key, "transition": _spec_parts(spec)["transition"], "feed": meta.get("feed"),
                  "cell": meta.get("cell"), "rig": rig_sha256, "version": STEP_VERSIONS["analysis"]})
 
 
