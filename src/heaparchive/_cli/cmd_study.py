@@ -2,21 +2,17 @@
 
 from __future__ import annotations
 
-from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 
-from ..study.camera_effects import CODECS, EFFECTS
 from .app import app
 from .common import fail, guarded
 
-study = typer.Typer(name="study", no_args_is_help=True, add_completion=False,
+study = typer.Typer(name="study", no_args_is_help=True, add_completion=False, rich_markup_mode=None,
                     help="Validation studies: errors against the truth of synthetic scenes (docs/stress.md).")
 app.add_typer(study)
-
-EffectCodec = Enum("EffectCodec", {c: c for c in CODECS}, type=str)
 
 OutdirArg = Annotated[Path, typer.Argument(help="Folder for the study's JSON and table (scenes are made and "
                                                  "removed there).")]
@@ -62,13 +58,15 @@ def spotcheck(outdir: OutdirArg, spec: SpecOpt = "standard") -> None:
 @guarded
 def camera_effects(
     outdir: OutdirArg, spec: SpecOpt = "standard",
-    codec: Annotated[EffectCodec, typer.Option("--codec", help="Codec of the re-encoded video.")] = "mjpeg",
-    effects: Annotated[Optional[str], typer.Option("--effects", help=f"Comma-separated subset of: {', '.join(EFFECTS)}.")] = None,
+    codec: Annotated[str, typer.Option("--codec", help="Codec of the re-encoded video (mjpeg, mpeg4 or h264).")] = "mjpeg",
+    effects: Annotated[Optional[str], typer.Option("--effects", help="Comma-separated subset of the effects "
+                                                   "(docs/stress.md; an unknown one is refused, with the list).")] = None,
 ) -> None:
     """Camera effects the scene generator does not model, applied to its frames (exit 1 when a scene failed)."""
-    from ..study.camera_effects import run_camera_effects
+    from ..study.camera_effects import CODECS, run_camera_effects  # numpy: imported when the study runs
 
-    rows, table = run_camera_effects(outdir, effects=effects.split(",") if effects else None,
-                                     codec=EffectCodec(codec).value, spec=spec)
+    if codec not in CODECS:
+        fail(f"--codec: expected one of {', '.join(CODECS)}, got {codec!r}", 2)
+    rows, table = run_camera_effects(outdir, effects=effects.split(",") if effects else None, codec=codec, spec=spec)
     typer.echo(table)
     _failed_rows(rows)

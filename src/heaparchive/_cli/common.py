@@ -10,7 +10,6 @@ from typing import Annotated, Any, Callable, Optional
 import typer
 
 from ..errors import HeapArchiveError
-from .._json import dumps
 
 ArchiveOpt = Annotated[Optional[str], typer.Option("--archive", help="Archive folder or s3://bucket/prefix "
                                                    "(default: $HEAPARCHIVE_ARCHIVE, else ./heap-archive).",
@@ -23,6 +22,8 @@ STATE = {"debug": False}
 
 
 def emit_json(obj: Any) -> None:
+    from .._json import dumps  # numpy: not needed to start the CLI
+
     sys.stdout.write(dumps(obj, indent=2) + "\n")
 
 

@@ -31,7 +31,6 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from heaparchive.analysis._steps import count_steps
 from heaparchive.analysis.plateau import first_plateau
 from heaparchive.analysis.series_fit import LineFit, median_smooth, noise_sigma, robust_line
 from heaparchive._json import finite_or_none
@@ -194,6 +193,8 @@ def _count_steps(t: np.ndarray, Xs: np.ndarray, sigma: float, p: TransitionParam
     step = max(p.step_sigma * sigma, p.step_min_cm)
     j0 = np.searchsorted(t, t - p.settle_s, side="left")
     level = float(np.median(x[: max(int(np.searchsorted(t, t[0] + p.settle_s)), 1)]))
+    from heaparchive.analysis._steps import count_steps  # numba: loaded by the analysis, not by its params
+
     return int(count_steps(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(j0, dtype=np.int64),
                            level, float(step)))
 

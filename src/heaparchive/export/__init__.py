@@ -19,7 +19,7 @@ The names below are imported on first use, so that `heaparchive.export.formats`
 
 from __future__ import annotations
 
-import importlib
+from .._lazy import lazy_attributes
 
 _WHERE = {
     "FORMATS": "formats", "ExportResult": "bundle", "export_bundle": "bundle",
@@ -32,13 +32,4 @@ __all__ = ["FORMATS", "BundleError", "Context", "ExportResult", "VerifyResult", 
            "summary_dataset", "verify_bundle", "write_netcdf", "write_series_csv", "write_summary_csv", "write_zarr"]
 
 
-def __getattr__(name: str):
-    if name in _WHERE:
-        value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__ = lazy_attributes(__name__, _WHERE, globals())

@@ -1,34 +1,25 @@
 """Pure numpy per-frame kernels: geometry, background, surface profile, series,
-space-time diagrams. No file I/O, no Dask."""
+space-time diagrams. No file I/O, no Dask.
 
-from heaparchive.measure.background import BackgroundModel
-from heaparchive.measure.frames import MEASURE_KEYS, measure_frames
-from heaparchive.measure.geometry import CellGeometry, Roi
-from heaparchive.measure.params import MeasureParams
-from heaparchive.measure.quantities import (
-    apex_cm,
-    area_cm2,
-    base_length_cm,
-    mean_slope_deg_batch,
-    series_from_heights,
-)
-from heaparchive.measure.spacetime import wall_line, wall_lines
-from heaparchive.measure.surface import surface_height_px, surface_heights_px
+The names below are imported on first use, so that reading `MeasureParams`
+(a pipeline spec, a provenance key: `heaparchive reprocess --dry-run`) does not
+load the compiled kernels (numba, cv2).
+"""
 
-__all__ = [
-    "BackgroundModel",
-    "CellGeometry",
-    "MEASURE_KEYS",
-    "MeasureParams",
-    "Roi",
-    "apex_cm",
-    "area_cm2",
-    "base_length_cm",
-    "mean_slope_deg_batch",
-    "measure_frames",
-    "series_from_heights",
-    "surface_height_px",
-    "surface_heights_px",
-    "wall_line",
-    "wall_lines",
-]
+from __future__ import annotations
+
+from .._lazy import lazy_attributes
+
+_WHERE = {
+    "BackgroundModel": "background", "MEASURE_KEYS": "frames", "measure_frames": "frames",
+    "CellGeometry": "geometry", "Roi": "geometry", "MeasureParams": "params",
+    "apex_cm": "quantities", "area_cm2": "quantities", "base_length_cm": "quantities",
+    "mean_slope_deg_batch": "quantities", "series_from_heights": "quantities",
+    "wall_line": "spacetime", "wall_lines": "spacetime",
+    "surface_height_px": "surface", "surface_heights_px": "surface",
+}
+
+__all__ = sorted(_WHERE)
+
+
+__getattr__ = lazy_attributes(__name__, _WHERE, globals())
