@@ -129,6 +129,26 @@ def _sample(img: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     return np.where(ok, v, np.nan)
 
 
+def _sample_across(grad: np.ndarray, pos: np.ndarray, at: np.ndarray, along_rows: bool) -> np.ndarray:
+    """`_sample` of `grad` at fractional positions `pos` across the edge and whole
+    indices `at` along it (rows when `along_rows`), bit for bit: the weights of the
+    whole coordinate are exactly 1 and 0, so only the two samples across remain
+    (half the gathers of the coarse search, its largest cost)."""
+    a = np.floor(at).astype(np.int64)
+    if not np.array_equal(a, at):  # not on whole indices: the general bilinear sample
+        return _sample(grad, pos, at) if along_rows else _sample(grad, at, pos)
+    n_across, n_along = grad.shape if along_rows else grad.shape[::-1]
+    p0 = np.floor(pos).astype(np.int64)
+    f = pos - p0
+    ok = (p0 >= 0) & (p0 < n_across - 1) & (a >= 0) & (a < n_along - 1)
+    p0c, ac = np.clip(p0, 0, n_across - 2), np.clip(a, 0, n_along - 2)
+    if along_rows:
+        v = grad[p0c, ac] * (1 - f) + grad[p0c + 1, ac] * f
+    else:
+        v = grad[ac, p0c] * (1 - f) + grad[ac, p0c + 1] * f
+    return np.where(ok, v, np.nan)
+
+
 def _robust_sigma(x: np.ndarray) -> float:
     x = x[np.isfinite(x)]
     if x.size == 0:
@@ -146,9 +166,8 @@ def _coarse_line(grad: np.ndarray, s: np.ndarray, pos0: float, s_ref: float, slo
     pos, used to choose the innermost significant edge."""
     offs = np.arange(-reach, reach + 0.25, 0.5)
     pos = pos0 + offs[None, :, None] + slopes[:, None, None] * (s[None, None, :] - s_ref)
-    idx = pos - 1.0
-    sidx = np.broadcast_to(s[None, None, :] - 0.5, idx.shape)
-    vals = _sample(grad, idx, sidx) if along_rows else _sample(grad, sidx, idx)
+    # s is on the pixel centres (k + 0.5): the samples sit on whole indices k along the edge
+    vals = _sample_across(grad, pos - 1.0, np.broadcast_to(s[None, None, :] - 0.5, pos.shape), along_rows)
     n_ok = np.sum(np.isfinite(vals), axis=2)
     score = np.where(n_ok >= max(8, s.size // 3), np.nanmean(np.where(np.isfinite(vals), vals, np.nan), axis=2), 0.0)
     score = np.nan_to_num(score)
@@ -171,33 +190,40 @@ def _refine_points(grad: np.ndarray, s: np.ndarray, coarse_pos: np.ndarray, sign
     within `_REFINE_PX` of the coarse position, the gradient peak of the edge's
     sign, at least half the window's strongest, nearest to that position (the
     coarse search already chose which edge; a jet or a second line close by
-    must not pull single points away)."""
+    must not pull single points away). All points at once (one window per row
+    of a 2-D array); the arithmetic of each is that of a loop over them."""
     n = grad.shape[0] if along_rows else grad.shape[1]
     out = np.full(s.size, np.nan)
-    for i, (si, p) in enumerate(zip(s.astype(int), coarse_pos)):
-        if not np.isfinite(p):
-            continue
-        w = reach or _REFINE_PX
-        lo = int(round(p - 1.0)) - w
-        hi = int(round(p - 1.0)) + w + 1
-        if lo < 1 or hi > n - 1:
-            continue
-        prof = sign * (grad[lo:hi, si] if along_rows else grad[si, lo:hi])
-        top = float(prof.max())
-        if not top > 0:
-            continue
-        cand = [k for k in range(1, prof.size - 1)
-                if prof[k] >= 0.5 * top and prof[k] >= prof[k - 1] and prof[k] >= prof[k + 1]]
-        if not cand:
-            continue
-        expected = p - 1.0 - lo  # where the coarse line (or the fitted curve) puts the edge in `prof`
-        k = min(cand, key=lambda j: abs(j - expected))
-        # parabola through the peak and its neighbours (a neighbour of the other
-        # sign, the far side of a thin line, counts as no edge)
-        y0, y1, y2 = max(prof[k - 1], 0.0), prof[k], max(prof[k + 1], 0.0)
-        den = y0 - 2 * y1 + y2
-        delta = 0.5 * (y0 - y2) / den if den < 0 else 0.0
-        out[i] = lo + k + float(np.clip(delta, -0.5, 0.5)) + 1.0
+    w = reach or _REFINE_PX
+    fin = np.isfinite(coarse_pos)
+    centre = np.zeros(s.size, np.int64)
+    centre[fin] = np.round(coarse_pos[fin] - 1.0).astype(np.int64)  # half to even, as Python's round
+    lo = centre - w
+    use = np.flatnonzero(fin & (lo >= 1) & (centre + w + 1 <= n - 1))
+    if use.size == 0:
+        return out
+    k_all = np.arange(2 * w + 1)
+    across = lo[use, None] + k_all[None, :]
+    at = s.astype(int)[use, None]
+    prof = sign * (grad[across, at] if along_rows else grad[at, across])  # (points, window)
+    top = prof.max(axis=1)
+    inner = prof[:, 1:-1]
+    cand = (inner >= 0.5 * top[:, None]) & (inner >= prof[:, :-2]) & (inner >= prof[:, 2:]) & (top[:, None] > 0)
+    has = cand.any(axis=1)
+    expected = coarse_pos[use] - 1.0 - lo[use]  # where the coarse line (or the fitted curve) puts the edge
+    dist = np.where(cand, np.abs(k_all[None, 1:-1] - expected[:, None]), np.inf)
+    k = np.argmin(dist, axis=1) + 1  # the first of the nearest, as min() over candidates in order
+    rows = np.arange(use.size)
+    # parabola through the peak and its neighbours (a neighbour of the other
+    # sign, the far side of a thin line, counts as no edge)
+    y0 = np.maximum(prof[rows, k - 1], 0.0)
+    y1 = prof[rows, k]
+    y2 = np.maximum(prof[rows, k + 1], 0.0)
+    den = y0 - 2 * y1 + y2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        delta = np.where(den < 0, 0.5 * (y0 - y2) / den, 0.0)
+    pos = (lo[use] + k) + np.clip(delta, -0.5, 0.5).astype(np.float64) + 1.0
+    out[use[has]] = pos[has]
     return out
 
 
