@@ -61,6 +61,10 @@ def test_tiny_suite_json_has_the_contract_keys(tiny):
         # the CPU floor: the run's CPU time spread over every CPU of the machine
         assert r["cpu_floor_ratio"] == pytest.approx(r["cpu_s"] / (doc["machine"]["cpus"] * r["decode_only_s"]))
         assert _finite(r["err"]["F_in_rel"])  # the flux applies to every run
+        # the fixed cost: the run's own timings of the steps that do not grow with its frames
+        t = r["timings"]
+        assert r["fixed_s"] == pytest.approx(t["extract_s"] + t["setup_s"] + t["analysis_s"])
+        assert 0 < r["fixed_s"] < max(r["wall_s_runs"])
     # the file on disk is the same strict JSON (no NaN)
     on_disk = json.loads((out / "bench.json").read_text(), parse_constant=lambda c: pytest.fail(f"JSON has {c}"))
     assert on_disk["results"] == doc["results"]

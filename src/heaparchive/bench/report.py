@@ -213,7 +213,7 @@ def _table(header: list[str], rows: list[list[str]], right: set[int] | None = No
 
 
 def results_table(doc: dict) -> str:
-    head = ["scene", "setting", "w", "frames", "decoded", "wall_s", "decode_s", "ratio", "floor", "rss_MB",
+    head = ["scene", "setting", "w", "frames", "decoded", "wall_s", "decode_s", "ratio", "floor", "fixed_s", "rss_MB",
             "X_c_%", "t_c_s", "theta_deg", "F_in_%", "regime"]
     rows = []
     for r in doc.get("results") or []:
@@ -223,10 +223,11 @@ def results_table(doc: dict) -> str:
             reg = "FAILED"
         rows.append([r["scene"], r["setting"], str(r.get("workers", 1)), _f(r.get("frames"), 0),
                      _f(r.get("frames_decoded"), 0), _f(r.get("wall_s")), _f(r.get("decode_only_s")),
-                     _f(r.get("ratio_to_decode")), _f(r.get("cpu_floor_ratio")), _f(r.get("peak_rss_mb"), 0),
+                     _f(r.get("ratio_to_decode")), _f(r.get("cpu_floor_ratio")), _f(r.get("fixed_s")),
+                     _f(r.get("peak_rss_mb"), 0),
                      _f(e.get("X_c_rel"), 2, 100), _f(e.get("t_c_s")), _f(e.get("theta_s_deg")),
                      _f(e.get("F_in_rel"), 2, 100), reg])
-    return _table(head, rows, right=set(range(2, 14)))
+    return _table(head, rows, right=set(range(2, 15)))
 
 
 def settings_table(doc: dict) -> str:

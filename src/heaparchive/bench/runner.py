@@ -146,6 +146,7 @@ def _result_row(prep: _Prepared, setting: S.Setting, runs: list[dict], decodes_p
         "width": cs.width, "height": cs.height,
         "wall_s_runs": [r.get("wall_s") for r in ok],
         "timings": ok[-1].get("timings") if ok else None,
+        "fixed_s": _median([fixed_cost_s(r.get("timings")) for r in ok]),
         "found": _found_brief(summary),
         "repeat": len(runs),
     }
@@ -156,6 +157,19 @@ def _result_row(prep: _Prepared, setting: S.Setting, runs: list[dict], decodes_p
     if errs:
         row["error"] = errs[-1]
     return row
+
+
+#: the steps of a run whose time does not grow with its frames (pipeline.process timings)
+FIXED_STEPS = ("extract_s", "setup_s", "analysis_s")
+
+
+def fixed_cost_s(timings: dict | None) -> float | None:
+    """A run's fixed cost: copying the video out, the calibration and background model
+    (`setup_s` runs from before the calibration), and the analysis. The commit is not
+    in it: a measurement commits nothing (docs/benchmarks.md gives it apart)."""
+    if not timings or any(timings.get(k) is None for k in FIXED_STEPS):
+        return None
+    return float(sum(timings[k] for k in FIXED_STEPS))
 
 
 def _run_matrix(preps: list[_Prepared], settings: tuple[S.Setting, ...], specs: dict[str, dict], repeat: int,
