@@ -86,11 +86,14 @@ def plan_entry(run_id: str, entry: dict, spec: PipelineSpec, *, force: bool = Fa
 
 def plan(arch: Archive, run_ids: list[str] | None, spec: PipelineSpec, *, force: bool = False) -> list[RunPlan]:
     """The plans of `run_ids` (every run when None), from the catalog: no run group is opened."""
-    entries = catalog_entries(arch.read().root)
+    root = arch.read().root
+    entries = catalog_entries(root)
     ids = list(entries) if not run_ids else run_ids
     for rid in ids:
         if rid not in entries:
-            raise NotFoundError(f"no run {rid!r} in the archive")
+            if not layout.has_run(root, rid):
+                raise NotFoundError(f"no run {rid!r} in the archive")
+            entries[rid] = catalog.entry(layout.run_info(root, rid))  # a group the table does not know
     return [plan_entry(rid, entries[rid], spec, force=force) for rid in ids]
 
 
