@@ -124,7 +124,7 @@ def compare(
     from ..analysis.compare import compare as do_compare, format_table
     from ..archive.repo import Archive
     from ..errors import InputError
-    from ..query import catalog, leave_out_suspect, variable_series
+    from ..query import catalog, cell_length_cm, leave_out_suspect, variable_series
 
     if uncertainty not in ("delta", "bootstrap", "none"):
         raise InputError(f"--uncertainty: expected delta, bootstrap or none, got {uncertainty!r}")
@@ -132,13 +132,12 @@ def compare(
         raise InputError(f"--flux-scaling: expected per-flux or group, got {flux_scaling!r}")
     view = Archive.open(archive).read(at)
     rows, suspect = leave_out_suspect(catalog(view.root, where), include_suspect)
-    length = _cell_length(view.root, rows)
+    length = cell_length_cm(rows)
     result = do_compare(rows, flux_tol=flux_tol, length_cm=length, uncertainty=uncertainty,
                         flux_scaling=flux_scaling)
     result["snapshot"] = view.snapshot
     result["suspect_left_out"] = suspect
-    for s in suspect:
-        typer.echo(f"left out (suspect): {s['run_id']}: {', '.join(s['flags'])} (--include-suspect keeps it)", err=True)
+    _say_left_out(suspect)
     if plot is not None:
         from ..plots import plot_compare
 
@@ -151,11 +150,10 @@ def compare(
             typer.echo(f"plot: {plot}")
 
 
-def _cell_length(root, rows) -> float:
-    from ..archive import layout
-
-    lengths = {layout.run_info(root, r["run_id"])["metadata"]["cell"]["length_cm"] for r in rows}
-    return min(lengths) if lengths else 28.0
+def _say_left_out(suspect: list[dict]) -> None:
+    """One line on stderr per suspect run a fit left out, with its flags."""
+    for s in suspect:
+        typer.echo(f"left out (suspect): {s['run_id']}: {', '.join(s['flags'])} (--include-suspect keeps it)", err=True)
 
 
 def _events_or_none(view, run_id: str) -> list:
@@ -184,6 +182,7 @@ def plot(
     kind: Annotated[PlotKind, typer.Option("--kind")] = PlotKind.series,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Output file (.png, .pdf, .svg).")] = None,
     flux_tol: Annotated[float, typer.Option("--flux-tol")] = 0.15,
+    include_suspect: Annotated[bool, typer.Option("--include-suspect", help="scaling: also draw runs whose self-checks failed (left out by default).")] = False,
     at: AtOpt = None, archive: ArchiveOpt = None, debug: DebugOpt = False,
 ) -> None:
     """Figures: a run's X(t)/theta(t) series or space-time diagrams (dh/dt with the fronts and
@@ -191,7 +190,7 @@ def plot(
     statistics (events) over runs."""
     from .. import plots, plots_events
     from ..archive.repo import Archive
-    from ..query import catalog, events_over_runs, run_products
+    from ..query import catalog, cell_length_cm, events_over_runs, leave_out_suspect, run_products
 
     view = Archive.open(archive).read(at)
     if kind is PlotKind.events:
@@ -200,9 +199,10 @@ def plot(
     elif kind is PlotKind.scaling:
         from ..analysis.compare import compare as do_compare
 
-        rows = catalog(view.root)
+        rows, suspect = leave_out_suspect(catalog(view.root, where), include_suspect)
+        _say_left_out(suspect)
         target = out or Path("scaling.png")
-        plots.plot_scaling(rows, do_compare(rows, flux_tol=flux_tol, length_cm=_cell_length(view.root, rows)), target)
+        plots.plot_scaling(rows, do_compare(rows, flux_tol=flux_tol, length_cm=cell_length_cm(rows)), target)
     else:
         if not run_id:
             fail(f"plot --kind {kind.value}: name a RUN_ID", 2)

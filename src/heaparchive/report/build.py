@@ -24,14 +24,13 @@ from .. import __version__
 from ..analysis.compare import compare
 from ..errors import InputError, NotFoundError
 from ..export.bundle import _place  # the one rename-into-place (an earlier OUTDIR kept until the new one is there)
-from ..query import catalog, leave_out_suspect, run_products, show_run, variable_series
+from ..query import catalog, cell_length_cm, leave_out_suspect, run_products, show_run, variable_series
 from . import pages
 from .events import EVENT_COLUMNS, run_events
 from .figures import compare_figures, run_figures
 from .render import GENERATOR, copy_assets, render
 
 #: the cell length when no run gives one (the paper's cell), cm
-DEFAULT_LENGTH_CM = 28.0
 
 
 def build_report(view, outdir, where: str | None = None, *, ref: str | None = None, force: bool = False,
@@ -100,18 +99,11 @@ def _run_page(view, show: Mapping[str, Any], neighbours: tuple, site: dict, outd
                   event_columns=EVENT_COLUMNS, previous=neighbours[0], next=neighbours[1])
 
 
-def cell_length_cm(shows: Sequence[Mapping[str, Any]]) -> float:
-    """The open end of the comparison: the shortest cell among the runs compared."""
-    lengths = [((s.get("metadata") or {}).get("cell") or {}).get("length_cm") for s in shows]
-    lengths = [float(x) for x in lengths if x is not None]
-    return min(lengths) if lengths else DEFAULT_LENGTH_CM
-
-
 def _compare_page(selection: tuple[list[dict], list[dict]], shows: Mapping[str, Mapping], site: dict,
                   outdir: Path, *, series: Mapping[str, Any] | None = None) -> Path:
     """Fixed-h against variable-h, as `heaparchive compare` does it: (rows kept, suspect runs left out)."""
     kept, suspect = selection
-    result = compare(kept, length_cm=cell_length_cm([shows[r["run_id"]] for r in kept]))
+    result = compare(kept, length_cm=cell_length_cm(kept))
     figs = compare_figures(result, kept, outdir, series)
     return render("compare.html.j2", outdir / "compare.html", root="", site=site, figures=figs,
                   groups=pages.group_rows(result), predictions=pages.prediction_rows(result),
