@@ -204,8 +204,10 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
     """Bring the given runs (all when None) up to date with `spec`; one commit per processed run."""
     arch = Archive.open(archive)
     plans = plan(arch, run_ids, spec, force=force)
-    if sched.is_distributed(scheduler) and any(rp.measure for rp in plans):
-        sched.check_scheduler(scheduler)  # once, before any run decodes: unreachable or wrong workers refuse here
+    from . import schedule
+
+    if schedule.is_distributed(scheduler) and any(rp.measure for rp in plans):
+        schedule.check_scheduler(scheduler)  # once, before any run decodes: unreachable or wrong workers refuse here
     reports = []
     for rp in plans:
         if not rp.analysis:
