@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from heaparchive.analysis.plateau import first_plateau
+from heaparchive.analysis.run_noise import prefix_noise
 from heaparchive.analysis.series_fit import median_smooth
 from heaparchive.analysis.transition import TransitionParams
 
@@ -29,7 +30,9 @@ def _run(t_c=6.0, plateau_s=2.0, theta_drop=2.0, fps=30.0, dur=16.0):
 
 def _plateau(t, X, th):
     i_stop = t.size - int(1.0 * 30)  # the data go on past the plateau
-    return first_plateau(t, X, median_smooth(X, P.smooth_frames), th, t0=0.0, sigma=0.005, i_stop=i_stop, p=P)
+    noise = prefix_noise(t, X, th, t0=0.0, i_stop=i_stop, min_t_s=P.min_t_s)
+    return first_plateau(t, X, median_smooth(X, P.smooth_frames), th, t0=0.0, sigma=0.005, noise=noise,
+                         i_stop=i_stop, p=P)
 
 
 def test_a_stall_ending_in_an_avalanche_is_the_plateau():
@@ -53,3 +56,46 @@ def test_steady_growth_has_no_plateau():
     X = np.sqrt(2 * F * t / TAN)
     pl = _plateau(t, X, np.full(t.size, 34.0))
     assert math.isnan(pl.t_c_video) and pl.n_rejected == 0
+
+
+def _noisy_theta(t, th, sigma_deg, seed=0):
+    return th + np.random.default_rng(seed).normal(0.0, sigma_deg, t.size)
+
+
+def _add_stall(t, X, at, length):
+    """X held for `length` s from `at` (a toe the codec did not update), then back on its growth."""
+    held = (t >= at) & (t < at + length)
+    X = X.copy()
+    X[held] = X[np.searchsorted(t, at)]
+    return X
+
+
+def test_a_noisy_slope_does_not_confirm_a_stall_of_the_continuous_regime():
+    """Low resolution: theta jitters by 1.2 deg from frame to frame. A 0.3 s stall of X in the continuous
+    regime, theta unchanged, is not the transition; the real plateau 3 s later, theta falling 4 deg, is."""
+    t, X, th, X_c = _run(t_c=6.0, plateau_s=1.0, theta_drop=4.0)
+    X = _add_stall(t, X, 3.0, 0.3)
+    for seed in range(5):
+        pl = _plateau(t, X, _noisy_theta(t, th, 1.2, seed))
+        assert pl.t_c_video == pytest.approx(6.0, abs=2 / 30), seed
+        assert pl.X_c == pytest.approx(X_c, rel=0.01)
+
+
+def test_a_later_avalanche_does_not_confirm_an_earlier_stall():
+    """A short stall 0.6 s before the real plateau: the avalanche that ends the real plateau comes after
+    X has grown on for 0.6 s, so it is not the end of the short stall."""
+    t, X, th, X_c = _run(t_c=6.0, plateau_s=0.3, theta_drop=3.0)
+    X = _add_stall(t, X, 5.4, 0.2)
+    pl = _plateau(t, X, th)
+    assert pl.t_c_video == pytest.approx(6.0, abs=2 / 30)
+    assert pl.n_rejected >= 1
+
+
+def test_no_transition_before_the_slope_can_be_measured():
+    """While theta is not measurable (a heap a few pixels tall: NaN), a stall of X is not a transition,
+    even one followed by a fall of the slope."""
+    t, X, th, _ = _run(t_c=6.0, plateau_s=2.0, theta_drop=0.0)
+    X = _add_stall(t, X, 0.5, 0.4)
+    th = np.where(t < 1.2, np.nan, th)
+    pl = _plateau(t, X, th)
+    assert math.isnan(pl.t_c_video)

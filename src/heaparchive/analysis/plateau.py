@@ -12,10 +12,15 @@ not fire it, while slow growth late in the continuous regime is still told
 apart from a true stop. The first such frame is refined by a piecewise
 least-squares fit of X^2 against t (a parabola - X^2 is nearly linear in t -,
 then a constant from t_c on) scanned over a sub-frame grid. A stall only
-counts when it ends in an avalanche: the mean slope drops by at least
-`confirm_dtheta_deg` as X moves on. Codec frames that did not update the toe,
-or noise, can stall X for a moment in the continuous regime, but then X just
-grows again, theta unchanged.
+counts when it ends in an avalanche: the mean slope drops as X moves on, by
+at least `confirm_dtheta_deg` and by more than theta's own noise in the
+continuous regime allows (`CONFIRM_THETA_SIGMAS`, the noise from
+`heaparchive.analysis.run_noise`), within the stall's own length after it
+ends. Codec frames that did not update the toe, or noise, can stall X for a
+moment in the continuous regime, but then X just grows again, theta
+unchanged. No stall counts before a heap exists whose slope can be measured
+(theta NaN, see `heaparchive.measure.quantities`) for long enough to know
+the run's noise.
 """
 
 from __future__ import annotations
@@ -26,12 +31,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from heaparchive.analysis.run_noise import PrefixNoise
 from heaparchive.analysis.series_fit import median_smooth
 
 if TYPE_CHECKING:
     from heaparchive.analysis.transition import TransitionParams
 
-__all__ = ["Plateau", "first_plateau"]
+__all__ = ["Plateau", "first_plateau", "CONFIRM_THETA_SIGMAS"]
+
+#: a stall is confirmed by a fall of theta of at least this many sigmas of theta's noise in the continuous
+#: regime (the largest of a window less the smallest of the next stays below it for noise alone)
+CONFIRM_THETA_SIGMAS = 4.0
 
 
 def _piecewise_break(t: np.ndarray, Y: np.ndarray, lo: float, hi: float, n_grid: int = 81) -> tuple[float, float]:
@@ -63,13 +73,15 @@ def _piecewise_break(t: np.ndarray, Y: np.ndarray, lo: float, hi: float, n_grid:
     return tb, float(sol[0])
 
 
-def _find_transition(t: np.ndarray, Xs: np.ndarray, t0: float, sigma: float, i_stop: int,
+def _find_transition(t: np.ndarray, Xs: np.ndarray, t0: float, sigma: float, noise: PrefixNoise, i_stop: int,
                      p: TransitionParams) -> tuple[np.ndarray, np.ndarray] | None:
     """(Frames (< i_stop) that start a plateau, their window lengths): over the window
     [t_i, t_i + d_i] the least-squares slope of X is below `stall_frac` of the
     continuous-regime rate X / (2 (t - t0)), d_i being long enough (at least
     plateau_min_s) for the slope's standard error to be `stall_sigmas` times
-    smaller than that rate (see the module doc)."""
+    smaller than that rate (see the module doc). Frames where the run's noise
+    in the continuous regime is not known yet (no heap with a measurable
+    slope for long enough, `run_noise`) start no plateau."""
     n = int(i_stop)
     if n < 4:
         return None
@@ -87,14 +99,15 @@ def _find_transition(t: np.ndarray, Xs: np.ndarray, t0: float, sigma: float, i_s
     age = tt - t0
     with np.errstate(divide="ignore", invalid="ignore"):
         rate = x / (2.0 * age)
-    ok = fin & (x >= p.min_X_cm) & (age >= p.min_t_s) & (rate > 0)
+    ok = fin & (x >= p.min_X_cm) & (age >= p.min_t_s) & (rate > 0) & np.isfinite(noise.sigma[:n])
     # window length so that stderr(slope) ~ sig / (d sqrt(d/dt/12)) <= rate / stall_sigmas
     with np.errstate(divide="ignore", invalid="ignore"):
         d = (p.stall_sigmas * sig * np.sqrt(12.0 * dt) / rate) ** (2.0 / 3.0)
+    d = np.where(np.isfinite(d), d, np.inf)
     d = np.maximum(d, p.plateau_min_s)
     d = np.maximum(d, 3.5 * dt)
-    j1 = np.searchsorted(tt, tt + d, side="right")
     ok &= (tt + d <= tt[-1])
+    j1 = np.searchsorted(tt, np.where(ok, tt + d, tt), side="right")
     i = np.arange(n)
     m = S1[j1] - S1[i]
     st = St[j1] - St[i]
@@ -119,31 +132,45 @@ class _Stall:
     end: int
 
 
-def _confirmed(t: np.ndarray, ths: np.ndarray, stall: _Stall, i_stop: int, p: TransitionParams) -> bool:
+def _confirmed(t: np.ndarray, ths: np.ndarray, stall: _Stall, i_stop: int, *, theta_sigma: float,
+               p: TransitionParams) -> bool:
     """A stall of X is a plateau of the staircase when it ends in an avalanche:
-    the mean slope falls by at least confirm_dtheta_deg as X moves on (its
-    maximum over the end of the stall against its minimum over the following
-    confirm_after_s). A stall in the continuous regime (codec frames that did
-    not update the toe, noise) ends with X simply growing again, theta
-    unchanged. Without a usable theta series, or when the data end in the
-    stall, the stall is taken as it is."""
-    i_c, j_end = stall.start, stall.end
+    the mean slope falls as X moves on. Its largest value over the end of the
+    stall, less its smallest over the following confirm_after_s (or the
+    stall's own length when shorter: an avalanche ends its plateau, and a
+    later one must not confirm an earlier stall of the continuous regime),
+    must reach confirm_dtheta_deg and CONFIRM_THETA_SIGMAS times theta's
+    noise in the continuous regime before the stall (at low resolution the
+    slope's range over a few frames alone would confirm any stall; a fixed
+    threshold cannot serve a 12 px/cm and a 40 px/cm camera alike). A stall in the continuous regime
+    (codec frames that did not update the toe, noise) ends with X simply
+    growing again, theta unchanged. Without a usable theta series, or when
+    the data end in the stall, the stall is taken as it is."""
     if p.confirm_dtheta_deg <= 0:
         return True
-    if j_end >= i_stop:
+    if stall.end >= i_stop:
         return True
+    j0, j2 = _theta_windows(t, stall, i_stop, p)
+    before, after = ths[j0:stall.end], ths[stall.end:j2]
+    before, after = before[np.isfinite(before)], after[np.isfinite(after)]
+    if before.size == 0 or after.size == 0:
+        return True
+    need = p.confirm_dtheta_deg
+    if math.isfinite(theta_sigma):
+        need = max(need, CONFIRM_THETA_SIGMAS * theta_sigma)
+    return float(np.max(before) - np.min(after)) >= need
+
+
+def _theta_windows(t: np.ndarray, stall: _Stall, i_stop: int, p: TransitionParams) -> tuple[int, int]:
+    """(j0, j2): theta over [j0, stall.end) is the end of the stall, over [stall.end, j2) right after it."""
+    i_c, j_end = stall.start, stall.end
     t_end = float(t[j_end])
     dur = max(float(t[j_end - 1] - t[i_c]), 0.0)
     j0 = int(np.searchsorted(t, t_end - max(0.3, 0.5 * dur), side="left"))
     j0 = max(min(j0, j_end - 1), i_c)
-    j2 = int(np.searchsorted(t, t_end + p.confirm_after_s, side="right"))
-    before = ths[j0:j_end]
-    after = ths[j_end:min(j2, i_stop)]
-    before = before[np.isfinite(before)]
-    after = after[np.isfinite(after)]
-    if before.size == 0 or after.size == 0:
-        return True
-    return float(np.max(before) - np.min(after)) >= p.confirm_dtheta_deg
+    dt = float(t[j_end] - t[j_end - 1])
+    j2 = int(np.searchsorted(t, t_end + min(p.confirm_after_s, max(dur, 3.0 * dt)), side="right"))
+    return j0, min(j2, i_stop)
 
 
 def _refine(t: np.ndarray, Xr: np.ndarray, Xs: np.ndarray, t0: float, stall: _Stall,
@@ -188,21 +215,23 @@ def _stall_at(t: np.ndarray, Xs: np.ndarray, i_c: int, window_s: float, tol: flo
 
 
 def first_plateau(t: np.ndarray, Xr: np.ndarray, Xs: np.ndarray, th: np.ndarray, *, t0: float, sigma: float,
-                  i_stop: int, p: TransitionParams) -> Plateau:
+                  noise: PrefixNoise, i_stop: int, p: TransitionParams) -> Plateau:
     """The first stall of X (frames before i_stop) that ends in an avalanche,
-    refined: `t0` the rough start of the run, `sigma` the noise of X (see the module doc)."""
-    found = _find_transition(t, Xs, t0, sigma, i_stop, p)
+    refined: `t0` the rough start of the run, `noise` the run's noise in the
+    continuous regime frame by frame (see the module doc)."""
+    found = _find_transition(t, Xs, t0, sigma, noise, i_stop, p)
     if found is None:
         return Plateau()
     ths = median_smooth(th, p.smooth_frames)
-    tol = max(p.stall_tol_sigma * sigma, p.stall_tol_min_cm)
     hit, windows = found
     hits = np.flatnonzero(hit)
     n_rejected = 0
     while hits.size:
         i_c = int(hits[0])
+        theta_sigma = float(noise.theta_sigma[i_c])
+        tol = max(p.stall_tol_sigma * sigma, p.stall_tol_min_cm)
         stall = _stall_at(t, Xs, i_c, float(windows[i_c]), tol, i_stop)
-        if _confirmed(t, ths, stall, i_stop, p):
+        if _confirmed(t, ths, stall, i_stop, theta_sigma=theta_sigma, p=p):
             return Plateau(*_refine(t, Xr, Xs, t0, stall, p), n_rejected=n_rejected)
         n_rejected += 1
         hits = hits[hits >= stall.end]

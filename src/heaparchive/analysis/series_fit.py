@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LineFit", "robust_line", "median_smooth", "noise_sigma"]
+__all__ = ["LineFit", "robust_line", "median_smooth", "noise_sigma", "lag1_rho", "ac_factor"]
 
 
 @dataclass(frozen=True)
@@ -98,3 +99,20 @@ def noise_sigma(y: np.ndarray) -> float:
         return 0.0
     d2 = y[2:] - 2 * y[1:-1] + y[:-2]
     return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+
+
+def lag1_rho(r: np.ndarray) -> float:
+    """Lag-1 autocorrelation of a residual series (0 when too short)."""
+    r = np.asarray(r, dtype=float)
+    r = r[np.isfinite(r)] - np.mean(r[np.isfinite(r)]) if np.any(np.isfinite(r)) else r[:0]
+    den = float(r @ r)
+    if r.size < 4 or den <= 0:
+        return 0.0
+    return float(r[1:] @ r[:-1]) / den
+
+
+def ac_factor(rho: float, cap: float = 0.98) -> float:
+    """sqrt((1 + rho) / (1 - rho)): the stderr inflation for AR(1) residuals
+    (rho clipped to [0, cap]: anticorrelation does not shrink it)."""
+    rho = min(max(rho, 0.0), cap)
+    return math.sqrt((1.0 + rho) / (1.0 - rho))

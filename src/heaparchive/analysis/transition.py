@@ -33,6 +33,7 @@ import numpy as np
 
 from heaparchive.analysis._steps import count_steps
 from heaparchive.analysis.plateau import first_plateau
+from heaparchive.analysis.run_noise import PrefixNoise, prefix_noise
 from heaparchive.analysis.series_fit import LineFit, median_smooth, noise_sigma, robust_line
 from heaparchive._json import finite_or_none
 from heaparchive._tables import params_from_table
@@ -285,6 +286,15 @@ def _regime_summary(t: np.ndarray, Xs: np.ndarray, th: np.ndarray, *, t_c_video:
     return "continuous", float("nan"), 0, float(fin.max()) if fin.size else float("nan")
 
 
+def _continuous_sigma(t: np.ndarray, noise: PrefixNoise, t_c_video: float, i_stop: int, *, fallback: float) -> float:
+    """The noise of X over the continuous regime: measured up to the transition
+    (or the open end / the end), else `fallback`."""
+    i = int(np.searchsorted(t, t_c_video)) if np.isfinite(t_c_video) else i_stop
+    vals = noise.sigma[:max(min(i, i_stop), 1)]
+    vals = vals[np.isfinite(vals)]
+    return float(vals[-1]) if vals.size else float(fallback)
+
+
 # ---------------------------------------------------------------- main
 def analyze_transition(t_video_s, area, X, theta, *, length_cm: float,
                        params: TransitionParams | None = None) -> TransitionResult:
@@ -305,8 +315,10 @@ def analyze_transition(t_video_s, area, X, theta, *, length_cm: float,
 
     # 3. transition
     sigma = noise_sigma(Xr[:i_stop][t[:i_stop] > t0])
-    plateau = first_plateau(t, Xr, Xs, th, t0=t0, sigma=sigma, i_stop=i_stop, p=p)
+    noise = prefix_noise(t, Xr, th, t0=t0, i_stop=i_stop, min_t_s=p.min_t_s)
+    plateau = first_plateau(t, Xr, Xs, th, t0=t0, sigma=sigma, noise=noise, i_stop=i_stop, p=p)
     t_c_video = plateau.t_c_video
+    x_sigma = _continuous_sigma(t, noise, t_c_video, i_stop, fallback=sigma)
 
     # 4. F_in over the continuous regime
     t_end_an = float(t[i_stop - 1])
@@ -334,7 +346,7 @@ def analyze_transition(t_video_s, area, X, theta, *, length_cm: float,
         F_fit_rms_cm2=float(fit.rms),
         F_fit_n=int(fit.n_used),
         F_fit_t_s=(float(lo_t - t0), float(hi_t - t0)),
-        X_sigma_cm=float(sigma),
+        X_sigma_cm=float(x_sigma),
         t_c_video_s=float(t_c_video),
         plateau_s=float(plateau.length_s),
         t_end_s=float(t_end_an - t0),

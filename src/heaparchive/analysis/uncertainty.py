@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from heaparchive._json import finite_or_none
-from heaparchive.analysis.series_fit import LineFit, robust_line
+from heaparchive.analysis.series_fit import LineFit, ac_factor, lag1_rho, robust_line
 
 __all__ = ["StderrInputs", "run_stderrs", "ac_factor", "lag1_rho", "robust_slope", "window"]
 
@@ -167,23 +167,6 @@ def window(inp: StderrInputs, lo: float, hi: float, *names: str) -> list[np.ndar
     for c in cols:
         sel &= np.isfinite(c)
     return [c[sel] for c in cols]
-
-
-def lag1_rho(r: np.ndarray) -> float:
-    """Lag-1 autocorrelation of a residual series (0 when too short)."""
-    r = _arr(r)
-    r = r[np.isfinite(r)] - np.mean(r[np.isfinite(r)]) if np.any(np.isfinite(r)) else r[:0]
-    den = float(r @ r)
-    if r.size < 4 or den <= 0:
-        return 0.0
-    return float(r[1:] @ r[:-1]) / den
-
-
-def ac_factor(rho: float, cap: float = 0.98) -> float:
-    """sqrt((1 + rho) / (1 - rho)): the stderr inflation for AR(1) residuals
-    (rho clipped to [0, cap]: anticorrelation does not shrink it)."""
-    rho = min(max(rho, 0.0), cap)
-    return math.sqrt((1.0 + rho) / (1.0 - rho))
 
 
 def robust_slope(t: np.ndarray, y: np.ndarray, k: float = 3.0) -> tuple[LineFit | None, float]:

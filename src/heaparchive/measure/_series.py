@@ -62,10 +62,11 @@ def toe_rows(H, dx, lo, hi, out):  # pragma: no cover - compiled
         out[i] = X if hmax > 0.5 * dx else 0.0
 
 
-@nb.njit(nt.void(_H, _X, _V, nt.float64, nt.float64, nt.float64[:]), nogil=True, cache=True)
-def theta_rows(H, x, X, lo, hi, out):  # pragma: no cover - compiled
+@nb.njit(nt.void(_H, _X, _V, nt.float64, nt.float64, nt.int64, nt.float64[:]), nogil=True, cache=True)
+def theta_rows(H, x, X, lo, hi, min_points, out):  # pragma: no cover - compiled
     """Mean slope (deg) per profile: least squares over the finite heights at
-    lo * X <= x <= hi * X; NaN without a positive X or with fewer than 3 points."""
+    lo * X <= x <= hi * X; NaN without a positive X or with fewer than
+    max(3, min_points) points."""
     n, nx = H.shape
     for i in range(n):
         Xi = X[i]
@@ -82,7 +83,7 @@ def theta_rows(H, x, X, lo, hi, out):  # pragma: no cover - compiled
                 cnt += 1
                 sx += x[j]
                 sy += H[i, j]
-        if cnt < 3:
+        if cnt < max(3, min_points):
             continue
         xm = sx / cnt
         ym = sy / cnt
@@ -115,10 +116,10 @@ def area_apex_rows(H, dx, area, apex):  # pragma: no cover - compiled
             apex[i] = 0.0
 
 
-@nb.njit(nt.void(_H, _X, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64[:], nt.float64[:],
-                 nt.float64[:], nt.float64[:]), nogil=True, cache=True)
-def series_rows(H, x, dx, lo, hi, th_lo, th_hi, area, X, theta, apex):  # pragma: no cover - compiled
-    """area (cm2), X (cm), theta (deg) and apex (cm) per profile of H (n, nx) cm."""
+@nb.njit(nt.void(_H, _X, nt.float64, nt.float64, nt.float64, nt.float64, nt.float64, nt.int64, nt.float64[:],
+                 nt.float64[:], nt.float64[:], nt.float64[:]), nogil=True, cache=True)
+def series_rows(H, x, dx, lo, hi, th_lo, th_hi, th_min, area, X, theta, apex):  # pragma: no cover - compiled
+    """area (cm2), X (cm), theta (deg; NaN over fewer than th_min columns) and apex (cm) per profile of H (n, nx) cm."""
     toe_rows(H, dx, lo, hi, X)
-    theta_rows(H, x, X, th_lo, th_hi, theta)
+    theta_rows(H, x, X, th_lo, th_hi, th_min, theta)
     area_apex_rows(H, dx, area, apex)

@@ -13,7 +13,13 @@ undefined.
   between toe_lo and toe_hi (limited to half the heap's height for small heaps)
   and a least-squares line x(l) is extrapolated to l = 0.
 * theta: `heaparchive.definitions.mean_slope_deg` (least squares over
-  [0.2 X, 0.8 X]) evaluated for all frames at once (same definition).
+  [0.2 X, 0.8 X]) evaluated for all frames at once (same definition); NaN
+  while that range spans fewer than `THETA_MIN_COLUMNS` pixel columns (a
+  heap a few pixels tall has no measurable slope: its theta swings by tens
+  of degrees from frame to frame). With half a pixel of height noise per
+  column, 10 columns give the slope a standard error of about 2 deg, 4
+  columns 8 deg (the transition's confirmation then weighs theta against
+  its own noise, `heaparchive.analysis.plateau`).
 * apex: the height of the cleaned profile at the wall column (`surface`
   already replaced a jet or a hole there by the line fitted just outside).
 
@@ -28,7 +34,11 @@ from heaparchive.definitions import THETA_FIT_RANGE
 from heaparchive.measure import _series
 from heaparchive.measure.params import MeasureParams
 
-__all__ = ["area_cm2", "base_length_cm", "mean_slope_deg_batch", "apex_cm", "series_from_heights"]
+__all__ = ["area_cm2", "base_length_cm", "mean_slope_deg_batch", "apex_cm", "series_from_heights",
+           "THETA_MIN_COLUMNS"]
+
+#: theta is measured over at least this many pixel columns (see the module doc)
+THETA_MIN_COLUMNS = 10
 
 def _2d(h: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.atleast_2d(np.asarray(h, dtype=np.float64)))
@@ -67,15 +77,16 @@ def base_length_cm(
     return out
 
 
-def mean_slope_deg_batch(height_cm: np.ndarray, x_cm: np.ndarray, X_cm: np.ndarray) -> np.ndarray:
+def mean_slope_deg_batch(height_cm: np.ndarray, x_cm: np.ndarray, X_cm: np.ndarray, min_points: int = 3) -> np.ndarray:
     """`definitions.mean_slope_deg` for every frame (same definition: least
-    squares over the finite heights with 0.2 X <= x <= 0.8 X)."""
+    squares over the finite heights with 0.2 X <= x <= 0.8 X; NaN over fewer
+    than `min_points` columns)."""
     H = _2d(height_cm)
     x = np.ascontiguousarray(x_cm, dtype=np.float64)
     X = np.ascontiguousarray(np.broadcast_to(np.asarray(X_cm, dtype=np.float64), (H.shape[0],)))
     lo, hi = THETA_FIT_RANGE
     out = np.empty(H.shape[0])
-    _series.theta_rows(H, x, X, float(lo), float(hi), out)
+    _series.theta_rows(H, x, X, float(lo), float(hi), int(min_points), out)
     return out
 
 
@@ -95,5 +106,5 @@ def series_from_heights(
     t_lo, t_hi = THETA_FIT_RANGE
     out = {k: np.empty(n) for k in ("area", "X", "theta", "apex")}
     _series.series_rows(H, np.ascontiguousarray(x_cm, dtype=np.float64), dx, lo, hi, float(t_lo), float(t_hi),
-                        out["area"], out["X"], out["theta"], out["apex"])
+                        THETA_MIN_COLUMNS, out["area"], out["X"], out["theta"], out["apex"])
     return out

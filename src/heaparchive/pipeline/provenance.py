@@ -29,7 +29,7 @@ from .spec import PipelineSpec
 #: 6: the reference repair takes the whole old place of an object the sand frame's
 #: heap covers, even where the sand there has the object's grey level; 16-bit frame
 #: folders are scaled by their significant bits).
-STEP_VERSIONS = {"measure": "7", "analysis": "3"}
+STEP_VERSIONS = {"measure": "8", "analysis": "4"}
 
 
 def _sha(obj) -> str:
