@@ -14,10 +14,14 @@ from __future__ import annotations
 
 from ._json import finite_or_none
 
-__all__ = ["TARGETS", "QUICK_TARGETS", "ERROR_KEYS", "errors", "abs_errors", "regime_ok"]
+__all__ = ["TARGETS", "QUICK_TARGETS", "ERROR_KEYS", "errors", "abs_errors", "regime_ok", "limits", "applicable",
+           "outside_targets"]
 
 #: targets of the standard pipeline on |found - truth|: X_c and F_in relative, t_c in s, theta_s in degrees, h in cm
 TARGETS: dict[str, float] = {"X_c_rel": 0.03, "t_c_s": 0.5, "theta_s_deg": 0.75, "F_in_rel": 0.02, "h_cm": 0.2}
+
+#: t_c is held to the larger of TARGETS["t_c_s"] and this fraction of the true t_c
+T_C_REL = 0.02
 
 #: the quick pipeline trades a known, small error on X_c and t_c
 QUICK_TARGETS: dict[str, float] = {"X_c_rel": 0.05, "t_c_s": 1.0}
@@ -54,3 +58,33 @@ def abs_errors(found: dict, truth: dict) -> dict[str, float | None]:
 def regime_ok(found: dict, truth: dict) -> bool:
     """Whether the run found the truth's regime (continuous or intermittent)."""
     return found.get("regime") == truth.get("regime")
+
+
+def limits(truth: dict) -> dict[str, float]:
+    """`TARGETS` for one truth: t_c within max(0.5 s, 2 % of the true t_c)."""
+    t_c = finite_or_none(truth.get("t_c_s"))
+    return {**TARGETS, "t_c_s": max(TARGETS["t_c_s"], T_C_REL * t_c) if t_c is not None else TARGETS["t_c_s"]}
+
+
+def applicable(truth: dict) -> list[str]:
+    """The errors a right result has for this truth: F_in, h of a fixed-h run, X_c, t_c and theta_s of a
+    transition."""
+    keys = ["F_in_rel"] + (["h_cm"] if truth.get("mode") == "fixed" else [])
+    return keys + (["X_c_rel", "t_c_s", "theta_s_deg"] if truth.get("regime") == "intermittent" else [])
+
+
+def outside_targets(found: dict | None, truth: dict) -> dict[str, object]:
+    """What puts a run outside the targets (empty: within them): ``regime`` (found, truth) when the regime is
+    wrong, a quantity the truth has but the run did not give (None), or an |error| above `limits`. No result at
+    all is ``{"result": None}``."""
+    if found is None:
+        return {"result": None}
+    out: dict[str, object] = {}
+    if not regime_ok(found, truth):
+        out["regime"] = (found.get("regime"), truth.get("regime"))
+    e = abs_errors(found, truth)
+    lim = limits(truth)
+    for k in applicable(truth):
+        if e[k] is None or e[k] > lim[k]:
+            out[k] = e[k]
+    return out

@@ -99,3 +99,16 @@ def test_no_transition_before_the_slope_can_be_measured():
     th = np.where(t < 1.2, np.nan, th)
     pl = _plateau(t, X, th)
     assert math.isnan(pl.t_c_video)
+
+
+def test_a_hand_holding_x_up_is_not_the_plateau():
+    """A hand in front of the cell for 0.5 s makes X read 2 cm long; when it leaves, X falls back (a heap does
+    not shrink). The 'stall' at the hand's level lasts until the heap outgrows it, past the real plateau, whose
+    avalanche would confirm it: it is not the toe's, and the real plateau is found."""
+    t, X, th, X_c = _run(t_c=6.0, plateau_s=0.6, theta_drop=3.0)
+    hand = (t >= 3.0) & (t < 3.5)
+    X = np.where(hand, X[np.searchsorted(t, 3.0)] + 2.0, X)  # the hand's edge, where the toe seemed to be
+    th = np.where(hand, np.nan, th)
+    pl = _plateau(t, X, th)
+    assert pl.t_c_video == pytest.approx(6.0, abs=2 / 30)
+    assert pl.X_c == pytest.approx(X_c, rel=0.01)

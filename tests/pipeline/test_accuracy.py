@@ -12,7 +12,7 @@ import json
 
 import pytest
 
-from heaparchive.accuracy import QUICK_TARGETS, TARGETS, abs_errors
+from heaparchive.accuracy import QUICK_TARGETS, TARGETS, abs_errors, applicable
 from heaparchive.ingest import ingest
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
@@ -44,12 +44,6 @@ def run_scene(tmp_path_factory, name: str, params: dict) -> tuple[dict, dict]:
     ing = ingest(d / "arch", res.video, res.meta, res.rig_log)
     [rep] = process(d / "arch", [ing.run_id], load_spec("standard"), keep_going=False)
     return rep.summary, truth
-
-
-def applicable(truth: dict) -> list[str]:
-    """The errors a right result has for this truth: F_in, h of a fixed-h run, X_c, t_c and theta_s of a transition."""
-    keys = ["F_in_rel"] + (["h_cm"] if truth["mode"] == "fixed" else [])
-    return keys + (["X_c_rel", "t_c_s", "theta_s_deg"] if truth["regime"] == "intermittent" else [])
 
 
 def check(found: dict, truth: dict) -> None:

@@ -12,10 +12,10 @@ from heaparchive.study import spotcheck
 runner = CliRunner()
 
 
-def test_study_help_lists_the_three_studies():
+def test_study_help_lists_the_studies():
     res = runner.invoke(app, ["study", "--help"])
     assert res.exit_code == 0
-    for name in ("stress", "spotcheck", "camera-effects"):
+    for name in ("stress", "spotcheck", "camera-effects", "trust"):
         assert name in res.output
 
 

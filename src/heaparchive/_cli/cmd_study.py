@@ -72,3 +72,20 @@ def camera_effects(
                                      codec=EffectCodec(codec).value, spec=spec)
     typer.echo(table)
     _failed_rows(rows)
+
+
+@study.command()
+@guarded
+def trust(outdir: OutdirArg, spec: SpecOpt = "standard",
+          json_out: Annotated[bool, typer.Option("--json", help="Print the rates and the stderr coverage as JSON.")] = False,
+          ) -> None:
+    """No silent failure, measured: seeded scenes with the hard cases, each within the targets or not beside its
+    quality status; the silent-failure and false-alarm rates and the stderr coverage (exit 1 when a run is outside
+    the targets with status ok)."""
+    from .._json import dumps
+    from ..study.trust import run_trust
+
+    _, rates, table = run_trust(outdir, spec=spec)
+    typer.echo(dumps(rates) if json_out else table)
+    if rates["silent_failures"]:
+        raise typer.Exit(1)

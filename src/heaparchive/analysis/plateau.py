@@ -18,7 +18,9 @@ continuous regime allows (`CONFIRM_THETA_SIGMAS`, the noise from
 `heaparchive.analysis.run_noise`), within the stall's own length after it
 ends. Codec frames that did not update the toe, or noise, can stall X for a
 moment in the continuous regime, but then X just grows again, theta
-unchanged. No stall counts before a heap exists whose slope can be measured
+unchanged. A stall during which X falls well below its level (a heap does not
+shrink: a hand in front of the cell held X up) is not the toe's. No stall
+counts before a heap exists whose slope can be measured
 (theta NaN, see `heaparchive.measure.quantities`) for long enough to know
 the run's noise.
 """
@@ -37,11 +39,13 @@ from heaparchive.analysis.series_fit import median_smooth
 if TYPE_CHECKING:
     from heaparchive.analysis.transition import TransitionParams
 
-__all__ = ["Plateau", "first_plateau", "CONFIRM_THETA_SIGMAS"]
+__all__ = ["Plateau", "first_plateau", "CONFIRM_THETA_SIGMAS", "RETREAT_TOLS"]
 
 #: a stall is confirmed by a fall of theta of at least this many sigmas of theta's noise in the continuous
 #: regime (the largest of a window less the smallest of the next stays below it for noise alone)
 CONFIRM_THETA_SIGMAS = 4.0
+#: a stall is not the toe's when X falls below its level by more than this many times the stall's tolerance
+RETREAT_TOLS = 6.0
 
 
 def _piecewise_break(t: np.ndarray, Y: np.ndarray, lo: float, hi: float, n_grid: int = 81) -> tuple[float, float]:
@@ -125,11 +129,21 @@ def _find_transition(t: np.ndarray, Xs: np.ndarray, t0: float, sigma: float, noi
 @dataclass(frozen=True)
 class _Stall:
     """A stall of X: it starts at frame `start`, its window is `window_s` long,
-    it ends at frame `end` (the first frame above the stall's level, or i_stop)."""
+    it ends at frame `end` (the first frame above the stall's level, or i_stop);
+    X stays near `level` over it."""
 
     start: int
     window_s: float
     end: int
+    level: float = float("nan")
+
+
+def _retreat(Xs: np.ndarray, stall: _Stall, margin: float) -> int | None:
+    """The first frame of the stall where X is more than `margin` below the stall's level (None: none).
+    A heap does not shrink: such a stall was not the toe's (a hand or an object in front of the cell
+    held X up), and the search goes on from where X came back."""
+    low = np.flatnonzero(Xs[stall.start:stall.end] < stall.level - margin)
+    return stall.start + int(low[0]) if low.size else None
 
 
 def _confirmed(t: np.ndarray, ths: np.ndarray, stall: _Stall, i_stop: int, *, theta_sigma: float,
@@ -211,7 +225,7 @@ def _stall_at(t: np.ndarray, Xs: np.ndarray, i_c: int, window_s: float, tol: flo
     level = float(np.nanmedian(Xs[i_c:max(j_w, i_c + 1)]))
     above = np.flatnonzero(Xs[i_c:i_stop] > level + tol)
     j_end = i_c + int(above[0]) if above.size else i_stop
-    return _Stall(i_c, window_s, max(j_end, min(j_w, i_stop)))
+    return _Stall(i_c, window_s, max(j_end, min(j_w, i_stop)), level)
 
 
 def first_plateau(t: np.ndarray, Xr: np.ndarray, Xs: np.ndarray, th: np.ndarray, *, t0: float, sigma: float,
@@ -231,8 +245,9 @@ def first_plateau(t: np.ndarray, Xr: np.ndarray, Xs: np.ndarray, th: np.ndarray,
         theta_sigma = float(noise.theta_sigma[i_c])
         tol = max(p.stall_tol_sigma * sigma, p.stall_tol_min_cm)
         stall = _stall_at(t, Xs, i_c, float(windows[i_c]), tol, i_stop)
-        if _confirmed(t, ths, stall, i_stop, theta_sigma=theta_sigma, p=p):
+        back = _retreat(Xs, stall, RETREAT_TOLS * tol)
+        if back is None and _confirmed(t, ths, stall, i_stop, theta_sigma=theta_sigma, p=p):
             return Plateau(*_refine(t, Xr, Xs, t0, stall, p), n_rejected=n_rejected)
         n_rejected += 1
-        hits = hits[hits >= stall.end]
+        hits = hits[hits >= (stall.end if back is None else back)]
     return Plateau(n_rejected=n_rejected)
