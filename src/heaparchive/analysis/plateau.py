@@ -249,5 +249,5 @@ def first_plateau(t: np.ndarray, Xr: np.ndarray, Xs: np.ndarray, th: np.ndarray,
         if back is None and _confirmed(t, ths, stall, i_stop, theta_sigma=theta_sigma, p=p):
             return Plateau(*_refine(t, Xr, Xs, t0, stall, p), n_rejected=n_rejected)
         n_rejected += 1
-        hits = hits[hits >= (stall.end if back is None else back)]
+        hits = hits[hits >= (stall.end if back is None else max(back, i_c + 1))]
     return Plateau(n_rejected=n_rejected)
