@@ -25,44 +25,42 @@ from .runner import LogFn, attempt, log_stderr, run_case, write_outputs
 __all__ = ["TRUST_SCENES", "trust_row", "trust_rows", "trust_rates", "stderr_coverage", "format_trust_table",
            "run_trust"]
 
-_S = dict(width_px=480, height_px=360, mode="fixed")  # every scene: 480x360, fixed h unless it says otherwise
+#: every scene: 480x360, fixed h unless it says otherwise; the synth's own length (the transition and ~15 s of the
+#: intermittent regime, or the open end), as a lab films it
+_S = dict(width_px=480, height_px=360, mode="fixed")
 _Q = dict(_S, F_cm2_s=3.0, h_cm=0.5)  # a quick transition (t_c ~ 5 s) for the camera cases
 
 #: (label, synth parameters, seed)
 TRUST_SCENES: tuple[tuple[str, dict, int], ...] = (
-    ("ordinary F 2.68, h 1.5, MJPEG", dict(_S, F_cm2_s=2.68, h_cm=1.5, codec="mjpeg", duration_s=18.0), 201),
-    ("ordinary F 2.0, h 2.5, FFV1", dict(_S, F_cm2_s=2.0, h_cm=2.5, codec="ffv1", duration_s=21.0), 202),
-    ("ordinary F 1.2, h 4, MPEG-4, dark", dict(_S, F_cm2_s=1.2, h_cm=4.0, polarity="dark", duration_s=20.0), 203),
+    ("ordinary F 2.68, h 1.5, MJPEG", dict(_S, F_cm2_s=2.68, h_cm=1.5, codec="mjpeg"), 201),
+    ("ordinary F 2.0, h 2.5, FFV1", dict(_S, F_cm2_s=2.0, h_cm=2.5, codec="ffv1"), 202),
+    ("ordinary F 1.2, h 4, MPEG-4, dark", dict(_S, F_cm2_s=1.2, h_cm=4.0, polarity="dark"), 203),
     ("ordinary variable F 2.0, h0 12, MJPEG, dark",
-     dict(_S, mode="variable", F_cm2_s=2.0, h0_cm=12.0, codec="mjpeg", polarity="dark", duration_s=30.0), 204),
-    ("ordinary F 3, h 0.5, H.264", dict(_Q, codec="h264", duration_s=9.0), 205),
-    ("ordinary F 2.43, h 3, MPEG-4", dict(_S, F_cm2_s=2.43, h_cm=3.0, duration_s=29.0), 206),
-    ("roll +1.5 deg", dict(_Q, codec="mjpeg", roll_deg=1.5, duration_s=9.0), 207),
-    ("roll -2 deg, dark", dict(_Q, codec="mjpeg", roll_deg=-2.0, polarity="dark", duration_s=9.0), 208),
-    ("roll +3 deg, MPEG-4", dict(_Q, roll_deg=3.0, duration_s=9.0), 209),
-    ("lens k1 -0.1, model in the metadata", dict(_Q, codec="mjpeg", k1=-0.1, camera_model_in_meta=True,
-                                                 duration_s=9.0), 210),
-    ("lens k1 -0.1, no model", dict(_Q, codec="mjpeg", k1=-0.1, duration_s=9.0), 211),
-    ("hand passing", dict(_Q, codec="mjpeg", occluder="hand", duration_s=9.0), 212),
-    ("hand passing, dark, MPEG-4", dict(_Q, occluder="hand", polarity="dark", duration_s=9.0), 213),
-    ("12 px/cm, h 1, F 2.43, MPEG-4", dict(_S, F_cm2_s=2.43, h_cm=1.0, px_per_cm=12.0, duration_s=12.0), 214),
+     dict(_S, mode="variable", F_cm2_s=2.0, h0_cm=12.0, codec="mjpeg", polarity="dark"), 204),
+    ("ordinary F 3, h 0.5, H.264", dict(_Q, codec="h264"), 205),
+    ("ordinary F 2.43, h 3, MPEG-4", dict(_S, F_cm2_s=2.43, h_cm=3.0), 206),
+    ("roll +1.5 deg", dict(_Q, codec="mjpeg", roll_deg=1.5), 207),
+    ("roll -2 deg, dark", dict(_Q, codec="mjpeg", roll_deg=-2.0, polarity="dark"), 208),
+    ("roll +3 deg, MPEG-4", dict(_Q, roll_deg=3.0), 209),
+    ("lens k1 -0.1, model in the metadata", dict(_Q, codec="mjpeg", k1=-0.1, camera_model_in_meta=True), 210),
+    ("lens k1 -0.1, no model", dict(_Q, codec="mjpeg", k1=-0.1), 211),
+    ("hand passing", dict(_Q, codec="mjpeg", occluder="hand"), 212),
+    ("hand passing, dark, MPEG-4", dict(_Q, occluder="hand", polarity="dark"), 213),
+    ("12 px/cm, h 1, F 2.43, MPEG-4", dict(_S, F_cm2_s=2.43, h_cm=1.0, px_per_cm=12.0), 214),
     ("12 px/cm, h 1, F 2.68, MPEG-4, dark",
-     dict(_S, F_cm2_s=2.68, h_cm=1.0, px_per_cm=12.0, polarity="dark", duration_s=12.5), 215),
-    ("12 px/cm, h 1, F 0.75, MPEG-4", dict(_S, F_cm2_s=0.75, h_cm=1.0, px_per_cm=12.0, duration_s=7.0), 216),
+     dict(_S, F_cm2_s=2.68, h_cm=1.0, px_per_cm=12.0, polarity="dark"), 215),
+    ("12 px/cm, h 1, F 0.75, MPEG-4", dict(_S, F_cm2_s=0.75, h_cm=1.0, px_per_cm=12.0), 216),
     ("12 px/cm, h 1, F 0.75, MPEG-4, dark",
-     dict(_S, F_cm2_s=0.75, h_cm=1.0, px_per_cm=12.0, polarity="dark", duration_s=7.0), 217),
-    ("12 px/cm, h 2, F 1.5, MJPEG", dict(_S, F_cm2_s=1.5, h_cm=2.0, px_per_cm=12.0, codec="mjpeg",
-                                        duration_s=13.0), 218),
+     dict(_S, F_cm2_s=0.75, h_cm=1.0, px_per_cm=12.0, polarity="dark"), 217),
+    ("12 px/cm, h 2, F 1.5, MJPEG", dict(_S, F_cm2_s=1.5, h_cm=2.0, px_per_cm=12.0, codec="mjpeg"), 218),
     ("16.4 px/cm 512x384, h 2, F 0.75, MPEG-4",
-     dict(_S, width_px=512, height_px=384, px_per_cm=16.4, F_cm2_s=0.75, h_cm=2.0, duration_s=9.0), 219),
+     dict(_S, width_px=512, height_px=384, px_per_cm=16.4, F_cm2_s=0.75, h_cm=2.0), 219),
     ("16.4 px/cm 512x384, h 3, F 0.75, MPEG-4",
-     dict(_S, width_px=512, height_px=384, px_per_cm=16.4, F_cm2_s=0.75, h_cm=3.0, duration_s=12.0), 220),
-    ("container 1 cm above the apex, F 1.5, MJPEG", dict(_S, F_cm2_s=1.5, h_cm=1.0, codec="mjpeg",
-                                                         duration_s=9.0), 221),
-    ("container 1 cm above the apex, F 2.5, dark", dict(_S, F_cm2_s=2.5, h_cm=1.0, polarity="dark",
-                                                        duration_s=12.0), 222),
-    ("noise 12, F 3, h 1", dict(_S, F_cm2_s=3.0, h_cm=1.0, codec="mjpeg", noise=12.0, duration_s=14.0), 223),
-    ("noise 16, dark, F 3, h 0.5", dict(_Q, polarity="dark", noise=16.0, duration_s=9.0), 224),
+     dict(_S, width_px=512, height_px=384, px_per_cm=16.4, F_cm2_s=0.75, h_cm=3.0), 220),
+    ("container 1 cm above the apex, F 1.5, MJPEG", dict(_S, F_cm2_s=1.5, h_cm=1.0, codec="mjpeg"), 221),
+    ("container 1 cm above the apex, F 2.5, dark", dict(_S, F_cm2_s=2.5, h_cm=1.0, polarity="dark"), 222),
+    ("noise 12, F 3, h 1", dict(_S, F_cm2_s=3.0, h_cm=1.0, codec="mjpeg", noise=12.0), 223),
+    ("noise 16, dark, F 3, h 0.5", dict(_Q, polarity="dark", noise=16.0), 224),
 )
 
 #: the summary keys with a ``<key>_stderr`` whose coverage is measured
