@@ -77,7 +77,7 @@ def _piecewise_break(t: np.ndarray, Y: np.ndarray, lo: float, hi: float, n_grid:
     return tb, float(sol[0])
 
 
-def _find_transition(t: np.ndarray, Xs: np.ndarray, t0: float, sigma: float, noise: PrefixNoise, i_stop: int,
+def _find_transition(t: np.ndarray, Xs: np.ndarray, t0: float, sigma: float, i_stop: int, *, noise: PrefixNoise,
                      p: TransitionParams) -> tuple[np.ndarray, np.ndarray] | None:
     """(Frames (< i_stop) that start a plateau, their window lengths): over the window
     [t_i, t_i + d_i] the least-squares slope of X is below `stall_frac` of the
@@ -233,7 +233,7 @@ def first_plateau(t: np.ndarray, Xr: np.ndarray, Xs: np.ndarray, th: np.ndarray,
     """The first stall of X (frames before i_stop) that ends in an avalanche,
     refined: `t0` the rough start of the run, `noise` the run's noise in the
     continuous regime frame by frame (see the module doc)."""
-    found = _find_transition(t, Xs, t0, sigma, noise, i_stop, p)
+    found = _find_transition(t, Xs, t0, sigma, i_stop, noise=noise, p=p)
     if found is None:
         return Plateau()
     ths = median_smooth(th, p.smooth_frames)
