@@ -23,7 +23,11 @@ and the detector's diagnostics, the pixel size and the frame interval.
 * ``F_in_cm2_s_stderr``: the robust line of area(t) over the continuous-regime
   fit window, its slope's least-squares stderr times sqrt((1 + rho) /
   (1 - rho)), rho the lag-1 autocorrelation of its residuals (rho < 0 counts
-  as 0): correlated residuals carry fewer independent samples.
+  as 0): correlated residuals carry fewer independent samples; combined in
+  quadrature with the edge-bias term (`edge_bias_rate`): a surface found
+  EDGE_BIAS_PX off all along its length L = X / cos(theta) biases the area by
+  that band, whose growth dL/dt biases the slope by EDGE_BIAS_PX / px_per_cm *
+  dL/dt, a systematic error the residuals do not show.
 * ``theta_s_deg_stderr``: sqrt((sd / sqrt(max(1, n_cycles)))^2 + floor^2): sd
   of the linearly detrended theta over the intermittent regime (the sawtooth
   plus noise), over the number of independent sawtooth cycles (avalanches);
@@ -181,14 +185,34 @@ def robust_slope(t: np.ndarray, y: np.ndarray, k: float = 3.0) -> tuple[LineFit 
     return fit, float(fit.slope_stderr) * ac_factor(lag1_rho(r[inl]))
 
 
+#: the sub-pixel bias of a thresholded edge on a smeared (blurred, compressed) profile, px: the
+#: surface is found a fraction of a pixel off where the truth is, the same way all along it
+EDGE_BIAS_PX = 0.3
+
+
 def f_in_stderr(inp: StderrInputs) -> float:
+    """The area line's slope stderr (statistical) combined with the edge-bias term."""
     lo, hi = inp.F_fit_t_s
     if not (math.isfinite(lo) and math.isfinite(hi)):
         lo, hi = FIT_SKIP_S, inp.continuous_end_s
     t, a = window(inp, lo, hi, "area")
     if t.size < 4:
         return float("nan")
-    return robust_slope(t, a)[1]
+    return math.hypot(robust_slope(t, a)[1], edge_bias_rate(inp, lo, hi))
+
+
+def edge_bias_rate(inp: StderrInputs, lo: float, hi: float) -> float:
+    """The slope error a constant edge bias gives the area: the heap's surface, of length
+    ~ X / cos(theta), sits EDGE_BIAS_PX / px_per_cm off, so the area is off by that band,
+    which grows as the surface lengthens: d(area error)/dt = bias * d(X / cos theta)/dt.
+    The residuals of the area line cannot show it (it is smooth in t)."""
+    t, X, th = window(inp, lo, hi, "X", "theta")
+    if t.size < 4 or not np.ptp(t) > 0 or not math.isfinite(inp.px_per_cm):
+        return 0.0
+    length = X / np.cos(np.radians(np.clip(th, 0.0, 80.0)))
+    k = max(1, t.size // 10)
+    rate = (float(np.median(length[-k:])) - float(np.median(length[:k]))) / (float(np.median(t[-k:])) - float(np.median(t[:k])) or np.inf)
+    return abs(rate) * EDGE_BIAS_PX / inp.px_per_cm
 
 
 def break_fit_stderr(inp: StderrInputs) -> float:
