@@ -23,7 +23,7 @@ from .inputs.metadata import load_metadata
 from .inputs.video import probe, read_frames
 from .measure.calibration import Calibration, estimate_k1, find_calibration
 from .measure.calibration_choice import CalibrationChoice, choose_calibration
-from .measure.rectify import CameraModel, undistort
+from .measure.rectify import CameraModel, undistort, undistorted_camera
 
 __all__ = ["CalibrateResult", "calibrate_video", "empty_cell_frame", "calibrate_frame"]
 
@@ -59,16 +59,20 @@ def empty_cell_frame(frames: list[np.ndarray]) -> np.ndarray:
     return np.median(np.stack([f.astype(np.float32) for f in frames]), axis=0)
 
 
-def calibrate_frame(empty: np.ndarray, meta: dict) -> tuple[Calibration | None, CameraModel | None]:
-    """Find the lines in an empty-cell picture with the metadata's corner as the anchor
-    (in undistorted coordinates when the metadata gives a camera model)."""
+def calibrate_frame(empty: np.ndarray, meta: dict) -> tuple[Calibration | None, CameraModel | None, dict]:
+    """Find the lines in an empty-cell picture with the metadata's corner as the anchor.
+    With a camera model the search runs on the undistorted picture, from the metadata's
+    corner moved there too. Returns (found, model, the camera block in those coordinates)."""
     cam, cell = meta["camera"], meta.get("cell", {})
+    closed = cell.get("closed_wall", "left")
     model = CameraModel.from_metadata(cam.get("model"))
     img = undistort(empty, model) if model is not None else empty
+    if model is not None:
+        cam = undistorted_camera(cam, closed, model)
     found = find_calibration(img, px_per_cm=float(cam["px_per_cm"]), floor_row_px=float(cam["floor_row_px"]),
-                             wall_col_px=float(cam["wall_col_px"]), closed_wall=cell.get("closed_wall", "left"),
+                             wall_col_px=float(cam["wall_col_px"]), closed_wall=closed,
                              length_cm=float(cell.get("length_cm", 28.0)))
-    return found, model
+    return found, model, cam
 
 
 def _k1(found: Calibration, shape: tuple[int, int]) -> float | None:
@@ -136,12 +140,12 @@ def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = F
     n = int(np.clip(round(EMPTY_S * info.fps), 1, EMPTY_FRAMES))
     frames = [f for _, f in read_frames(video, info, 0, min(n, info.n_frames))]
     empty = empty_cell_frame(frames)
-    found, model = calibrate_frame(empty, meta)
+    found, model, cam = calibrate_frame(empty, meta)
     if found is None:
         raise AnalysisError("calibrate: no floor and wall edges found within reach of the metadata's corner "
                             f"(camera.floor_row_px={meta['camera']['floor_row_px']}, "
                             f"camera.wall_col_px={meta['camera']['wall_col_px']}); check those keys")
-    choice = choose_calibration(meta["camera"], meta.get("cell", {}).get("closed_wall", "left"), found,
+    choice = choose_calibration(cam, meta.get("cell", {}).get("closed_wall", "left"), found,
                                 has_model=model is not None)
     bowed = max(abs(found.floor_bow_px), abs(found.wall_bow_px)) > max(1.0, 3 * found.residual_px)
     k1 = _k1(found, empty.shape) if model is None and bowed else None

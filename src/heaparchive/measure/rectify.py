@@ -19,7 +19,7 @@ import numpy as np
 
 from heaparchive.measure.geometry import CellGeometry
 
-__all__ = ["CameraModel", "Rectifier", "build_rectifier", "undistort"]
+__all__ = ["CameraModel", "Rectifier", "build_rectifier", "undistort", "undistorted_camera"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +45,17 @@ class CameraModel:
         out, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), K, self.dist)
         out = out.reshape(-1, 2)
         return out[:, 0].reshape(x.shape), out[:, 1].reshape(x.shape)
+
+
+def undistorted_camera(camera: dict, closed_wall: str, model: CameraModel) -> dict:
+    """The metadata's camera block with its corner moved to undistorted coordinates: the user
+    reads the corner off the picture, where the lens has moved it; the search for the lines
+    and the comparison with them run on the undistorted picture."""
+    right = closed_wall == "right"
+    x = float(camera["wall_col_px"]) + (1.0 if right else 0.0) - 0.5  # the wall's face, index coordinates
+    y = float(camera["floor_row_px"]) - 0.5
+    pt = cv2.undistortPoints(np.array([[[x, y]]], np.float64), model.matrix, model.dist, P=model.matrix).reshape(2)
+    return {**camera, "wall_col_px": float(pt[0]) + 0.5 - (1.0 if right else 0.0), "floor_row_px": float(pt[1]) + 0.5}
 
 
 def undistort(frame: np.ndarray, model: CameraModel) -> np.ndarray:

@@ -73,9 +73,9 @@ def calibrate_run(path: Path, info: VideoInfo, meta: dict, spec) -> RunCalibrati
     first = tuple(f for _, f in read_frames(path, info, 0, _n_background(info, spec)))
     if not first:
         raise VideoError("video: no frame could be decoded for the background model")
-    found, model = calibrate_frame(empty_cell_frame(list(first)), meta)
+    found, model, camera = calibrate_frame(empty_cell_frame(list(first)), meta)
     closed = meta["cell"].get("closed_wall", "left")
-    choice = choose_calibration(meta["camera"], closed, found, has_model=model is not None)
+    choice = choose_calibration(camera, closed, found, has_model=model is not None)
     if not choice.rectify:
         return RunCalibration(choice, None, None, first)
     rect, geometry = build_rectifier(CellGeometry.from_metadata(meta), (info.height, info.width),
