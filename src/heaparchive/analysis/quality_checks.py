@@ -81,7 +81,9 @@ def sqrt_law(q: QualityInputs) -> list[Check] | None:
     """Before the transition the heap is a triangle growing at F_in:
     X^2 tan(theta) / 2 is linear in t (X ~ sqrt(t)). The rms residual of that
     line against the noise X tan(theta) sigma_X that X's own noise gives it, and
-    the line's zero against the area's t0."""
+    the line's zero against the area's t0. The spread of the residuals is their
+    robust sigma (1.4826 MAD): a departure of the law moves most of them, while a
+    moment of a few frames (a hand in front of the cell) must not raise the flag."""
     fit = _triangle_fit(q)
     if fit is None:
         return None
@@ -89,9 +91,11 @@ def sqrt_law(q: QualityInputs) -> list[Check] | None:
     t, X, tan, res, a, b, cov = fit
     sig = math.hypot(r.X_sigma_cm if _fin(r.X_sigma_cm) else 0.0, r.pixel_cm / SQRT12)
     expected = float(np.sqrt(np.mean((X * tan * sig) ** 2)))
-    ratio = float(np.sqrt(np.mean(res * res))) / expected if expected > 0 else float("inf")
+    spread = 1.4826 * float(np.median(np.abs(res - np.median(res))))
+    ratio = spread / expected if expected > 0 else float("inf")
     out = [Check("sqrt_law", ratio, 3.0, ratio <= 3.0,
-                 f"X^2 tan(theta) / 2 departs from a line in t by {ratio:.1f} times the noise of X before t_c (> 3)")]
+                 f"X^2 tan(theta) / 2 departs from a line in t by {ratio:.1f} times the noise of X before t_c "
+                 "(robust spread, > 3)")]
     if b > 0:
         t0x = -a / b
         g = np.array([-1.0 / b, a / (b * b)])  # d t0x / d(a, b)
