@@ -3,6 +3,7 @@ refusing the keys the dataclass does not have."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import fields
 from typing import Any, Callable
 
@@ -35,3 +36,13 @@ def params_from_table(cls, d: dict | None, section: str):
         not_a_dict=lambda v: InputError(f"{section}: expected a table of parameters, got {type(v).__name__}"),
         unknown=lambda bad, known: InputError(
             f"{section}: unknown parameter(s) {', '.join(bad)}; expected some of {', '.join(known)}"))
+
+
+def check_numbers(obj, section: str, *, positive: bool = False) -> None:
+    """Every field of a parameter dataclass a finite number >= 0 (> 0 with `positive`),
+    else an InputError naming `section.field`."""
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or \
+                (v <= 0 if positive else v < 0):
+            raise InputError(f"{section}.{f.name}: expected a finite number {'> 0' if positive else '>= 0'}, got {v!r}")

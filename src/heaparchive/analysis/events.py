@@ -33,11 +33,11 @@ Values that cannot be measured are None (never a made-up number).
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
+from heaparchive._tables import check_numbers
 from heaparchive.analysis.model import t_c_triangular_s
 from heaparchive.analysis.series_fit import median_smooth, noise_sigma
 from heaparchive.errors import InputError
@@ -64,10 +64,7 @@ class EventParams:
     gap_factor: float = 2.5
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise InputError(f"events.{f.name}: expected a finite number > 0, got {v!r}")
+        check_numbers(self, "events", positive=True)
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ from heaparchive.analysis.plateau import first_plateau
 from heaparchive.analysis.run_noise import PrefixNoise, prefix_noise
 from heaparchive.analysis.series_fit import LineFit, median_smooth, noise_sigma, robust_line
 from heaparchive._json import finite_or_none
-from heaparchive._tables import params_from_table
+from heaparchive._tables import check_numbers, params_from_table
 from heaparchive.errors import AnalysisError, InputError
 
 __all__ = ["TransitionParams", "TransitionResult", "analyze_transition"]
@@ -70,10 +70,7 @@ class TransitionParams:
     confirm_after_s: float = 0.8
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise InputError(f"transition.{f.name}: expected a finite number >= 0, got {v!r}")
+        check_numbers(self, "transition")
         if not 0 < self.area_lo_frac < self.area_hi_frac <= 1:
             raise InputError(
                 f"transition.area_lo_frac/area_hi_frac: expected 0 < lo < hi <= 1, got "

@@ -320,7 +320,6 @@ class Archive:
         concurrent commit that cannot be rebased (e.g. both touched the root
         attributes) makes us run `body` again on the new tip, up to `attempts`
         times, so `body` must decide from what it finds (it is given the tip)."""
-        ic = _icechunk()
         for attempt in range(attempts):
             try:
                 with self.transaction(message, command=command, **metadata) as root:

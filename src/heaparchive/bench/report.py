@@ -134,7 +134,6 @@ def _scaling_targets(scaling: list[dict]) -> list[dict]:
     and the cost of each extra pixel-frame must not grow with the frame size.
     CPU-time figures are given beside the wall-time ones: on a loaded machine
     they are the steadier of the two."""
-    T = TARGETS
     g = _by_res(scaling)
     if not g:
         return [_t(n, t, None, None, "run with --scaling") for n, t in (

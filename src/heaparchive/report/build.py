@@ -18,7 +18,7 @@ import datetime as dt
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 from .. import __version__
 from ..analysis.compare import compare

@@ -249,7 +249,7 @@ def _tc_ratios(summary: dict[str, Any]) -> dict[str, float | None]:
 
 def model_info(model: SceneModel) -> dict[str, Any]:
     """Model-side numbers (beyond what the video shows), for benches and debugging."""
-    kin, p = model.kin, model.params
+    kin = model.kin
     return {
         "X_c_law_cm": _r(model.X_c_law),
         "t_c_model_s": _r(kin.t_c) if kin.t_c is not None else None,
