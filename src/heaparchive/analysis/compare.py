@@ -47,6 +47,7 @@ from .fits import (
 from .model import P_PAPER_S_CM1_5, P_PAPER_SD_S_CM1_5
 from .predict import FLUX_SCALINGS, UNCERTAINTIES, VariableRun, predict_run
 from .._json import clean
+from .lab_outliers import lab_outliers
 
 __all__ = ["compare", "format_table", "parse_rows"]
 
@@ -75,11 +76,14 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
     notes = sorted(notes)  # row notes name runs: sorted, the result does not depend on row order
     opts = dict(length_cm=length_cm, uncertainty=uncertainty, n_boot=n_boot, seed=seed,
                 flux_scaling=flux_scaling)
-    groups, preds, setups, fits, loose = [], [], [], [], []
+    groups, preds, setups, fits, loose, outliers = [], [], [], [], [], []
     if not fixed:
         notes.append("no usable fixed-h runs: no fit")
     for s in _setups(fixed, var):
         fx = [r for r in fixed if (r.setup or Setup()) == s]
+        far = lab_outliers(fx)
+        outliers += [o.to_dict() for o in far]
+        fx = [r for r in fx if r.run_id not in {o.run_id for o in far}]
         fit, group_fits, loose_checks = _fit_fixed(fx, tol, weighting, notes) if fx else (None, [], [])
         groups += [group_dict(g) for g in group_fits]
         preds += _predictions([v for v in var if (v.setup or Setup()) == s], group_fits, tol, notes, **opts)
@@ -93,6 +97,7 @@ def compare(rows: list[dict], *, flux_tol: float = 0.15, length_cm: float | None
         "setups": setups,
         "overall": {**_overall(fits, setups, groups, preds, loose, notes), "weighting": weighting},
         "notes": notes,
+        "lab_outliers": sorted(outliers, key=lambda o: o["run_id"]),
         "params": {"flux_tol": tol, "length_cm": length_cm, "weighting": weighting,
                    "uncertainty": uncertainty, "n_boot": n_boot, "seed": seed,
                    "flux_scaling": flux_scaling},

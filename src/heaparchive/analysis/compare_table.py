@@ -158,6 +158,8 @@ def format_table(result: Mapping[str, Any]) -> str:
                    f"alpha (Table 1 constants) = {_c(ov.get('alpha_table1'), '.3g', 0).strip()}")
     out.append(f"Censored fixed-h runs consistent with the fit: {ov.get('n_censored_consistent', 0)}"
                f"/{ov.get('n_fixed_censored', 0)}")
+    for o in result.get("lab_outliers") or []:
+        out.append(f"Left out (far from the lab's own fit): {o['run_id']}: {o['reason']}")
     notes = result.get("notes") or []
     if notes:
         out.append("")
