@@ -39,7 +39,7 @@ from heaparchive.analysis.series_fit import median_smooth, rise_then_flat_fit, r
 if TYPE_CHECKING:
     from heaparchive.analysis.transition import TransitionParams
 
-__all__ = ["Plateau", "first_plateau", "CONFIRM_THETA_SIGMAS", "RETREAT_TOLS"]
+__all__ = ["Plateau", "first_plateau", "stall_mask", "refined_stall", "CONFIRM_THETA_SIGMAS", "RETREAT_TOLS"]
 
 #: a stall is confirmed by a fall of theta of at least this many sigmas of theta's noise in the continuous
 #: regime (the largest of a window less the smallest of the next stays below it for noise alone)
@@ -67,7 +67,7 @@ def _piecewise_break(t: np.ndarray, Y: np.ndarray, lo: float, hi: float, n_grid:
     return tb, float(sol[0])
 
 
-def _find_transition(t: np.ndarray, Xs: np.ndarray, t0: float, sigma: float, i_stop: int, *, noise: PrefixNoise,
+def stall_mask(t: np.ndarray, Xs: np.ndarray, t0: float, sigma: float, i_stop: int, *, noise: PrefixNoise,
                      p: TransitionParams) -> tuple[np.ndarray, np.ndarray] | None:
     """(Frames (< i_stop) that start a plateau, their window lengths): over the window
     [t_i, t_i + d_i] the least-squares slope of X is below `stall_frac` of the
@@ -223,7 +223,7 @@ def first_plateau(t: np.ndarray, Xr: np.ndarray, Xs: np.ndarray, th: np.ndarray,
     """The first stall of X (frames before i_stop) that ends in an avalanche,
     refined: `t0` the rough start of the run, `noise` the run's noise in the
     continuous regime frame by frame (see the module doc)."""
-    found = _find_transition(t, Xs, t0, sigma, i_stop, noise=noise, p=p)
+    found = stall_mask(t, Xs, t0, sigma, i_stop, noise=noise, p=p)
     if found is None:
         return Plateau()
     ths = median_smooth(th, p.smooth_frames)
@@ -241,3 +241,9 @@ def first_plateau(t: np.ndarray, Xr: np.ndarray, Xs: np.ndarray, th: np.ndarray,
         n_rejected += 1
         hits = hits[hits >= (stall.end if back is None else max(back, i_c + 1))]
     return Plateau(n_rejected=n_rejected)
+
+
+def refined_stall(t: np.ndarray, Xr: np.ndarray, Xs: np.ndarray, t0: float, i_c: int, window_s: float, *,
+                  tol: float, i_stop: int, p: TransitionParams) -> tuple[float, float, float]:
+    """Sub-frame (t_c, X_c, plateau length) of the stall flagged at frame i_c, refined like the first plateau."""
+    return _refine(t, Xr, Xs, t0, _stall_at(t, Xs, i_c, window_s, tol, i_stop), p)

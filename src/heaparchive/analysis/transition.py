@@ -14,7 +14,9 @@ length. Output: a frozen `TransitionResult`. Method, step by step:
    works when the video starts after t0, frames before t0 are below the band).
 3. Transition: the first plateau of X, a stall of X against the growth of the
    continuous regime that ends in an avalanche, refined to sub-frame t_c and
-   X_c (see `heaparchive.analysis.plateau`).
+   X_c (see `heaparchive.analysis.plateau`). The second definition, the start
+   of the sustained sawtooth (``t_c_sawtooth_s``), is the first stall from
+   which on the staircase keeps cycling (`heaparchive.analysis.sawtooth_onset`).
 4. F_in: robust line of area(t) over the continuous regime [t0 + t0_skip_s,
    t_c] (or up to the open end / the end when the continuous part is too short
    or no transition was seen); t0 is re-derived from that line.
@@ -32,6 +34,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from heaparchive.analysis.plateau import first_plateau
+from heaparchive.analysis.sawtooth_onset import sawtooth_onset
 from heaparchive.analysis.run_noise import PrefixNoise, prefix_noise
 from heaparchive.analysis.series_fit import LineFit, median_smooth, noise_sigma, robust_line
 from heaparchive._json import finite_or_none
@@ -113,6 +116,9 @@ class TransitionResult:
     t_end_s: float = float("nan")
     n_frames: int = 0
     n_rejected_stalls: int = 0
+    t_c_sawtooth_s: float = float("nan")
+    X_c_sawtooth_cm: float = float("nan")
+    n_isolated_stalls: int = 0
 
     def to_dict(self) -> dict:
         d = {}
@@ -122,7 +128,7 @@ class TransitionResult:
                 d[f.name] = [finite_or_none(x) for x in v]
             elif isinstance(v, str):
                 d[f.name] = v
-            elif f.name in ("n_avalanches", "F_fit_n", "n_frames", "n_rejected_stalls"):
+            elif f.name in ("n_avalanches", "F_fit_n", "n_frames", "n_rejected_stalls", "n_isolated_stalls"):
                 d[f.name] = int(v)
             else:
                 d[f.name] = finite_or_none(v)
@@ -316,6 +322,8 @@ def analyze_transition(t_video_s, area, X, theta, *, length_cm: float,
     noise = prefix_noise(t, Xr, th, t0=t0, i_stop=i_stop, min_t_s=p.min_t_s)
     plateau = first_plateau(t, Xr, Xs, th, t0=t0, sigma=sigma, noise=noise, i_stop=i_stop, p=p)
     t_c_video = plateau.t_c_video
+    onset = sawtooth_onset(t, Xr, Xs, t0=t0, sigma=sigma, noise=noise, i_stop=i_stop,
+                           first=(t_c_video, plateau.X_c), p=p)
     x_sigma = _continuous_sigma(t, noise, t_c_video, i_stop, fallback=sigma)
 
     # 4. F_in over the continuous regime
@@ -350,4 +358,7 @@ def analyze_transition(t_video_s, area, X, theta, *, length_cm: float,
         t_end_s=float(t_end_an - t0),
         n_frames=int(n),
         n_rejected_stalls=int(plateau.n_rejected),
+        t_c_sawtooth_s=float(onset.t_video - t0),
+        X_c_sawtooth_cm=float(onset.X),
+        n_isolated_stalls=int(onset.n_isolated),
     )
