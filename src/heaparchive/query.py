@@ -23,6 +23,7 @@ from .errors import InputError
 CATALOG_COLUMNS = _table.COLUMNS
 
 STDERR_KEYS = _table.STDERR_KEYS
+SAWTOOTH_KEYS = _table.SAWTOOTH_KEYS
 
 _quality = _table.quality
 
@@ -131,6 +132,7 @@ def show_run(view, run_id: str) -> dict:
         "F_in_cm2_s": summ.get("F_in_cm2_s"),
         "h_cm": summ.get("h_cm") if summ else feed.get("h_cm"), "h0_cm": feed.get("h0_cm"),
         "X_c_cm": summ.get("X_c_cm"), "X_c_min_cm": summ.get("X_c_min_cm"), "t_c_s": summ.get("t_c_s"),
+        **{k: summ.get(k) for k in SAWTOOTH_KEYS},
         "theta_s_deg": summ.get("theta_s_deg"), "regime": summ.get("regime"),
         "n_avalanches": summ.get("n_avalanches"), "t0_video_s": summ.get("t0_video_s"),
         "t_open_s": summ.get("t_open_s"), "processed": bool(info["summary"]),

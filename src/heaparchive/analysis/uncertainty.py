@@ -37,6 +37,9 @@ and the detector's diagnostics, the pixel size and the frame interval.
   cycle is one independent sample of the laser loop's sawtooth) or, without a
   container record, n (1 - rho) / (1 + rho) from the series' lag-1
   autocorrelation; the second term is the apex's pixel quantisation.
+* ``t_c_sawtooth_s_stderr``, ``X_c_sawtooth_cm_stderr``: the same as t_c's and
+  X_c's, for the break at the start of the sustained sawtooth (its plateau's
+  length unknown here: the break fit spans 0.5 s after it).
 
 A value that is None gets a None stderr.
 """
@@ -44,7 +47,7 @@ A value that is None gets a None stderr.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -323,3 +326,10 @@ def run_stderrs(inp: StderrInputs) -> dict[str, float | None]:
         "h_cm_stderr": h_stderr(inp),
     }
     return {k: finite_or_none(v) for k, v in out.items()}
+
+
+def sawtooth_stderrs(inp: StderrInputs, t_s: float, X_s: float) -> dict[str, float | None]:
+    """Stderrs of the sustained sawtooth's start (t_s, X_s): t_c's and X_c's method at that break."""
+    at = replace(inp, t_c_s=float(t_s), X_c_cm=float(X_s), plateau_s=float("nan"))
+    se_t = t_c_stderr(at)
+    return {"t_c_sawtooth_s_stderr": finite_or_none(se_t), "X_c_sawtooth_cm_stderr": finite_or_none(x_c_stderr(at, se_t))}

@@ -39,13 +39,16 @@ COLUMNS = ("run_id", "date", "mode", "material", "operator", "F_in_cm2_s", "h_cm
            "width", "height", "processed", "pipeline", "current", "input_sha256",
            "quality", "quality_flags", "cell_length_cm", "cell_width_mm", "grain_diameter_mm",
            "h_at_transition_cm", "X_c_cm_stderr", "t_c_s_stderr", "theta_s_deg_stderr", "F_in_cm2_s_stderr",
-           "h_cm_stderr")
+           "h_cm_stderr", "t_c_sawtooth_s", "X_c_sawtooth_cm", "t_c_sawtooth_s_stderr", "X_c_sawtooth_cm_stderr")
+
+#: the second t_c definition (the start of the sustained sawtooth) and its stderrs, beside the default t_c_s
+SAWTOOTH_KEYS = ("t_c_sawtooth_s", "X_c_sawtooth_cm", "t_c_sawtooth_s_stderr", "X_c_sawtooth_cm_stderr")
 
 #: the per-run values that carry a `<key>_stderr` sibling (CONTRACT.md)
 STDERR_KEYS = ("X_c_cm", "t_c_s", "theta_s_deg", "F_in_cm2_s", "h_cm")
 
 #: bump when `entry` changes what it derives from a run (a stored table of another format is rebuilt)
-ENTRY_VERSION = 2
+ENTRY_VERSION = 3
 FORMAT = {"version": ENTRY_VERSION, "columns": list(COLUMNS)}
 
 #: the metadata the provenance keys hash (`pipeline.provenance.measure_key`, `analysis_key`)
@@ -82,6 +85,7 @@ def row(info: dict) -> dict:
         "grain_diameter_mm": (meta.get("material") or {}).get("grain_diameter_mm"),
         "h_at_transition_cm": summ.get("h_at_transition_cm"),
         **{f"{k}_stderr": (summ.get(f"{k}_stderr") if summ.get(k) is not None else None) for k in STDERR_KEYS},
+        **{k: summ.get(k) for k in SAWTOOTH_KEYS},
     }
 
 

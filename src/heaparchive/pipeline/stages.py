@@ -22,7 +22,7 @@ from ..measure import BackgroundModel, CellGeometry, MeasureParams, measure_fram
 from ..analysis.events import EventInputs, event_columns, event_stats, find_events
 from ..analysis.transition import TransitionParams, analyze_transition
 from ..analysis.quality import QualityInputs, run_quality
-from ..analysis.uncertainty import StderrInputs, run_stderrs
+from ..analysis.uncertainty import StderrInputs, run_stderrs, sawtooth_stderrs
 from ..calibrate import calibrate_frame, empty_cell_frame
 from ..measure.calibration_choice import CalibrationChoice, choose_calibration
 from ..measure.rectify import Rectifier, build_rectifier
@@ -245,6 +245,8 @@ def analyse(m: dict, meta: dict, rig, spec, *, fps: float | None = None) -> tupl
         "X_c_cm": d["X_c_cm"] if d["regime"] == "intermittent" else None,
         "X_c_min_cm": d["X_c_min_cm"] if d["regime"] == "continuous" else None,
         "t_c_s": t_c if d["regime"] == "intermittent" else None,
+        "t_c_sawtooth_s": d["t_c_sawtooth_s"] if d["regime"] == "intermittent" else None,
+        "X_c_sawtooth_cm": d["X_c_sawtooth_cm"] if d["regime"] == "intermittent" else None,
         "theta_s_deg": d["theta_s_deg"],
         "regime": d["regime"],
         "n_avalanches": int(d["n_avalanches"]),
@@ -253,7 +255,7 @@ def analyse(m: dict, meta: dict, rig, spec, *, fps: float | None = None) -> tupl
         "analysis_end": "open end" if np.isfinite(end) else "video end",
         "frames_analysed": int(np.count_nonzero(sel)),
         "diagnostics": {k: d.get(k) for k in ("F_in_stderr", "F_fit_rms_cm2", "F_fit_n", "X_sigma_cm",
-                                              "plateau_s", "t_c_video_s", "t_end_s")},
+                                              "plateau_s", "t_c_video_s", "t_end_s", "n_isolated_stalls")},
         "notes": notes,
     }
     if feed["mode"] == "variable" and t_c is not None:
@@ -275,6 +277,9 @@ def _trust(summary: dict, m: dict, meta: dict, spec, d: dict, *, h, container, f
                                    px_per_cm=float(meta["camera"]["px_per_cm"]), fps=float(fps),
                                    h_cm=summary["h_cm"], container_cm=container, stride=int(spec.decode.stride))
     se = run_stderrs(inp)
+    ts, xs = summary.get("t_c_sawtooth_s"), summary.get("X_c_sawtooth_cm")
+    se.update(sawtooth_stderrs(inp, ts, xs) if ts is not None and xs is not None
+              else {"t_c_sawtooth_s_stderr": None, "X_c_sawtooth_cm_stderr": None})
     summary.update(se)
     cal = m.get("_calibration")
     summary["calibration"] = cal
