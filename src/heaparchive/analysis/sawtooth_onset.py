@@ -12,9 +12,9 @@ staircase goes on cycle after cycle. Method:
    are one stall. Stall k starts at s_k; the gap c_k = s_{k+1} - s_k is one
    cycle of the staircase or a stretch of continuous growth.
 2. Gap k is continuous growth when it is longer than `GAP_CYCLES` times the
-   median of the next `NEXT_CYCLES` gaps (cycles lengthen as X grows, so the
-   comparison is local), or when no gap follows it (the last stall, no
-   staircase after it).
+   median of the `NEXT_CYCLES` gaps before it and the `NEXT_CYCLES` after it
+   (cycles lengthen as X grows, so the comparison is local; the median keeps
+   a plateau split in two by noise from making its neighbour look long).
 3. The sawtooth starts with the stall after the last continuous gap, provided
    at least `MIN_CYCLES` stalls follow it; that stall is refined like the
    first one (`plateau.refined_stall`). When it is the first confirmed
@@ -39,7 +39,7 @@ __all__ = ["SawtoothOnset", "sawtooth_onset", "GAP_CYCLES", "NEXT_CYCLES", "MIN_
 
 #: a gap between stalls longer than this many typical cycles is continuous growth, not a cycle
 GAP_CYCLES = 3.0
-#: the typical cycle after a gap is the median of this many following gaps
+#: the typical cycle around a gap is the median of this many gaps on each side of it
 NEXT_CYCLES = 3
 #: the sawtooth is sustained when at least this many stalls follow its first one
 MIN_CYCLES = 2
@@ -74,9 +74,9 @@ def sustained_from(starts_t: np.ndarray) -> int | None:
         return None
     gaps = np.diff(starts_t)
     last_cont = -1
-    for k in range(gaps.size - 1):
-        nxt = gaps[k + 1:k + 1 + NEXT_CYCLES]
-        if gaps[k] > GAP_CYCLES * float(np.median(nxt)):
+    for k in range(gaps.size):
+        near = np.concatenate([gaps[max(k - NEXT_CYCLES, 0):k], gaps[k + 1:k + 1 + NEXT_CYCLES]])
+        if gaps[k] > GAP_CYCLES * float(np.median(near)):
             last_cont = k
     j = last_cont + 1
     return j if n - 1 - j >= MIN_CYCLES else None
