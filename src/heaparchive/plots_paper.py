@@ -195,6 +195,21 @@ def plot_tc_h(rows: Sequence[Mapping[str, Any]], result: Mapping[str, Any], path
     return _save(fig, path, dpi)
 
 
+def _paper_fig5_lines(ax_x, ax_t, ext) -> bool:
+    """The paper's grey lines, drawn where they cross the panels' ranges; False if nowhere."""
+    xs, ts = np.linspace(0.0, ext.x, 200), np.linspace(0.0, ext.t, 200)
+    hx = PAPER_FIG5_H0_CM - PAPER_FIG5_SLOPE * xs
+    ht = PAPER_FIG5_H0_CM - PAPER_FIG5_SQRT * np.sqrt(ts)
+    top = ext.h * 1.08
+    shown = False
+    for ax, g, hv, lab in ((ax_x, xs, hx, "paper: $h = 23.5 - 0.67\\,X$"),
+                           (ax_t, ts, ht, r"paper: $h = 23.5 - 0.99\sqrt{t}$")):
+        if np.any((hv >= 0) & (hv <= top)):
+            ax.plot(g, hv, color="0.6", lw=2, alpha=0.6, label=lab)
+            shown = True
+    return shown
+
+
 def plot_fig5_paper(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path, *,
                     series: Mapping[str, Any] | None = None, dpi: float = 100):
     """Fig. 5 analogue (plot_fig5's steps, as plots.plot_compare) plus the paper's grey
@@ -220,15 +235,18 @@ def plot_fig5_paper(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]
             f5.draw_run_flux_curves(ax_x, ax_t, p, groups, col_of(p["F_in_cm2_s"]), ext)
         f5.draw_variable_run(ax_x, ax_t, p, col_of, L)
         f5.draw_measured_run(ax_x, ax_t, p, curves.get(p["run_id"]), col_of(p["F_in_cm2_s"]))
-    xs, ts = np.linspace(0.0, ext.x, 200), np.linspace(0.0, ext.t, 200)
-    ax_x.plot(xs, PAPER_FIG5_H0_CM - PAPER_FIG5_SLOPE * xs, color="0.6", lw=2, alpha=0.6,
-              label="paper: $h = 23.5 - 0.67\\,X$")
-    ax_t.plot(ts, PAPER_FIG5_H0_CM - PAPER_FIG5_SQRT * np.sqrt(ts), color="0.6", lw=2, alpha=0.6,
-              label=r"paper: $h = 23.5 - 0.99\sqrt{t}$")
+    shown = _paper_fig5_lines(ax_x, ax_t, ext)
     f5.finish_compare(ax_x, ax_t, ext, L)
     f5.draw_insets(ax_x, ax_t, preds, curves, col_of)
-    ax_t.legend(fontsize=7, loc="lower left")
     handles, labels = ax_x.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7, frameon=False)
+    for hd, lb in zip(*ax_t.get_legend_handles_labels()):
+        if lb not in labels:
+            handles.append(hd)
+            labels.append(lb)
+    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.025), ncol=3, fontsize=7,
+               frameon=False)
+    if not shown:
+        fig.text(0.5, 0.005, "the paper's lines h = 23.5 - 0.67 X, h = 23.5 - 0.99 sqrt(t) (its run with "
+                 "h0 = 23.5 cm) lie outside these ranges", ha="center", va="bottom", fontsize=7, color="0.4")
     fig.tight_layout(rect=(0, 0.13, 1, 1))
     return _save(fig, path, dpi)
