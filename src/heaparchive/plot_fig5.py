@@ -225,3 +225,22 @@ def finish_compare(ax_x, ax_t, ext: Extent, L: float | None) -> None:
     ax_t.set_xlabel("time t (s)")
     ax_x.set_title("(a) h against X")
     ax_t.set_title("(b) h against t")
+
+
+#: the paper's Fig. 5 lines (its variable-h run with h0 = 23.5 cm)
+PAPER_FIG5_H0_CM, PAPER_FIG5_SLOPE, PAPER_FIG5_SQRT = 23.5, 0.67, 0.99
+
+
+def draw_paper_lines(ax_x, ax_t, ext) -> bool:
+    """The paper's grey lines, drawn where they cross the panels' ranges; False if nowhere."""
+    xs, ts = np.linspace(0.0, ext.x, 200), np.linspace(0.0, ext.t, 200)
+    hx = PAPER_FIG5_H0_CM - PAPER_FIG5_SLOPE * xs
+    ht = PAPER_FIG5_H0_CM - PAPER_FIG5_SQRT * np.sqrt(ts)
+    top = ext.h * 1.08
+    shown = False
+    for ax, g, hv, lab in ((ax_x, xs, hx, "paper: $h = 23.5 - 0.67\\,X$"),
+                           (ax_t, ts, ht, r"paper: $h = 23.5 - 0.99\sqrt{t}$")):
+        if np.any((hv >= 0) & (hv <= top)):
+            ax.plot(g, hv, color="0.6", lw=2, alpha=0.6, label=lab)
+            shown = True
+    return shown

@@ -84,7 +84,7 @@ def _colour_by_group(levels: list[float], colours: list, tol: float):
 
 
 def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path, *,
-                 dpi: float = 100, series: Mapping[str, Any] | None = None) -> Path:
+                 dpi: float = 100, series: Mapping[str, Any] | None = None, paper_lines: bool = False) -> Path:
     """Fig. 5 analogue: (a) h against X, (b) h against t.
 
     Fixed-h transitions (X_c, h) / (t_c, h) as squares with the per-group
@@ -95,7 +95,8 @@ def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], p
     ``series`` (solid: run id -> t, X, h), the predicted crossing (star, with the
     95 % interval for a new run) and the measured transition (circle, at the
     measured h); insets: the variable-h runs' X(t).  One colour per flux group;
-    grey: no group."""
+    grey: no group. ``paper_lines``: also the paper's own Fig. 5 lines, where they
+    fall in the panels (else a note)."""
     _target(path)
     fixed, _, _ = parse_rows(rows)
     groups = list(result.get("groups", []))
@@ -112,16 +113,27 @@ def plot_compare(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], p
     ext = f5.Extent()
     f5.draw_fixed_transitions(ax_x, ax_t, fixed, col_of, ext)
     f5.extend_to_predictions(ext, preds, L)
+    for cv in curves.values():  # no measured curve clipped at the axes
+        ext.t = max(ext.t, float(np.nanmax(cv.t)) * 1.05)
     f5.draw_group_fits(ax_x, ax_t, groups, cols, ext)
     for p in preds:
         if params.get("flux_scaling") == "per-flux":
             f5.draw_run_flux_curves(ax_x, ax_t, p, groups, col_of(p["F_in_cm2_s"]), ext)
         f5.draw_variable_run(ax_x, ax_t, p, col_of, L)
         f5.draw_measured_run(ax_x, ax_t, p, curves.get(p["run_id"]), col_of(p["F_in_cm2_s"]))
+    shown = f5.draw_paper_lines(ax_x, ax_t, ext) if paper_lines else True
     f5.finish_compare(ax_x, ax_t, ext, L)
     f5.draw_insets(ax_x, ax_t, preds, curves, col_of)
     handles, labels = ax_x.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7, frameon=False)
+    for hd, lb in zip(*ax_t.get_legend_handles_labels()):
+        if lb not in labels:
+            handles.append(hd)
+            labels.append(lb)
+    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.025), ncol=3, fontsize=7,
+               frameon=False)
+    if not shown:
+        fig.text(0.5, 0.005, "the paper's lines h = 23.5 - 0.67 X, h = 23.5 - 0.99 sqrt(t) (its run with "
+                 "h0 = 23.5 cm) lie outside these ranges", ha="center", va="bottom", fontsize=7, color="0.4")
     fig.tight_layout(rect=(0, 0.13, 1, 1))
     return _save(fig, path, dpi)
 

@@ -13,16 +13,13 @@ import numpy as np
 
 from heaparchive._json import finite_or_none
 
-from . import plot_fig5 as f5
 from .analysis.compare import parse_rows
 from .analysis.model import P_PAPER_S_CM1_5, PAPER, t_c_from_P_s
+from .plot_fig5 import PAPER_FIG5_H0_CM, PAPER_FIG5_SLOPE, PAPER_FIG5_SQRT
 from .plots import _colors, _colour_by_group, _new_figure, _save, _target
 
 __all__ = ["robust_limits", "plot_fig2", "plot_collapse", "plot_tc_h", "plot_fig5_paper",
            "PAPER_FIG5_H0_CM", "PAPER_FIG5_SLOPE", "PAPER_FIG5_SQRT"]
-
-#: the paper's Fig. 5 grey lines: h = 23.5 - 0.67 X (cm) and h = 23.5 - 0.99 sqrt(t) (t in s)
-PAPER_FIG5_H0_CM, PAPER_FIG5_SLOPE, PAPER_FIG5_SQRT = 23.5, 0.67, 0.99
 
 
 def robust_limits(values, *, pct: float = 1.0, margin: float = 0.08, floor: float | None = None):
@@ -195,58 +192,12 @@ def plot_tc_h(rows: Sequence[Mapping[str, Any]], result: Mapping[str, Any], path
     return _save(fig, path, dpi)
 
 
-def _paper_fig5_lines(ax_x, ax_t, ext) -> bool:
-    """The paper's grey lines, drawn where they cross the panels' ranges; False if nowhere."""
-    xs, ts = np.linspace(0.0, ext.x, 200), np.linspace(0.0, ext.t, 200)
-    hx = PAPER_FIG5_H0_CM - PAPER_FIG5_SLOPE * xs
-    ht = PAPER_FIG5_H0_CM - PAPER_FIG5_SQRT * np.sqrt(ts)
-    top = ext.h * 1.08
-    shown = False
-    for ax, g, hv, lab in ((ax_x, xs, hx, "paper: $h = 23.5 - 0.67\\,X$"),
-                           (ax_t, ts, ht, r"paper: $h = 23.5 - 0.99\sqrt{t}$")):
-        if np.any((hv >= 0) & (hv <= top)):
-            ax.plot(g, hv, color="0.6", lw=2, alpha=0.6, label=lab)
-            shown = True
-    return shown
-
-
 def plot_fig5_paper(result: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path, *,
                     series: Mapping[str, Any] | None = None, dpi: float = 100):
-    """Fig. 5 analogue (plot_fig5's steps, as plots.plot_compare) plus the paper's grey
-    lines h = 23.5 - 0.67 X and h = 23.5 - 0.99 sqrt(t) (its own h0 = 23.5 cm run)."""
-    _target(path)
-    fixed, _, _ = parse_rows(rows)
-    groups, preds = list(result.get("groups", [])), list(result.get("predictions", []))
-    params = result.get("params", {})
-    L, tol = finite_or_none(params.get("length_cm")), finite_or_none(params.get("flux_tol"))
-    cols = _colors(len(groups))
-    col_of = _colour_by_group([g["F_in_cm2_s"] for g in groups], cols, 0.15 if tol is None else tol)
-    curves = f5.curves(series)
-    fig = _new_figure("compare", dpi)
-    ax_x, ax_t = fig.subplots(1, 2)
-    ext = f5.Extent()
-    f5.draw_fixed_transitions(ax_x, ax_t, fixed, col_of, ext)
-    f5.extend_to_predictions(ext, preds, L)
-    for cv in curves.values():
-        ext.t = max(ext.t, float(np.nanmax(cv.t)) * 1.05)
-    f5.draw_group_fits(ax_x, ax_t, groups, cols, ext)
-    for p in preds:
-        if params.get("flux_scaling") == "per-flux":
-            f5.draw_run_flux_curves(ax_x, ax_t, p, groups, col_of(p["F_in_cm2_s"]), ext)
-        f5.draw_variable_run(ax_x, ax_t, p, col_of, L)
-        f5.draw_measured_run(ax_x, ax_t, p, curves.get(p["run_id"]), col_of(p["F_in_cm2_s"]))
-    shown = _paper_fig5_lines(ax_x, ax_t, ext)
-    f5.finish_compare(ax_x, ax_t, ext, L)
-    f5.draw_insets(ax_x, ax_t, preds, curves, col_of)
-    handles, labels = ax_x.get_legend_handles_labels()
-    for hd, lb in zip(*ax_t.get_legend_handles_labels()):
-        if lb not in labels:
-            handles.append(hd)
-            labels.append(lb)
-    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.025), ncol=3, fontsize=7,
-               frameon=False)
-    if not shown:
-        fig.text(0.5, 0.005, "the paper's lines h = 23.5 - 0.67 X, h = 23.5 - 0.99 sqrt(t) (its run with "
-                 "h0 = 23.5 cm) lie outside these ranges", ha="center", va="bottom", fontsize=7, color="0.4")
-    fig.tight_layout(rect=(0, 0.13, 1, 1))
-    return _save(fig, path, dpi)
+    """Fig. 5 analogue (`plots.plot_compare`) with the paper's grey lines h = 23.5 - 0.67 X and
+    h = 23.5 - 0.99 sqrt(t) (its own h0 = 23.5 cm run)."""
+    from .plots import plot_compare
+
+    return plot_compare(result, rows, path, dpi=dpi, series=series, paper_lines=True)
+
+
