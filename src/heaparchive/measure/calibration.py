@@ -281,30 +281,26 @@ def _oriented(img: np.ndarray, closed_wall: str) -> np.ndarray:
     return img[:, ::-1] if closed_wall == "right" else img
 
 
-def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float, wall_col_px: float,
-                     closed_wall: str = "left", length_cm: float = 28.0) -> Calibration | None:
-    """The floor, the wall and the open end in a picture of the empty cell
-    (grey, (H, W)); None when an edge is not found (too little contrast, or not
-    within reach of the metadata's corner)."""
-    img = _oriented(np.asarray(empty, np.float32), closed_wall)
-    H, W = img.shape
+def _gradients(img: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(smoothed picture, gy, gx): forward differences of the picture smoothed only
+    along the edge (smoothing across it would move a thin line's edge); gy[i] sits
+    on the boundary i + 1."""
     smooth = cv2.GaussianBlur(img, (0, 0), 1.0)
-    # forward differences of the picture smoothed only along the edge (smoothing
-    # across it would move a thin line's edge): gy[i] sits on the boundary i + 1
     gy = np.zeros_like(img)
     along_x = cv2.GaussianBlur(img, (0, 0), sigmaX=1.5, sigmaY=0.01)
     gy[:-1] = along_x[1:] - along_x[:-1]
     gx = np.zeros_like(img)
     along_y = cv2.GaussianBlur(img, (0, 0), sigmaX=0.01, sigmaY=1.5)
     gx[:, :-1] = along_y[:, 1:] - along_y[:, :-1]
-    wall0 = float(W - 1 - wall_col_px if closed_wall == "right" else wall_col_px)  # edge coordinate, oriented
-    floor0 = float(floor_row_px)
-    reach = max(_SEARCH_PX, _SEARCH_CM * px_per_cm)
-    length_px = length_cm * px_per_cm
-    tmax = math.tan(math.radians(MAX_ROLL_DEG))
-    # the floor: columns from just off the wall to just short of the open end
+    return smooth, gy, gx
+
+
+def _find_floor(gy: np.ndarray, *, wall0: float, floor0: float, reach: float, px_per_cm: float,
+                length_cm: float) -> EdgeLine | None:
+    """The floor line, over the columns from just off the wall to just short of the open end."""
+    W = gy.shape[1]
     c_lo = wall0 + max(3.0, 0.3 * px_per_cm)
-    c_hi = min(W - 2.0, wall0 + length_px - 0.3 * px_per_cm)
+    c_hi = min(W - 2.0, wall0 + length_cm * px_per_cm - 0.3 * px_per_cm)
     cols = np.arange(math.ceil(c_lo), math.floor(c_hi), dtype=float) + 0.5
     if cols.size < 16:
         return None
@@ -317,23 +313,45 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
     pts = _refine_points(gy, cols, floor0 + off + slope * (cols - wall0), sign, True, -1, _FIRST_REACH_PX)
     floor = _fit_line(cols, pts, wall0, contrast)
     floor = _refit(gy, cols, floor, sign, True, -1) if floor is not None else None
-    if floor is None or abs(floor.b) > tmax * 1.01:
+    if floor is None or abs(floor.b) > math.tan(math.radians(MAX_ROLL_DEG)) * 1.01:
         return None
-    # the wall: nearly perpendicular to the floor (u = u0 + tan(phi) * (v - v0) with tan(phi) = -b)
+    return floor
+
+
+def _find_wall(gx: np.ndarray, floor: EdgeLine, *, wall0: float, floor0: float, reach: float,
+               px_per_cm: float) -> EdgeLine | None:
+    """The wall line, nearly perpendicular to the floor (u = u0 + tan(phi) (v - v0), tan(phi) = -b),
+    over the rows from just above the floor up to 15 cm."""
     r_hi = floor.a - max(2.0, 0.15 * px_per_cm)
     r_lo = max(1.0, floor.a - min(floor.a - 1.0, 15.0 * px_per_cm))
     rows = np.arange(math.ceil(r_lo), math.floor(r_hi), dtype=float) + 0.5
     if rows.size < 16:
         return None
-    perp = -floor.b
-    wslopes = np.tan(np.arctan(perp) + np.radians(np.arange(-1.5, 1.5 + 1e-9, _ANGLE_STEP_DEG)))
+    wslopes = np.tan(np.arctan(-floor.b) + np.radians(np.arange(-1.5, 1.5 + 1e-9, _ANGLE_STEP_DEG)))
     step = max(1, rows.size // 160)
     wc = _coarse_line(gx, rows[::step], wall0, floor0, wslopes, reach, False, inward=+1)
     if wc is None:
         return None
     wpts = _refine_points(gx, rows, wall0 + wc[0] + wc[1] * (rows - floor0), wc[2], False, +1, _FIRST_REACH_PX)
     wall = _fit_line(rows, wpts, floor0, wc[3])
-    wall = _refit(gx, rows, wall, wc[2], False, +1) if wall is not None else None
+    return _refit(gx, rows, wall, wc[2], False, +1) if wall is not None else None
+
+
+def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float, wall_col_px: float,
+                     closed_wall: str = "left", length_cm: float = 28.0) -> Calibration | None:
+    """The floor, the wall and the open end in a picture of the empty cell
+    (grey, (H, W)); None when an edge is not found (too little contrast, or not
+    within reach of the metadata's corner)."""
+    img = _oriented(np.asarray(empty, np.float32), closed_wall)
+    W = img.shape[1]
+    smooth, gy, gx = _gradients(img)
+    wall0 = float(W - 1 - wall_col_px if closed_wall == "right" else wall_col_px)  # edge coordinate, oriented
+    floor0 = float(floor_row_px)
+    reach = max(_SEARCH_PX, _SEARCH_CM * px_per_cm)
+    floor = _find_floor(gy, wall0=wall0, floor0=floor0, reach=reach, px_per_cm=px_per_cm, length_cm=length_cm)
+    if floor is None:
+        return None
+    wall = _find_wall(gx, floor, wall0=wall0, floor0=floor0, reach=reach, px_per_cm=px_per_cm)
     if wall is None:
         return None
     # the corner: v = fa + fb (u - wall0), u = wa + wb (v - floor0)
@@ -342,9 +360,7 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
     v = fa + fb * (u - wall0)
     roll_oriented = math.degrees(math.atan(-fb))
     open_u = _open_end(smooth, floor, u, v, fb, px_per_cm, length_cm)
-    scale = None
-    if open_u is not None:
-        scale = math.hypot(open_u - u, fb * (open_u - u)) / length_cm
+    scale = None if open_u is None else math.hypot(open_u - u, fb * (open_u - u)) / length_cm
     mirror = closed_wall == "right"
     wall_tilt = math.degrees(math.atan(wb)) - math.degrees(math.atan(-fb))
     return Calibration(
