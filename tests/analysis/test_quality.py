@@ -138,3 +138,15 @@ def test_variable_runs_have_no_h_check():
     q = _quality(r)
     assert "h_vs_feed" not in {c["name"] for c in q.to_dict(full=True)["checks"]}
     assert q.status == "ok", q.to_dict()["flags"]
+
+
+def test_a_coarse_pipeline_s_own_skips_are_not_dropped_frames(base):
+    """`quick` measures every 10th frame away from t0 and the transition: those gaps are the
+    pipeline's, not the camera's, and the checks that need every frame do not judge them."""
+    t = base.series["t_video_s"] - base.tr["t0_video_s"]
+    n = t.size
+    full = (np.abs(t) < 1.0) | (np.abs(t - base.tr["t_c_s"]) < 1.5)
+    keep = full | (np.arange(n) % 10 == 0)
+    s = {k: v[keep] for k, v in base.series.items()}
+    flags = _flags(_quality(base, **s))
+    assert not flags & {"dropped_frames", "avalanche_count"}, flags

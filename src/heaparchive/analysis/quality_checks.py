@@ -121,10 +121,24 @@ def early_transition(q: QualityInputs) -> Check | None:
                  f"transition at t_c = {r.t_c_s:.2f} s, before {t_min:.2f} s (2 s, 30 frames)")
 
 
+def full_rate(q: QualityInputs, lo: float, hi: float) -> bool:
+    """Whether the pipeline measured every frame over lo <= t <= hi: a check that
+    reads frame-to-frame detail (the first change, the staircase's steps) only
+    applies there; a pipeline that samples coarsely (`quick`) skips frames on purpose."""
+    t = q.run.t[(q.run.t >= lo) & (q.run.t <= hi)]
+    if t.size < 3 or not t[-1] > t[0]:
+        return False
+    gaps = np.diff(t)
+    covered = float(np.sum(gaps[gaps <= 1.5 * q.run.frame_interval_s]))
+    return covered >= 0.9 * float(t[-1] - t[0])  # at least 90 % of the span measured frame by frame
+
+
 def t0_vs_first_change(q: QualityInputs) -> Check | None:
     """t0 (from the area line) against the first frame whose area rises above
     the run's own area noise, less the time the flux needs to fill that level."""
     r = q.run
+    if not full_rate(q, -0.5, 0.5):
+        return None
     fin = np.isfinite(r.area)
     t, A = r.t[fin], r.area[fin]
     pre = A[t < 0]
@@ -155,8 +169,14 @@ def dropped_frames(q: QualityInputs) -> Check | None:
         return None
     nom = r.frame_interval_s
     gaps = np.diff(r.t)
-    # before t0 the pipeline may sample the empty cell sparsely (skip_before_t0): only the run counts
-    big = (gaps > 1.5 * nom) & (r.t[:-1] >= 0)
+    # a frame is missing where a stretch measured at full rate has a gap: its neighbouring
+    # gaps are one interval (the pipeline's own skips, before t0 or between coarse samples,
+    # are regular or long and have no full-rate neighbours)
+    one = gaps <= 1.5 * nom
+    inside = np.zeros(gaps.size, bool)
+    if gaps.size >= 3:
+        inside[1:-1] = one[:-2] & one[2:]
+    big = (gaps > 1.5 * nom) & (gaps <= 6.5 * nom) & inside
     missing = int(np.sum(np.round(gaps[big] / nom) - 1))
     grow = r.t[1:] > 0
     same = np.ones(gaps.size, bool)
@@ -192,7 +212,7 @@ def avalanche_count(q: QualityInputs) -> Check | None:
     if not _fin(r.t_c_s):
         return None
     end = r.t_end_s if _fin(r.t_end_s) else float(r.t[-1])
-    if end - r.t_c_s < MIN_REGIME_S:
+    if end - r.t_c_s < MIN_REGIME_S or not full_rate(q, r.t_c_s, end):
         return None
     exp = expected_avalanches(q)
     if not _fin(exp) or exp < 3:
