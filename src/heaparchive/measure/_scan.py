@@ -29,7 +29,49 @@ _IDX = nt.Array(nt.intp, 1, "A", readonly=True)
 _F32V = nt.Array(nt.float32, 1, "A", readonly=True)
 _W32C = nt.float32[:, ::1]
 
-__all__ = ["raw_frame", "coarse_heights", "refine_heights", "block_mean"]
+__all__ = ["raw_frame", "coarse_heights", "refine_heights", "block_mean", "block_mean_rows", "box3", "box3_rows"]
+
+
+_COLS = nt.Array(nt.int64, 1, "C", readonly=True)
+
+
+@nb.njit(nt.void(_U8, nt.boolean, nt.int64, nt.int64, _W32C, _COLS), nogil=True, cache=True)
+def block_mean_rows(phys, mirrored, row_off, f, small, cols):  # pragma: no cover - compiled
+    """`block_mean` of each coarse row r over its first `cols[r]` oriented columns only (0: the row is
+    skipped); the other cells are left as they were."""
+    nyc, nxc = small.shape
+    nx = phys.shape[1]
+    acc = np.empty(nxc * f, np.uint16)  # f <= 8: at most 64 * 255
+    inv = np.float32(1.0 / (f * f))
+    for r in range(nyc):
+        n = min(cols[r], nxc)
+        if n <= 0:
+            continue
+        # oriented coarse column c is physical columns nx - (c + 1) * f .. when mirrored, c * f .. else
+        p0 = nx - n * f if mirrored else 0
+        w = n * f
+        acc[:w] = 0
+        for a in range(f):
+            row = phys[row_off + r * f + a, p0:p0 + w]
+            for x in range(w):
+                acc[x] += row[x]
+        out = small[r, n - 1::-1] if mirrored else small[r, :n]
+        if f == 1:
+            for cp in range(n):
+                out[cp] = acc[cp]
+        elif f == 2:
+            for cp in range(n):
+                out[cp] = (np.uint32(acc[2 * cp]) + acc[2 * cp + 1]) * inv
+        elif f == 4:
+            for cp in range(n):
+                k = 4 * cp
+                out[cp] = (np.uint32(acc[k]) + acc[k + 1] + acc[k + 2] + acc[k + 3]) * inv
+        else:
+            for cp in range(n):
+                t = np.uint32(0)
+                for b in range(f):
+                    t += acc[cp * f + b]
+                out[cp] = t * inv
 
 
 @nb.njit(nt.void(_U8, nt.boolean, nt.int64, nt.int64, _W32C), nogil=True, cache=True)
@@ -37,35 +79,7 @@ def block_mean(phys, mirrored, row_off, f, small):  # pragma: no cover - compile
     """`small` (nyc, nxc) = the mean of each f x f block of the oriented ROI
     below `row_off` rows (oriented coarse column c = oriented columns
     c*f .. c*f+f-1; the columns beyond nxc*f, at the open end, are left out)."""
-    nyc, nxc = small.shape
-    nx = phys.shape[1]
-    p0 = nx - nxc * f if mirrored else 0
-    w = nxc * f
-    acc = np.empty(w, np.uint16)  # f <= 8: at most 64 * 255
-    inv = np.float32(1.0 / (f * f))
-    for r in range(nyc):
-        acc[:] = 0
-        for a in range(f):
-            row = phys[row_off + r * f + a, p0:p0 + w]
-            for x in range(w):
-                acc[x] += row[x]
-        out = small[r, ::-1] if mirrored else small[r, :]
-        if f == 1:
-            for cp in range(nxc):
-                out[cp] = acc[cp]
-        elif f == 2:
-            for cp in range(nxc):
-                out[cp] = (np.uint32(acc[2 * cp]) + acc[2 * cp + 1]) * inv
-        elif f == 4:
-            for cp in range(nxc):
-                k = 4 * cp
-                out[cp] = (np.uint32(acc[k]) + acc[k + 1] + acc[k + 2] + acc[k + 3]) * inv
-        else:
-            for cp in range(nxc):
-                t = np.uint32(0)
-                for b in range(f):
-                    t += acc[cp * f + b]
-                out[cp] = t * inv
+    block_mean_rows(phys, mirrored, row_off, f, small, np.full(small.shape[0], small.shape[1], np.int64))
 
 
 @nb.njit(nogil=True, cache=True)
@@ -80,26 +94,39 @@ def _r101(i, n):  # pragma: no cover - compiled
     return i
 
 
-@nb.njit("void(float32[:, ::1], float32[:, ::1])", nogil=True, cache=True)
-def box3(img, tmp):  # pragma: no cover - compiled
-    """In place 3x3 box mean of `img` (reflect-101 border), `tmp` a scratch array of its shape."""
+@nb.njit(nt.void(nt.float32[:, ::1], nt.float32[:, ::1], _COLS), nogil=True, cache=True)
+def box3_rows(img, tmp, cols):  # pragma: no cover - compiled
+    """`box3` of `img` on each row r's first `cols[r]` columns only (the other cells keep their values).
+    Reads `img` one row above and below and one column wider (reflect-101 at the image's edges), which
+    must hold the block means there; `tmp` is scratch."""
     ny, nx = img.shape
-    for r in range(ny):
+    for r in range(ny):  # the row sums of every row a boxed row reads
+        n = max(cols[r], cols[_r101(r - 1, ny)], cols[_r101(r + 1, ny)])
+        n = min(n, nx)
+        if n <= 0:
+            continue
         a = img[r]
         t = tmp[r]
         t[0] = a[_r101(-1, nx)] + a[0] + a[_r101(1, nx)]
-        for c in range(1, nx - 1):
+        for c in range(1, min(n, nx - 1)):
             t[c] = a[c - 1] + a[c] + a[c + 1]
-        if nx > 1:
+        if n == nx and nx > 1:
             t[nx - 1] = a[nx - 2] + a[nx - 1] + a[_r101(nx, nx)]
     ninth = np.float32(1.0 / 9.0)
     for r in range(ny):
+        n = min(cols[r], nx)
         t0 = tmp[_r101(r - 1, ny)]
         t1 = tmp[r]
         t2 = tmp[_r101(r + 1, ny)]
         a = img[r]
-        for c in range(nx):
+        for c in range(n):
             a[c] = (t0[c] + t1[c] + t2[c]) * ninth
+
+
+@nb.njit("void(float32[:, ::1], float32[:, ::1])", nogil=True, cache=True)
+def box3(img, tmp):  # pragma: no cover - compiled
+    """In place 3x3 box mean of `img` (reflect-101 border), `tmp` a scratch array of its shape."""
+    box3_rows(img, tmp, np.full(img.shape[0], img.shape[1], np.int64))
 
 
 # explicit signatures ("A" layout: any strides): compiled once, cached on disk by

@@ -42,7 +42,7 @@ import cv2
 import numpy as np
 
 from heaparchive.errors import InputError
-from heaparchive.measure import _profile, _scan
+from heaparchive.measure import _profile, _scan, _tracked
 from heaparchive.measure.background import BackgroundModel
 from heaparchive.measure.params import MeasureParams
 
@@ -181,7 +181,55 @@ def raw_heights_px(rois, bg: BackgroundModel, params: MeasureParams, plan: Surfa
     return _raw_batch(seq, bg, params, plan)
 
 
-def _raw_batch(rois: list, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan) -> np.ndarray:
+class SearchState:
+    """What one sequence of frames carries from frame to frame in the coarse search (`_tracked`): the
+    recent frames' surface line and the scratch arrays. It only saves work: any state gives the same
+    heights. One per thread of frames (a task); `None` where a call makes its own. `full_frames`
+    counts the frames that had to be built in full."""
+
+    def __init__(self):
+        self.key: tuple | None = None
+        self.full_frames = 0
+        self.frames = 0
+
+    def ready(self, plan: SurfacePlan) -> None:
+        key = (plan.nyc, plan.nxc, plan.factor, plan.blur3)
+        if key != self.key:
+            shape = (plan.nyc, plan.nxc)
+            self.line = np.full(plan.nxc, -1, np.int64)  # no previous frame: every column built in full
+            self.small, self.tmp = np.empty(shape, np.float32), np.empty(shape, np.float32)
+            self.cols, self.bcols = np.empty(plan.nyc, np.int64), np.empty(plan.nyc, np.int64)
+            self.hc = np.empty(plan.nxc, np.int64)
+            self.key = key
+
+
+def _raw_batch(rois: list, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan,
+               state: SearchState | None = None) -> np.ndarray:
+    """Steps 1-2 frame by frame, each frame's coarse image built only below the recent frames' surface
+    (`_tracked`: the heights of the full search of `_scan.raw_frame`, far fewer pixels read)."""
+    n = len(rois)
+    out = np.empty((n, plan.nx), np.float32)
+    st = state if state is not None else SearchState()
+    st.ready(plan)
+    d_mode = plan.d_mode if params.drift else 0
+    margin = max(1, plan.gap_rows)
+    run = _tracked.tracked_frame
+    full = 0
+    for i in range(n):
+        roi = rois[i]
+        mirrored = roi.strides[1] < 0
+        full += run(roi[:, ::-1] if mirrored else roi, mirrored, plan.row_off, plan.factor, plan.blur3, plan.thr_c,
+                    plan.d_rows, plan.d_cols_mirrored if mirrored else plan.d_cols, plan.d_ref, d_mode, plan.noise,
+                    plan.pol, plan.gap_rows, plan.floor_tol_rows, plan.coarse_col, plan.thr_sum, plan.vs, plan.half,
+                    margin, st.small, st.tmp, st.line, st.cols, st.bcols, st.hc, out[i])
+    st.full_frames += full
+    st.frames += n
+    return out
+
+
+def _raw_batch_full(rois: list, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan) -> np.ndarray:
+    """Steps 1-2 with the whole coarse image built for every frame (`_scan.raw_frame`): the reference
+    `_raw_batch` is tested against."""
     n = len(rois)
     out = np.empty((n, plan.nx), np.float32)
     small = np.empty((plan.nyc, plan.nxc), np.float32)
