@@ -193,7 +193,7 @@ def test_targets_from_a_document():
                 "height": 480 if w == 640 else 768, "peak_rss_mb": 300.0, "regime_truth": "intermittent",
                 "err": {"X_c_rel": X, "t_c_s": t, "theta_s_deg": 0.1, "F_in_rel": 0.01}}
 
-    doc = {"results": [row("a", "standard", 1.1, 10.0), row("a", "standard-2w", 0.8, 8.0),
+    doc = {"results": [row("a", "standard", 1.1, 10.0), row("a", "standard-2w", 1.08, 8.0),
                        row("a", "quick", 0.2, 2.0, X=0.06), row("b", "standard", 1.3, 10.0, w=1024),
                        row("b", "quick", 0.2, 2.0, w=1024)],
            "scaling": [{"width": w, "height": h, "frames": n, "wall_s": n * w * h * 1e-8 + 0.5,
@@ -201,7 +201,12 @@ def test_targets_from_a_document():
                        for n in (1000, 3000, 9000)]}
     t = {x["name"]: x for x in report.targets(doc)}
     assert t["standard_1w"]["met"] is False and t["standard_1w"]["value"] == pytest.approx(1.3)
-    assert t["standard_2w"]["met"] is False
+    assert t["standard_2w"]["met"] is False  # 1.08 > 1.05
+    assert t["standard_cpu"]["met"] is None and t["batch"]["met"] is None  # not in this document
+    doc["results"][0].update(cpu_ratio_to_decode=1.08, fixed_s=0.2)
+    doc["batch"] = {"runs": 8, "wall_s": 10.5, "decode_only_sum_s": 10.0, "ratio_to_decode_sum": 1.05}
+    t = {x["name"]: x for x in report.targets(doc)}
+    assert t["standard_cpu"]["met"] is True and t["batch"]["met"] is True and t["fixed_640"]["met"] is False
     assert t["quick_speedup"]["met"] is True and t["quick_speedup"]["value"] == pytest.approx(5.0)
     assert t["quick_X_c_rel"]["met"] is False and t["quick_t_c_s"]["met"] is True
     assert t["peak_rss_1024"]["met"] is True
@@ -213,10 +218,10 @@ def test_cpu_floor():
     assert runner.cpu_floor_ratio(3.0, 1.0, cpus=2) == pytest.approx(1.5)
     assert runner.cpu_floor_ratio(None, 1.0) is None and runner.cpu_floor_ratio(1.0, 0.0) is None
     rows = [{"scene": s, "setting": "standard-2w", "ratio_to_decode": 1.0, "wall_s": 1.0, "cpu_floor_ratio": f}
-            for s, f in (("a", 0.6), ("b", 0.75), ("c", 0.9))]
+            for s, f in (("a", 0.6), ("b", 1.1), ("c", 1.2))]
     t = {x["name"]: x for x in report.targets({"results": rows})}
-    assert "at most 0.7x on 1 of 3 scenes" in t["standard_2w"]["detail"]
-    assert "b: 0.75x" in t["standard_2w"]["detail"]
+    assert "at most 1.05x on 1 of 3 scenes" in t["standard_2w"]["detail"]
+    assert "b: 1.10x" in t["standard_2w"]["detail"]
 
 
 def test_worker_reports_a_failure_as_json(tmp_path):

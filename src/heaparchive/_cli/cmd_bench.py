@@ -27,6 +27,7 @@ def bench(
     quick_suite: Annotated[bool, typer.Option("--quick-suite", help="A tiny suite (two small scenes, standard and quick) for CI and tests.")] = False,
     repeat: Annotated[int, typer.Option("--repeat", min=1, max=100, help="Measure each run N times and report the median.")] = 1,
     scaling: Annotated[bool, typer.Option("--scaling", help="Also time standard on 1000/3000/9000 frames at 640x480 and 1024x768.")] = False,
+    batch: Annotated[bool, typer.Option("--batch", help="Also time process of the suite's runs plus one (8 with the full suite) with 2 workers and with 1.")] = False,
     suite: Annotated[bool, typer.Option("--suite/--no-suite", help="Run the scene x setting suite (--no-suite with --scaling: only the scaling table).")] = True,
     profile: Annotated[Optional[str], typer.Option("--profile", metavar="SCENE", help="Also profile standard (1 worker) on this scene with pyinstrument; writes OUT/profile-SCENE.txt.")] = None,
     cache: Annotated[Optional[Path], typer.Option("--cache", help="Scene cache and bench archive (default: OUT/cache).")] = None,
@@ -38,7 +39,7 @@ def bench(
     from ..bench.report import format_text
 
     doc = run_bench(out, scenes=_names(scenes), settings=_names(settings), quick_suite=quick_suite, repeat=repeat,
-                    scaling=scaling, suite=suite, cache=cache, profile=profile,
+                    scaling=scaling, suite=suite, cache=cache, profile=profile, batch=batch,
                     log=None if quiet else _log)
     if json_out:
         emit_json(doc)

@@ -19,8 +19,11 @@ __all__ = ["clean", "targets", "format_text", "results_table", "settings_table",
 
 #: The bench's targets: run time and memory, and the quick pipeline's accuracy (`accuracy.QUICK_TARGETS`).
 TARGETS = {
+    "standard_cpu_ratio_max": 1.10,  # standard: CPU time <= 1.10 x decode-only's CPU time (issue 17, target 1)
     "standard_ratio_max": 1.2,      # standard, 1 worker: wall <= 1.2 x decode-only
-    "standard_2w_ratio_max": 0.7,   # standard, 2 workers: wall <= 0.7 x (1-worker) decode-only
+    "standard_2w_ratio_max": 1.05,  # standard, 2 workers: wall <= 1.05 x decode-only (issue 17; was 0.7)
+    "batch_ratio_max": 1.10,        # a batch of runs, 2 workers: wall <= 1.10 x the sum of their decode-only
+    "fixed_s_max_640": 0.15,        # fixed cost of a 640x480 run (setup, analysis; the commit in the batch row)
     "quick_speedup_min": 4.0,       # quick at least 4x faster than standard
     "quick_X_c_rel_max": QUICK_TARGETS["X_c_rel"],  # ... with X_c within 5 %
     "quick_t_c_s_max": QUICK_TARGETS["t_c_s"],      # ... and t_c within 1 s
@@ -63,6 +66,11 @@ def targets(doc: dict) -> list[dict]:
     T = TARGETS
     out = []
     std = {r["scene"]: r for r in _rows(doc, "standard")}
+    cpu = {s: r["cpu_ratio_to_decode"] for s, r in std.items() if r.get("cpu_ratio_to_decode") is not None}
+    v = _max(cpu.values())
+    out.append(_t("standard_cpu", f"standard: CPU <= {T['standard_cpu_ratio_max']}x decode-only CPU", v,
+                  None if v is None else v <= T["standard_cpu_ratio_max"],
+                  ", ".join(f"{s}: {x:.2f}x" for s, x in cpu.items())))
     ratios = {s: r["ratio_to_decode"] for s, r in std.items() if r.get("ratio_to_decode") is not None}
     v = _max(ratios.values())
     out.append(_t("standard_1w", f"standard, 1 worker: wall <= {T['standard_ratio_max']}x decode-only",
@@ -71,7 +79,7 @@ def targets(doc: dict) -> list[dict]:
                   + _floor_detail(_rows(doc, "standard"), T["standard_ratio_max"])))
     w2 = {r["scene"]: r["ratio_to_decode"] for r in _rows(doc, "standard-2w") if r.get("ratio_to_decode") is not None}
     v = _max(w2.values())
-    out.append(_t("standard_2w", f"standard, 2 workers: wall <= {T['standard_2w_ratio_max']}x 1-worker decode-only",
+    out.append(_t("standard_2w", f"standard, 2 workers: wall <= {T['standard_2w_ratio_max']}x decode-only",
                   v, None if v is None else v <= T["standard_2w_ratio_max"],
                   ", ".join(f"{s}: {x:.2f}x" for s, x in w2.items())
                   + _floor_detail(_rows(doc, "standard-2w"), T["standard_2w_ratio_max"])))
@@ -106,6 +114,19 @@ def targets(doc: dict) -> list[dict]:
     out.append(_t("peak_rss_1024", f"peak RSS <= {T['peak_rss_mb_max_1024']:.0f} MB at 1024x768", v,
                   None if v is None else v <= T["peak_rss_mb_max_1024"],
                   f"max over {len(big)} runs at 1024x768 (whole process, imports included)"))
+    fx = {r["scene"]: r["fixed_s"] for r in _rows(doc, "standard")
+          if r.get("fixed_s") is not None and r.get("width") == 640 and r.get("height") == 480}
+    v = _max(fx.values())
+    out.append(_t("fixed_640", f"fixed cost <= {T['fixed_s_max_640']} s at 640x480 (standard, without the commit)", v,
+                  None if v is None else v <= T["fixed_s_max_640"],
+                  ", ".join(f"{s}: {x:.2f} s" for s, x in fx.items())))
+    b = doc.get("batch") or {}
+    v = b.get("ratio_to_decode_sum")
+    out.append(_t("batch", f"batch of runs, 2 workers: wall <= {T['batch_ratio_max']}x sum of decode-only", v,
+                  None if v is None else v <= T["batch_ratio_max"],
+                  "run with --batch" if not b else
+                  f"{b.get('runs')} runs: {_f(b.get('wall_s'))} s against {_f(b.get('decode_only_sum_s'))} s "
+                  f"decode-only; one at a time {_f(b.get('wall_1w_s'))} s"))
     out.extend(_scaling_targets(doc.get("scaling") or []))
     return out
 
@@ -279,6 +300,15 @@ def scaling_table(doc: dict) -> str:
     return _table(head, rows)
 
 
+def batch_table(doc: dict) -> str:
+    b = doc["batch"]
+    rows = [[str(b.get("runs")), str(b.get("frames")), _f(b.get("wall_s")), _f(b.get("cpu_s")),
+             _f(b.get("wall_1w_s")), _f(b.get("decode_only_sum_s")), _f(b.get("ratio_to_decode_sum")),
+             str(b.get("error") or "")]]
+    return _table(["runs", "frames", "wall_2w_s", "cpu_2w_s", "wall_1w_s", "decode_sum_s", "ratio", "error"], rows,
+                  right=set(range(7)))
+
+
 def targets_table(doc: dict) -> str:
     rows = []
     for t in doc.get("targets") or []:
@@ -296,6 +326,8 @@ def format_text(doc: dict) -> str:
                   settings_table(doc), ""]
     if doc.get("scaling"):
         parts += ["Scaling (standard, 1 worker)", scaling_table(doc), ""]
+    if doc.get("batch"):
+        parts += ["Batch (`process` of several runs, force, commits included)", batch_table(doc), ""]
     parts += ["Targets", targets_table(doc)]
     prof = doc.get("profile")
     if prof:

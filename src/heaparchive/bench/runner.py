@@ -313,7 +313,7 @@ def _code_state() -> dict | None:
 
 def run_bench(out: str | Path = "bench-out", *, scenes: list[str] | None = None, settings: list[str] | None = None,
               quick_suite: bool = False, repeat: int = 1, scaling: bool = False, suite: bool = True,
-              cache: str | Path | None = None, profile: str | None = None,
+              cache: str | Path | None = None, profile: str | None = None, batch: bool = False,
               log: LogFn | None = _log_stderr) -> dict:
     """Run the suite (and optionally the scaling table, and a pyinstrument
     profile of `standard` on the scene named `profile`); write bench.json,
@@ -342,9 +342,12 @@ def run_bench(out: str | Path = "bench-out", *, scenes: list[str] | None = None,
         preps = [_prepare(sc, place.cache, place.archive, place.log) for sc in sc_scenes]
         scaling_rows = _scaling_rows(_run_matrix(preps, std, specs, place, repeat=repeat, label="scaling"))
 
+    batch_doc = _batch(suite_preps, results, specs["standard"], place, quick=quick_suite) if batch else None
+
     doc: dict[str, Any] = {
         "results": results,
         "scaling": scaling_rows,
+        "batch": batch_doc,
         "profile": profile_doc,
         "settings": [{"name": s.name, "base": s.base, "changes": s.changes, "workers": s.workers, "note": s.note}
                      for s in the_settings],
@@ -359,6 +362,38 @@ def run_bench(out: str | Path = "bench-out", *, scenes: list[str] | None = None,
     }
     doc["machine"]["load_avg_1m_start"] = load_start
     return _finish(doc, place.out, t_start)
+
+
+def _batch(suite_preps: list[_Prepared], results: list[dict], spec: dict, place: _Place, *, quick: bool) -> dict:
+    """`process` of the suite's runs plus one more of the scaling scenes (8 runs of 915-9000 frames with the
+    full suite), forced, with 2 workers and with 1, against the sum of the runs' decode-only times (each
+    scene's own baseline, as in the results)."""
+    extra = [sc for sc in S.scaling_scenes(quick) if sc.name in ("scale-640x480-3000", "scale-480x360-360")]
+    preps = list(suite_preps) + [_prepare(sc, place.cache, place.archive, place.log) for sc in extra]
+    decode = {r["scene"]: r["decode_only_s"] for r in results if r.get("decode_only_s") is not None}
+    total = 0.0
+    for p in preps:
+        name = p.cached.scene.name
+        if name not in decode:
+            ds = [measure({"kind": "decode", "archive": str(place.archive), "run_id": p.run_id}) for _ in range(2)]
+            decode[name] = _median([d.get("wall_s") for d in ds if "error" not in d])
+        total += decode[name] or float("nan")
+    ids = [p.run_id for p in preps]
+    out: dict[str, Any] = {"runs": len(ids), "frames": sum(p.cached.n_frames for p in preps),
+                           "scenes": [p.cached.scene.name for p in preps], "decode_only_sum_s": total}
+    for workers, key in ((2, ""), (1, "_1w")):
+        r = measure({"kind": "batch", "archive": str(place.archive), "run_ids": ids, "spec": spec,
+                     "workers": workers}, timeout_s=TIMEOUT_S * len(ids))
+        place.log(f"[batch] {len(ids)} runs, {workers} worker(s): wall {_fmt_s(r.get('wall_s'))}, "
+                  f"decode-only sum {_fmt_s(total)}" + (f"  FAILED: {r['error']}" if "error" in r else ""))
+        out[f"wall{key}_s"], out[f"cpu{key}_s"] = r.get("wall_s"), r.get("cpu_s")
+        if key == "":
+            out["commit_s"], out["peak_rss_mb"] = r.get("commit_s"), r.get("peak_rss_mb")
+        if "error" in r:
+            out["error"] = r["error"]
+    w = out.get("wall_s")
+    out["ratio_to_decode_sum"] = w / total if w and total == total and total > 0 else None
+    return out
 
 
 def _open_place(out: str | Path, cache: str | Path | None, log: LogFn) -> _Place:

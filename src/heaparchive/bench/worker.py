@@ -2,6 +2,7 @@
 
     python -m heaparchive.bench.worker '{"kind": "process", "archive": ..., "run_id": ..., "spec": {...}, "workers": 1}'
     python -m heaparchive.bench.worker '{"kind": "decode", "archive": ..., "run_id": ...}'
+    python -m heaparchive.bench.worker '{"kind": "batch", "archive": ..., "run_ids": [...], "spec": {...}, "workers": 2}'
 
 Prints one JSON object on the last line of stdout. The heavy modules are
 imported (and dask's first-compute import of `distributed` paid) before the
@@ -151,6 +152,28 @@ def run_process(job: dict) -> dict:
             "peak_rss_mb": _peak_mb(), "rss_base_mb": base, "timings": timings, "summary": summary}
 
 
+def run_batch(job: dict) -> dict:
+    """`process` of several runs at once (forced, committed), as `reprocess` of that many stale runs does."""
+    from heaparchive.pipeline.process import process
+    from heaparchive.pipeline.spec import parse_spec
+
+    spec = parse_spec(job["spec"], source="bench")
+    workers = int(job.get("workers", 2))
+    base = _rss_now_mb()
+    c = _cpu_s()
+    t = time.perf_counter()
+    reports = process(job["archive"], list(job["run_ids"]), spec, workers=workers, force=True)
+    wall = time.perf_counter() - t
+    failed = [f"{r.run_id}: {r.error}" for r in reports if r.status == "failed"]
+    out = {"kind": "batch", "wall_s": wall, "cpu_s": _cpu_s() - c, "workers": workers, "runs": len(reports),
+           "frames_decoded": int(sum(r.frames_decoded for r in reports)), "peak_rss_mb": _peak_mb(),
+           "rss_base_mb": base,
+           "commit_s": [round(float(r.timings.get("commit_s", 0.0)), 3) for r in reports]}
+    if failed:
+        out["error"] = "; ".join(failed)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     job = json.loads(argv[0] if argv else sys.stdin.read())
@@ -159,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     limit_arenas()  # as the CLI does, before any thread starts
     try:
         _warm_imports()
-        fn = {"decode": run_decode, "process": run_process}[job["kind"]]
+        fn = {"decode": run_decode, "process": run_process, "batch": run_batch}[job["kind"]]
         out = fn(job)
     except Exception as e:  # reported, not raised: the bench goes on with the next measurement
         out = {"kind": job.get("kind"), "error": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(),

@@ -129,16 +129,18 @@ def _prefetch(info: VideoInfo, cp: CoarsePlan | None, single: bool, scheduler: s
 
 
 def plan_execution(info: VideoInfo, spec: PipelineSpec, *, workers: int = 1, scheduler: str | None = None,
-                   spill_dir: Path | None = None) -> ExecutionPlan:
+                   spill_dir: Path | None = None, shared: bool = False) -> ExecutionPlan:
     """The execution plan of a run's passes over `info` with `spec`, run by `workers`
     local workers or `scheduler` ("sync", "threads", "processes" or a Dask
     scheduler's address); `spill_dir`: a folder for the space-time rows (used
-    unless the workers do not share this machine's disk). Pure."""
+    unless the workers do not share this machine's disk). `shared`: one worker
+    among other runs computed at the same time (a batch), so one core's worth of
+    decoding: a single single-threaded decoder, nothing tried out. Pure."""
     d = spec.decode
     single = one_worker(workers, scheduler)
     local = not (scheduler and "://" in scheduler)
-    split = single and is_intra(info) and INTRA_DECODERS > 1
-    tune = single and not split  # the decoder trials choose FFmpeg's threads or none
+    split = single and not shared and is_intra(info) and INTRA_DECODERS > 1
+    tune = single and not split and not shared  # the decoder trials choose FFmpeg's threads or none
     space_time = spec.products.surface or spec.products.wall_line
     cp = coarse_plan(info, d, streaming=shared_stop(scheduler))
     streaming = (shared_stop(scheduler) and d.stop_at_open_end and d.coarse_stride <= 0
@@ -152,5 +154,5 @@ def plan_execution(info: VideoInfo, spec: PipelineSpec, *, workers: int = 1, sch
         outputs=OutputSettings(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line),
         spill_dir=spill_dir if spill_dir is not None and space_time and local else None,
         prefetch_depth=_prefetch(info, cp, single, scheduler),
-        prefetch_threads=ONE_WORKER_DECODER_THREADS if single else 1,
+        prefetch_threads=ONE_WORKER_DECODER_THREADS if single and not shared else 1,
         min_chunk_frames=d.chunk_frames)

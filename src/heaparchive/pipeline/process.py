@@ -17,6 +17,7 @@ agree.
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +45,7 @@ class RunPlan:
     m_key: str
     a_key: str
     forced: bool = False
+    pixels: int = 0  # frames x width x height of the video (0: unknown): the order a batch takes runs in
 
     @property
     def action(self) -> str:
@@ -81,7 +83,8 @@ def plan_entry(run_id: str, entry: dict, spec: PipelineSpec, *, force: bool = Fa
     a_key = prov.analysis_key(spec, m_key, meta, inputs["rig_log_sha256"])
     stored = {"steps": {"measure": {"key": inputs["measure_key"]}, "analysis": {"key": inputs["analysis_key"]}}}
     m_stale, a_stale = (True, True) if force else prov.stale_stages(stored, m_key, a_key)
-    return RunPlan(run_id, m_stale, a_stale, m_key, a_key, forced=force)
+    pixels = int(entry.get("n_frames") or 0) * int(entry.get("width") or 0) * int(entry.get("height") or 0)
+    return RunPlan(run_id, m_stale, a_stale, m_key, a_key, forced=force, pixels=pixels)
 
 
 def plan(arch: Archive, run_ids: list[str] | None, spec: PipelineSpec, *, force: bool = False) -> list[RunPlan]:
@@ -112,12 +115,13 @@ def _read_measure(g) -> dict:
 
 def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, workers: int = 1,
                 scheduler: str | None = None, progress: sched.ProgressFn | None = None,
-                spill_dir: Path | None = None) -> tuple[dict, dict, dict | None, dict]:
+                spill_dir: Path | None = None, shared: bool = False) -> tuple[dict, dict, dict | None, dict]:
     """Compute products for one run (no archive writes). Returns (measure, series, summary, timings).
 
     With `spill_dir` (a scratch folder that outlives the commit) the space-time
     products are written there as the tasks make them (`spill.RowFile`) and
-    `measure` holds those files: memory does not grow with the frame count."""
+    `measure` holds those files: memory does not grow with the frame count.
+    `shared`: other runs are computed at the same time (a batch): one core's worth of decoding."""
     view = arch.read()
     g = layout.run_group(view.root, run_id)
     meta = dict(g.attrs["metadata"])
@@ -126,7 +130,7 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
         rp.measure = True  # the stored measure changed since the plan: decode again
     if rp.measure:
         measure = _measure(arch, g, meta, spec, timings, workers=workers, scheduler=scheduler, progress=progress,
-                           spill_dir=spill_dir)
+                           spill_dir=spill_dir, shared=shared)
     else:
         measure = _read_measure(g)
         timings["frames_decoded"] = 0
@@ -141,7 +145,8 @@ def compute_run(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan, *, 
 
 
 def _measure(arch: Archive, g, meta: dict, spec: PipelineSpec, timings: dict, *, workers: int,
-             scheduler: str | None, progress: sched.ProgressFn | None, spill_dir: Path | None) -> dict:
+             scheduler: str | None, progress: sched.ProgressFn | None, spill_dir: Path | None,
+             shared: bool = False) -> dict:
     """Decode and measure the run's frames in the passes `execution.plan_execution` plans."""
     from . import run_passes, stages
     from .execution import plan_execution
@@ -152,7 +157,7 @@ def _measure(arch: Archive, g, meta: dict, spec: PipelineSpec, timings: dict, *,
     path = local_video(arch.location, g)
     timings["extract_s"] = time.perf_counter() - t
     t = time.perf_counter()
-    ex = plan_execution(info, spec, workers=workers, scheduler=scheduler, spill_dir=spill_dir)
+    ex = plan_execution(info, spec, workers=workers, scheduler=scheduler, spill_dir=spill_dir, shared=shared)
     cal = stages.calibrate_run(path, info, meta, spec)
     timings["calibration_s"] = time.perf_counter() - t
     ahead = run_passes.start_coarse_decoding(path, info, meta, spec, ex, cal)
@@ -198,45 +203,78 @@ def commit_products(arch: Archive, run_id: str, spec: PipelineSpec, rp: RunPlan,
     return arch.last_commit if wrote else None
 
 
+def runs_at_once(workers: int, scheduler: str | None, plans: list[RunPlan]) -> int:
+    """How many runs a batch computes at the same time: with several local workers and several runs to
+    decode, one run per worker, each decoding on one core (`compute_run(shared=True)`): two runs side by
+    side keep both cores decoding, where one run's decoder threads leave them idle in turn. Else 1 (a
+    cluster, or one run: its own tasks share the workers)."""
+    n = sum(1 for rp in plans if rp.measure)
+    if scheduler is not None or workers < 2 or n < 2:
+        return 1
+    return min(workers, n)
+
+
 def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: int = 1, scheduler: str | None = None,
             force: bool = False, progress_factory: Callable[[str], sched.ProgressFn | None] | None = None,
             keep_going: bool = True) -> list[RunReport]:
-    """Bring the given runs (all when None) up to date with `spec`; one commit per processed run."""
+    """Bring the given runs (all when None) up to date with `spec`; one commit per processed run.
+    Several runs with several local workers: `runs_at_once` of them at a time, largest first, each
+    committed on its own as soon as it is done; the reports come back in the plans' order."""
     arch = Archive.open(archive)
     plans = plan(arch, run_ids, spec, force=force)
     from . import schedule
 
     if schedule.is_distributed(scheduler) and any(rp.measure for rp in plans):
         schedule.check_scheduler(scheduler)  # once, before any run decodes: unreachable or wrong workers refuse here
-    reports = []
-    for rp in plans:
-        if not rp.analysis:
-            reports.append(RunReport(rp.run_id, "current", "current"))
-            continue
-        t0 = time.perf_counter()
-        try:
-            snap = arch.head()
-            progress = progress_factory(rp.run_id) if progress_factory else None
-            # a scratch folder in the cache holds the spilled space-time products until the
-            # commit; removed after it (or, after a kill, by the next scratch user)
-            with scratch(arch.location) as tmp:
-                measure, series, summary, timings = compute_run(arch, rp.run_id, spec, rp, workers=workers,
-                                                                scheduler=scheduler, progress=progress, spill_dir=tmp)
+    together = runs_at_once(workers, scheduler, plans)
+    commits = threading.Lock()  # one commit at a time (and `arch.last_commit` read by its writer)
+
+    def one(rp: RunPlan) -> RunReport:
+        return _process_run(arch, rp, spec, workers=1 if together > 1 else workers, scheduler=scheduler,
+                            shared=together > 1, progress_factory=progress_factory, keep_going=keep_going,
+                            commits=commits)
+
+    if together <= 1:
+        return [one(rp) for rp in plans]
+    from concurrent.futures import ThreadPoolExecutor
+
+    order = sorted(range(len(plans)), key=lambda i: (not plans[i].measure, -plans[i].pixels))
+    with ThreadPoolExecutor(max_workers=together, thread_name_prefix="heaparchive-run") as pool:
+        futures = {i: pool.submit(one, plans[i]) for i in order}
+        return [futures[i].result() for i in range(len(plans))]
+
+
+def _process_run(arch: Archive, rp: RunPlan, spec: PipelineSpec, *, workers: int, scheduler: str | None,
+                 shared: bool, progress_factory, keep_going: bool, commits: threading.Lock) -> RunReport:
+    """Compute and commit one run; a failure becomes a failed report (unless not `keep_going`)."""
+    if not rp.analysis:
+        return RunReport(rp.run_id, "current", "current")
+    t0 = time.perf_counter()
+    try:
+        snap = arch.head()
+        progress = progress_factory(rp.run_id) if progress_factory else None
+        # a scratch folder in the cache holds the spilled space-time products until the
+        # commit; removed after it (or, after a kill, by the next scratch user)
+        with scratch(arch.location) as tmp:
+            measure, series, summary, timings = compute_run(arch, rp.run_id, spec, rp, workers=workers,
+                                                            scheduler=scheduler, progress=progress, spill_dir=tmp,
+                                                            shared=shared)
+            t = time.perf_counter()
+            with commits:
                 sid = commit_products(arch, rp.run_id, spec, rp, measure=measure, series=series,
                                       summary=summary, input_snapshot=snap)
-                del measure
-            if sid is None:  # another writer committed the same products meanwhile
-                reports.append(RunReport(rp.run_id, "current", "current", summary, None, None,
-                                         time.perf_counter() - t0, timings.get("frames_decoded", 0), timings))
-                continue
-            reports.append(RunReport(rp.run_id, "processed", rp.action, summary, sid, None,
-                                     time.perf_counter() - t0, timings.get("frames_decoded", 0), timings))
-        except Exception as e:  # a failed run is named and the others go on (KeyboardInterrupt is not caught)
-            if not keep_going:
-                raise
-            msg = str(e) if isinstance(e, HeapArchiveError) else f"{type(e).__name__}: {e}"
-            reports.append(RunReport(rp.run_id, "failed", rp.action, None, None, msg, time.perf_counter() - t0))
-    return reports
+            timings["commit_s"] = time.perf_counter() - t
+            del measure
+        if sid is None:  # another writer committed the same products meanwhile
+            return RunReport(rp.run_id, "current", "current", summary, None, None, time.perf_counter() - t0,
+                             timings.get("frames_decoded", 0), timings)
+        return RunReport(rp.run_id, "processed", rp.action, summary, sid, None, time.perf_counter() - t0,
+                         timings.get("frames_decoded", 0), timings)
+    except Exception as e:  # a failed run is named and the others go on (KeyboardInterrupt is not caught)
+        if not keep_going:
+            raise
+        msg = str(e) if isinstance(e, HeapArchiveError) else f"{type(e).__name__}: {e}"
+        return RunReport(rp.run_id, "failed", rp.action, None, None, msg, time.perf_counter() - t0)
 
 
 def default_progress(enabled: bool) -> Callable[[str], sched.ProgressFn | None]:
