@@ -56,7 +56,12 @@ def empty_cell_frame(frames: list[np.ndarray]) -> np.ndarray:
     """Median of the first frames (float32): noise, flicker and a grain in flight average out."""
     if not frames:
         raise AnalysisError("calibrate: no frame could be decoded")
-    return np.median(np.stack([f.astype(np.float32) for f in frames]), axis=0)
+    stack = np.stack(frames)
+    if stack.dtype == np.uint8:
+        from .measure._median import median_image
+
+        return median_image(stack)  # np.median's numbers, a compiled sorting network (several times faster)
+    return np.median(stack.astype(np.float32), axis=0)
 
 
 def calibrate_frame(empty: np.ndarray, meta: dict) -> tuple[Calibration | None, CameraModel | None, dict]:

@@ -165,15 +165,6 @@ def _full_rate_end(t: np.ndarray, factor: float) -> int:
     return int(gaps[0]) + 1 if gaps.size else t.size
 
 
-def _smooth_x(a: np.ndarray, box: int) -> np.ndarray:
-    """Box mean over `box` columns (rows are frames), NaN as 0."""
-    a = np.nan_to_num(np.asarray(a, dtype=np.float64))
-    if box <= 1:
-        return a
-    c = np.cumsum(np.pad(a, ((0, 0), (box // 2 + 1, box // 2)), mode="edge"), axis=1)
-    return (c[:, box:] - c[:, :-box]) / box
-
-
 @dataclass(frozen=True)
 class _Field:
     """Frame-to-frame surface change: dh[i] is the change from frame i-1 to i
@@ -187,20 +178,23 @@ class _Field:
 def _field(inp: EventInputs, end: int, p: EventParams) -> _Field | None:
     if inp.surface is None or end < 3:
         return None
-    H = np.asarray(inp.surface[:end], dtype=np.float64)
-    dh = np.zeros_like(H)
-    dh[1:] = np.diff(H, axis=0)
-    dh = _smooth_x(dh, int(p.box_px))
-    x = np.asarray(inp.x, dtype=float)
-    inside = (x[None, :] < np.asarray(inp.X[:end], float)[:, None]) & np.isfinite(H)
-    v = dh[1:][inside[1:]]
-    if v.size < 10:
+    from heaparchive.analysis._field import change_field
+
+    S = np.asarray(inp.surface[:end])
+    S = np.ascontiguousarray(S, dtype=S.dtype if S.dtype in (np.float32, np.float64) else np.float64)
+    dh = np.empty(S.shape, np.float64)
+    v = np.empty(S.size, np.float64)
+    k = change_field(S, np.ascontiguousarray(inp.X[:end], dtype=np.float64), np.ascontiguousarray(inp.x, dtype=np.float64),
+                     int(p.box_px), dh, v)
+    if k < 10:
         return None
-    sigma = 1.4826 * float(np.median(np.abs(v - np.median(v))))
+    v = v[:k]  # our own buffer: the medians may reorder it, the deviations overwrite it
+    med = float(np.median(v, overwrite_input=True))
+    np.abs(np.subtract(v, med, out=v), out=v)
+    sigma = 1.4826 * float(np.median(v, overwrite_input=True))
     if not sigma > 0:
         return None
-    dh[~inside] = 0.0
-    return _Field(dh, x, p.front_sigmas * sigma)
+    return _Field(dh, np.asarray(inp.x, dtype=float), p.front_sigmas * sigma)
 
 
 def _theil_sen(t: np.ndarray, pos: np.ndarray, p: EventParams) -> float | None:

@@ -29,11 +29,11 @@ def drift_fit(roi, rows, cols, dref, use_gain, noise):  # pragma: no cover - com
         v[i] = roi[rows[i], cols[i]]
         d[i] = v[i] - dref[i]
     k = n // 2
-    o = float(np.sort(d)[k])
+    o = float(np.partition(d, k)[k])  # the k-th smallest, as np.sort(d)[k], in linear time
     if not use_gain:
         return 1.0, o
     res = np.abs(d - np.float32(o))
-    s = max(1.4826 * float(np.sort(res)[k]), noise)
+    s = max(1.4826 * float(np.partition(res, k)[k]), noise)
     m = 0
     rs = 0.0
     vs = 0.0

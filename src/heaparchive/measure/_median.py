@@ -14,7 +14,7 @@ import numba as nb
 from numba import types as nt
 import numpy as np
 
-__all__ = ["median_and_mad", "nan_median_filter", "nan_block_median"]
+__all__ = ["median_and_mad", "median_image", "nan_median_filter", "nan_block_median"]
 
 
 @nb.njit(nogil=True, cache=True)
@@ -66,6 +66,29 @@ def _median_mad(stack, med, mad):  # pragma: no cover - compiled
                 d[k, c] = abs(v[k, c] - m[c])
         _sort_rows(d)
         _middle(d, mad[r])
+
+
+@nb.njit(nt.void(nt.Array(nt.uint8, 3, "A", readonly=True), nt.float32[:, ::1]), nogil=True, cache=True)
+def _median_only(stack, med):  # pragma: no cover - compiled
+    n, ny, nx = stack.shape
+    v = np.empty((n, nx), np.float32)
+    for r in range(ny):
+        for k in range(n):
+            src = stack[k, r]
+            vk = v[k]
+            for c in range(nx):
+                vk[c] = src[c]
+        _sort_rows(v)
+        _middle(v, med[r])
+
+
+def median_image(stack: np.ndarray) -> np.ndarray:
+    """``np.median(stack, 0)`` of a uint8 stack (n, H, W), any strides, as float32 (H, W): the
+    median of `median_and_mad` without the MAD."""
+    n, ny, nx = stack.shape
+    med = np.empty((ny, nx), np.float32)
+    _median_only(stack, med)
+    return med
 
 
 def median_and_mad(stack: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
