@@ -89,7 +89,7 @@ def _one(roi, plan, line):
                                   plan.d_cols, plan.d_ref, 0, plan.noise, plan.pol, plan.gap_rows,
                                   plan.floor_tol_rows, plan.coarse_col, plan.thr_sum, plan.vs, plan.half,
                                   max(1, plan.gap_rows), state.small, state.tmp, state.line, state.cols, state.bcols,
-                                  state.hc, np.empty(plan.nx, np.float32))
+                                  state.hc, -1, state.no_wall[0], np.empty(plan.nx, np.float32))
     return full, int(np.count_nonzero(np.isfinite(state.small))), state.hc.copy()
 
 
@@ -107,3 +107,15 @@ def test_the_recent_surface_saves_most_cells_and_a_rise_falls_back_to_the_full_f
     # a line far below (the heap grew a lot since): built in full, the heights the same
     full_low, _, hc_low = _one(roi, plan, truth // 3)
     assert np.array_equal(hc_low, truth) and full_low == 1
+
+
+@pytest.mark.parametrize("closed", ["left", "right"])
+def test_the_wall_line_is_copied_on_the_way(closed):
+    W = 320
+    sc = Scene(W=W, closed_wall=closed, wall_col_px=12 if closed == "left" else W - 12, length_cm=(W - 24) / 10.0)
+    params = MeasureParams()
+    rng, geo, bg, plan = _setup(sc, params)
+    rois = _rois(_heaps(sc, rng, n=6), geo)
+    wl = np.empty((len(rois), plan.ny), np.uint8)
+    _raw_batch(rois, bg, params, plan, wall_col=5, wall_out=wl)
+    np.testing.assert_array_equal(wl, np.stack([r[:, 5] for r in rois]))

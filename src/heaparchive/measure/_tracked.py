@@ -133,15 +133,20 @@ def _heights(phys, mirrored, row_off, f, blur3, thr, g, o, pol, gap_rows, floor_
 
 @nb.njit(nt.int64(_U8, nt.boolean, nt.int64, nt.int64, nt.boolean, _F32C, _IDX, _IDX, _F32V, nt.int64, nt.float64,
                   nt.int64, nt.int64, nt.int64, _IDX, _F32C, nt.int64, nt.int64, nt.int64, _W32C, _W32C, _COLS,
-                  _COLS, _COLS, nt.int64[:], nt.float32[:]), nogil=True, cache=True)
+                  _COLS, _COLS, nt.int64[:], nt.int64, nt.uint8[:], nt.float32[:]), nogil=True, cache=True)
 def tracked_frame(phys, mirrored, row_off, f, blur3, thr_c, d_rows, d_cols, d_ref, d_mode, noise, pol, gap_rows,
                   floor_tol_rows, coarse_col, thr_sum, vs, half, margin, small, tmp, line, cols, bcols, hc,
-                  out):  # pragma: no cover - compiled
+                  wall_col, wall_row, out):  # pragma: no cover - compiled
     """`_scan.raw_frame`'s heights in `out`, the coarse image built as the module doc says. `line` (nxc,):
     the recent frames' coarse surface (negative: none), updated; `margin`: coarse rows built above it
     besides the gap; `small`, `tmp` (nyc, nxc) float32, `cols`, `bcols` (nyc,) and `hc` (nxc,) int64:
-    scratch (`hc` holds this frame's coarse heights on return). Returns 1 when the frame was built in
-    full (a search climbed above what `line` predicted), else 0."""
+    scratch (`hc` holds this frame's coarse heights on return). `wall_col` >= 0: that oriented column
+    is copied into `wall_row` (ny,). Returns 1 when the frame was built in full (a search climbed above
+    what `line` predicted), else 0."""
+    if wall_col >= 0:
+        pc = phys.shape[1] - 1 - wall_col if mirrored else wall_col
+        for r in range(phys.shape[0]):
+            wall_row[r] = phys[r, pc]
     if d_mode == 0:
         g, o = 1.0, 0.0
     else:

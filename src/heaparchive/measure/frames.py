@@ -13,7 +13,7 @@ from heaparchive.measure.geometry import CellGeometry
 from heaparchive.measure.params import MeasureParams
 from heaparchive.measure.quantities import series_from_heights
 from heaparchive.measure.spacetime import wall_column_index
-from heaparchive.measure.surface import clean_heights_px, make_plan, raw_heights_px
+from heaparchive.measure.surface import SearchState, clean_heights_px, make_plan, raw_heights_px
 
 __all__ = ["measure_frames", "MEASURE_KEYS"]
 
@@ -25,6 +25,8 @@ def measure_frames(
     geometry: CellGeometry,
     bg: BackgroundModel,
     params: MeasureParams | None = None,
+    *,
+    state: SearchState | None = None,
 ) -> dict[str, np.ndarray]:
     """Measure full grey frames (uint8 (n, H, W), or an iterable of (H, W)).
 
@@ -33,6 +35,8 @@ def measure_frames(
     (n,) float64, and ``wall_line`` (n, ny) uint8. If `bg` has an unresolved
     polarity, the last frame given is used to resolve it (see
     `BackgroundModel.with_sand_frame`); if that fails the frames measure as empty.
+    `state`: a `surface.SearchState` carried from batch to batch of one sequence of frames (it only
+    saves work).
     """
     params = params or MeasureParams()
     if isinstance(frames, np.ndarray):
@@ -56,16 +60,20 @@ def measure_frames(
         rois = geometry.orient(seq)
         jw = wall_column_index(geometry, nx, params.wall_line_cm)
         wl = np.ascontiguousarray(rois[:, :, jw])
+        raw = raw_heights_px(rois, bg, params, plan, state=state)
     else:
         for i, fr in enumerate(seq):
             if fr.shape != bg.frame_shape or fr.dtype != np.uint8:
                 raise InputError(
                     f"measure: frame {i}: expected uint8 {bg.frame_shape}, got {fr.dtype} {fr.shape}"
                 )
-        rois = [geometry.orient(fr) for fr in seq]  # views, no copy
+        r = geometry.roi(bg.frame_shape)
+        rois = [fr[r.row0:r.row1, r.col0:r.col1] for fr in seq]  # `geometry.orient` views, no copy
+        if r.mirror:
+            rois = [v[:, ::-1] for v in rois]
         jw = wall_column_index(geometry, nx, params.wall_line_cm)
-        wl = np.stack([r[:, jw] for r in rois]).astype(np.uint8, copy=False)
-    raw = raw_heights_px(rois, bg, params, plan)
+        wl = np.empty((n, ny), np.uint8)  # filled by the surface search, which reads the frame anyway
+        raw = raw_heights_px(rois, bg, params, plan, state=state, wall_col=jw, wall_out=wl)
     h_px = clean_heights_px(raw, geometry.px_per_cm, params)
     h_cm = (h_px / np.float32(geometry.px_per_cm)).astype(np.float32)
     x = geometry.x_cm(nx)

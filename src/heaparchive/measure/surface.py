@@ -156,10 +156,15 @@ def raw_height_px(roi: np.ndarray, bg: BackgroundModel, params: MeasureParams, p
     return raw_heights_px(roi[None], bg, params, plan)[0]
 
 
-def raw_heights_px(rois, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan | None = None) -> np.ndarray:
+def raw_heights_px(rois, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan | None = None, *,
+                   state: SearchState | None = None, wall_col: int | None = None,
+                   wall_out: np.ndarray | None = None) -> np.ndarray:
     """Steps 1-2 (no profile clean-up) for oriented ROI frames: an array
     (n, ny, nx) or a sequence of (ny, nx) arrays, any strides (e.g.
-    ``geometry.orient(frame)`` views, never copied): float32 (n, nx)."""
+    ``geometry.orient(frame)`` views, never copied): float32 (n, nx).
+    `state`: carried from batch to batch of one sequence of frames (`SearchState`).
+    With `wall_col`, column `wall_col` of each frame is copied into `wall_out` (n, ny) uint8
+    on the way (the frame is in the cache then)."""
     if plan is None:
         plan = make_plan(bg, params)
     ny, nx = plan.ny, plan.nx
@@ -177,8 +182,11 @@ def raw_heights_px(rois, bg: BackgroundModel, params: MeasureParams, plan: Surfa
     n = len(seq)
     out = np.zeros((n, nx), np.float32)
     if not plan.resolved or n == 0:
+        if wall_col is not None:
+            for i, r in enumerate(seq):
+                wall_out[i] = r[:, wall_col]
         return out
-    return _raw_batch(seq, bg, params, plan)
+    return _raw_batch(seq, bg, params, plan, state, wall_col=wall_col, wall_out=wall_out)
 
 
 class SearchState:
@@ -200,11 +208,13 @@ class SearchState:
             self.small, self.tmp = np.empty(shape, np.float32), np.empty(shape, np.float32)
             self.cols, self.bcols = np.empty(plan.nyc, np.int64), np.empty(plan.nyc, np.int64)
             self.hc = np.empty(plan.nxc, np.int64)
+            self.no_wall = np.zeros((1, 1), np.uint8)  # the wall row argument when no wall line is asked for
             self.key = key
 
 
 def _raw_batch(rois: list, bg: BackgroundModel, params: MeasureParams, plan: SurfacePlan,
-               state: SearchState | None = None) -> np.ndarray:
+               state: SearchState | None = None, *, wall_col: int | None = None,
+               wall_out: np.ndarray | None = None) -> np.ndarray:
     """Steps 1-2 frame by frame, each frame's coarse image built only below the recent frames' surface
     (`_tracked`: the heights of the full search of `_scan.raw_frame`, far fewer pixels read)."""
     n = len(rois)
@@ -215,13 +225,16 @@ def _raw_batch(rois: list, bg: BackgroundModel, params: MeasureParams, plan: Sur
     margin = max(1, plan.gap_rows)
     run = _tracked.tracked_frame
     full = 0
+    wc = -1 if wall_col is None else int(wall_col)
+    wall = wall_out if wall_out is not None else st.no_wall
     for i in range(n):
         roi = rois[i]
         mirrored = roi.strides[1] < 0
         full += run(roi[:, ::-1] if mirrored else roi, mirrored, plan.row_off, plan.factor, plan.blur3, plan.thr_c,
                     plan.d_rows, plan.d_cols_mirrored if mirrored else plan.d_cols, plan.d_ref, d_mode, plan.noise,
                     plan.pol, plan.gap_rows, plan.floor_tol_rows, plan.coarse_col, plan.thr_sum, plan.vs, plan.half,
-                    margin, st.small, st.tmp, st.line, st.cols, st.bcols, st.hc, out[i])
+                    margin, st.small, st.tmp, st.line, st.cols, st.bcols, st.hc, wc, wall[i if wc >= 0 else 0],
+                    out[i])
     st.full_frames += full
     st.frames += n
     return out

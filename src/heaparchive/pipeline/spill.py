@@ -25,11 +25,18 @@ import numpy as np
 __all__ = ["RowFile"]
 
 
-def _unlink(path: str) -> None:
-    try:
-        os.unlink(path)
-    except FileNotFoundError:
-        pass
+def _release(fds: list[int], path: str | None) -> None:
+    """Close the write descriptors; remove the file when it is ours (`path`)."""
+    while fds:
+        try:
+            os.close(fds.pop())
+        except OSError:
+            pass
+    if path is not None:
+        try:
+            os.unlink(path)
+        except FileNotFoundError:
+            pass
 
 
 class RowFile:
@@ -41,11 +48,12 @@ class RowFile:
         self.dtype = np.dtype(dtype)
         self.row_bytes = int(np.prod(self.shape[1:], dtype=np.int64)) * self.dtype.itemsize
         self._owner = path is None
+        self._fd: list[int] = []  # the write descriptor, opened once (closed by `close` or when collected)
         if path is None:
             fd, path = tempfile.mkstemp(prefix="heaparchive-rows-", suffix=".bin", dir=directory)
             os.ftruncate(fd, self.row_bytes * self.shape[0])
             os.close(fd)
-            self._finalizer = weakref.finalize(self, _unlink, path)
+        self._finalizer = weakref.finalize(self, _release, self._fd, path if self._owner else None)
         self.path = path
 
     # a task in another process reopens the same file (and never deletes it)
@@ -66,17 +74,20 @@ class RowFile:
             raise ValueError(f"rows: expected data of shape {(rows.size, *self.shape[1:])}, got {data.shape}")
         if rows.min() < 0 or rows.max() >= self.shape[0]:
             raise ValueError(f"rows outside 0..{self.shape[0] - 1}")
-        breaks = np.flatnonzero(np.diff(rows) != 1) + 1
-        fd = os.open(self.path, os.O_WRONLY)
-        try:
-            for a, b in zip(np.r_[0, breaks], np.r_[breaks, rows.size]):
-                buf = memoryview(data[a:b]).cast("B")
-                off = int(rows[a]) * self.row_bytes
-                while buf:
-                    n = os.pwrite(fd, buf, off)
-                    buf, off = buf[n:], off + n
-        finally:
-            os.close(fd)
+        if not self._fd:
+            self._fd.append(os.open(self.path, os.O_WRONLY))
+        fd = self._fd[0]
+        if int(rows[-1]) - int(rows[0]) == rows.size - 1:  # one contiguous run (rows increase)
+            runs = [(0, rows.size)]
+        else:
+            breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+            runs = list(zip(np.r_[0, breaks], np.r_[breaks, rows.size]))
+        for a, b in runs:
+            buf = memoryview(data[a:b]).cast("B")
+            off = int(rows[a]) * self.row_bytes
+            while buf:
+                n = os.pwrite(fd, buf, off)
+                buf, off = buf[n:], off + n
 
     def truncate(self, n_rows: int) -> None:
         """Keep only the first n_rows rows (a pass that stopped early)."""
@@ -104,9 +115,8 @@ class RowFile:
         return self.shape[0]
 
     def close(self) -> None:
-        """Remove the file (owner only)."""
-        if self._owner:
-            self._finalizer()
+        """Close the write descriptor; remove the file (owner only)."""
+        self._finalizer()
 
 
 def _reopen(shape, dtype, path) -> RowFile:

@@ -119,10 +119,18 @@ def build_setup(path: Path, info: VideoInfo, meta: dict, spec, cal: RunCalibrati
     return MeasureSetup(geometry, bg, params, geometry.x_cm(nx), geometry.y_cm(ny), crop, rect)
 
 
-def measure(batch: list[np.ndarray], setup: MeasureSetup, *, keep_surface: bool, keep_wall: bool) -> dict:
+def search_state():
+    """What a task's batches carry from one to the next in the surface search (`measure.surface.SearchState`)."""
+    from ..measure.surface import SearchState
+
+    return SearchState()
+
+
+def measure(batch: list[np.ndarray], setup: MeasureSetup, *, keep_surface: bool, keep_wall: bool,
+            state=None) -> dict:
     if setup.rectify is not None:
         batch = [setup.rectify(f) for f in batch]
-    out = measure_frames(batch, setup.geometry, setup.bg, setup.params)  # views: no stacking copy
+    out = measure_frames(batch, setup.geometry, setup.bg, setup.params, state=state)  # views: no stacking copy
     res = {k: out[k] for k in PER_FRAME}
     if keep_surface:
         res["surface"] = out["height_cm"]

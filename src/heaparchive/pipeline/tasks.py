@@ -233,6 +233,7 @@ class _Batches:
         self.frames: list[np.ndarray] = []
         self.outs: list[dict] = []
         self.tail = (np.zeros(0, np.int64), np.zeros(0), np.zeros(0))  # the last frames a stop-rule run may start in
+        self.search = stages.search_state()  # the surface search's memory of the task's last frame
 
     def add(self, i: int, frame: np.ndarray) -> None:
         self.index.append(i)
@@ -246,7 +247,7 @@ class _Batches:
             return
         job = self.job
         out = stages.measure(self.frames, job.setup, keep_surface=job.outputs.keep_surface,
-                             keep_wall=job.outputs.keep_wall)
+                             keep_wall=job.outputs.keep_wall, state=self.search)
         batch_index = self.index[-len(self.frames):]
         if job.stop is not None:
             self._look_for_stop(batch_index, out)
