@@ -82,14 +82,15 @@ def _open(job: dict):
 
 
 def run_decode(job: dict) -> dict:
-    """Decode every frame. `decoders` > 1 or "intra" (all-intra video only, else
-    `skipped`): that many single-threaded decoders on alternate blocks, as the
-    one-worker pipeline decodes such video (`pipeline.decode_ahead.DecodeAhead.split`;
-    "intra": `execution.INTRA_DECODERS` of them)."""
+    """Decode every frame. `decoders` > 1 or "intra": that many single-threaded decoders, as the
+    one-worker pipeline decodes the video when it splits it ("intra": `execution.INTRA_DECODERS` of
+    them): on alternate blocks of all-intra video (`DecodeAhead.split`), on alternate spans from seek
+    points of inter-coded video whose seek points allow it (`DecodeAhead.spans`); else `skipped`."""
     import numpy as np
 
-    from heaparchive.inputs.video import is_intra, read_frames
-    from heaparchive.pipeline.decode_ahead import DecodeAhead
+    from heaparchive.inputs.video import is_intra, read_frames, read_spans
+    from heaparchive.pipeline.decode_ahead import DecodeAhead, keyframe_spans, span_frames
+    from heaparchive.pipeline.execution import spans_fit
 
     _, _, info, path = _open(job)
     threads = int(job.get("threads", DECODE_THREADS))
@@ -99,15 +100,18 @@ def run_decode(job: dict) -> dict:
 
         decoders = INTRA_DECODERS
     decoders = int(decoders)
-    if decoders > 1 and not is_intra(info):
-        return {"kind": "decode", "skipped": "not all-intra", "decoders": decoders}
+    if decoders > 1 and not (is_intra(info) or spans_fit(info)):
+        return {"kind": "decode", "skipped": "neither all-intra nor seek points close enough", "decoders": decoders}
     base = _rss_now_mb()
     c = _cpu_s()
     t = time.perf_counter()
     n = 0
-    if decoders > 1:
+    if decoders > 1 and is_intra(info):
         frames = DecodeAhead.split(lambda idx, st: read_frames(path, info, indices=idx, threads=1, stats=st),
                                    np.arange(info.n_frames), decoders)
+    elif decoders > 1:
+        spans = keyframe_spans(np.arange(info.n_frames), info.keyframe, span_frames(info.width, info.height))
+        frames = DecodeAhead.spans(lambda sp, st: read_spans(path, info, sp, stats=st), spans, decoders)
     else:
         frames = read_frames(path, info, 0, None, threads=threads)
     for _ in frames:

@@ -291,13 +291,32 @@ def _open_stream(container, info: VideoInfo, seek_from: int, *, threads: int, ke
 
 
 def _decode_video_file(path: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int], *,
-                       threads: int, keyframes_only: bool, stats: dict | None) -> Iterator[tuple[int, np.ndarray]]:
-    """`read_frames` of a video file: seek, then decode forward up to the last wanted frame."""
+                       threads: int, keyframes_only: bool, stats: dict | None,
+                       spans: list[np.ndarray] | None = None) -> Iterator[tuple[int, np.ndarray]]:
+    """`read_frames` of a video file: seek, then decode forward up to the last wanted frame; with
+    `spans` (sorted, increasing frame indices each), that for every span in turn in one open file."""
+    with _av().open(str(path)) as container:
+        first = (spans[0] if spans else wanted)
+        key_idx = np.flatnonzero(info.keyframe[: int(first[0]) + 1]) if first.size else np.zeros(0, np.int64)
+        stream = _open_stream(container, info, int(key_idx[-1]) if len(key_idx) else 0, threads=threads,
+                              keyframes_only=keyframes_only)
+        for k, w in enumerate(spans if spans else [wanted]):
+            if w.size:
+                yield from _decode_span(container, stream, info, w, box, keyframes_only=keyframes_only,
+                                        stats=stats, seek=k > 0)
+
+
+def _decode_span(container, stream, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int], *,
+                 keyframes_only: bool, stats: dict | None, seek: bool) -> Iterator[tuple[int, np.ndarray]]:
+    """The wanted frames from the seek point at or before the first one (sought first when `seek`:
+    the stream was opened there otherwise) up to the last one."""
     want = np.zeros(info.n_frames, bool)
     want[wanted] = True
     last = int(wanted[-1])
     key_idx = np.flatnonzero(info.keyframe[: int(wanted[0]) + 1])
     seek_from = int(key_idx[-1]) if len(key_idx) else 0
+    if seek:
+        container.seek(int(info.pts[seek_from]), stream=stream, backward=True, any_frame=False)
     clock = _FrameClock(info, seek_from)
     skip_packets = is_intra(info) or keyframes_only
 
@@ -313,25 +332,43 @@ def _decode_video_file(path: Path, info: VideoInfo, wanted: np.ndarray, box: tup
             if want[i]:
                 yield i, _gray(frame)[r0:r1, c0:c1]
 
-    with _av().open(str(path)) as container:
-        stream = _open_stream(container, info, seek_from, threads=threads, keyframes_only=keyframes_only)
-        for packet in container.demux(stream):
-            if skip_packets and packet.size and packet.pts is not None:
-                k = clock.pts_to_idx.get(int(packet.pts))
-                if k is not None and not want[k]:
-                    if k > last:
-                        break  # past the last wanted frame: flush what the decoder holds
-                    continue
-            for item in emit(packet.decode()):
-                if item is None:
-                    return
-                yield item
-        else:
-            return  # demux ended: its final empty packet already flushed the decoder
-        for item in emit(stream.codec_context.decode(None)):
+    for packet in container.demux(stream):
+        if skip_packets and packet.size and packet.pts is not None:
+            k = clock.pts_to_idx.get(int(packet.pts))
+            if k is not None and not want[k]:
+                if k > last:
+                    break  # past the last wanted frame: flush what the decoder holds
+                continue
+        for item in emit(packet.decode()):
             if item is None:
                 return
             yield item
+    else:
+        return  # demux ended: its final empty packet already flushed the decoder
+    for item in emit(stream.codec_context.decode(None)):
+        if item is None:
+            return
+        yield item
+
+
+def read_spans(path: str | Path, info: VideoInfo, spans: list[np.ndarray], *, threads: int = 1,
+               crop: tuple[int, int, int, int] | None = None, stats: dict | None = None
+               ) -> Iterator[tuple[int, np.ndarray]]:
+    """`read_frames` of each of `spans` (sorted frame indices, one span after the other, each best
+    starting at a seek point) in turn, from one open file: a seek between spans costs next to
+    nothing, where opening the file again costs a few milliseconds."""
+    spans = [np.asarray(w, dtype=np.int64) for w in spans]
+    spans = [w[(w >= 0) & (w < info.n_frames)] for w in spans]
+    spans = [w for w in spans if w.size]
+    if not spans:
+        return
+    box = crop if crop is not None else (0, info.height, 0, info.width)
+    if info.kind == "frames":
+        for w in spans:
+            yield from _read_frame_folder(Path(path), info, w, box, stats)
+        return
+    yield from _decode_video_file(Path(path), info, spans[0], box, threads=threads, keyframes_only=False,
+                                  stats=stats, spans=spans)
 
 
 def _read_frame_files(folder: Path, indices: np.ndarray, depth_bits: int = 8) -> Iterator[tuple[int, np.ndarray]]:

@@ -22,11 +22,36 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-__all__ = ["DecodeAhead", "BLOCK"]
+__all__ = ["DecodeAhead", "BLOCK", "SPAN_BYTES", "span_frames", "keyframe_spans"]
 
 BLOCK = 16  # frames per hand-over (the measure batch)
 
 Reader = Callable[[np.ndarray, dict], Iterator[tuple[int, np.ndarray]]]
+SpanReader = Callable[[list, dict], Iterator[tuple[int, np.ndarray]]]
+
+_END = object()  # the end of a span in a `DecodeAhead.spans` queue
+
+
+#: decoded frames one span may hold, in bytes (a decoded 4:2:0 frame holds ~1.5 bytes per pixel): each
+#: decoder thread may run a whole span ahead of the consumer
+SPAN_BYTES = 48 * 2**20
+
+
+def span_frames(width: int, height: int) -> int:
+    """Frames per span of inter-coded video split between decoders (`DecodeAhead.spans`)."""
+    return int(max(2 * BLOCK, SPAN_BYTES // max(1, int(1.5 * width * height))))
+
+
+def keyframe_spans(indices: np.ndarray, keyframe: np.ndarray, target: int) -> list[np.ndarray]:
+    """The sorted frame `indices` cut into spans of at least `target` frames, each new span starting at a
+    seek point (`keyframe[i]`), so that no frame is decoded by two decoders."""
+    indices = np.asarray(indices, dtype=np.int64)
+    cuts = [0]
+    for j in np.flatnonzero(np.asarray(keyframe, bool)[indices]):
+        if j - cuts[-1] >= target:
+            cuts.append(int(j))
+    cuts.append(indices.size)
+    return [indices[a:b] for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
 
 
 class _Counts:
@@ -71,6 +96,62 @@ class DecodeAhead:
         self.stats = _Counts(parts) if n > 1 else parts[0]
         return self
 
+    @classmethod
+    def spans(cls, reader: SpanReader, spans: list[np.ndarray], n: int, *, group: int = BLOCK) -> "DecodeAhead":
+        """n threads, thread p decoding spans p, p+n, ... (each starting at a seek point: inter-coded
+        video) with its own `reader(its spans, stats)`, one open file each. The frames come back in
+        order; each thread may run a whole span ahead (its queue holds one), so the threads decode at
+        the same time even though the consumer takes one span after the other."""
+        spans = [np.asarray(w, dtype=np.int64) for w in spans if len(w)]
+        n = max(1, min(int(n), len(spans)))
+        group = max(1, int(group))
+        longest = max((w.size for w in spans), default=1)
+        parts: list[dict] = [{} for _ in range(n)]
+        self = cls.__new__(cls)
+        self._group = group
+        self._spans = spans
+        per_queue = -(-longest // group) + 2  # a whole span, its end mark, and the one being filled
+        self._qs = [queue.Queue(maxsize=per_queue) for _ in range(n)]
+        self._done = object()
+        self._failure: list[BaseException] = []
+        self._stop = threading.Event()
+        self._threads = [threading.Thread(target=self._produce_spans, args=(reader(spans[p::n], parts[p]),
+                                                                               spans[p::n], self._qs[p]),
+                                          daemon=True, name=f"heaparchive-decode-{p}") for p in range(n)]
+        for t in self._threads:
+            t.start()
+        self.stats = _Counts(parts) if n > 1 else parts[0]
+        return self
+
+    def _produce_spans(self, frames, mine: list[np.ndarray], q: queue.Queue) -> None:
+        """Blocks of `group` frames of each span, then the span's end mark (`_END`): a frame the
+        decoder did not give does not shift the spans."""
+        block: list = []
+        k = 0
+        try:
+            for item in frames:
+                if self._stop.is_set():
+                    return
+                while k < len(mine) and item[0] > mine[k][-1]:  # past span k: close it
+                    if block:
+                        q.put(block)
+                        block = []
+                    q.put(_END)
+                    k += 1
+                block.append(item)
+                if len(block) >= self._group:
+                    q.put(block)
+                    block = []
+            if block:
+                q.put(block)
+            while k < len(mine):
+                q.put(_END)
+                k += 1
+        except BaseException as e:  # handed to the consumer
+            self._failure.append(e)
+        finally:
+            q.put(self._done)
+
     def _start(self, sources: list, parts: list[dict], depth: int, group: int) -> None:
         self._group = max(1, int(group))
         per_queue = max(1, int(depth) // (self._group * len(sources)))
@@ -104,15 +185,27 @@ class DecodeAhead:
             q.put(self._done)
 
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
-        k = 0
         try:
-            while (block := self._qs[k % len(self._qs)].get()) is not self._done:
-                yield from block
-                k += 1
+            if getattr(self, "_spans", None) is not None:
+                yield from self._iter_spans()
+            else:
+                k = 0
+                while (block := self._qs[k % len(self._qs)].get()) is not self._done:
+                    yield from block
+                    k += 1
         finally:
             self.close()
         if self._failure:
             raise self._failure[0]
+
+    def _iter_spans(self) -> Iterator[tuple[int, np.ndarray]]:
+        n = len(self._qs)
+        for s in range(len(self._spans)):
+            q = self._qs[s % n]
+            while (block := q.get()) is not _END:
+                if block is self._done:  # the thread stopped (a failure, raised by __iter__)
+                    return
+                yield from block
 
     def close(self) -> None:
         self._stop.set()

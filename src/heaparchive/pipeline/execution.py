@@ -25,8 +25,11 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ..inputs.video import VideoInfo, is_intra
 from . import decoder_tuning
+from .decode_ahead import span_frames
 from .passes import CoarsePlan, coarse_plan
 from .spec import PipelineSpec
 from .tasks import BATCH, DecoderSettings, OutputSettings
@@ -34,8 +37,9 @@ from .tasks import BATCH, DecoderSettings, OutputSettings
 #: FFmpeg threads of the decoder with one worker (0: FFmpeg's choice); several workers decode single-threaded
 ONE_WORKER_DECODER_THREADS = 0
 
-#: one worker, all-intra video: decoder threads taking alternate blocks of frames (`decode_ahead`);
-#: one on a single core, where a second would only take turns with the first and the measuring
+#: one worker: decoder threads taking alternate blocks of all-intra video, or alternate spans from seek
+#: points of inter-coded video (`decode_ahead`); one on a single core, where a second would only take
+#: turns with the first and the measuring
 INTRA_DECODERS = max(1, min(2, os.cpu_count() or 1))
 
 #: keyframes measured at a time by a head-only coarse pass (it stops at the first sand)
@@ -98,6 +102,17 @@ class ExecutionPlan:
         return self.tune and n_frames >= decoder_tuning.MIN_FRAMES
 
 
+def spans_fit(info: VideoInfo) -> bool:
+    """Inter-coded video whose seek points come often enough that it can be cut into spans of
+    `decode_ahead.span_frames` for two decoders (`DecodeAhead.spans`), and long enough to be
+    worth it (four spans at least)."""
+    key = np.flatnonzero(info.keyframe)
+    if key.size < 2:
+        return False
+    target = span_frames(info.width, info.height)
+    return bool(np.median(np.diff(key)) <= target and info.n_frames >= 4 * target)
+
+
 def one_worker(workers: int, scheduler: str | None) -> bool:
     """One local worker: tasks run one at a time, each decoding ahead in a helper thread."""
     return workers <= 1 and not scheduler
@@ -139,7 +154,7 @@ def plan_execution(info: VideoInfo, spec: PipelineSpec, *, workers: int = 1, sch
     d = spec.decode
     single = one_worker(workers, scheduler)
     local = not (scheduler and "://" in scheduler)
-    split = single and not shared and is_intra(info) and INTRA_DECODERS > 1
+    split = single and not shared and INTRA_DECODERS > 1 and (is_intra(info) or spans_fit(info))
     tune = single and not split and not shared  # the decoder trials choose FFmpeg's threads or none
     space_time = spec.products.surface or spec.products.wall_line
     cp = coarse_plan(info, d, streaming=shared_stop(scheduler))

@@ -19,9 +19,9 @@ from typing import Callable, Iterator
 import numpy as np
 
 from .. import _malloc
-from ..inputs.video import VideoInfo, read_frames
+from ..inputs.video import VideoInfo, is_intra, read_frames, read_spans
 from . import decoder_tuning, stages
-from .decode_ahead import BLOCK, DecodeAhead
+from .decode_ahead import BLOCK, DecodeAhead, keyframe_spans, span_frames
 from .decoder_tuning import DecoderTuner
 from .passes import StopRule, stop_frame
 
@@ -197,9 +197,13 @@ def _frame_source(job: ChunkJob, ahead: DecodeAhead | None) -> tuple[Iterator[tu
     this thread."""
     if ahead is None and job.decoder.decode_ahead:
         group = min(BATCH, job.batch)
-        if job.decoder.decoders > 1:
+        if job.decoder.decoders > 1 and is_intra(job.info):
             ahead = DecodeAhead.split(lambda idx, st: _read(job, st, idx), job.indices, job.decoder.decoders,
                                       group=group)
+        elif job.decoder.decoders > 1 and not job.decoder.keyframes_only:  # inter-coded: spans from seek points
+            spans = keyframe_spans(job.indices, job.info.keyframe, span_frames(job.info.width, job.info.height))
+            ahead = DecodeAhead.spans(lambda sp, st: read_spans(job.path, job.info, sp, crop=job.setup.crop, stats=st),
+                                      spans, job.decoder.decoders, group=group)
         else:
             own: dict = {}
             ahead = DecodeAhead(_read(job, own), own, group=group)
