@@ -61,7 +61,7 @@ def _warm_imports() -> None:
     import dask.callbacks  # noqa: F401
     import numpy  # noqa: F401
 
-    from heaparchive.analysis import transition  # noqa: F401
+    from heaparchive.analysis import _field, events, transition  # noqa: F401
     from heaparchive.measure import measure_frames  # noqa: F401
     from heaparchive.pipeline import process, schedule, stages, tasks  # noqa: F401
 

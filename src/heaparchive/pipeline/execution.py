@@ -14,9 +14,13 @@ measuring leaves, and after the decoder trials the pass is one task when its
 space-time rows go to files or there are none (each task boundary idles the
 decoder while the last batches are measured and the next task opens and
 seeks; progress is reported within the task). On all-intra video,
-INTRA_DECODERS single-threaded decoders take alternate blocks instead.
-Several local workers: each task decodes single-threaded in its own thread,
-in tasks big enough that seeking costs little (two per worker per pass).
+INTRA_DECODERS single-threaded decoders take alternate blocks instead, and on
+inter-coded video whose seek points come often enough, alternate spans that
+start at seek points (`spans_fit`; one decoder with the thread trials
+otherwise). A run computed beside others (`shared`: a batch) decodes with one
+single-threaded decoder. Several local workers: each task decodes
+single-threaded in its own thread, in tasks big enough that seeking costs
+little (two per worker per pass).
 """
 
 from __future__ import annotations
