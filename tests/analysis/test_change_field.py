@@ -42,6 +42,13 @@ def test_change_field_equals_the_numpy_definition(dtype, box):
     dh = np.empty((n, nx), np.float64)
     v = np.empty(n * nx, np.float64)
     with np.errstate(invalid="ignore"):
-        k = change_field(S, X, x, box, dh, v)
+        k = change_field(S, X, x, box, dh, v, True)
     np.testing.assert_array_equal(dh, ref)
     np.testing.assert_array_equal(v[:k], v_ref)
+    # any block of rows, worked out on its own, holds the whole field's numbers there (events._Field.rows)
+    from heaparchive.analysis.events import _Field
+
+    f = _Field(S, X, x, box, 1.0)
+    for a, b in ((0, 5), (1, 9), (17, 40), (39, 40)):
+        with np.errstate(invalid="ignore"):
+            np.testing.assert_array_equal(f.rows(a, b), ref[a:b])

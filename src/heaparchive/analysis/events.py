@@ -167,12 +167,32 @@ def _full_rate_end(t: np.ndarray, factor: float) -> int:
 
 @dataclass(frozen=True)
 class _Field:
-    """Frame-to-frame surface change: dh[i] is the change from frame i-1 to i
-    (row 0 zero), box-smoothed along x; `thr` = front_sigmas noise sigmas."""
+    """Frame-to-frame surface change of the stretch's surface `S`: row i is the change from frame
+    i-1 to i (row 0 zero), box-smoothed along x, 0 outside the heap (`rows`); `thr` = front_sigmas
+    noise sigmas. Rows are worked out when asked for (`analysis._field`), so the float64 field of a
+    long run is never held whole."""
 
-    dh: np.ndarray
+    S: np.ndarray  # float32/64 (n, nx)
+    X: np.ndarray  # float64 (n,): the toe of each frame
     x: np.ndarray
+    box: int
     thr: float
+
+    @property
+    def n(self) -> int:
+        return int(self.S.shape[0])
+
+    def rows(self, a: int, b: int) -> np.ndarray:
+        """Rows a..b-1 of the field, float64 (the numbers the whole field would hold there)."""
+        from heaparchive.analysis._field import change_field
+
+        a, b = max(0, int(a)), min(self.n, int(b))
+        if b <= a:
+            return np.zeros((0, self.S.shape[1]))
+        a0 = max(a - 1, 0)  # row a's change needs frame a-1
+        out = np.empty((b - a0, self.S.shape[1]), np.float64)
+        change_field(self.S[a0:b], self.X[a0:b], self.x, self.box, out, np.empty(0), False)
+        return out[a - a0:]
 
 
 def _field(inp: EventInputs, end: int, p: EventParams) -> _Field | None:
@@ -182,10 +202,10 @@ def _field(inp: EventInputs, end: int, p: EventParams) -> _Field | None:
 
     S = np.asarray(inp.surface[:end])
     S = np.ascontiguousarray(S, dtype=S.dtype if S.dtype in (np.float32, np.float64) else np.float64)
-    dh = np.empty(S.shape, np.float64)
-    v = np.empty(S.size, np.float64)
-    k = change_field(S, np.ascontiguousarray(inp.X[:end], dtype=np.float64), np.ascontiguousarray(inp.x, dtype=np.float64),
-                     int(p.box_px), dh, v)
+    X = np.ascontiguousarray(inp.X[:end], dtype=np.float64)
+    x = np.ascontiguousarray(inp.x, dtype=np.float64)
+    v = np.empty(S.size, np.float64)  # the values inside the heap, for the noise sigma (one scratch row of dh)
+    k = change_field(S, X, x, int(p.box_px), np.empty((1, S.shape[1]), np.float64), v, True)
     if k < 10:
         return None
     v = v[:k]  # our own buffer: the medians may reorder it, the deviations overwrite it
@@ -194,7 +214,7 @@ def _field(inp: EventInputs, end: int, p: EventParams) -> _Field | None:
     sigma = 1.4826 * float(np.median(v, overwrite_input=True))
     if not sigma > 0:
         return None
-    return _Field(dh, np.asarray(inp.x, dtype=float), p.front_sigmas * sigma)
+    return _Field(S, X, x, int(p.box_px), p.front_sigmas * sigma)
 
 
 def _theil_sen(t: np.ndarray, pos: np.ndarray, p: EventParams) -> float | None:
@@ -217,7 +237,7 @@ def _uphill_front(f: _Field, t: np.ndarray, i0: int, i1: int, X: float, p: Event
     above threshold, and the Theil-Sen slope through those positions."""
     if f is None or not np.isfinite(X) or i1 - i0 < p.min_track_frames:
         return None
-    rows = f.dh[i0 + 1:i1 + 1]
+    rows = f.rows(i0 + 1, i1 + 1)
     cols = f.x < X
     if not np.any(cols):
         return None
@@ -238,8 +258,10 @@ def _avalanche_track(f: _Field, t: np.ndarray, i_s: int, stop: int, p: EventPara
         return None, None
     last, pos, lo_x = None, [], -np.inf
     margin = 2 * int(p.box_px) * float(np.median(np.diff(f.x))) if f.x.size > 1 else 0.0
-    for i in range(i_s + 1, min(stop, f.dh.shape[0])):
-        row = np.where(f.x >= lo_x, f.dh[i], np.inf)
+    end = min(stop, f.n)
+    dh = f.rows(i_s + 1, end)
+    for i in range(i_s + 1, end):
+        row = np.where(f.x >= lo_x, dh[i - i_s - 1], np.inf)
         k = int(np.argmin(row))
         if -row[k] <= (f.thr if last is None else 0.5 * f.thr):
             if last is None and i <= i_s + 1:
