@@ -63,33 +63,44 @@ def _floor_detail(rows: list[dict], limit: float) -> str:
 def targets(doc: dict) -> list[dict]:
     """Each target with the measured value and whether it is met
     (None: not measured in this run)."""
+    return (_speed_targets(doc) + _quick_targets(doc) + _cost_targets(doc)
+            + _scaling_targets(doc.get("scaling") or []))
+
+
+def _at_most(name: str, label: str, vals: dict, limit: float, detail: str = "", fmt: str = "{:.2f}x") -> dict:
+    """A target met when every scene's value is at most `limit` (not measured: no value)."""
+    v = _max(vals.values())
+    listed = ", ".join(f"{s}: {fmt.format(x)}" for s, x in vals.items())
+    return _t(name, label, v, None if v is None else v <= limit, listed + detail)
+
+
+def _speed_targets(doc: dict) -> list[dict]:
     T = TARGETS
-    out = []
+    std = _rows(doc, "standard")
+    w2 = _rows(doc, "standard-2w")
+    cpu = {r["scene"]: r["cpu_ratio_to_decode"] for r in std if r.get("cpu_ratio_to_decode") is not None}
+    ratios = {r["scene"]: r["ratio_to_decode"] for r in std if r.get("ratio_to_decode") is not None}
+    ratios2 = {r["scene"]: r["ratio_to_decode"] for r in w2 if r.get("ratio_to_decode") is not None}
+    return [
+        _at_most("standard_cpu", f"standard: CPU <= {T['standard_cpu_ratio_max']}x decode-only CPU", cpu,
+                 T["standard_cpu_ratio_max"]),
+        _at_most("standard_1w", f"standard, 1 worker: wall <= {T['standard_ratio_max']}x decode-only", ratios,
+                 T["standard_ratio_max"], _floor_detail(std, T["standard_ratio_max"])),
+        _at_most("standard_2w", f"standard, 2 workers: wall <= {T['standard_2w_ratio_max']}x decode-only", ratios2,
+                 T["standard_2w_ratio_max"], _floor_detail(w2, T["standard_2w_ratio_max"])),
+    ]
+
+
+def _quick_targets(doc: dict) -> list[dict]:
+    """quick's speed-up over standard and its accuracy on the intermittent scenes."""
+    T = TARGETS
     std = {r["scene"]: r for r in _rows(doc, "standard")}
-    cpu = {s: r["cpu_ratio_to_decode"] for s, r in std.items() if r.get("cpu_ratio_to_decode") is not None}
-    v = _max(cpu.values())
-    out.append(_t("standard_cpu", f"standard: CPU <= {T['standard_cpu_ratio_max']}x decode-only CPU", v,
-                  None if v is None else v <= T["standard_cpu_ratio_max"],
-                  ", ".join(f"{s}: {x:.2f}x" for s, x in cpu.items())))
-    ratios = {s: r["ratio_to_decode"] for s, r in std.items() if r.get("ratio_to_decode") is not None}
-    v = _max(ratios.values())
-    out.append(_t("standard_1w", f"standard, 1 worker: wall <= {T['standard_ratio_max']}x decode-only",
-                  v, None if v is None else v <= T["standard_ratio_max"],
-                  ", ".join(f"{s}: {x:.2f}x" for s, x in ratios.items())
-                  + _floor_detail(_rows(doc, "standard"), T["standard_ratio_max"])))
-    w2 = {r["scene"]: r["ratio_to_decode"] for r in _rows(doc, "standard-2w") if r.get("ratio_to_decode") is not None}
-    v = _max(w2.values())
-    out.append(_t("standard_2w", f"standard, 2 workers: wall <= {T['standard_2w_ratio_max']}x decode-only",
-                  v, None if v is None else v <= T["standard_2w_ratio_max"],
-                  ", ".join(f"{s}: {x:.2f}x" for s, x in w2.items())
-                  + _floor_detail(_rows(doc, "standard-2w"), T["standard_2w_ratio_max"])))
     quick = {r["scene"]: r for r in _rows(doc, "quick")}
     sp = {s: std[s]["wall_s"] / q["wall_s"] for s, q in quick.items()
           if s in std and std[s].get("wall_s") and q.get("wall_s")}
     v = min(sp.values()) if sp else None
-    out.append(_t("quick_speedup", f"quick >= {T['quick_speedup_min']}x faster than standard", v,
-                  None if v is None else v >= T["quick_speedup_min"],
-                  ", ".join(f"{s}: {x:.2f}x" for s, x in sp.items())))
+    out = [_t("quick_speedup", f"quick >= {T['quick_speedup_min']}x faster than standard", v,
+              None if v is None else v >= T["quick_speedup_min"], ", ".join(f"{s}: {x:.2f}x" for s, x in sp.items()))]
     quick_limits = (("X_c_rel", T["quick_X_c_rel_max"], f"X_c within {100 * T['quick_X_c_rel_max']:g} %", ""),
                     ("t_c_s", T["quick_t_c_s_max"], f"t_c within {T['quick_t_c_s_max']:g} s", " s"))
     for key, lim, label, unit in quick_limits:
@@ -108,18 +119,22 @@ def targets(doc: dict) -> list[dict]:
         if missing:
             det += ("; " if det else "") + "no transition found: " + ", ".join(missing)
         out.append(_t(f"quick_{key}", f"quick: {label}", v, met, det))
+    return out
+
+
+def _cost_targets(doc: dict) -> list[dict]:
+    """Peak memory at 1024x768, the fixed cost at 640x480, and the batch."""
+    T = TARGETS
     big = [r for r in (doc.get("results") or []) + (doc.get("scaling") or [])
            if r.get("width") == 1024 and r.get("height") == 768 and r.get("peak_rss_mb") is not None]
     v = _max([r["peak_rss_mb"] for r in big])
-    out.append(_t("peak_rss_1024", f"peak RSS <= {T['peak_rss_mb_max_1024']:.0f} MB at 1024x768", v,
-                  None if v is None else v <= T["peak_rss_mb_max_1024"],
-                  f"max over {len(big)} runs at 1024x768 (whole process, imports included)"))
+    out = [_t("peak_rss_1024", f"peak RSS <= {T['peak_rss_mb_max_1024']:.0f} MB at 1024x768", v,
+              None if v is None else v <= T["peak_rss_mb_max_1024"],
+              f"max over {len(big)} runs at 1024x768 (whole process, imports included)")]
     fx = {r["scene"]: r["fixed_s"] for r in _rows(doc, "standard")
           if r.get("fixed_s") is not None and r.get("width") == 640 and r.get("height") == 480}
-    v = _max(fx.values())
-    out.append(_t("fixed_640", f"fixed cost <= {T['fixed_s_max_640']} s at 640x480 (standard, without the commit)", v,
-                  None if v is None else v <= T["fixed_s_max_640"],
-                  ", ".join(f"{s}: {x:.2f} s" for s, x in fx.items())))
+    out.append(_at_most("fixed_640", f"fixed cost <= {T['fixed_s_max_640']} s at 640x480 (standard, without the commit)",
+                        fx, T["fixed_s_max_640"], fmt="{:.2f} s"))
     b = doc.get("batch") or {}
     v = b.get("ratio_to_decode_sum")
     out.append(_t("batch", f"batch of runs, 2 workers: wall <= {T['batch_ratio_max']}x sum of decode-only", v,
@@ -127,7 +142,6 @@ def targets(doc: dict) -> list[dict]:
                   "run with --batch" if not b else
                   f"{b.get('runs')} runs: {_f(b.get('wall_s'))} s against {_f(b.get('decode_only_sum_s'))} s "
                   f"decode-only; one at a time {_f(b.get('wall_1w_s'))} s"))
-    out.extend(_scaling_targets(doc.get("scaling") or []))
     return out
 
 
