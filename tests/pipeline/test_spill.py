@@ -72,3 +72,19 @@ def test_spilled_products_equal_the_in_memory_ones_and_leave_nothing_behind(tmp_
     np.testing.assert_array_equal(stored["measure/wall_line"], np.asarray(mem["wall_line"]))
     cache = Archive.open(arch).location.cache_dir
     assert not [p for p in cache.iterdir() if p.name.startswith(".tmp")]
+
+
+def test_a_row_window_reads_only_its_rows(tmp_path):
+    import numpy as np
+
+    from heaparchive.pipeline.spill import RowFile
+
+    rf = RowFile(20, (3,), np.float32, directory=str(tmp_path))
+    data = np.arange(60, dtype=np.float32).reshape(20, 3)
+    rf.write_rows(np.arange(20), data)
+    w = rf.window(4, 15)
+    assert w.shape == (11, 3) and len(w) == 11
+    np.testing.assert_array_equal(w.read_block(2, 5), data[6:9])
+    np.testing.assert_array_equal(np.asarray(w[3:7]), data[7:11])
+    np.testing.assert_array_equal(w[3:][:2].read_block(0, 10), data[7:9])
+    rf.close()

@@ -165,14 +165,26 @@ def _full_rate_end(t: np.ndarray, factor: float) -> int:
     return int(gaps[0]) + 1 if gaps.size else t.size
 
 
+#: surface rows read at a time by the event catalog's field (a lazy surface is read block by block)
+FIELD_BLOCK = 512
+
+
+def _read(S, a: int, b: int) -> np.ndarray:
+    """Rows a..b-1 of the surface S (an array, or anything with `read_block`) as a C float array."""
+    block = S.read_block(a, b) if hasattr(S, "read_block") else S[a:b]
+    block = np.asarray(block)
+    return np.ascontiguousarray(block, dtype=block.dtype if block.dtype in (np.float32, np.float64) else np.float64)
+
+
 @dataclass(frozen=True)
 class _Field:
     """Frame-to-frame surface change of the stretch's surface `S`: row i is the change from frame
     i-1 to i (row 0 zero), box-smoothed along x, 0 outside the heap (`rows`); `thr` = front_sigmas
-    noise sigmas. Rows are worked out when asked for (`analysis._field`), so the float64 field of a
-    long run is never held whole."""
+    noise sigmas. Rows are worked out when asked for (`analysis._field`), from a surface that may
+    itself be read block by block (`pipeline.spill.RowWindow`), so a long run's field is never
+    held whole."""
 
-    S: np.ndarray  # float32/64 (n, nx)
+    S: object  # (n, nx): an array, or rows read with `read_block`
     X: np.ndarray  # float64 (n,): the toe of each frame
     x: np.ndarray
     box: int
@@ -191,25 +203,36 @@ class _Field:
             return np.zeros((0, self.S.shape[1]))
         a0 = max(a - 1, 0)  # row a's change needs frame a-1
         out = np.empty((b - a0, self.S.shape[1]), np.float64)
-        change_field(self.S[a0:b], self.X[a0:b], self.x, self.box, out, np.empty(0), False)
+        change_field(_read(self.S, a0, b), self.X[a0:b], self.x, self.box, out, np.empty(0), False)
         return out[a - a0:]
+
+
+def _noise_values(S, X: np.ndarray, x: np.ndarray, box: int) -> np.ndarray:
+    """The field's values inside the heap, rows 1.. in row order, the surface read FIELD_BLOCK rows at a
+    time (each block from the row before it, whose values the block before collected)."""
+    from heaparchive.analysis._field import change_field
+
+    n, nx = S.shape
+    v = np.empty(n * nx, np.float64)  # only the part written is touched
+    scratch = np.empty((1, nx), np.float64)
+    k = 0
+    for a in range(0, n, FIELD_BLOCK):
+        a0 = max(a - 1, 0)
+        b = min(n, a + FIELD_BLOCK)
+        k += change_field(_read(S, a0, b), X[a0:b], x, box, scratch, v[k:], True)
+    return v[:k]
 
 
 def _field(inp: EventInputs, end: int, p: EventParams) -> _Field | None:
     if inp.surface is None or end < 3:
         return None
-    from heaparchive.analysis._field import change_field
-
-    S = np.asarray(inp.surface[:end])
-    S = np.ascontiguousarray(S, dtype=S.dtype if S.dtype in (np.float32, np.float64) else np.float64)
+    S = inp.surface[:end]
     X = np.ascontiguousarray(inp.X[:end], dtype=np.float64)
     x = np.ascontiguousarray(inp.x, dtype=np.float64)
-    v = np.empty(S.size, np.float64)  # the values inside the heap, for the noise sigma (one scratch row of dh)
-    k = change_field(S, X, x, int(p.box_px), np.empty((1, S.shape[1]), np.float64), v, True)
-    if k < 10:
+    v = _noise_values(S, X, x, int(p.box_px))
+    if v.size < 10:
         return None
-    v = v[:k]  # our own buffer: the medians may reorder it, the deviations overwrite it
-    med = float(np.median(v, overwrite_input=True))
+    med = float(np.median(v, overwrite_input=True))  # v is our own buffer: reordered, then overwritten
     np.abs(np.subtract(v, med, out=v), out=v)
     sigma = 1.4826 * float(np.median(v, overwrite_input=True))
     if not sigma > 0:

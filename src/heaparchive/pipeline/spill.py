@@ -22,7 +22,7 @@ import weakref
 
 import numpy as np
 
-__all__ = ["RowFile"]
+__all__ = ["RowFile", "RowWindow"]
 
 
 def _release(fds: list[int], path: str | None) -> None:
@@ -107,6 +107,10 @@ class RowFile:
             a = np.fromfile(fh, dtype=self.dtype, count=n * (self.row_bytes // self.dtype.itemsize))
         return a.reshape((n, *self.shape[1:]))
 
+    def window(self, r0: int, r1: int) -> "RowWindow":
+        """Rows r0..r1-1, read only when asked for (`RowWindow`)."""
+        return RowWindow(self, r0, r1)
+
     def __array__(self, dtype=None, copy=None):
         a = self.read_block(0, self.shape[0])
         return a.astype(dtype, copy=False) if dtype is not None else a
@@ -117,6 +121,35 @@ class RowFile:
     def close(self) -> None:
         """Close the write descriptor; remove the file (owner only)."""
         self._finalizer()
+
+
+class RowWindow:
+    """Rows r0..r1-1 of a `RowFile` as a lazy 2-D array: `shape`, slices of rows (another window) and
+    `read_block`, so that a consumer reading block by block never holds them all."""
+
+    def __init__(self, rows: RowFile, r0: int, r1: int):
+        self.rows = rows
+        self.r0 = max(0, int(r0))
+        self.r1 = max(self.r0, min(rows.shape[0], int(r1)))
+        self.shape = (self.r1 - self.r0, *rows.shape[1:])
+        self.dtype = rows.dtype
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, key):
+        if not isinstance(key, slice) or key.step not in (None, 1):
+            raise TypeError("RowWindow: only slices of rows")
+        a, b, _ = key.indices(self.shape[0])
+        return RowWindow(self.rows, self.r0 + a, self.r0 + max(a, b))
+
+    def read_block(self, a: int, b: int) -> np.ndarray:
+        a, b = max(0, int(a)), min(self.shape[0], int(b))
+        return self.rows.read_block(self.r0 + a, self.r0 + max(a, b))
+
+    def __array__(self, dtype=None, copy=None):
+        a = self.read_block(0, self.shape[0])
+        return a.astype(dtype, copy=False) if dtype is not None else a
 
 
 def _reopen(shape, dtype, path) -> RowFile:

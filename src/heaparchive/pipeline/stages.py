@@ -187,6 +187,12 @@ def events_vars(s: dict) -> dict | None:
     return {k: (("event",), cols[k], EVENT_VARS[k][0], EVENT_VARS[k][1]) for k in cols}
 
 
+def _window(field, i0: int, i1: int):
+    """Rows i0..i1-1 of a space-time product: a view of one in memory, a lazy `spill.RowWindow` of one
+    spilled to disk (the event catalog reads it block by block)."""
+    return field.window(i0, i1) if hasattr(field, "window") else np.asarray(field)[i0:i1]
+
+
 def _rows(field, i0: int, i1: int) -> np.ndarray:
     """Rows i0..i1-1 of a space-time product held in memory or spilled to disk (`spill.RowFile`)."""
     return field.read_block(i0, i1) if hasattr(field, "read_block") else np.asarray(field[i0:i1])
@@ -202,7 +208,7 @@ def run_events(m: dict, meta: dict, d: dict, t: np.ndarray, sel: np.ndarray) -> 
     if idx.size < 5:
         return []
     i0, i1 = int(idx[0]), int(idx[-1]) + 1
-    surface = _rows(m["surface"], i0, i1) if m.get("surface") is not None and "x" in m else None
+    surface = _window(m["surface"], i0, i1) if m.get("surface") is not None and "x" in m else None
     sig = d.get("X_sigma_cm")
     inp = EventInputs(t[i0:i1], np.asarray(m["X"], float)[i0:i1], np.asarray(m["theta"], float)[i0:i1],
                       t_c=float(t_c), F_in=float(d["F_in_cm2_s"]), X_sigma=float("nan") if sig is None else sig,
