@@ -34,7 +34,7 @@ _END = object()  # the end of a span in a `DecodeAhead.spans` queue
 
 #: decoded frames one span may hold, in bytes (a decoded 4:2:0 frame holds ~1.5 bytes per pixel): each
 #: decoder thread may run a whole span ahead of the consumer
-SPAN_BYTES = 48 * 2**20
+SPAN_BYTES = 24 * 2**20
 
 
 def span_frames(width: int, height: int) -> int:
@@ -110,7 +110,7 @@ class DecodeAhead:
         self = cls.__new__(cls)
         self._group = group
         self._spans = spans
-        per_queue = -(-longest // group) + 2  # a whole span, its end mark, and the one being filled
+        per_queue = -(-longest // group) + 1  # a whole span and its end mark: a thread runs one span ahead
         self._qs = [queue.Queue(maxsize=per_queue) for _ in range(n)]
         self._done = object()
         self._failure: list[BaseException] = []
