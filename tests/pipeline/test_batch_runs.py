@@ -87,3 +87,22 @@ def test_a_failed_run_in_a_batch_is_named_and_the_others_land(tmp_path, scenes, 
     assert [r.status for r in reps] == ["processed", "failed", "processed"]
     assert reps[1].error == "video: broken on purpose"
     assert "series/X" in products(tmp_path / "a", ids[2]) and not products(tmp_path / "a", ids[1])
+
+
+def test_a_batch_without_keep_going_starts_no_run_after_a_failure(tmp_path, scenes, monkeypatch):
+    import heaparchive.pipeline.process as proc
+
+    ids = _archive(tmp_path / "b", scenes, [(1, {}), (4, {}), (5, {}), (6, {})])
+    started: list[str] = []
+    real = proc.compute_run
+
+    def failing(arch, run_id, *a, **kw):
+        started.append(run_id)
+        if len(started) == 1:
+            raise RuntimeError("broken on purpose")
+        return real(arch, run_id, *a, **kw)
+
+    monkeypatch.setattr(proc, "compute_run", failing)
+    with pytest.raises(RuntimeError, match="broken on purpose"):
+        process(tmp_path / "b", None, load_spec("quick"), workers=2, keep_going=False)
+    assert len(started) < len(ids)  # the runs not yet started were cancelled

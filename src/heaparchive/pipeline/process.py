@@ -239,9 +239,15 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
     from concurrent.futures import ThreadPoolExecutor
 
     order = sorted(range(len(plans)), key=lambda i: (not plans[i].measure, -plans[i].pixels))
-    with ThreadPoolExecutor(max_workers=together, thread_name_prefix="heaparchive-run") as pool:
+    pool = ThreadPoolExecutor(max_workers=together, thread_name_prefix="heaparchive-run")
+    try:
         futures = {i: pool.submit(one, plans[i]) for i in order}
         return [futures[i].result() for i in range(len(plans))]
+    except BaseException:  # Ctrl-C, or a failure without keep_going: no new run starts; those under way
+        pool.shutdown(wait=True, cancel_futures=True)  # finish and commit on their own, as one at a time would
+        raise
+    finally:
+        pool.shutdown(wait=True)
 
 
 def _process_run(arch: Archive, rp: RunPlan, spec: PipelineSpec, *, workers: int, scheduler: str | None,
