@@ -236,13 +236,16 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
 
     if together <= 1:
         return [one(rp) for rp in plans]
-    from concurrent.futures import ThreadPoolExecutor
+    from concurrent.futures import ThreadPoolExecutor, as_completed
 
     order = sorted(range(len(plans)), key=lambda i: (not plans[i].measure, -plans[i].pixels))
     pool = ThreadPoolExecutor(max_workers=together, thread_name_prefix="heaparchive-run")
     try:
-        futures = {i: pool.submit(one, plans[i]) for i in order}
-        return [futures[i].result() for i in range(len(plans))]
+        futures = {pool.submit(one, plans[i]): i for i in order}
+        reports: list[RunReport | None] = [None] * len(plans)
+        for fut in as_completed(futures):  # as they finish: a failure (not keep_going) is seen at once
+            reports[futures[fut]] = fut.result()
+        return reports
     except BaseException:  # Ctrl-C, or a failure without keep_going: no new run starts; those under way
         pool.shutdown(wait=True, cancel_futures=True)  # finish and commit on their own, as one at a time would
         raise
