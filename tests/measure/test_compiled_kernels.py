@@ -171,3 +171,12 @@ def test_area_and_apex_equal_their_formulas():
     np.testing.assert_allclose(apex_cm(H), np.maximum(1.5 * H[:, 0] - 0.5 * H[:, 1], 0.0), rtol=1e-12)
     assert apex_cm(np.array([[-1.0]]))[0] == 0.0 and apex_cm(np.array([[2.0]]))[0] == 2.0  # one column
     assert apex_cm(np.zeros((3, 0))).tolist() == [0.0, 0.0, 0.0]  # no column
+
+
+@pytest.mark.parametrize("n", [1, 4, 9])
+def test_median_image_equals_numpy(n):
+    from heaparchive.measure._median import median_image
+
+    rng = np.random.default_rng(n)
+    stack = rng.integers(0, 256, (n, 21, 33), dtype=np.uint8)[:, :, ::-1]
+    assert np.array_equal(median_image(stack), np.median(stack, axis=0).astype(np.float32))

@@ -46,6 +46,19 @@ def _middle(v, out):  # pragma: no cover - compiled
             out[c] = np.float32(0.5) * (v[h - 1, c] + v[h, c])
 
 
+@nb.njit(nogil=True, cache=True)
+def _row_median(stack, r, v, med):  # pragma: no cover - compiled
+    """med = the median over axis 0 of row r of the stack; v (n, nx) holds the row's values sorted."""
+    n, _, nx = stack.shape
+    for k in range(n):
+        src = stack[k, r]
+        vk = v[k]
+        for c in range(nx):
+            vk[c] = src[c]
+    _sort_rows(v)
+    _middle(v, med)
+
+
 @nb.njit(nt.void(nt.Array(nt.uint8, 3, "A", readonly=True), nt.float32[:, ::1], nt.float32[:, ::1]), nogil=True,
          cache=True)
 def _median_mad(stack, med, mad):  # pragma: no cover - compiled
@@ -53,14 +66,8 @@ def _median_mad(stack, med, mad):  # pragma: no cover - compiled
     v = np.empty((n, nx), np.float32)
     d = np.empty((n, nx), np.float32)
     for r in range(ny):
-        for k in range(n):
-            src = stack[k, r]
-            vk = v[k]
-            for c in range(nx):
-                vk[c] = src[c]
-        _sort_rows(v)
         m = med[r]
-        _middle(v, m)
+        _row_median(stack, r, v, m)
         for k in range(n):
             for c in range(nx):
                 d[k, c] = abs(v[k, c] - m[c])
@@ -73,13 +80,7 @@ def _median_only(stack, med):  # pragma: no cover - compiled
     n, ny, nx = stack.shape
     v = np.empty((n, nx), np.float32)
     for r in range(ny):
-        for k in range(n):
-            src = stack[k, r]
-            vk = v[k]
-            for c in range(nx):
-                vk[c] = src[c]
-        _sort_rows(v)
-        _middle(v, med[r])
+        _row_median(stack, r, v, med[r])
 
 
 def median_image(stack: np.ndarray) -> np.ndarray:

@@ -29,7 +29,7 @@ _IDX = nt.Array(nt.intp, 1, "A", readonly=True)
 _F32V = nt.Array(nt.float32, 1, "A", readonly=True)
 _W32C = nt.float32[:, ::1]
 
-__all__ = ["raw_frame", "coarse_heights", "refine_heights", "block_mean", "block_mean_rows", "box3", "box3_rows"]
+__all__ = ["raw_frame", "coarse_heights", "refine_heights", "block_mean", "block_mean_rows", "box3", "box3_rows", "coarse_heights_rows"]
 
 
 _COLS = nt.Array(nt.int64, 1, "C", readonly=True)
@@ -131,6 +131,44 @@ def box3(img, tmp):  # pragma: no cover - compiled
 
 # explicit signatures ("A" layout: any strides): compiled once, cached on disk by
 # numba, and never recompiled for another layout or scalar type
+@nb.njit(nt.boolean(_W32C, _F32C, nt.int64, nt.float64, nt.float64, nt.int64, nt.int64, _COLS, nt.int64[:]),
+         nogil=True, cache=True)
+def coarse_heights_rows(small, thr, pol, gain, offset, gap_rows, floor_tol_rows, cols, out):  # pragma: no cover
+    """`coarse_heights` reading only the first `cols[r]` cells of each coarse row r (the rest need not
+    hold anything): False, `out` incomplete, as soon as a column's search needs a cell beyond them."""
+    nyc, nxc = small.shape
+    ft = min(max(floor_tol_rows, 0), nyc - 1)
+    for c in range(nxc):
+        i_low = -1
+        for b in range(ft + 1):
+            r = nyc - 1 - b
+            if c >= cols[r]:
+                return False
+            if pol * (small[r, c] - (gain * thr[r, c] + offset)) > 0:
+                i_low = b
+                break
+        if i_low < 0:
+            out[c] = 0
+            continue
+        run = 0
+        h = -1
+        for b in range(i_low + 1, nyc):
+            r = nyc - 1 - b
+            if c >= cols[r]:
+                return False
+            if pol * (small[r, c] - (gain * thr[r, c] + offset)) > 0:
+                run = 0
+            else:
+                run += 1
+                if run >= gap_rows:
+                    h = b - gap_rows + 1
+                    break
+        if h < 0:
+            h = nyc - run  # the gap is completed by the background above the image
+        out[c] = h
+    return True
+
+
 @nb.njit(nt.void(_W32C, _F32C, nt.int64, nt.float64, nt.float64, nt.int64, nt.int64, nt.int64[:]),
          nogil=True, cache=True)
 def coarse_heights(small, thr, pol, gain, offset, gap_rows, floor_tol_rows, out):  # pragma: no cover - compiled
@@ -143,32 +181,8 @@ def coarse_heights(small, thr, pol, gain, offset, gap_rows, floor_tol_rows, out)
     run of `gap_rows` background rows above that pixel (rows above the image
     count as background): 0 without such sand, the full height when sand
     reaches the top."""
-    nyc, nxc = small.shape
-    ft = min(max(floor_tol_rows, 0), nyc - 1)
-    for c in range(nxc):
-        i_low = -1
-        for b in range(ft + 1):
-            r = nyc - 1 - b
-            if pol * (small[r, c] - (gain * thr[r, c] + offset)) > 0:
-                i_low = b
-                break
-        if i_low < 0:
-            out[c] = 0
-            continue
-        run = 0
-        h = -1
-        for b in range(i_low + 1, nyc):
-            r = nyc - 1 - b
-            if pol * (small[r, c] - (gain * thr[r, c] + offset)) > 0:
-                run = 0
-            else:
-                run += 1
-                if run >= gap_rows:
-                    h = b - gap_rows + 1
-                    break
-        if h < 0:
-            h = nyc - run  # the gap is completed by the background above the image
-        out[c] = h
+    coarse_heights_rows(small, thr, pol, gain, offset, gap_rows, floor_tol_rows,
+                        np.full(small.shape[0], small.shape[1], np.int64), out)
 
 
 @nb.njit(nt.void(_U8, nt.int64[:], _IDX, nt.int64, nt.int64, _F32C, nt.float64, nt.float64, nt.int64, nt.int64,

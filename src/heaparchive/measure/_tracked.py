@@ -11,7 +11,7 @@ row over the columns from the wall out to the last one whose `line` (the
 recent frames' surface, plus the gap and a margin) reaches that row, and the
 floor rows (the search for the lowest sand pixel) across the whole width, with
 the same kernels (`block_mean_rows`, `box3_rows`). The search is
-`coarse_heights`' own; should a column's search climb above what was built
+`coarse_heights_rows`, `coarse_heights`' own; should a column's search climb above what was built
 (the heap rose more than the margin in one frame, the jet, grains), the frame
 is built and searched in full instead. So `line` only decides how much is
 built, never the result: no line (negative) builds everything.
@@ -28,7 +28,8 @@ import numpy as np
 from numba import types as nt
 
 from heaparchive.measure._drift import drift_fit
-from heaparchive.measure._scan import block_mean, block_mean_rows, box3, box3_rows, coarse_heights, refine_heights
+from heaparchive.measure._scan import (_r101, block_mean, block_mean_rows, box3, box3_rows, coarse_heights,
+                                      coarse_heights_rows, refine_heights)
 
 __all__ = ["tracked_frame"]
 
@@ -39,18 +40,6 @@ _IDX = nt.Array(nt.intp, 1, "A", readonly=True)
 _F32V = nt.Array(nt.float32, 1, "A", readonly=True)
 
 _COLS = nt.int64[::1]
-
-
-@nb.njit(nogil=True, cache=True)
-def _r101(i, n):  # pragma: no cover - compiled
-    """Index i reflected into [0, n) without repeating the edge (as `_scan._r101`)."""
-    if n == 1:
-        return 0
-    if i < 0:
-        return -i
-    if i >= n:
-        return 2 * n - 2 - i
-    return i
 
 
 @nb.njit(nogil=True, cache=True)
@@ -70,40 +59,6 @@ def _columns_to_build(line, nyc, ft, reach, cols):  # pragma: no cover - compile
 
 
 @nb.njit(nogil=True, cache=True)
-def _search(small, thr, g, o, pol, gap_rows, ft, cols, hc):  # pragma: no cover - compiled
-    """`coarse_heights` on the rows' first `cols[r]` cells into `hc`; False (hc incomplete) as soon as a
-    search needs a cell beyond them."""
-    nyc, nxc = small.shape
-    for c in range(nxc):
-        i_low = -1
-        for b in range(ft + 1):
-            r = nyc - 1 - b
-            if pol * (small[r, c] - (g * thr[r, c] + o)) > 0:
-                i_low = b
-                break
-        if i_low < 0:
-            hc[c] = 0
-            continue
-        run = 0
-        h = -1
-        for b in range(i_low + 1, nyc):
-            r = nyc - 1 - b
-            if c >= cols[r]:
-                return False
-            if pol * (small[r, c] - (g * thr[r, c] + o)) > 0:
-                run = 0
-            else:
-                run += 1
-                if run >= gap_rows:
-                    h = b - gap_rows + 1
-                    break
-        if h < 0:
-            h = nyc - run
-        hc[c] = h
-    return True
-
-
-@nb.njit(nogil=True, cache=True)
 def _heights(phys, mirrored, row_off, f, blur3, thr, g, o, pol, gap_rows, floor_tol_rows, margin, small, tmp,
              line, cols, bcols, hc):  # pragma: no cover - compiled
     """`coarse_heights` of the frame into `hc`, the image built below `line` first (module doc); `line`
@@ -120,7 +75,7 @@ def _heights(phys, mirrored, row_off, f, blur3, thr, g, o, pol, gap_rows, floor_
     else:
         block_mean_rows(phys, mirrored, row_off, f, small, cols)
     full = 0
-    if not _search(small, thr, g, o, pol, gap_rows, ft, cols, hc):
+    if not coarse_heights_rows(small, thr, pol, g, o, gap_rows, floor_tol_rows, cols, hc):
         block_mean(phys, mirrored, row_off, f, small)
         if blur3:
             box3(small, tmp)

@@ -42,6 +42,11 @@ def span_frames(width: int, height: int) -> int:
     return int(max(2 * BLOCK, SPAN_BYTES // max(1, int(1.5 * width * height))))
 
 
+def _per_queue(depth: int, group: int, n: int) -> int:
+    """Blocks each of n queues holds so that all of them hold about `depth` frames (at least one)."""
+    return max(1, int(depth) // (max(1, int(group)) * n))
+
+
 def keyframe_spans(indices: np.ndarray, keyframe: np.ndarray, target: int) -> list[np.ndarray]:
     """The sorted frame `indices` cut into spans of at least `target` frames, each new span starting at a
     seek point (`keyframe[i]`), so that no frame is decoded by two decoders."""
@@ -78,8 +83,7 @@ class DecodeAhead:
 
     def __init__(self, frames: Iterator[tuple[int, np.ndarray]], stats: dict, depth: int = 2 * BLOCK,
                  group: int = BLOCK):
-        self._start([frames], [stats], depth, group)
-        self.stats = stats
+        self._start([frames], [stats], _per_queue(depth, group, 1), group)
 
     @classmethod
     def split(cls, reader: Reader, indices: np.ndarray, n: int, *, depth: int = 2 * BLOCK,
@@ -92,8 +96,7 @@ class DecodeAhead:
                 if p < n_blocks else indices[:0] for p in range(n)]
         parts: list[dict] = [{} for _ in range(n)]
         self = cls.__new__(cls)
-        self._start([reader(m, s) for m, s in zip(mine, parts)], parts, depth, group)
-        self.stats = _Counts(parts) if n > 1 else parts[0]
+        self._start([reader(m, s) for m, s in zip(mine, parts)], parts, _per_queue(depth, group, n), group)
         return self
 
     @classmethod
@@ -108,31 +111,41 @@ class DecodeAhead:
         longest = max((w.size for w in spans), default=1)
         parts: list[dict] = [{} for _ in range(n)]
         self = cls.__new__(cls)
-        self._group = group
-        self._spans = spans
         per_queue = -(-longest // group) + 1  # a whole span and its end mark: a thread runs one span ahead
-        self._qs = [queue.Queue(maxsize=per_queue) for _ in range(n)]
+        self._start([reader(spans[p::n], parts[p]) for p in range(n)], parts, per_queue, group, spans)
+        return self
+
+    def _start(self, sources: list, parts: list[dict], per_queue: int, group: int,
+               spans: list[np.ndarray] | None = None) -> None:
+        """One thread per source, each into its own queue of at most `per_queue` items; with `spans`,
+        source p decodes spans p, p+n, ... and marks the end of each."""
+        n = len(sources)
+        self._group = max(1, int(group))
+        self._spans = spans
+        self.stats = _Counts(parts) if n > 1 else parts[0]
+        self._qs = [queue.Queue(maxsize=per_queue) for _ in sources]
         self._done = object()
         self._failure: list[BaseException] = []
         self._stop = threading.Event()
-        self._threads = [threading.Thread(target=self._produce_spans, args=(reader(spans[p::n], parts[p]),
-                                                                               spans[p::n], self._qs[p]),
-                                          daemon=True, name=f"heaparchive-decode-{p}") for p in range(n)]
+        self._threads = [threading.Thread(target=self._produce,
+                                          args=(src, q, None if spans is None else spans[k::n]), daemon=True,
+                                          name=f"heaparchive-decode-{k}")
+                         for k, (src, q) in enumerate(zip(sources, self._qs))]
         for t in self._threads:
             t.start()
-        self.stats = _Counts(parts) if n > 1 else parts[0]
-        return self
 
-    def _produce_spans(self, frames, mine: list[np.ndarray], q: queue.Queue) -> None:
-        """Blocks of `group` frames of each span, then the span's end mark (`_END`): a frame the
-        decoder did not give does not shift the spans."""
+    def _produce(self, frames, q: queue.Queue, mine: list[np.ndarray] | None) -> None:
+        """Blocks of `group` frames into `q`. Every block but the very last holds `group` frames, so
+        grouping each thread's own frames by `group` gives back exactly its blocks; with `mine` (its
+        spans) the span's last block may be shorter and is followed by the span's end mark (`_END`),
+        so that a frame the decoder did not give does not shift the spans."""
         block: list = []
         k = 0
         try:
             for item in frames:
                 if self._stop.is_set():
                     return
-                while k < len(mine) and item[0] > mine[k][-1]:  # past span k: close it
+                while mine is not None and k < len(mine) and item[0] > mine[k][-1]:  # past span k: close it
                     if block:
                         q.put(block)
                         block = []
@@ -144,41 +157,8 @@ class DecodeAhead:
                     block = []
             if block:
                 q.put(block)
-            while k < len(mine):
+            for _ in range(k, len(mine) if mine is not None else 0):
                 q.put(_END)
-                k += 1
-        except BaseException as e:  # handed to the consumer
-            self._failure.append(e)
-        finally:
-            q.put(self._done)
-
-    def _start(self, sources: list, parts: list[dict], depth: int, group: int) -> None:
-        self._group = max(1, int(group))
-        per_queue = max(1, int(depth) // (self._group * len(sources)))
-        self._qs = [queue.Queue(maxsize=per_queue) for _ in sources]
-        self._done = object()
-        self._failure: list[BaseException] = []
-        self._stop = threading.Event()
-        self._threads = [threading.Thread(target=self._produce, args=(src, q), daemon=True,
-                                          name=f"heaparchive-decode-{k}")
-                         for k, (src, q) in enumerate(zip(sources, self._qs))]
-        for t in self._threads:
-            t.start()
-
-    def _produce(self, frames, q: queue.Queue) -> None:
-        # every block but the very last holds `group` frames, so grouping each
-        # thread's own frames by `group` gives back exactly its blocks
-        block: list = []
-        try:
-            for item in frames:
-                if self._stop.is_set():
-                    return
-                block.append(item)
-                if len(block) >= self._group:
-                    q.put(block)
-                    block = []
-            if block:
-                q.put(block)
         except BaseException as e:  # handed to the consumer
             self._failure.append(e)
         finally:
@@ -186,7 +166,7 @@ class DecodeAhead:
 
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
         try:
-            if getattr(self, "_spans", None) is not None:
+            if self._spans is not None:
                 yield from self._iter_spans()
             else:
                 k = 0
