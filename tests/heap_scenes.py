@@ -103,3 +103,23 @@ def check_run_complete(root, run_id: str, video_bytes: bytes | None = None) -> N
         assert all(m[a].shape[0] == k for a in ("area", "X", "theta", "apex"))
         s = p["series"]
         assert s["t"].shape == s["X"].shape
+
+
+def compute_with_decoders(arch, run_id: str, spec, monkeypatch, n: int):
+    """`compute_run` (forced) with the one-worker pipeline's split decoders set to `n`
+    (`execution.INTRA_DECODERS`); returns its result and the decoder counts of the tasks that ran."""
+    from heaparchive.pipeline import execution, schedule
+    from heaparchive.pipeline import tasks as fr
+    from heaparchive.pipeline.process import compute_run, plan_run
+
+    seen: list[int] = []
+    run_chunk = fr.run_chunk
+
+    def spy(job, ahead=None, on_frames=None):
+        seen.append(job.decoder.decoders)
+        return run_chunk(job, ahead, on_frames)
+
+    monkeypatch.setattr(schedule, "run_chunk", spy)
+    monkeypatch.setattr(execution, "INTRA_DECODERS", n)
+    out = compute_run(arch, run_id, spec, plan_run(arch.read().root, run_id, spec, force=True))
+    return out, set(seen)

@@ -10,11 +10,8 @@ import pytest
 from heaparchive.archive.repo import Archive  # noqa: E402
 from heaparchive.ingest import ingest  # noqa: E402
 from heaparchive.inputs.video import probe, read_frames  # noqa: E402
-from heaparchive.pipeline import tasks as fr  # noqa: E402
-from heaparchive.pipeline import execution, schedule  # noqa: E402
-from heaparchive.pipeline.process import compute_run, plan_run  # noqa: E402
 from heaparchive.pipeline.spec import load_spec  # noqa: E402
-from heap_scenes import make_scene  # noqa: E402
+from heap_scenes import compute_with_decoders, make_scene  # noqa: E402
 
 
 @pytest.fixture(scope="module", params=["mjpeg", "png-folder"])
@@ -36,22 +33,15 @@ def mjpeg_run(tmp_path_factory, request):
 def test_two_intra_decoders_give_the_same_products(mjpeg_run, monkeypatch, pipeline):
     arch, rid = mjpeg_run
     spec = load_spec(pipeline)
-    seen: list[int] = []
-    run_chunk = fr.run_chunk
-
-    def spy(job, ahead=None, on_frames=None):
-        seen.append(job.decoder.decoders)
-        return run_chunk(job, ahead, on_frames)
-
-    monkeypatch.setattr(schedule, "run_chunk", spy)
     out = {}
     for n in (1, 2):
-        monkeypatch.setattr(execution, "INTRA_DECODERS", n)
-        seen.clear()
-        out[n] = compute_run(arch, rid, spec, plan_run(arch.read().root, rid, spec, force=True))
-        assert seen and set(seen) == {n}  # the full-rate tasks used that many decoders
+        out[n], seen = compute_with_decoders(arch, rid, spec, monkeypatch, n)
+        assert seen == {n}  # the full-rate tasks used that many decoders
     (m1, s1, sum1, t1), (m2, s2, sum2, t2) = out[1], out[2]
     assert sum1 == sum2
     assert t1["frames_decoded"] == t2["frames_decoded"]
     for k in m1:
         np.testing.assert_array_equal(np.asarray(m1[k]), np.asarray(m2[k]), err_msg=k)
+    for k in s1:
+        if not k.startswith("_"):
+            np.testing.assert_array_equal(s1[k], s2[k], err_msg=k)

@@ -9,12 +9,10 @@ import pytest
 from heaparchive.archive.repo import Archive
 from heaparchive.ingest import ingest
 from heaparchive.inputs.video import probe, read_frames, read_spans
-from heaparchive.pipeline import decode_ahead, execution, schedule
-from heaparchive.pipeline import tasks as fr
+from heaparchive.pipeline import decode_ahead
 from heaparchive.pipeline.decode_ahead import DecodeAhead, keyframe_spans
-from heaparchive.pipeline.process import compute_run, plan_run
 from heaparchive.pipeline.spec import load_spec
-from heap_scenes import make_scene
+from heap_scenes import compute_with_decoders, make_scene
 
 
 @pytest.fixture(scope="module")
@@ -66,21 +64,14 @@ def test_two_span_decoders_give_the_same_products(mpeg4_run, monkeypatch, pipeli
     _, arch, rid = mpeg4_run
     monkeypatch.setattr(decode_ahead, "SPAN_BYTES", 2 * 2**20)  # short spans, so this short video is split
     spec = load_spec(pipeline)
-    seen: list[int] = []
-    run_chunk = fr.run_chunk
-
-    def spy(job, ahead=None, on_frames=None):
-        seen.append(job.decoder.decoders)
-        return run_chunk(job, ahead, on_frames)
-
-    monkeypatch.setattr(schedule, "run_chunk", spy)
     out = {}
     for n in (1, 2):
-        monkeypatch.setattr(execution, "INTRA_DECODERS", n)
-        seen.clear()
-        out[n] = compute_run(arch, rid, spec, plan_run(arch.read().root, rid, spec, force=True))
-        assert seen and n in set(seen)
+        out[n], seen = compute_with_decoders(arch, rid, spec, monkeypatch, n)
+        assert seen and n in seen
     (m1, s1, sum1, _), (m2, s2, sum2, _) = out[1], out[2]
     assert sum1 == sum2
     for k in m1:
         np.testing.assert_array_equal(np.asarray(m1[k]), np.asarray(m2[k]), err_msg=k)
+    for k in s1:
+        if not k.startswith("_"):
+            np.testing.assert_array_equal(s1[k], s2[k], err_msg=k)
