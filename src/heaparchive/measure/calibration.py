@@ -157,7 +157,7 @@ def _robust_sigma(x: np.ndarray) -> float:
 
 
 # ---------------------------------------------------------------- line search
-def _coarse_line(grad: np.ndarray, s: np.ndarray, pos0: float, s_ref: float, slopes: np.ndarray,
+def _coarse_line(grad: np.ndarray, s: np.ndarray, pos0: float, s_ref: float, slopes: np.ndarray, *,
                  reach: float, along_rows: bool, inward: int) -> tuple[float, float, float, float] | None:
     """The best (offset, slope, sign, score/noise) of lines pos = pos0 + off + slope * (s - s_ref).
 
@@ -184,7 +184,7 @@ def _coarse_line(grad: np.ndarray, s: np.ndarray, pos0: float, s_ref: float, slo
     return float(offs[k]), float(slopes[a]), float(np.sign(score[a, k])), float(best_per_off[k] / max(noise, 1e-9))
 
 
-def _refine_points(grad: np.ndarray, s: np.ndarray, coarse_pos: np.ndarray, sign: float,
+def _refine_points(grad: np.ndarray, s: np.ndarray, coarse_pos: np.ndarray, sign: float, *,
                    along_rows: bool, inward: int, reach: int = 0) -> np.ndarray:
     """Sub-pixel edge position (edge coordinate) at each s, NaN where there is none:
     within `_REFINE_PX` of the coarse position, the gradient peak of the edge's
@@ -268,8 +268,8 @@ def _refit(grad: np.ndarray, s: np.ndarray, line: EdgeLine, sign: float, along_r
     """Find the points again around the fitted parabola (a bowed line leaves
     the straight search window at its ends) and fit once more."""
     for _ in range(2):
-        again = _fit_line(s, _refine_points(grad, s, line.curve_at(s), sign, along_rows, inward), line.s_ref,
-                          line.contrast)
+        pts = _refine_points(grad, s, line.curve_at(s), sign, along_rows=along_rows, inward=inward)
+        again = _fit_line(s, pts, line.s_ref, line.contrast)
         if again is None or again.n_points < line.n_points:
             break
         line = again
@@ -306,11 +306,12 @@ def _find_floor(gy: np.ndarray, *, wall0: float, floor0: float, reach: float, px
         return None
     step = max(1, cols.size // 160)
     slopes = np.tan(np.radians(np.arange(-MAX_ROLL_DEG, MAX_ROLL_DEG + 1e-9, _ANGLE_STEP_DEG)))
-    coarse = _coarse_line(gy, cols[::step], floor0, wall0, slopes, reach, True, inward=-1)
+    coarse = _coarse_line(gy, cols[::step], floor0, wall0, slopes, reach=reach, along_rows=True, inward=-1)
     if coarse is None:
         return None
     off, slope, sign, contrast = coarse
-    pts = _refine_points(gy, cols, floor0 + off + slope * (cols - wall0), sign, True, -1, _FIRST_REACH_PX)
+    pts = _refine_points(gy, cols, floor0 + off + slope * (cols - wall0), sign, along_rows=True, inward=-1,
+                         reach=_FIRST_REACH_PX)
     floor = _fit_line(cols, pts, wall0, contrast)
     floor = _refit(gy, cols, floor, sign, True, -1) if floor is not None else None
     if floor is None or abs(floor.b) > math.tan(math.radians(MAX_ROLL_DEG)) * 1.01:
@@ -329,10 +330,11 @@ def _find_wall(gx: np.ndarray, floor: EdgeLine, *, wall0: float, floor0: float, 
         return None
     wslopes = np.tan(np.arctan(-floor.b) + np.radians(np.arange(-1.5, 1.5 + 1e-9, _ANGLE_STEP_DEG)))
     step = max(1, rows.size // 160)
-    wc = _coarse_line(gx, rows[::step], wall0, floor0, wslopes, reach, False, inward=+1)
+    wc = _coarse_line(gx, rows[::step], wall0, floor0, wslopes, reach=reach, along_rows=False, inward=+1)
     if wc is None:
         return None
-    wpts = _refine_points(gx, rows, wall0 + wc[0] + wc[1] * (rows - floor0), wc[2], False, +1, _FIRST_REACH_PX)
+    wpts = _refine_points(gx, rows, wall0 + wc[0] + wc[1] * (rows - floor0), wc[2], along_rows=False, inward=+1,
+                          reach=_FIRST_REACH_PX)
     wall = _fit_line(rows, wpts, floor0, wc[3])
     return _refit(gx, rows, wall, wc[2], False, +1) if wall is not None else None
 
@@ -359,7 +361,7 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
     u = (wa + wb * (fa - fb * wall0 - floor0)) / (1.0 - wb * fb)
     v = fa + fb * (u - wall0)
     roll_oriented = math.degrees(math.atan(-fb))
-    open_u = _open_end(smooth, floor, u, v, fb, px_per_cm, length_cm)
+    open_u = _open_end(smooth, floor, u, v, slope=fb, px_per_cm=px_per_cm, length_cm=length_cm)
     scale = None if open_u is None else math.hypot(open_u - u, fb * (open_u - u)) / length_cm
     mirror = closed_wall == "right"
     wall_tilt = math.degrees(math.atan(wb)) - math.degrees(math.atan(-fb))
@@ -376,7 +378,7 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
         closed_wall=closed_wall, floor=floor, wall=wall)
 
 
-def _open_end(smooth: np.ndarray, floor: EdgeLine, u0: float, v0: float, slope: float, px_per_cm: float,
+def _open_end(smooth: np.ndarray, floor: EdgeLine, u0: float, v0: float, *, slope: float, px_per_cm: float,
               length_cm: float) -> float | None:
     """Edge coordinate (oriented) where the floor band ends, within +-2 cm of the
     expected open end; None when that is out of view or not a clear edge."""

@@ -193,11 +193,6 @@ def _window(field, i0: int, i1: int):
     return field.window(i0, i1) if hasattr(field, "window") else np.asarray(field)[i0:i1]
 
 
-def _rows(field, i0: int, i1: int) -> np.ndarray:
-    """Rows i0..i1-1 of a space-time product held in memory or spilled to disk (`spill.RowFile`)."""
-    return field.read_block(i0, i1) if hasattr(field, "read_block") else np.asarray(field[i0:i1])
-
-
 def run_events(m: dict, meta: dict, d: dict, t: np.ndarray, sel: np.ndarray) -> list[dict]:
     """The event catalog of the analysed frames from t_c on (`analysis.events`);
     the surface field is used when the measure kept it."""
