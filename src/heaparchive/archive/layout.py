@@ -90,6 +90,8 @@ def _job(group: zarr.Group, name: str, data, dims: tuple[str, ...], *, units: st
 
 
 async def _fill(job: _ArrayJob) -> None:
+    # zarr's Group keeps its AsyncGroup as `_async_group`: opening it anew (zarr.api.asynchronous) would read
+    # the group's metadata once more for every array
     arr = await job.group._async_group.create_array(job.name, **job.create)
     data = job.data
     if hasattr(data, "read_block"):
