@@ -41,6 +41,8 @@ from dataclasses import asdict, dataclass
 import cv2
 import numpy as np
 
+from ._edge_scores import line_scores
+
 __all__ = ["EdgeLine", "Calibration", "find_calibration", "MAX_ROLL_DEG", "estimate_k1"]
 
 #: the largest camera roll searched for (deg)
@@ -129,26 +131,6 @@ def _sample(img: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     return np.where(ok, v, np.nan)
 
 
-def _sample_across(grad: np.ndarray, pos: np.ndarray, at: np.ndarray, along_rows: bool) -> np.ndarray:
-    """`_sample` of `grad` at fractional positions `pos` across the edge and whole
-    indices `at` along it (rows when `along_rows`), bit for bit: the weights of the
-    whole coordinate are exactly 1 and 0, so only the two samples across remain
-    (half the gathers of the coarse search, its largest cost)."""
-    a = np.floor(at).astype(np.int64)
-    if not np.array_equal(a, at):  # not on whole indices: the general bilinear sample
-        return _sample(grad, pos, at) if along_rows else _sample(grad, at, pos)
-    n_across, n_along = grad.shape if along_rows else grad.shape[::-1]
-    p0 = np.floor(pos).astype(np.int64)
-    f = pos - p0
-    ok = (p0 >= 0) & (p0 < n_across - 1) & (a >= 0) & (a < n_along - 1)
-    p0c, ac = np.clip(p0, 0, n_across - 2), np.clip(a, 0, n_along - 2)
-    if along_rows:
-        v = grad[p0c, ac] * (1 - f) + grad[p0c + 1, ac] * f
-    else:
-        v = grad[ac, p0c] * (1 - f) + grad[ac, p0c + 1] * f
-    return np.where(ok, v, np.nan)
-
-
 def _robust_sigma(x: np.ndarray) -> float:
     x = x[np.isfinite(x)]
     if x.size == 0:
@@ -165,12 +147,11 @@ def _coarse_line(grad: np.ndarray, s: np.ndarray, pos0: float, s_ref: float, slo
     boundary at edge coordinate i + 1. `inward` (+1 / -1): the direction of the interior in
     pos, used to choose the innermost significant edge."""
     offs = np.arange(-reach, reach + 0.25, 0.5)
-    pos = pos0 + offs[None, :, None] + slopes[:, None, None] * (s[None, None, :] - s_ref)
-    # s is on the pixel centres (k + 0.5): the samples sit on whole indices k along the edge
-    vals = _sample_across(grad, pos - 1.0, np.broadcast_to(s[None, None, :] - 0.5, pos.shape), along_rows)
-    n_ok = np.sum(np.isfinite(vals), axis=2)
-    score = np.where(n_ok >= max(8, s.size // 3), np.nanmean(np.where(np.isfinite(vals), vals, np.nan), axis=2), 0.0)
-    score = np.nan_to_num(score)
+    if not np.array_equal(np.floor(s - 0.5), s - 0.5):
+        raise ValueError("the coarse line search samples on pixel centres (k + 0.5) along the edge")
+    # (slopes, offsets): the mean of each line's samples (compiled: `_edge_scores`, numpy's numbers)
+    score = line_scores(np.ascontiguousarray(grad), float(pos0), offs, np.ascontiguousarray(slopes, np.float64),
+                        np.ascontiguousarray(s, np.float64), float(s_ref), bool(along_rows), max(8, s.size // 3))
     noise = _robust_sigma(grad) / math.sqrt(max(1, s.size))
     best_per_off = np.max(np.abs(score), axis=0)  # (offsets,)
     top = float(best_per_off.max())
