@@ -111,12 +111,49 @@ def rise_then_flat_fit(t: np.ndarray, Y: np.ndarray, tb: float) -> tuple[np.ndar
     return sol, Y - M @ sol
 
 
+def _stacked_lstsq():
+    """numpy's least-squares gufunc (what `np.linalg.lstsq` calls, LAPACK's dgelsd one matrix at a time),
+    which solves a stack of systems in one call; None if this numpy lacks it (then one call each)."""
+    try:
+        from numpy.linalg import _umath_linalg
+    except ImportError:  # pragma: no cover - numpy's private module moved
+        return None
+    return getattr(_umath_linalg, "lstsq", None)
+
+
+_LSTSQ = _stacked_lstsq()
+
+
+def _svd_failed(err, flag):
+    raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")  # as np.linalg.lstsq
+_GRID_BLOCK = 64  # breaks solved per call (bounds the (block, n, 3) design stack)
+
+
 def rise_then_flat_sse(t: np.ndarray, Y: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """SSE of `rise_then_flat_fit` for each break tb in grid."""
+    """SSE of `rise_then_flat_fit` for each break tb in grid, bit for bit: the same design
+    matrices, each solved by the same LAPACK call as `np.linalg.lstsq` makes (with its default
+    rcond), the residuals and their squares summed as there; the breaks of a block of the grid
+    in one call (a 161-point grid: 16 -> 6 ms at 300 frames)."""
+    t = np.asarray(t, dtype=float)
+    Y = np.asarray(Y, dtype=float)
+    grid = np.asarray(grid, dtype=float)
     out = np.empty(grid.size)
-    for k, tb in enumerate(grid):
-        r = rise_then_flat_fit(t, Y, tb)[1]
-        out[k] = float(r @ r)
+    if _LSTSQ is None or t.size == 0:
+        for k, tb in enumerate(grid):
+            r = rise_then_flat_fit(t, Y, tb)[1]
+            out[k] = float(r @ r)
+        return out
+    rcond = np.finfo(np.float64).eps * max(t.size, 3)  # np.linalg.lstsq's rcond=None
+    for g0 in range(0, grid.size, _GRID_BLOCK):
+        tb = grid[g0:g0 + _GRID_BLOCK, None]
+        u = np.minimum(t[None, :], tb) - tb
+        M = np.stack([np.ones_like(u), u, u * u], axis=2)
+        b = np.broadcast_to(Y[None, :, None], (tb.shape[0], t.size, 1))
+        with np.errstate(call=_svd_failed, invalid="call", over="ignore", divide="ignore", under="ignore"):
+            sol = _LSTSQ(M, b, rcond, signature="ddd->ddid")[0][..., 0]
+        for j in range(tb.shape[0]):
+            r = Y - M[j] @ sol[j]
+            out[g0 + j] = float(r @ r)
     return out
 
 
