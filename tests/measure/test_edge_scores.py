@@ -17,6 +17,9 @@ def test_pairwise_sum_is_numpy_sum(n):
     for _ in range(20):
         a = rng.standard_normal(n) * 10.0 ** rng.uniform(-4, 4, n)
         assert pairwise_sum(a) == np.sum(a)
+    zeros = np.where(np.random.default_rng(n + 1).random(n) < 0.5, -0.0, 0.0)
+    for a in (zeros, np.full(n, -0.0)):  # signed zeros: the same bits, not only an equal value
+        assert np.array([pairwise_sum(a)]).view(np.uint64)[0] == np.array([np.sum(a)]).view(np.uint64)[0]
 
 
 def _numpy_scores(grad, pos0, offs, slopes, s, s_ref, along_rows, min_ok):

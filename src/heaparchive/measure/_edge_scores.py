@@ -4,10 +4,11 @@
 offsets x 160 points along the edge: 2.6 M bilinear samples of the gradient).
 In numpy that is a dozen (slopes, offsets, points) float64 arrays, about 40 ms
 of a 640x480 run's 60 ms calibration. Here each line's samples are summed as
-they are made. The numbers are numpy's bit for bit: the same samples
-(`_sample_across` on whole indices along the edge), and the mean of the finite
-ones as `np.nanmean` makes it, whose sum along a contiguous axis is numpy's
-pairwise summation (`pairwise_sum` below; tested against `np.sum`).
+they are made. The numbers are numpy's bit for bit: the same samples (the
+bilinear ones of `calibration._sample`, whose weights along the edge are exactly
+1 and 0 on its whole indices), and the mean of the finite ones as `np.nanmean`
+makes it, whose sum along a contiguous axis is numpy's pairwise summation
+(`pairwise_sum` below; tested against `np.sum`, signed zeros included).
 """
 
 from __future__ import annotations
@@ -99,8 +100,9 @@ def _pairwise(a, lo, n):  # pragma: no cover - compiled
 
 @nb.njit(nogil=True, cache=True)
 def pairwise_sum(a):  # pragma: no cover - compiled
-    """np.sum of a contiguous 1-D float64 array, bit for bit (numpy adds a contiguous row pairwise)."""
-    return _pairwise(a, 0, a.size)
+    """np.sum of a contiguous 1-D float64 array, bit for bit: numpy adds the row pairwise to its
+    identity 0.0 (so a sum of -0.0s is 0.0, as there)."""
+    return 0.0 + _pairwise(a, 0, a.size)
 
 
 @nb.njit(nogil=True, cache=True)
