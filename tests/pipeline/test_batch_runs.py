@@ -10,7 +10,8 @@ from heaparchive.archive.repo import Archive
 from heaparchive.inputs.video import probe
 from heaparchive.ingest import ingest
 from heaparchive.pipeline.execution import plan_execution
-from heaparchive.pipeline.process import RunPlan, process, runs_at_once
+from heaparchive.archive import layout
+from heaparchive.pipeline.process import RunPlan, batch_order, process, runs_at_once
 from heaparchive.pipeline.spec import load_spec
 from heap_scenes import SceneCache, products
 
@@ -39,6 +40,27 @@ def test_runs_at_once_only_with_local_workers_and_runs_to_decode():
     assert runs_at_once(1, None, two) == 1
     assert runs_at_once(2, "threads", two) == 1  # an explicit scheduler: its own tasks
     assert runs_at_once(2, None, [_rp(True), _rp(False)]) == 1
+
+
+def test_a_batch_starts_the_most_decoding_first():
+    plans = [RunPlan("mpeg4-9000", True, True, "m", "a", pixels=9000 * 640 * 480),
+             RunPlan("current", False, True, "m", "a", pixels=10**12),
+             RunPlan("ffv1-1278", True, True, "m", "a", pixels=1278 * 640 * 480),
+             RunPlan("mjpeg-915", True, True, "m", "a", pixels=915 * 640 * 480),
+             RunPlan("same-bytes-more-pixels", True, True, "m", "a", pixels=2000 * 640 * 480)]
+    sizes = {"mpeg4-9000": 57 * 10**6, "ffv1-1278": 224 * 10**6, "mjpeg-915": 15 * 10**6,
+             "same-bytes-more-pixels": 15 * 10**6}
+    order = [plans[i].run_id for i in batch_order(plans, sizes)]
+    assert order == ["ffv1-1278", "mpeg4-9000", "same-bytes-more-pixels", "mjpeg-915", "current"]
+    # sizes unknown (0): the pixels decide, as before
+    assert [plans[i].run_id for i in batch_order(plans, {})][:2] == ["mpeg4-9000", "same-bytes-more-pixels"]
+
+
+def test_video_bytes_is_the_stored_file(tmp_path, scenes):
+    res = scenes.get(1)
+    rid = _archive(tmp_path / "a", scenes, [(1, {})])[0]
+    g = layout.run_group(Archive.open(tmp_path / "a").read().root, rid)
+    assert layout.video_bytes(g) == res.video.stat().st_size > 0
 
 
 def test_a_shared_run_decodes_on_one_core(scenes):

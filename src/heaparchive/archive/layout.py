@@ -194,6 +194,15 @@ def write_rig(g: zarr.Group, rig: Any, rig_bytes: bytes, *, sha256: str, filenam
         r.attrs["extra_columns"] = {k: list(v) for k, v in rig.extra.items()}
 
 
+def video_bytes(g: zarr.Group) -> int:
+    """Bytes of a run's stored video (the file, or a frame folder's files together); 0 when none is stored."""
+    raw = g["raw"] if "raw" in g else None
+    for name in ("video", "frames"):
+        if raw is not None and name in raw:
+            return int(raw[name].shape[0])
+    return 0
+
+
 def video_info(g: zarr.Group) -> VideoInfo:
     """The probed description of a run's video (`inputs.video.VideoInfo`) from its group."""
     from ..inputs.video import VideoInfo

@@ -45,7 +45,7 @@ class RunPlan:
     m_key: str
     a_key: str
     forced: bool = False
-    pixels: int = 0  # frames x width x height of the video (0: unknown): the order a batch takes runs in
+    pixels: int = 0  # frames x width x height of the video (0: unknown): after its bytes, the order of a batch
 
     @property
     def action(self) -> str:
@@ -218,8 +218,9 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
             force: bool = False, progress_factory: Callable[[str], sched.ProgressFn | None] | None = None,
             keep_going: bool = True) -> list[RunReport]:
     """Bring the given runs (all when None) up to date with `spec`; one commit per processed run.
-    Several runs with several local workers: `runs_at_once` of them at a time, largest first, each
-    committed on its own as soon as it is done; the reports come back in the plans' order."""
+    Several runs with several local workers: `runs_at_once` of them at a time, the most decoding first
+    (`batch_order`), each committed on its own as soon as it is done; the reports come back in the plans'
+    order."""
     arch = Archive.open(archive)
     plans = plan(arch, run_ids, spec, force=force)
     from . import schedule
@@ -238,7 +239,9 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
         return [one(rp) for rp in plans]
     from concurrent.futures import ThreadPoolExecutor, as_completed
 
-    order = sorted(range(len(plans)), key=lambda i: (not plans[i].measure, -plans[i].pixels))
+    root = arch.read().root
+    order = batch_order(plans, {rp.run_id: layout.video_bytes(layout.run_group(root, rp.run_id))
+                                for rp in plans if rp.measure})
     pool = ThreadPoolExecutor(max_workers=together, thread_name_prefix="heaparchive-run")
     try:
         futures = {pool.submit(one, plans[i]): i for i in order}
@@ -251,6 +254,16 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
         raise
     finally:
         pool.shutdown(wait=True)
+
+
+def batch_order(plans: list[RunPlan], video_bytes: dict[str, int]) -> list[int]:
+    """The order a batch starts its runs in: the runs to decode first, the most decoding first, so that
+    the last to finish are short ones (two slots, one long run started last would leave a core idle
+    at the end). Decoding follows the bitstream more than the pixels: a lossless FFV1 run of 1278
+    640x480 frames (224 MB) decodes in twice the time of an MPEG-4 one of 9000 (57 MB), so the stored
+    video's bytes first, then the frames x pixels."""
+    return sorted(range(len(plans)), key=lambda i: (not plans[i].measure, -video_bytes.get(plans[i].run_id, 0),
+                                                   -plans[i].pixels))
 
 
 def _process_run(arch: Archive, rp: RunPlan, spec: PipelineSpec, *, workers: int, scheduler: str | None,
