@@ -74,3 +74,43 @@ def test_split_decoder_error_reaches_the_consumer_and_close_stops_the_others():
     a = DecodeAhead.split(_reader([]), np.arange(10_000), 2, group=16)
     a.close()
     assert not any(t.is_alive() for t in a._threads) and threading.active_count() == before
+
+
+def _work(calls):
+    def work(p, block):
+        calls.append((threading.current_thread().name, p))
+        return [i for i, _ in block]
+    return work
+
+
+@pytest.mark.parametrize("kind", ["split", "spans"])
+def test_work_runs_in_the_decoder_threads_and_its_results_come_in_order(kind):
+    """With `work`, each thread hands over what it made of each block (here the block's indices), in the
+    threads' frame order: the blocks, joined, are every frame once, in order; thread p is always p."""
+    idx = np.arange(3, 3 + 300)
+    calls: list = []
+    if kind == "split":
+        a = DecodeAhead.split(_reader([]), idx, 2, group=16, work=_work(calls))
+    else:
+        spans = [idx[a:b] for a, b in ((0, 70), (70, 130), (130, 131), (131, 300))]  # one span of one frame
+        a = DecodeAhead.spans(lambda mine, st: _reader([])(np.concatenate(mine), st), spans, 2, group=16,
+                              work=_work(calls))
+    assert a.measures
+    blocks = list(a)
+    assert [i for b in blocks for i in b] == idx.tolist()
+    assert all(0 < len(b) <= 16 for b in blocks)
+    assert all(name != threading.main_thread().name for name, _ in calls)
+    assert {name: {p for n, p in calls if n == name} for name, _ in calls} == \
+        {name: {int(name.rsplit("-", 1)[1])} for name, _ in calls}  # thread heaparchive-decode-p does p's
+    assert not any(t.is_alive() for t in a._threads)
+
+
+def test_an_error_in_the_work_reaches_the_consumer():
+    def work(p, block):
+        if block[0][0] >= 64:
+            raise ValueError("measure: bad frame")
+        return block
+
+    with pytest.raises(ValueError, match="bad frame"):
+        for _ in DecodeAhead.split(_reader([]), np.arange(1000), 2, group=16, work=work):
+            pass

@@ -12,6 +12,12 @@ All-intra video (every frame a seek point: MJPEG, frame folders) can be
 decoded by several helper threads at once, each with its own decoder, taking
 alternate blocks: its frames do not depend on each other, so none is decoded
 twice. FFmpeg itself has no frame threads for MJPEG (docs/benchmarks.md).
+Inter-coded video is cut into spans that start at seek points instead.
+
+With several threads, each can also do the work of its blocks (`work`: the
+pipeline measures them there) and hand over the results: the frame is used on
+the core that decoded it, and a few kB a frame cross between the threads
+instead of the frame (docs/benchmarks.md, "Issue 17, third round").
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ BLOCK = 16  # frames per hand-over (the measure batch)
 
 Reader = Callable[[np.ndarray, dict], Iterator[tuple[int, np.ndarray]]]
 SpanReader = Callable[[list, dict], Iterator[tuple[int, np.ndarray]]]
+#: work(p, block): what decoder thread p makes of a block of (index, frame) before handing it over
+Work = Callable[[int, list], object]
 
 _END = object()  # the end of a span in a `DecodeAhead.spans` queue
 
@@ -87,7 +95,7 @@ class DecodeAhead:
 
     @classmethod
     def split(cls, reader: Reader, indices: np.ndarray, n: int, *, depth: int = 2 * BLOCK,
-              group: int = BLOCK) -> "DecodeAhead":
+              group: int = BLOCK, work: Work | None = None) -> "DecodeAhead":
         indices = np.asarray(indices, dtype=np.int64)
         group = max(1, int(group))
         n_blocks = -(-indices.size // group)
@@ -96,11 +104,13 @@ class DecodeAhead:
                 if p < n_blocks else indices[:0] for p in range(n)]
         parts: list[dict] = [{} for _ in range(n)]
         self = cls.__new__(cls)
-        self._start([reader(m, s) for m, s in zip(mine, parts)], parts, _per_queue(depth, group, n), group)
+        self._start([reader(m, s) for m, s in zip(mine, parts)], parts, _per_queue(depth, group, n), group,
+                    work=work)
         return self
 
     @classmethod
-    def spans(cls, reader: SpanReader, spans: list[np.ndarray], n: int, *, group: int = BLOCK) -> "DecodeAhead":
+    def spans(cls, reader: SpanReader, spans: list[np.ndarray], n: int, *, group: int = BLOCK,
+              work: Work | None = None) -> "DecodeAhead":
         """n threads, thread p decoding spans p, p+n, ... (each starting at a seek point: inter-coded
         video) with its own `reader(its spans, stats)`, one open file each. The frames come back in
         order; each thread may run a whole span ahead (its queue holds one), so the threads decode at
@@ -112,51 +122,58 @@ class DecodeAhead:
         parts: list[dict] = [{} for _ in range(n)]
         self = cls.__new__(cls)
         per_queue = -(-longest // group) + 1  # a whole span and its end mark: a thread runs one span ahead
-        self._start([reader(spans[p::n], parts[p]) for p in range(n)], parts, per_queue, group, spans)
+        self._start([reader(spans[p::n], parts[p]) for p in range(n)], parts, per_queue, group, spans, work)
         return self
 
     def _start(self, sources: list, parts: list[dict], per_queue: int, group: int,
-               spans: list[np.ndarray] | None = None) -> None:
+               spans: list[np.ndarray] | None = None, work: Work | None = None) -> None:
         """One thread per source, each into its own queue of at most `per_queue` items; with `spans`,
-        source p decodes spans p, p+n, ... and marks the end of each."""
+        source p decodes spans p, p+n, ... and marks the end of each; with `work`, thread p hands
+        `work(p, block)` over instead of each block."""
         n = len(sources)
         self._group = max(1, int(group))
         self._spans = spans
+        self._work = work
         self.stats = _Counts(parts) if n > 1 else parts[0]
         self._qs = [queue.Queue(maxsize=per_queue) for _ in sources]
         self._done = object()
         self._failure: list[BaseException] = []
         self._stop = threading.Event()
         self._threads = [threading.Thread(target=self._produce,
-                                          args=(src, q, None if spans is None else spans[k::n]), daemon=True,
+                                          args=(k, src, q, None if spans is None else spans[k::n]), daemon=True,
                                           name=f"heaparchive-decode-{k}")
                          for k, (src, q) in enumerate(zip(sources, self._qs))]
         for t in self._threads:
             t.start()
 
-    def _produce(self, frames, q: queue.Queue, mine: list[np.ndarray] | None) -> None:
-        """Blocks of `group` frames into `q`. Every block but the very last holds `group` frames, so
-        grouping each thread's own frames by `group` gives back exactly its blocks; with `mine` (its
-        spans) the span's last block may be shorter and is followed by the span's end mark (`_END`),
-        so that a frame the decoder did not give does not shift the spans."""
+    def _produce(self, p: int, frames, q: queue.Queue, mine: list[np.ndarray] | None) -> None:
+        """Blocks of `group` frames into `q` (or what `work` makes of each, in this thread p). Every
+        block but the very last holds `group` frames, so grouping each thread's own frames by `group`
+        gives back exactly its blocks; with `mine` (its spans) the span's last block may be shorter and
+        is followed by the span's end mark (`_END`), so that a frame the decoder did not give does not
+        shift the spans."""
         block: list = []
         k = 0
+
+        def put(b: list) -> None:
+            q.put(b if self._work is None else self._work(p, b))
+
         try:
             for item in frames:
                 if self._stop.is_set():
                     return
                 while mine is not None and k < len(mine) and item[0] > mine[k][-1]:  # past span k: close it
                     if block:
-                        q.put(block)
+                        put(block)
                         block = []
                     q.put(_END)
                     k += 1
                 block.append(item)
                 if len(block) >= self._group:
-                    q.put(block)
+                    put(block)
                     block = []
             if block:
-                q.put(block)
+                put(block)
             for _ in range(k, len(mine) if mine is not None else 0):
                 q.put(_END)
         except BaseException as e:  # handed to the consumer
@@ -171,7 +188,7 @@ class DecodeAhead:
             else:
                 k = 0
                 while (block := self._qs[k % len(self._qs)].get()) is not self._done:
-                    yield from block
+                    yield from self._items(block)
                     k += 1
         finally:
             self.close()
@@ -185,7 +202,16 @@ class DecodeAhead:
             while (block := q.get()) is not _END:
                 if block is self._done:  # the thread stopped (a failure, raised by __iter__)
                     return
-                yield from block
+                yield from self._items(block)
+
+    @property
+    def measures(self) -> bool:
+        """The threads hand over what `work` made of each block, not the frames."""
+        return self._work is not None
+
+    def _items(self, block) -> list:
+        """What the iteration gives of one handed-over block: its frames, or with `work` its one result."""
+        return block if self._work is None else [block]
 
     def close(self) -> None:
         self._stop.set()

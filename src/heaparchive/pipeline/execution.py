@@ -17,7 +17,7 @@ seeks; progress is reported within the task). On all-intra video,
 INTRA_DECODERS single-threaded decoders take alternate blocks instead, and on
 inter-coded video whose seek points come often enough, alternate spans that
 start at seek points (`spans_fit`; one decoder with the thread trials
-otherwise). A run computed beside others (`shared`: a batch) decodes with one
+otherwise); those decoders also measure what they decode. A run computed beside others (`shared`: a batch) decodes with one
 single-threaded decoder. Several local workers: each task decodes
 single-threaded in its own thread, in tasks big enough that seeking costs
 little (two per worker per pass).

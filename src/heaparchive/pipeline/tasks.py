@@ -165,7 +165,10 @@ def run_chunk(job: ChunkJob, ahead: DecodeAhead | None = None,
 
     With one worker the decoder runs a few batches ahead in a helper thread
     (`DecodeAhead`; `ahead` when the caller started it already, see
-    `start_decoding`), or in `job.decoder.decoders` of them on all-intra video.
+    `start_decoding`), or in `job.decoder.decoders` of them on all-intra video
+    (alternate blocks) and on inter-coded video (alternate spans), which then
+    measure the frames they decode (`_measurer`): this thread keeps the
+    results in order, looks at the stop rule and writes the 2-D rows.
     With several workers, each task decodes in its own thread: the other
     workers keep the cores busy, and a frame is measured on the core that just
     decoded it (no hand-over between threads, the frame still in cache).
@@ -199,11 +202,11 @@ def _frame_source(job: ChunkJob, ahead: DecodeAhead | None) -> tuple[Iterator[tu
         group = min(BATCH, job.batch)
         if job.decoder.decoders > 1 and is_intra(job.info):
             ahead = DecodeAhead.split(lambda idx, st: _read(job, st, idx), job.indices, job.decoder.decoders,
-                                      group=group)
+                                      group=group, work=_measurer(job))
         elif job.decoder.decoders > 1 and not job.decoder.keyframes_only:  # inter-coded: spans from seek points
             spans = keyframe_spans(job.indices, job.info.keyframe, span_frames(job.info.width, job.info.height))
             ahead = DecodeAhead.spans(lambda sp, st: read_spans(job.path, job.info, sp, crop=job.setup.crop, stats=st),
-                                      spans, job.decoder.decoders, group=group)
+                                      spans, job.decoder.decoders, group=group, work=_measurer(job))
         else:
             own: dict = {}
             ahead = DecodeAhead(_read(job, own), own, group=group)
@@ -213,15 +216,40 @@ def _frame_source(job: ChunkJob, ahead: DecodeAhead | None) -> tuple[Iterator[tu
     return _read(job, stats), stats
 
 
+def _measurer(job: ChunkJob) -> Callable[[int, list], tuple[list[int], dict]]:
+    """What each decoder thread of a task does with a block of its frames: measure it there, with a
+    surface search state of its own (`DecodeAhead` work). The frame is measured on the core that just
+    decoded it, and what crosses between the threads is a few kB of results a frame instead of the frame;
+    the heights do not depend on the state (it only saves work) nor on how frames are grouped, so the
+    products are those of measuring every frame in the task's thread."""
+    states: dict[int, object] = {}
+
+    def work(p: int, block: list) -> tuple[list[int], dict]:
+        state = states.setdefault(p, stages.search_state())  # thread p's own (one key per thread)
+        return [i for i, _ in block], stages.measure([f for _, f in block], job.setup,
+                                                     keep_surface=job.outputs.keep_surface,
+                                                     keep_wall=job.outputs.keep_wall, state=state)
+    return work
+
+
 def _measure_until_stop(job: ChunkJob, frames, batches: _Batches) -> bool:
-    """Hand every frame to `batches`, up to the pass's stop bound; True when it
-    stopped there (the decoder is closed then)."""
+    """Hand every frame to `batches` (or, from decoders that measure, every measured block), up to
+    the pass's stop bound; True when it stopped there (the decoder is closed then)."""
     watch = job.stop
-    for i, frame in frames:
-        if watch is not None and watch.past(i):
-            frames.close()  # the helper thread, or the decoder of the task's own generator
-            return True
-        batches.add(i, frame)
+    measured = isinstance(frames, DecodeAhead) and frames.measures
+    for item in frames:
+        if measured:
+            idx, out = item
+            n = len(idx) if watch is None else next((j for j, i in enumerate(idx) if watch.past(i)), len(idx))
+            if n:
+                batches.take(idx[:n], out if n == len(idx) else {k: v[:n] for k, v in out.items()})
+            if n == len(idx):
+                continue
+        elif watch is None or not watch.past(item[0]):
+            batches.add(*item)
+            continue
+        frames.close()  # the helper threads, or the decoder of the task's own generator
+        return True
     return False
 
 
@@ -253,6 +281,17 @@ class _Batches:
         out = stages.measure(self.frames, job.setup, keep_surface=job.outputs.keep_surface,
                              keep_wall=job.outputs.keep_wall, state=self.search)
         batch_index = self.index[-len(self.frames):]
+        self.frames.clear()
+        self._keep(batch_index, out)
+
+    def take(self, batch_index: list[int], out: dict) -> None:
+        """A batch measured elsewhere (by a decoder thread, `_measurer`), the next in frame order."""
+        self.index.extend(batch_index)
+        self._keep(batch_index, out)
+
+    def _keep(self, batch_index: list[int], out: dict) -> None:
+        """A measured batch: the stop rule looked at, its 2-D outputs written to their rows, the rest kept."""
+        job = self.job
         if job.stop is not None:
             self._look_for_stop(batch_index, out)
         if job.outputs.spill:  # 2-D outputs go to their rows now: no task-sized array is built
@@ -261,7 +300,6 @@ class _Batches:
                 if name in out:
                     rf.write_rows(rows, out.pop(name))
         self.outs.append(out)
-        self.frames.clear()
         if self.on_frames is not None:
             self.on_frames(len(self.index))
 
