@@ -71,6 +71,7 @@ def test_a_shared_run_decodes_on_one_core(scenes):
     shared = plan_execution(info, spec, workers=1, shared=True)
     assert own.decoder.decoders == 2 or own.tune  # alone: two decoders on all-intra video, or the trials
     assert shared.one_worker and shared.decoder.threads == 1 and shared.decoder.decoders == 1
+    assert not shared.decoder.decode_ahead  # decoded and measured in the run's own thread: the other run has the other core
     assert not shared.tune and shared.prefetch_threads == 1
 
 

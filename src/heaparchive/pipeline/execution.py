@@ -17,10 +17,11 @@ seeks; progress is reported within the task). On all-intra video,
 INTRA_DECODERS single-threaded decoders take alternate blocks instead, and on
 inter-coded video whose seek points come often enough, alternate spans that
 start at seek points (`spans_fit`; one decoder with the thread trials
-otherwise); those decoders also measure what they decode. A run computed beside others (`shared`: a batch) decodes with one
-single-threaded decoder. Several local workers: each task decodes
-single-threaded in its own thread, in tasks big enough that seeking costs
-little (two per worker per pass).
+otherwise); those decoders also measure what they decode. A run computed
+beside others (`shared`: a batch) decodes with one single-threaded decoder
+in the thread that measures (the other runs keep the other cores busy).
+Several local workers: each task decodes single-threaded in its own thread,
+in tasks big enough that seeking costs little (two per worker per pass).
 """
 
 from __future__ import annotations
@@ -154,7 +155,8 @@ def plan_execution(info: VideoInfo, spec: PipelineSpec, *, workers: int = 1, sch
     scheduler's address); `spill_dir`: a folder for the space-time rows (used
     unless the workers do not share this machine's disk). `shared`: one worker
     among other runs computed at the same time (a batch), so one core's worth of
-    decoding: a single single-threaded decoder, nothing tried out. Pure."""
+    decoding: a single single-threaded decoder in the measuring thread (no hand-over), nothing tried
+    out. Pure."""
     d = spec.decode
     single = one_worker(workers, scheduler)
     local = not (scheduler and "://" in scheduler)
@@ -167,7 +169,7 @@ def plan_execution(info: VideoInfo, spec: PipelineSpec, *, workers: int = 1, sch
     return ExecutionPlan(
         workers=workers, scheduler=scheduler, one_worker=single, local=local, coarse=cp,
         coarse_to_fine=cp is not None and d.coarse_stride > 0, streaming=streaming,
-        decoder=DecoderSettings(threads=ONE_WORKER_DECODER_THREADS if tune else 1, decode_ahead=single,
+        decoder=DecoderSettings(threads=ONE_WORKER_DECODER_THREADS if tune else 1, decode_ahead=single and not shared,
                                 decoders=INTRA_DECODERS if split else 1),
         tune=tune,
         outputs=OutputSettings(keep_surface=spec.products.surface, keep_wall=spec.products.wall_line),
