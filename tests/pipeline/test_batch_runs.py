@@ -56,11 +56,14 @@ def test_a_batch_starts_the_most_decoding_first():
     assert [plans[i].run_id for i in batch_order(plans, {})][:2] == ["mpeg4-9000", "same-bytes-more-pixels"]
 
 
-def test_video_bytes_is_the_stored_file(tmp_path, scenes):
-    res = scenes.get(1)
-    rid = _archive(tmp_path / "a", scenes, [(1, {})])[0]
+@pytest.mark.parametrize("codec", ["mjpeg", "png"])
+def test_video_bytes_is_the_stored_file_or_frame_folder(tmp_path, scenes, codec):
+    res = scenes.get(1, codec=codec, duration_s=3.0)
+    rid = _archive(tmp_path / "a", scenes, [(1, {"codec": codec, "duration_s": 3.0})])[0]
     g = layout.run_group(Archive.open(tmp_path / "a").read().root, rid)
-    assert layout.video_bytes(g) == res.video.stat().st_size > 0
+    files = [res.video] if res.video.is_file() else [p for p in res.video.iterdir() if p.is_file()]
+    assert res.video.is_dir() == (codec == "png")
+    assert layout.video_bytes(g) == sum(p.stat().st_size for p in files) > 0
 
 
 def test_a_shared_run_decodes_on_one_core(scenes):

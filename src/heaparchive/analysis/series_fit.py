@@ -126,6 +126,8 @@ _LSTSQ = _stacked_lstsq()
 
 def _svd_failed(err, flag):
     raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")  # as np.linalg.lstsq
+
+
 _GRID_BLOCK = 64  # breaks solved per call (bounds the (block, n, 3) design stack)
 
 
@@ -133,7 +135,7 @@ def rise_then_flat_sse(t: np.ndarray, Y: np.ndarray, grid: np.ndarray) -> np.nda
     """SSE of `rise_then_flat_fit` for each break tb in grid, bit for bit: the same design
     matrices, each solved by the same LAPACK call as `np.linalg.lstsq` makes (with its default
     rcond), the residuals and their squares summed as there; the breaks of a block of the grid
-    in one call (a 161-point grid: 16 -> 6 ms at 300 frames)."""
+    in one call instead of one `np.linalg.lstsq` each (docs/benchmarks.md, "Issue 17, third round")."""
     t = np.asarray(t, dtype=float)
     Y = np.asarray(Y, dtype=float)
     grid = np.asarray(grid, dtype=float)

@@ -195,12 +195,10 @@ def write_rig(g: zarr.Group, rig: Any, rig_bytes: bytes, *, sha256: str, filenam
 
 
 def video_bytes(g: zarr.Group) -> int:
-    """Bytes of a run's stored video (the file, or a frame folder's files together); 0 when none is stored."""
-    raw = g["raw"] if "raw" in g else None
-    for name in ("video", "frames"):
-        if raw is not None and name in raw:
-            return int(raw[name].shape[0])
-    return 0
+    """Bytes of a run's stored video: the file (raw/video), or a frame folder's files together
+    (raw/frames), as its ingest record says."""
+    kind = dict(g.attrs["ingest"]).get("video_kind", "file")
+    return int(g["raw"]["video" if kind == "file" else "frames"].shape[0])
 
 
 def video_info(g: zarr.Group) -> VideoInfo:

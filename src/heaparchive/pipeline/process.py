@@ -87,9 +87,11 @@ def plan_entry(run_id: str, entry: dict, spec: PipelineSpec, *, force: bool = Fa
     return RunPlan(run_id, m_stale, a_stale, m_key, a_key, forced=force, pixels=pixels)
 
 
-def plan(arch: Archive, run_ids: list[str] | None, spec: PipelineSpec, *, force: bool = False) -> list[RunPlan]:
-    """The plans of `run_ids` (every run when None), from the catalog: no run group is opened."""
-    root = arch.read().root
+def plan(arch: Archive, run_ids: list[str] | None, spec: PipelineSpec, *, force: bool = False,
+         root=None) -> list[RunPlan]:
+    """The plans of `run_ids` (every run when None), from the catalog: no run group is opened.
+    `root`: the version to plan from (default: the tip, read now)."""
+    root = arch.read().root if root is None else root
     entries = catalog_entries(root)
     ids = list(entries) if not run_ids else run_ids
     for rid in ids:
@@ -222,7 +224,8 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
     (`batch_order`), each committed on its own as soon as it is done; the reports come back in the plans'
     order."""
     arch = Archive.open(archive)
-    plans = plan(arch, run_ids, spec, force=force)
+    root = arch.read().root
+    plans = plan(arch, run_ids, spec, force=force, root=root)
     from . import schedule
 
     if schedule.is_distributed(scheduler) and any(rp.measure for rp in plans):
@@ -239,7 +242,6 @@ def process(archive, run_ids: list[str] | None, spec: PipelineSpec, *, workers: 
         return [one(rp) for rp in plans]
     from concurrent.futures import ThreadPoolExecutor, as_completed
 
-    root = arch.read().root
     order = batch_order(plans, {rp.run_id: layout.video_bytes(layout.run_group(root, rp.run_id))
                                 for rp in plans if rp.measure})
     pool = ThreadPoolExecutor(max_workers=together, thread_name_prefix="heaparchive-run")

@@ -24,10 +24,6 @@ from ..archive.location import Location, clean_stale_scratch, scratch
 from ..errors import ArchiveError
 
 
-def _expected_size(raw, kind: str) -> int:
-    return int(raw["video"].shape[0]) if kind == "file" else int(raw["frames"].shape[0])
-
-
 def _cached_ok(final: Path, kind: str, expected: int, n_files: int | None) -> bool:
     try:
         if kind == "file":
@@ -45,7 +41,7 @@ def local_video(loc: Location, run_group) -> Path:
     name = ingest["video_name"]
     kind = ingest.get("video_kind", "file")
     raw = run_group["raw"]
-    expected = _expected_size(raw, kind)
+    expected = layout.video_bytes(run_group)
     names = None if kind == "file" else list(raw["frames"].attrs["names"])
     final = loc.cache_dir / sha / name
     if loc.cache_dir.is_dir():

@@ -226,30 +226,42 @@ def _measurer(job: ChunkJob) -> Callable[[int, list], tuple[list[int], dict]]:
 
     def work(p: int, block: list) -> tuple[list[int], dict]:
         state = states.setdefault(p, stages.search_state())  # thread p's own (one key per thread)
-        return [i for i, _ in block], stages.measure([f for _, f in block], job.setup,
-                                                     keep_surface=job.outputs.keep_surface,
-                                                     keep_wall=job.outputs.keep_wall, state=state)
+        return [i for i, _ in block], _measure(job, [f for _, f in block], state)
     return work
 
 
+def _measure(job: ChunkJob, frames: list[np.ndarray], state) -> dict:
+    """One batch of the task's frames measured, with what the task keeps of them."""
+    return stages.measure(frames, job.setup, keep_surface=job.outputs.keep_surface,
+                          keep_wall=job.outputs.keep_wall, state=state)
+
+
 def _measure_until_stop(job: ChunkJob, frames, batches: _Batches) -> bool:
-    """Hand every frame to `batches` (or, from decoders that measure, every measured block), up to
-    the pass's stop bound; True when it stopped there (the decoder is closed then)."""
+    """Hand every frame to `batches` (from decoders that measure, every measured block:
+    `_take_until_stop`), up to the pass's stop bound; True when it stopped there (the decoder is
+    closed then)."""
+    if isinstance(frames, DecodeAhead) and frames.measures:
+        return _take_until_stop(job, frames, batches)
     watch = job.stop
-    measured = isinstance(frames, DecodeAhead) and frames.measures
-    for item in frames:
-        if measured:
-            idx, out = item
-            n = len(idx) if watch is None else next((j for j, i in enumerate(idx) if watch.past(i)), len(idx))
-            if n:
-                batches.take(idx[:n], out if n == len(idx) else {k: v[:n] for k, v in out.items()})
-            if n == len(idx):
-                continue
-        elif watch is None or not watch.past(item[0]):
-            batches.add(*item)
-            continue
-        frames.close()  # the helper threads, or the decoder of the task's own generator
-        return True
+    for i, frame in frames:
+        if watch is not None and watch.past(i):
+            frames.close()  # the helper thread, or the decoder of the task's own generator
+            return True
+        batches.add(i, frame)
+    return False
+
+
+def _take_until_stop(job: ChunkJob, blocks: DecodeAhead, batches: _Batches) -> bool:
+    """`_measure_until_stop` of measured blocks: a block that reaches past the stop bound gives its
+    frames before it."""
+    watch = job.stop
+    for idx, out in blocks:
+        n = len(idx) if watch is None else next((j for j, i in enumerate(idx) if watch.past(i)), len(idx))
+        if n:
+            batches.take(idx[:n], out if n == len(idx) else {k: v[:n] for k, v in out.items()})
+        if n < len(idx):
+            blocks.close()
+            return True
     return False
 
 
@@ -278,8 +290,7 @@ class _Batches:
         if not self.frames:
             return
         job = self.job
-        out = stages.measure(self.frames, job.setup, keep_surface=job.outputs.keep_surface,
-                             keep_wall=job.outputs.keep_wall, state=self.search)
+        out = _measure(job, self.frames, self.search)
         batch_index = self.index[-len(self.frames):]
         self.frames.clear()
         self._keep(batch_index, out)
