@@ -6,7 +6,8 @@ SCENE_DIR holds a video (run.avi/.mkv/.mp4) and its run.json, as `heaparchive sy
 scene cache write them. After one warm-up (numba's cache loads), the median over --repeat of:
 the calibration's frames read, the empty-cell picture, `calibrate_frame` (of which the coarse line
 search), the late "sand" frame read, the reference's median and MAD, the sand frame's polarity and
-repair, and the analysis of a stored measure when --archive ARCHIVE --run RUN_ID are given.
+repair; and when --archive ARCHIVE --run RUN_ID are given, the analysis of the run's stored measure and
+the commit of its products (`commit_s` of a forced `process` of the run, which adds a snapshot).
 """
 
 from __future__ import annotations
@@ -93,6 +94,14 @@ def _analysis(archive: str, run_id: str) -> float:
     return time.perf_counter() - t
 
 
+def _commit(archive: str, run_id: str) -> float:
+    from heaparchive.pipeline.process import process
+    from heaparchive.pipeline.spec import load_spec
+
+    [rep] = process(archive, [run_id], load_spec("standard"), force=True, keep_going=False)
+    return float(rep.timings["commit_s"])
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="*", type=Path)
@@ -109,6 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     for rid in args.run:
         _analysis(args.archive, rid)
         print(f"{rid}: analysis {1e3 * statistics.median(_analysis(args.archive, rid) for _ in range(args.repeat)):.1f} ms")
+        _commit(args.archive, rid)
+        print(f"{rid}: commit {1e3 * statistics.median(_commit(args.archive, rid) for _ in range(args.repeat)):.1f} ms")
     return 0
 
 

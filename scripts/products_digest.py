@@ -2,8 +2,10 @@
 
 Used to prove that a refactor changes no behaviour: run it before and after,
 then compare the two files (``--compare OLD.json``). Each (scene, setting) row
-holds the sha256 of the input video, the sha256 of every measure and series
-array (dtype, shape and bytes) and the run's summary as the archive stores it.
+holds the sha256 of the input video, the sha256 of every measure, series and
+event array (dtype, shape and bytes), the run's summary as the archive stores it,
+and the sha256 of the products' zarr metadata (every group's attributes but the
+provenance, which names snapshots; every array's zarr.json as a parsed document).
 
     python scripts/products_digest.py OUT.json [--scenes-dir DIR] [--only NAME ...]
     python scripts/products_digest.py NEW.json --compare OLD.json   # exit 1 on any difference
@@ -90,12 +92,19 @@ def _sha_array(a) -> str:
     return h.hexdigest()[:24]
 
 
+def _metadata(p) -> str:
+    docs = {"": sorted(k for k in p.attrs if k != "provenance")}
+    for path, node in sorted(p.members(max_depth=None)):
+        docs[path] = node.metadata.to_dict()
+    return hashlib.sha256(json.dumps(docs, sort_keys=True, default=str).encode()).hexdigest()[:24]
+
+
 def _products(arch_dir: Path, run_id: str) -> dict:
     root = Archive.open(arch_dir).read().root
     g = layout.run_group(root, run_id)
     p = g["products"]
-    out = {"summary": json.loads(json.dumps(dict(p.attrs).get("summary"), default=str))}
-    for sub in ("measure", "series"):
+    out = {"summary": json.loads(json.dumps(dict(p.attrs).get("summary"), default=str)), "zarr_metadata": _metadata(p)}
+    for sub in ("measure", "series", "events"):
         if sub in p:
             out[sub] = {k: _sha_array(p[sub][k][:]) for k in sorted(p[sub].array_keys())}
     return out

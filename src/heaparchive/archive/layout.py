@@ -25,7 +25,6 @@ writes stay whole): docs/archive-layout.md.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
@@ -33,6 +32,7 @@ import zarr
 
 from ..definitions import MEASURE_VARS
 from ..errors import NotFoundError
+from .nodes import ArrayJob, array_job, write_tree
 
 if TYPE_CHECKING:
     from ..inputs.video import VideoInfo
@@ -65,62 +65,9 @@ def sha_index(root: zarr.Group) -> dict[str, str]:
     return dict(root.attrs.get("sha256_index", {}))
 
 
-@dataclass(frozen=True)
-class _ArrayJob:
-    """One array to create and fill: its group, name, data (an array, or rows on disk:
-    `pipeline.spill.RowFile`, copied block by block) and `create_array`'s arguments."""
-
-    group: zarr.Group
-    name: str
-    data: Any
-    create: dict
-
-
-def _job(group: zarr.Group, name: str, data, dims: tuple[str, ...], *, units: str | None = None,
-         long_name: str | None = None, chunks: tuple[int, ...] | None = None, compress: bool = True,
-         **attrs) -> _ArrayJob:
-    if not hasattr(data, "read_block"):
-        data = np.asarray(data)
-    meta = {k: v for k, v in {"units": units, "long_name": long_name, **attrs}.items() if v is not None}
-    kw: dict[str, Any] = dict(shape=data.shape, dtype=data.dtype, chunks=chunks or data.shape or (1,),
-                              dimension_names=list(dims), overwrite=True, attributes=meta or None)
-    if not compress:
-        kw["compressors"] = None
-    return _ArrayJob(group, name, data, kw)
-
-
-async def _fill(job: _ArrayJob) -> None:
-    # zarr's Group keeps its AsyncGroup as `_async_group`: opening it anew (zarr.api.asynchronous) would read
-    # the group's metadata once more for every array
-    arr = await job.group._async_group.create_array(job.name, **job.create)
-    data = job.data
-    if hasattr(data, "read_block"):
-        step = arr.chunks[0] * max(1, 4096 // max(1, arr.chunks[0]))
-        for r0 in range(0, data.shape[0], step):
-            await arr.setitem(slice(r0, r0 + step), data.read_block(r0, r0 + step))
-    elif data.size:
-        await arr.setitem(Ellipsis, data)
-
-
-def _write_arrays(jobs: list[_ArrayJob]) -> None:
-    """Create and fill the arrays all at once on zarr's event loop: each `create_array` and write
-    is a round trip to the store, which one after the other cost about 4-8 ms an array (a run's
-    products are some 30 arrays; docs/benchmarks.md)."""
-    import asyncio
-
-    from zarr.core.sync import sync
-
-    async def every() -> None:
-        await asyncio.gather(*(_fill(j) for j in jobs))
-
-    if jobs:
-        sync(every())
-
-
-def _array(group: zarr.Group, name: str, data: np.ndarray, dims: tuple[str, ...], **kw) -> zarr.Array:
-    """Create the array `name` in `group` holding `data` (see `_job` for the keywords)."""
-    _write_arrays([_job(group, name, data, dims, **kw)])
-    return group[name]
+def _array(group: zarr.Group, name: str, data: np.ndarray, dims: tuple[str, ...], **kw) -> None:
+    """Create the array `name` in `group` holding `data` (see `nodes.array_job` for the keywords)."""
+    write_tree(group, {}, [array_job(name, data, dims, **kw)])
 
 
 def write_bytes(group: zarr.Group, name: str, chunks_iter: Iterable[bytes], size: int, **attrs) -> None:
@@ -235,20 +182,15 @@ def run_info(root: zarr.Group, run_id: str) -> dict:
             "video": attrs.get("video", {}), "summary": prod.get("summary"), "provenance": prod.get("provenance", {})}
 
 
-def _events_jobs(p: zarr.Group, events: dict | None) -> list[_ArrayJob]:
-    """The event catalog's arrays (its group made anew; none and no group when `events` is None)."""
-    if "events" in p:
-        del p["events"]
-    if events is None:
-        return []
-    grp = p.create_group("events")
+def _events_arrays(events: dict) -> list[ArrayJob]:
+    """The event catalog's arrays, under events/."""
     jobs = []
     for name, (dims, data, units, long_name) in events.items():
         extra = {"flag_values": [-1, 0, 1], "flag_meanings": "unknown reaches_toe partial"} \
             if np.asarray(data).dtype.kind == "i" else {}
         data = np.asarray(data)
-        jobs.append(_job(grp, name, data, dims, units=units, long_name=long_name, chunks=(max(1, data.shape[0]),),
-                         **extra))
+        jobs.append(array_job(f"events/{name}", data, dims, units=units, long_name=long_name,
+                              chunks=(max(1, data.shape[0]),), **extra))
     return jobs
 
 
@@ -280,13 +222,22 @@ def write_products(g: zarr.Group, *, measure: dict | None, series: dict | None, 
     None keeps the existing group of that stage (its provenance entry is kept too). The event
     catalog belongs to the analysis: new series without `events` remove a stored catalog."""
     p = g.require_group("products")
-    jobs = _events_jobs(p, events) if series is not None else []
+    groups: dict[str, dict] = {}
+    jobs: list[ArrayJob] = []
+    if series is not None:
+        if events is not None:
+            groups["events"] = {}
+            jobs += _events_arrays(events)
+        elif "events" in p:
+            del p["events"]
     for stage, content in (("measure", measure), ("series", series)):
         if content is None:
             continue
-        grp = p.create_group(stage, overwrite=True)
+        groups[stage] = {}
         if stage == "measure":
             content = {**frame_coordinate(g, content), **content}
+            if measure_attrs:
+                groups[stage] = json.loads(json.dumps(measure_attrs, allow_nan=False))
         for name, (dims, data, units, long_name) in {**coords.get(stage, {}), **content}.items():
             chunks = None
             if not hasattr(data, "read_block"):
@@ -295,9 +246,6 @@ def write_products(g: zarr.Group, *, measure: dict | None, series: dict | None, 
                 chunks = (min(256, max(1, data.shape[0])), data.shape[1])
             elif data.ndim == 1 and data.shape[0] > 65536:
                 chunks = (65536,)
-            jobs.append(_job(grp, name, data, dims, units=units, long_name=long_name, chunks=chunks))
-        if stage == "measure" and measure_attrs:
-            grp.attrs.update(json.loads(json.dumps(measure_attrs, allow_nan=False)))
-    _write_arrays(jobs)
-    p.attrs["summary"] = json.loads(json.dumps(summary, allow_nan=False))
-    p.attrs["provenance"] = json.loads(json.dumps(provenance, allow_nan=False))
+            jobs.append(array_job(f"{stage}/{name}", data, dims, units=units, long_name=long_name, chunks=chunks))
+    write_tree(p, groups, jobs)
+    p.update_attributes(json.loads(json.dumps({"summary": summary, "provenance": provenance}, allow_nan=False)))

@@ -1,0 +1,102 @@
+"""Writing a tree of groups and arrays at once.
+
+zarr's `create_array`, called once per array, deletes the path, checks that no
+parent is an array and rewrites every parent group's metadata: milliseconds of Python an array on an icechunk session,
+even when many run concurrently, and a run's products are some 30 arrays
+(docs/benchmarks.md, "The commit's arrays").
+Here the whole tree's metadata goes to zarr's `create_hierarchy` in one call,
+which reads each parent once, and the arrays' chunks are then written
+concurrently on zarr's event loop.
+
+An `ArrayJob` carries the metadata zarr's own `create_array` writes for the
+same keywords (zarr's default serializer and compressor; compared in
+tests/archive/test_nodes.py, so that a zarr release with other defaults is
+caught rather than silently written side by side).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+import zarr
+
+__all__ = ["ArrayJob", "array_job", "write_tree"]
+
+
+@dataclass(frozen=True)
+class ArrayJob:
+    """An array to write: its name (a path under the tree's parent), its data (an ndarray or a
+    spilled row file with `read_block`), and its zarr v3 metadata."""
+
+    name: str
+    data: Any
+    metadata: Any
+
+
+@lru_cache(maxsize=None)
+def _zarr_dtype(dtype: np.dtype):
+    """zarr's data type for a numpy one (a registry lookup of about 0.1 ms, 30 a commit; the types are immutable)."""
+    from zarr.core.dtype import parse_dtype
+
+    return parse_dtype(dtype, zarr_format=3)
+
+
+def _metadata(shape: tuple[int, ...], dtype: np.dtype, chunks: tuple[int, ...], dims: tuple[str, ...],
+              attributes: dict | None, compress: bool):
+    from zarr.core.array import default_compressors_v3, default_serializer_v3
+    from zarr.core.metadata import ArrayV3Metadata
+
+    zdtype = _zarr_dtype(dtype)
+    codecs = (default_serializer_v3(zdtype), *(default_compressors_v3(zdtype) if compress else ()))
+    return ArrayV3Metadata(shape=shape, data_type=zdtype,
+                           chunk_grid={"name": "regular", "configuration": {"chunk_shape": chunks}},
+                           chunk_key_encoding={"name": "default", "configuration": {"separator": "/"}},
+                           fill_value=zdtype.default_scalar(), codecs=codecs, attributes=attributes or {},
+                           dimension_names=list(dims))
+
+
+def array_job(name: str, data, dims: tuple[str, ...], *, units: str | None = None, long_name: str | None = None,
+              chunks: tuple[int, ...] | None = None, compress: bool = True, **attrs) -> ArrayJob:
+    """The array `name` holding `data` along `dims`, with `units`, `long_name` and any other
+    attributes (None values left out); one chunk unless `chunks`; zstd-compressed unless not `compress`."""
+    if not hasattr(data, "read_block"):
+        data = np.asarray(data)
+    meta = {k: v for k, v in {"units": units, "long_name": long_name, **attrs}.items() if v is not None}
+    shape = tuple(int(n) for n in data.shape)
+    return ArrayJob(name, data, _metadata(shape, np.dtype(data.dtype), tuple(chunks or shape or (1,)), dims,
+                                          meta or None, compress))
+
+
+async def _fill(arr, data) -> None:
+    if hasattr(data, "read_block"):
+        step = arr.chunks[0] * max(1, 4096 // max(1, arr.chunks[0]))
+        for r0 in range(0, data.shape[0], step):
+            await arr.setitem(slice(r0, r0 + step), data.read_block(r0, r0 + step))
+    elif data.size:
+        await arr.setitem(Ellipsis, data)
+
+
+def write_tree(parent: zarr.Group, groups: dict[str, dict], arrays: list[ArrayJob]) -> None:
+    """Create the groups (path under `parent` -> attributes) and arrays, replacing whatever is
+    stored at each path given (a group given is emptied, as `create_group(overwrite=True)` does;
+    paths not given are left as they are), then fill the arrays."""
+    import asyncio
+
+    from zarr.core.group import GroupMetadata
+    from zarr.core.sync import sync
+
+    nodes: dict[str, Any] = {path: GroupMetadata(attributes=attrs or {}) for path, attrs in groups.items()}
+    nodes.update({job.name: job.metadata for job in arrays})
+    if not nodes:
+        return
+
+    async def every() -> None:
+        # zarr's Group keeps its AsyncGroup as `_async_group`: opening it anew (zarr.api.asynchronous)
+        # would read the group's metadata once more
+        made = {path: node async for path, node in parent._async_group.create_hierarchy(nodes, overwrite=True)}
+        await asyncio.gather(*(_fill(made[job.name], job.data) for job in arrays))
+
+    sync(every())
