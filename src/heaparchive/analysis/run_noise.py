@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from heaparchive.analysis._fast_median import median
 from heaparchive.analysis.series_fit import robust_line
 
 __all__ = ["PrefixNoise", "prefix_noise"]
@@ -53,7 +54,7 @@ def _robust_quadratic(u: np.ndarray, y: np.ndarray, k: float = 4.0, iterations: 
     for _ in range(iterations):
         sol, *_ = np.linalg.lstsq(M[use], y[use], rcond=None)
         r = y - M @ sol
-        s = 1.4826 * float(np.median(np.abs(r[use])))
+        s = 1.4826 * float(median(np.abs(r[use])))
         new = np.abs(r) <= k * max(s, 1e-12)
         if np.count_nonzero(new) < 5 or np.array_equal(new, use):
             break
@@ -62,7 +63,7 @@ def _robust_quadratic(u: np.ndarray, y: np.ndarray, k: float = 4.0, iterations: 
 
 
 def _mad(r: np.ndarray) -> float:
-    return 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    return 1.4826 * float(median(np.abs(r - median(r))))
 
 
 def _noise_of(t: np.ndarray, X: np.ndarray, th: np.ndarray, t0: float) -> tuple[float, float]:

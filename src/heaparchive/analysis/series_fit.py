@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from heaparchive.analysis._fast_median import median
+
 __all__ = ["LineFit", "robust_line", "median_smooth", "noise_sigma", "lag1_rho", "ac_factor",
            "rise_then_flat_fit", "rise_then_flat_sse"]
 
@@ -58,7 +60,7 @@ def robust_line(x: np.ndarray, y: np.ndarray, k: float = 3.0, iterations: int = 
         if not np.isfinite(b):
             break
         r = y - (a + b * x)
-        s = 1.4826 * float(np.median(np.abs(r[use])))
+        s = 1.4826 * float(median(np.abs(r[use])))
         s = max(s, 1e-9 * (float(np.ptp(y[ok])) + 1e-12))
         new = ok & (np.abs(r) <= k * s)
         if np.count_nonzero(new) < min_points or np.array_equal(new, use):
@@ -99,7 +101,7 @@ def noise_sigma(y: np.ndarray) -> float:
     if y.size < 5:
         return 0.0
     d2 = y[2:] - 2 * y[1:-1] + y[:-2]
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+    return float(1.4826 * median(np.abs(d2 - median(d2))) / np.sqrt(6.0))
 
 
 def rise_then_flat_fit(t: np.ndarray, Y: np.ndarray, tb: float) -> tuple[np.ndarray, np.ndarray]:
