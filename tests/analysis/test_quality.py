@@ -126,6 +126,16 @@ def test_consistent_or_missing_calibration_raises_nothing(base):
     assert q.status == "ok" and "calibration" not in {c["name"] for c in q.to_dict(full=True)["checks"]}
 
 
+def test_calibration_from_the_floor_alone_is_not_flagged(base):
+    floor = {"found": True, "used": "floor", "disagreement_px": 2.1, "disagreement_deg": None, "bow_px": 0.0,
+             "residual_px": 1.6}
+    q = _quality(base, calibration=floor)
+    assert q.status == "ok"
+    [check] = [c for c in q.to_dict(full=True)["checks"] if c["name"] == "calibration"]
+    assert check["passed"] is True
+    assert "calibration" in _flags(_quality(base, calibration={**floor, "disagreement_px": 3.5}))
+
+
 def test_a_large_stderr_is_flagged(base):
     inp = base.inputs()
     se = {**run_stderrs(inp), "theta_s_deg_stderr": 1.0}

@@ -149,3 +149,56 @@ def test_calibration_time_is_reasonable_shape():
     assert set(["floor_row_px", "wall_col_px", "roll_deg", "residual_px"]) <= set(d)
     assert all(isinstance(d[k], float) for k in ("floor_row_px", "wall_col_px", "roll_deg", "residual_px"))
     assert math.isfinite(d["roll_stderr_deg"])
+
+
+def _line(residual, bow, a=335.0, b=-0.0349):
+    from heaparchive.measure.calibration import EdgeLine
+
+    return EdgeLine(a=a, b=b, s_ref=29.0, b_stderr=1e-4, residual_px=residual, n_points=300, n_scanned=300,
+                    bow_px=bow, span_px=300.0, contrast=10.0)
+
+
+def _calibration(floor, wall, tilt):
+    from heaparchive.measure.calibration import Calibration
+
+    return Calibration(floor_row_px=335.06, wall_col_px=26.9, roll_deg=2.0, residual_px=max(floor.residual_px,
+                       wall.residual_px), roll_stderr_deg=0.004, floor_bow_px=floor.bow_px, wall_bow_px=wall.bow_px,
+                       wall_tilt_deg=tilt, open_end_col_px=None, px_per_cm=None, closed_wall="left", floor=floor,
+                       wall=wall)
+
+
+@pytest.mark.parametrize("wall,tilt", [(_line(1.6, 2.8), -0.62), (_line(0.3, 0.1), 0.8)],
+                         ids=["wall-bent", "wall-tilted"])
+def test_a_misread_wall_keeps_the_floors_roll_and_the_metadatas_wall(wall, tilt):
+    cam = {"floor_row_px": 335, "wall_col_px": 29, "px_per_cm": 12.0}
+    choice = choose_calibration(cam, "left", _calibration(_line(0.12, 0.001, a=334.99), wall, tilt))
+    assert choice.used == "floor" and choice.rectify
+    assert choice.roll_deg == 2.0 and choice.corner_xy == (29.0, 334.99)
+    assert choice.to_dict()["used"] == "floor"
+
+
+@pytest.mark.parametrize("floor", [_line(1.2, 0.1), _line(0.2, 1.5)], ids=["floor-rough", "floor-bowed"])
+def test_a_misread_wall_and_an_unclean_floor_leave_the_metadata(floor):
+    cam = {"floor_row_px": 335, "wall_col_px": 29, "px_per_cm": 12.0, "roll_deg": 0.5}
+    choice = choose_calibration(cam, "left", _calibration(floor, _line(1.6, 2.8), -0.62))
+    assert choice.used == "metadata" and choice.roll_deg == 0.5 and choice.corner_xy == (29.0, 335.0)
+
+
+def test_low_resolution_rolled_mpeg4_is_measured_with_its_floor(tmp_path):
+    """480x360 at 12 px/cm, rolled 2 deg, MPEG-4: the container beside the wall bends the wall's points
+    (residual 1.6 px, 0.6 deg off perpendicular); the floor still gives the roll (docs/stress.md)."""
+    import json
+
+    from heaparchive import calibrate as cal_mod
+    from heaparchive.inputs.video import probe, read_frames
+    from heaparchive.synth import generate
+
+    res = generate(tmp_path, stem="run", mode="fixed", width_px=480, height_px=360, px_per_cm=12.0, roll_deg=2.0,
+                   F_cm2_s=2.0, h_cm=3.0, codec="mpeg4", seed=12, duration_s=3.0)
+    meta = json.loads(res.meta.read_text())
+    first = [f for _, f in read_frames(res.video, probe(res.video), 0, 9)]
+    found = cal_mod.calibrate_frame(cal_mod.empty_cell_frame(first), meta)[0]
+    assert found is not None and found.residual_px > 1.0  # the wall: the image as a whole is not usable
+    choice = choose_calibration(meta["camera"], "left", found)
+    assert choice.used == "floor" and abs(choice.roll_deg - 2.0) < 0.05
+    assert abs(choice.corner_xy[0] - 29.0) < 1e-9 and abs(choice.corner_xy[1] - 335.0) < 0.5

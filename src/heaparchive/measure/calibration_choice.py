@@ -7,7 +7,16 @@ The rule (docs/definitions.md, "Calibration"):
   the floor (a camera roll turns both lines alike; a wall that is not
   perpendicular means one of them was misread): it is measured sub-pixel on the run's own footage, while
   the metadata's corner is an integer read off by eye and its roll (when
-  given at all) comes from another day. Otherwise the metadata is used.
+  given at all) comes from another day.
+* When only the wall fails (a straight floor: residual at most
+  `MAX_RESIDUAL_PX`, bow at most max(1 px, 3 residuals)), the floor is used
+  with the metadata's wall: the roll is the floor's angle and the corner the
+  floor's row at the metadata's wall column (`used` "floor"). Something
+  standing near the wall (the container, a jet) bends the wall's points; the
+  floor, measured over the cell's whole length, still gives the roll, which
+  the metadata's 0 would throw away (a 2 deg roll unrectified turns the
+  whole series wrong).
+* Otherwise the metadata is used.
 * The frames are resampled (`rectify`) only when it matters: a camera model
   is given, the roll in use is at least `MIN_ROLL_DEG`, or the corner in use
   is at least `MIN_SHIFT_PX` off the metadata's pixel. A level camera whose
@@ -40,7 +49,7 @@ MAX_WALL_TILT_DEG = 0.5
 class CalibrationChoice:
     given: dict  # floor_row_px, wall_col_px, roll_deg (None: not stated), model (bool)
     found: dict | None  # Calibration.to_dict(), None when not found
-    used: str  # "image" | "metadata"
+    used: str  # "image" | "floor" (the image's floor, the metadata's wall) | "metadata"
     rectify: bool
     corner_xy: tuple[float, float]  # edge coordinates of the corner in use
     roll_deg: float
@@ -59,15 +68,23 @@ class CalibrationChoice:
     def quality_input(self) -> dict:
         """What the `calibration` self-check reads."""
         f = self.found
+        # measured with the floor alone, the wall's bend (what made it unusable) is not the lens's
+        bows = () if f is None else (f["floor_bow_px"],) if self.used == "floor" else (f["floor_bow_px"], f["wall_bow_px"])
         return {"found": f is not None, "used": self.used, "disagreement_px": self.disagreement_px or 0.0,
                 "disagreement_deg": self.disagreement_deg,
-                "bow_px": 0.0 if f is None else max(abs(f["floor_bow_px"]), abs(f["wall_bow_px"])),
+                "bow_px": max((abs(b) for b in bows), default=0.0),
                 "residual_px": 0.0 if f is None else f["residual_px"]}
 
 
 def _corner_edge_x(wall_col_px: float, closed_wall: str) -> float:
     """The wall's inner face as an edge coordinate from the metadata's first interior column."""
     return float(wall_col_px) if closed_wall == "left" else float(wall_col_px) + 1.0
+
+
+def _straight(line) -> bool:
+    """A line read cleanly: within `MAX_RESIDUAL_PX` of straight and bowed by at most max(1 px, 3
+    residuals) (the `calibration` self-check's bow rule)."""
+    return line.residual_px <= MAX_RESIDUAL_PX and abs(line.bow_px) <= max(1.0, 3.0 * line.residual_px)
 
 
 def choose_calibration(camera: dict, closed_wall: str, found: Calibration | None, *,
@@ -83,6 +100,9 @@ def choose_calibration(camera: dict, closed_wall: str, found: Calibration | None
         xy = (_corner_edge_x(found.wall_col_px, closed_wall), found.floor_row_px)
         roll = found.roll_deg
         used = "image"
+    elif found is not None and _straight(found.floor):
+        # the floor line's position at s_ref, which is the metadata's wall column (oriented)
+        xy, roll, used = (meta_xy[0], float(found.floor.a)), found.roll_deg, "floor"
     else:
         xy, roll, used = meta_xy, float(given_roll or 0.0), "metadata"
     d_px = math.hypot(found.wall_col_px - camera["wall_col_px"], found.floor_row_px - camera["floor_row_px"]) \

@@ -61,6 +61,10 @@ TRUST_SCENES: tuple[tuple[str, dict, int], ...] = (
     ("container 1 cm above the apex, F 2.5, dark", dict(_S, F_cm2_s=2.5, h_cm=1.0, polarity="dark"), 222),
     ("noise 12, F 3, h 1", dict(_S, F_cm2_s=3.0, h_cm=1.0, codec="mjpeg", noise=12.0), 223),
     ("noise 16, dark, F 3, h 0.5", dict(_Q, polarity="dark", noise=16.0), 224),
+    # the container 3 cm up, beside the wall, bends the wall's edge at this scale: the floor gives the roll
+    ("12 px/cm, roll +2 deg, F 2, h 3, MPEG-4", dict(_S, F_cm2_s=2.0, h_cm=3.0, px_per_cm=12.0, roll_deg=2.0), 225),
+    ("12 px/cm, roll +2 deg, dark, theta_s 26, F 2, h 3",
+     dict(_S, F_cm2_s=2.0, h_cm=3.0, px_per_cm=12.0, roll_deg=2.0, polarity="dark", theta_s_deg=26.0), 226),
 )
 
 #: the summary keys with a ``<key>_stderr`` whose coverage is measured
