@@ -224,6 +224,18 @@ def test_cpu_floor():
     assert "b: 1.10x" in t["standard_2w"]["detail"]
 
 
+def test_fixed_cost_floor_and_quick_ceiling():
+    def row(scene, setting, wall, fixed, dcpu=1.0):
+        return {"scene": scene, "setting": setting, "wall_s": wall, "fixed_s": fixed, "decode_only_cpu_s": dcpu,
+                "cpu_ratio_to_decode": 1.3, "ratio_to_decode": 1.3}
+
+    doc = {"results": [row("a", "standard", 1.0, 0.3), row("a", "quick", 0.4, 0.3),
+                       row("b", "standard", 4.0, 0.05, dcpu=4.0), row("b", "quick", 0.8, 0.2)]}
+    t = {x["name"]: x for x in report.targets(doc)}
+    assert "at most 1.1x on 1 of 2 scenes: a: 1.30x, b: 1.01x" in t["standard_cpu"]["detail"]
+    assert "at least 4.0x on 1 of 2 scenes: a: 3.33x, b: 20.00x" in t["quick_speedup"]["detail"]
+
+
 def test_worker_reports_a_failure_as_json(tmp_path):
     job = {"kind": "decode", "archive": str(tmp_path / "none"), "run_id": "x"}
     cp = subprocess.run([sys.executable, "-m", "heaparchive.bench.worker", json.dumps(job)], capture_output=True,

@@ -60,6 +60,31 @@ def _floor_detail(rows: list[dict], limit: float) -> str:
             + ", ".join(f"{s}: {x:.2f}x" for s, x in fl.items()))
 
 
+def _fixed_floor_detail(rows: list[dict], limit: float) -> str:
+    """What the fixed steps alone cost against decoding: with a measuring step that cost nothing,
+    `standard`'s CPU would still be at least 1 + fixed cost / decode-only CPU (the fixed steps are
+    work decode-only does not do)."""
+    fl = {r["scene"]: 1.0 + r["fixed_s"] / r["decode_only_cpu_s"] for r in rows
+          if r.get("fixed_s") is not None and r.get("decode_only_cpu_s")}
+    if not fl:
+        return ""
+    ok = sum(1 for x in fl.values() if x <= limit)
+    return (f"; fixed-cost floor (1 + fixed cost / decode-only CPU) at most {limit}x on {ok} of {len(fl)} scenes: "
+            + ", ".join(f"{s}: {x:.2f}x" for s, x in fl.items()))
+
+
+def _quick_ceiling_detail(std: dict, quick: dict, limit: float) -> str:
+    """The speed-up no quick pipeline with the same fixed steps could pass: standard's wall over
+    quick's fixed cost (quick's wall is at least its fixed steps, which run one after the other)."""
+    ce = {s: std[s]["wall_s"] / q["fixed_s"] for s, q in quick.items()
+          if s in std and std[s].get("wall_s") and q.get("fixed_s")}
+    if not ce:
+        return ""
+    ok = sum(1 for x in ce.values() if x >= limit)
+    return (f"; ceiling (standard wall / quick's fixed cost) at least {limit}x on {ok} of {len(ce)} scenes: "
+            + ", ".join(f"{s}: {x:.2f}x" for s, x in ce.items()))
+
+
 def targets(doc: dict) -> list[dict]:
     """Each target with the measured value and whether it is met
     (None: not measured in this run)."""
@@ -83,7 +108,7 @@ def _speed_targets(doc: dict) -> list[dict]:
     ratios2 = {r["scene"]: r["ratio_to_decode"] for r in w2 if r.get("ratio_to_decode") is not None}
     return [
         _at_most("standard_cpu", f"standard: CPU <= {T['standard_cpu_ratio_max']}x decode-only CPU", cpu,
-                 T["standard_cpu_ratio_max"]),
+                 T["standard_cpu_ratio_max"], _fixed_floor_detail(std, T["standard_cpu_ratio_max"])),
         _at_most("standard_1w", f"standard, 1 worker: wall <= {T['standard_ratio_max']}x decode-only", ratios,
                  T["standard_ratio_max"], _floor_detail(std, T["standard_ratio_max"])),
         _at_most("standard_2w", f"standard, 2 workers: wall <= {T['standard_2w_ratio_max']}x decode-only", ratios2,
@@ -100,7 +125,8 @@ def _quick_targets(doc: dict) -> list[dict]:
           if s in std and std[s].get("wall_s") and q.get("wall_s")}
     v = min(sp.values()) if sp else None
     out = [_t("quick_speedup", f"quick >= {T['quick_speedup_min']}x faster than standard", v,
-              None if v is None else v >= T["quick_speedup_min"], ", ".join(f"{s}: {x:.2f}x" for s, x in sp.items()))]
+              None if v is None else v >= T["quick_speedup_min"], ", ".join(f"{s}: {x:.2f}x" for s, x in sp.items())
+              + _quick_ceiling_detail(std, quick, T["quick_speedup_min"]))]
     quick_limits = (("X_c_rel", T["quick_X_c_rel_max"], f"X_c within {100 * T['quick_X_c_rel_max']:g} %", ""),
                     ("t_c_s", T["quick_t_c_s_max"], f"t_c within {T['quick_t_c_s_max']:g} s", " s"))
     for key, lim, label, unit in quick_limits:
