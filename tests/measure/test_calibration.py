@@ -202,3 +202,19 @@ def test_low_resolution_rolled_mpeg4_is_measured_with_its_floor(tmp_path):
     choice = choose_calibration(meta["camera"], "left", found)
     assert choice.used == "floor" and abs(choice.roll_deg - 2.0) < 0.05
     assert abs(choice.corner_xy[0] - 29.0) < 1e-9 and abs(choice.corner_xy[1] - 335.0) < 0.5
+
+
+@pytest.mark.parametrize("wall_side", ["left", "right"])
+def test_the_floor_alone_gives_the_images_corner_and_roll(wall_side):
+    """The floor-only choice (the wall's points made unusable) lands where the whole image's does, on both
+    sides: the floor's row is taken at the metadata's wall column in the oriented picture."""
+    from dataclasses import replace
+
+    frame, cam, p = _empty_frame(roll_deg=2.0, closed_wall=wall_side)
+    c = _found(frame, cam, p)
+    whole = choose_calibration(cam, p.closed_wall, c)
+    bent = replace(c, residual_px=1.6, wall=replace(c.wall, residual_px=1.6, bow_px=2.8))
+    alone = choose_calibration(cam, p.closed_wall, bent)
+    assert whole.used == "image" and alone.used == "floor"
+    assert alone.roll_deg == whole.roll_deg
+    assert abs(alone.corner_xy[0] - whole.corner_xy[0]) < 0.5 and abs(alone.corner_xy[1] - whole.corner_xy[1]) < 0.05
