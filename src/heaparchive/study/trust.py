@@ -65,6 +65,13 @@ TRUST_SCENES: tuple[tuple[str, dict, int], ...] = (
     ("12 px/cm, roll +2 deg, F 2, h 3, MPEG-4", dict(_S, F_cm2_s=2.0, h_cm=3.0, px_per_cm=12.0, roll_deg=2.0), 225),
     ("12 px/cm, roll +2 deg, dark, theta_s 26, F 2, h 3",
      dict(_S, F_cm2_s=2.0, h_cm=3.0, px_per_cm=12.0, roll_deg=2.0, polarity="dark", theta_s_deg=26.0), 226),
+    ("12 px/cm, roll +2 deg, F 2, h 1, MPEG-4", dict(_S, F_cm2_s=2.0, h_cm=1.0, px_per_cm=12.0, roll_deg=2.0), 227),
+    ("12 px/cm, roll -2 deg, F 2, h 3, MPEG-4", dict(_S, F_cm2_s=2.0, h_cm=3.0, px_per_cm=12.0, roll_deg=-2.0), 228),
+    ("12 px/cm, roll +2 deg, dark, 25 fps", dict(_S, F_cm2_s=2.0, h_cm=3.0, px_per_cm=12.0, roll_deg=2.0,
+                                                 polarity="dark", fps=25.0), 229),
+    ("320x240 at 8 px/cm, F 2.68, h 1.5, MJPEG",
+     dict(_S, width_px=320, height_px=240, px_per_cm=8.0, F_cm2_s=2.68, h_cm=1.5, codec="mjpeg"), 230),
+    ("roll +2 deg, 60 fps, H.264, F 2, h 3", dict(_S, F_cm2_s=2.0, h_cm=3.0, roll_deg=2.0, fps=60.0, codec="h264"), 231),
 )
 
 #: the summary keys with a ``<key>_stderr`` whose coverage is measured
