@@ -1,12 +1,12 @@
 """Writing a tree of groups and arrays at once.
 
 zarr's `create_array`, called once per array, deletes the path, checks that no
-parent is an array and rewrites every parent group's metadata: milliseconds of Python an array on an icechunk session,
-even when many run concurrently, and a run's products are some 30 arrays
-(docs/benchmarks.md, "The commit's arrays").
-Here the whole tree's metadata goes to zarr's `create_hierarchy` in one call,
-which reads each parent once, and the arrays' chunks are then written
-concurrently on zarr's event loop.
+parent is an array and rewrites every parent group's metadata: milliseconds of
+Python an array on an icechunk session, even when many run concurrently, and a
+run's products are some 30 arrays (docs/benchmarks.md, "Issue 17, fourth
+round"). Here the whole tree's metadata goes to zarr's `create_hierarchy` in
+one call, which reads each parent once, and the arrays' chunks are then
+written concurrently on zarr's event loop.
 
 An `ArrayJob` carries the metadata zarr's own `create_array` writes for the
 same keywords (zarr's default serializer and compressor; compared in
