@@ -12,6 +12,7 @@ import numpy as np
 from heaparchive.analysis.quality import Check, QualityInputs
 from heaparchive.analysis.series_fit import noise_sigma, robust_line
 from heaparchive.analysis.uncertainty import SQRT12, FIT_SKIP_S, ac_factor, lag1_rho, robust_slope, sawtooth_sd, window
+from heaparchive.measure.calibration_limits import DISAGREE_DEG, DISAGREE_PX, MAX_RESIDUAL_PX, bow_limit_px
 
 __all__ = ["CHECKS"]
 
@@ -234,20 +235,22 @@ def calibration(q: QualityInputs) -> Check | None:
     bad = []
     px, deg = c.get("disagreement_px"), c.get("disagreement_deg")
     bow, resid = c.get("bow_px"), c.get("residual_px")
-    if _fin(px) and px > 3.0:
-        bad.append((px, 3.0, f"the corner found in the image is {px:.1f} px from the metadata's (> 3 px)"))
-    if _fin(deg) and abs(deg) > 0.3:
-        bad.append((abs(deg), 0.3, f"the camera roll found differs from the metadata's by {abs(deg):.2f} deg (> 0.3)"))
+    if _fin(px) and px > DISAGREE_PX:
+        bad.append((px, DISAGREE_PX,
+                    f"the corner found in the image is {px:.1f} px from the metadata's (> {DISAGREE_PX:g} px)"))
+    if _fin(deg) and abs(deg) > DISAGREE_DEG:
+        bad.append((abs(deg), DISAGREE_DEG,
+                    f"the camera roll found differs from the metadata's by {abs(deg):.2f} deg (> {DISAGREE_DEG:g})"))
     if c.get("used") == "metadata":
-        bad.append((resid if _fin(resid) else None, 1.0,
-                    "the floor and wall found in the image are not consistent (residual > 1 px or a wall not "
-                    "perpendicular to the floor): measured with the metadata's corner, unverified"))
+        bad.append((resid if _fin(resid) else None, MAX_RESIDUAL_PX,
+                    f"the floor and wall found in the image are not consistent (residual > {MAX_RESIDUAL_PX:g} px or a "
+                    "wall not perpendicular to the floor): measured with the metadata's corner, unverified"))
     if _fin(bow):
-        thr = max(1.0, 3.0 * resid) if _fin(resid) else 1.0
+        thr = bow_limit_px(resid if _fin(resid) else 0.0)
         if bow > thr:
             bad.append((bow, thr, f"the floor line is bowed by {bow:.1f} px (> {thr:.1f} px: lens distortion?)"))
     if not bad:
-        return Check("calibration", px if _fin(px) else None, 3.0, True, "calibration consistent")
+        return Check("calibration", px if _fin(px) else None, DISAGREE_PX, True, "calibration consistent")
     v, thr, _ = bad[0]
     return Check("calibration", v, thr, False, "; ".join(m for *_, m in bad))
 

@@ -116,6 +116,12 @@ class Calibration:
     def lines(self) -> dict:
         return {"floor": asdict(self.floor), "wall": asdict(self.wall)}
 
+    @property
+    def floor_row_at_given_wall_px(self) -> float:
+        """The floor line's row at the metadata's wall column (where `find_calibration` anchors the
+        floor's fit: its `s_ref`), whichever side the wall is on."""
+        return float(self.floor.a)
+
 
 # ------------------------------------------------------------------ sampling
 def _sample(img: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:

@@ -31,6 +31,8 @@ import math
 from dataclasses import dataclass
 
 from heaparchive.measure.calibration import Calibration
+from heaparchive.measure.calibration_limits import (DISAGREE_DEG, DISAGREE_PX, MAX_RESIDUAL_PX, MAX_WALL_TILT_DEG,
+                                                    bow_limit_px)
 
 __all__ = ["CalibrationChoice", "choose_calibration", "MIN_ROLL_DEG", "MIN_SHIFT_PX", "DISAGREE_PX",
            "DISAGREE_DEG", "MAX_RESIDUAL_PX", "MAX_WALL_TILT_DEG"]
@@ -38,11 +40,6 @@ __all__ = ["CalibrationChoice", "choose_calibration", "MIN_ROLL_DEG", "MIN_SHIFT
 #: a roll below this moves a 28 cm heap's far end by < 0.025 cm: not worth resampling
 MIN_ROLL_DEG = 0.05
 MIN_SHIFT_PX = 1.0
-#: a disagreement beyond these is a quality flag (docs/definitions.md, "calibration")
-DISAGREE_PX = 3.0
-DISAGREE_DEG = 0.3
-MAX_RESIDUAL_PX = 1.0
-MAX_WALL_TILT_DEG = 0.5
 
 
 @dataclass(frozen=True)
@@ -82,9 +79,8 @@ def _corner_edge_x(wall_col_px: float, closed_wall: str) -> float:
 
 
 def _straight(line) -> bool:
-    """A line read cleanly: within `MAX_RESIDUAL_PX` of straight and bowed by at most max(1 px, 3
-    residuals) (the `calibration` self-check's bow rule)."""
-    return line.residual_px <= MAX_RESIDUAL_PX and abs(line.bow_px) <= max(1.0, 3.0 * line.residual_px)
+    """A line read cleanly: within `MAX_RESIDUAL_PX` of straight and bowed by at most `bow_limit_px`."""
+    return line.residual_px <= MAX_RESIDUAL_PX and abs(line.bow_px) <= bow_limit_px(line.residual_px)
 
 
 def choose_calibration(camera: dict, closed_wall: str, found: Calibration | None, *,
@@ -101,8 +97,7 @@ def choose_calibration(camera: dict, closed_wall: str, found: Calibration | None
         roll = found.roll_deg
         used = "image"
     elif found is not None and _straight(found.floor):
-        # the floor line's position at s_ref, which is the metadata's wall column (oriented)
-        xy, roll, used = (meta_xy[0], float(found.floor.a)), found.roll_deg, "floor"
+        xy, roll, used = (meta_xy[0], found.floor_row_at_given_wall_px), found.roll_deg, "floor"
     else:
         xy, roll, used = meta_xy, float(given_roll or 0.0), "metadata"
     d_px = math.hypot(found.wall_col_px - camera["wall_col_px"], found.floor_row_px - camera["floor_row_px"]) \
