@@ -225,7 +225,9 @@ def _measurer(job: ChunkJob) -> Callable[[int, list], tuple[list[int], dict]]:
     states: dict[int, object] = {}
 
     def work(p: int, block: list) -> tuple[list[int], dict]:
-        state = states.setdefault(p, stages.search_state())  # thread p's own (one key per thread)
+        state = states.get(p)
+        if state is None:  # thread p's own, made on its first block (one key per thread)
+            state = states[p] = stages.search_state()
         return [i for i, _ in block], _measure(job, [f for _, f in block], state)
     return work
 
