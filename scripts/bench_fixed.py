@@ -2,12 +2,13 @@
 
     PYTHONPATH=src python scripts/bench_fixed.py SCENE_DIR [SCENE_DIR ...] [--repeat 5]
 
-SCENE_DIR holds a video (run.avi/.mkv/.mp4) and its run.json, as `heaparchive synth` and the bench's
-scene cache write them. After one warm-up (numba's cache loads), the median over --repeat of:
+SCENE_DIR holds one run, a video beside its metadata <stem>.json, as `heaparchive synth` and the bench's scene
+cache write them. After one warm-up (numba's cache loads), the median over --repeat of:
 the calibration's frames read, the empty-cell picture, `calibrate_frame` (of which the coarse line
 search), the late "sand" frame read, the reference's median and MAD, the sand frame's polarity and
 repair; and when --archive ARCHIVE --run RUN_ID are given, the analysis of the run's stored measure and
-the commit of its products (`commit_s` of a forced `process` of the run, which adds a snapshot).
+the commit of its products (`commit_s` of a forced `process` of the run, which adds a snapshot) and
+its parts: the products' tree, the frame coordinate, the catalog entry, icechunk's commit.
 """
 
 from __future__ import annotations
@@ -21,11 +22,31 @@ from pathlib import Path
 import numpy as np
 
 
-def _video(d: Path) -> Path:
-    for ext in (".avi", ".mkv", ".mp4"):
-        if (d / f"run{ext}").is_file():
-            return d / f"run{ext}"
-    raise SystemExit(f"{d}: no run.avi, run.mkv or run.mp4")
+def _run(d: Path):
+    """The folder's run (its video and metadata), found as `ingest` finds a folder's runs."""
+    from heaparchive.ingest.batch import find_runs
+
+    found = [c for c in find_runs(d) if c.video is not None]
+    if len(found) != 1:
+        raise SystemExit(f"{d}: {len(found)} runs (a video beside its <stem>.json), not one")
+    return found[0]
+
+
+def _timed(parts: dict, owner, name: str, label: str):
+    """Wrap `owner.name` so that its time is added to `parts[label]`; returns the original (None, and
+    nothing wrapped, in a source tree without it: an older commit timed against this one)."""
+    inner = getattr(owner, name, None)
+    if inner is None:
+        return None
+
+    def timed(*a, **k):
+        t = time.perf_counter()
+        try:
+            return inner(*a, **k)
+        finally:
+            parts[label] = parts.get(label, 0.0) + time.perf_counter() - t
+    setattr(owner, name, timed)
+    return inner
 
 
 def _steps(d: Path) -> dict[str, float]:
@@ -36,18 +57,10 @@ def _steps(d: Path) -> dict[str, float]:
     from heaparchive.pipeline import stages
     from heaparchive.pipeline.spec import load_spec
 
-    vid, meta, spec = _video(d), json.loads((d / "run.json").read_text()), load_spec("standard")
+    run = _run(d)
+    vid, meta, spec = run.video, json.loads(run.meta.read_text()), load_spec("standard")
     info = probe(vid)
-    coarse = []
-    inner = calibration._coarse_line
-
-    def timed_coarse(*a, **k):
-        t = time.perf_counter()
-        try:
-            return inner(*a, **k)
-        finally:
-            coarse.append(time.perf_counter() - t)
-
+    coarse: dict[str, float] = {}
     out: dict[str, float] = {}
     t = time.perf_counter()
     first = [f for _, f in read_frames(vid, info, 0, stages._n_background(info, spec))]
@@ -55,14 +68,14 @@ def _steps(d: Path) -> dict[str, float]:
     t = time.perf_counter()
     empty = cal_mod.empty_cell_frame(first)
     out["empty-cell picture"] = time.perf_counter() - t
-    calibration._coarse_line = timed_coarse
+    inner = _timed(coarse, calibration, "_coarse_line", "search")
     try:
         t = time.perf_counter()
         cal_mod.calibrate_frame(empty, meta)
         out["calibrate_frame"] = time.perf_counter() - t
     finally:
         calibration._coarse_line = inner
-    out["  of which the coarse line search"] = sum(coarse)
+    out["  of which the coarse line search"] = coarse.get("search", 0.0)
     cal = stages.calibrate_run(vid, info, meta, spec)
     crop, geometry = stages.decode_crop(info, meta, spec, cal)
     n_bg = stages._n_background(info, spec)
@@ -94,12 +107,25 @@ def _analysis(archive: str, run_id: str) -> float:
     return time.perf_counter() - t
 
 
-def _commit(archive: str, run_id: str) -> float:
+def _commit(archive: str, run_id: str) -> dict[str, float]:
+    """A forced `process` of the run: its commit (`commit_s`) and, inside it, the products' tree, the
+    frame coordinate's read, the catalog entry and icechunk's commit."""
+    from heaparchive.archive import catalog, layout
+    from heaparchive.archive.repo import Archive
     from heaparchive.pipeline.process import process
     from heaparchive.pipeline.spec import load_spec
 
-    [rep] = process(archive, [run_id], load_spec("standard"), force=True, keep_going=False)
-    return float(rep.timings["commit_s"])
+    parts: dict[str, float] = {}
+    wrapped = [(layout, "write_tree", "  the products' tree"), (layout, "frame_coordinate", "  the frame coordinate"),
+               (catalog, "refresh_changed", "  the catalog entry"), (Archive, "_commit", "  icechunk's commit")]
+    originals = [(owner, name, _timed(parts, owner, name, label)) for owner, name, label in wrapped]
+    try:
+        [rep] = process(archive, [run_id], load_spec("standard"), force=True, keep_going=False)
+    finally:
+        for owner, name, inner in originals:
+            if inner is not None:
+                setattr(owner, name, inner)
+    return {"commit": float(rep.timings["commit_s"]), **parts}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -119,7 +145,9 @@ def main(argv: list[str] | None = None) -> int:
         _analysis(args.archive, rid)
         print(f"{rid}: analysis {1e3 * statistics.median(_analysis(args.archive, rid) for _ in range(args.repeat)):.1f} ms")
         _commit(args.archive, rid)
-        print(f"{rid}: commit {1e3 * statistics.median(_commit(args.archive, rid) for _ in range(args.repeat)):.1f} ms")
+        rounds = [_commit(args.archive, rid) for _ in range(args.repeat)]
+        for k in rounds[0]:
+            print(f"{rid}: {k} {1e3 * statistics.median(r.get(k, 0.0) for r in rounds):.1f} ms")
     return 0
 
 

@@ -14,16 +14,15 @@ tree's (the products of a speed change must not move).
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import subprocess
-import sys
-import tomllib
 from pathlib import Path
+
+from heaparchive.bench import suite
+from heaparchive.bench.runner import measure
 
 
 def _job(args, run_ids: list[str]) -> dict:
-    spec = tomllib.loads((Path(__file__).resolve().parents[1] / "pipelines" / "standard.toml").read_text())
+    spec = suite.spec_dict(suite.select(suite.SETTINGS, ["standard"], "setting")[0])
     if args.batch:
         return {"kind": "batch", "archive": str(args.archive), "run_ids": run_ids, "spec": spec,
                 "workers": args.workers}
@@ -32,13 +31,7 @@ def _job(args, run_ids: list[str]) -> dict:
 
 
 def _measure(src: Path, job: dict) -> dict:
-    env = {**os.environ, "PYTHONPATH": str(src)}
-    out = subprocess.run([sys.executable, "-m", "heaparchive.bench.worker", json.dumps(job)], env=env,
-                         capture_output=True, text=True, check=False)
-    lines = out.stdout.strip().splitlines()
-    if not lines:
-        return {"error": (out.stderr.strip().splitlines() or ["no output"])[-1]}
-    return json.loads(lines[-1])
+    return measure(job, env={**os.environ, "PYTHONPATH": str(src)})
 
 
 def main(argv: list[str] | None = None) -> int:

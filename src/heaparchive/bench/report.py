@@ -49,15 +49,20 @@ def _max(xs):
     return max(xs) if xs else None
 
 
+def _per_scene(label: str, values: dict, limit: float, *, at_least: bool = False) -> str:
+    """"; <label> at most (at least) <limit>x on k of n scenes: scene: value, ..." ("" without values)."""
+    if not values:
+        return ""
+    ok = sum(1 for x in values.values() if (x >= limit if at_least else x <= limit))
+    return (f"; {label} at {'least' if at_least else 'most'} {limit}x on {ok} of {len(values)} scenes: "
+            + ", ".join(f"{s}: {x:.2f}x" for s, x in values.items()))
+
+
 def _floor_detail(rows: list[dict], limit: float) -> str:
     """The CPU floor of each scene (`runner.cpu_floor_ratio`): where it exceeds
     the target, no scheduling of the same CPU time meets it."""
     fl = {r["scene"]: r["cpu_floor_ratio"] for r in rows if r.get("cpu_floor_ratio") is not None}
-    if not fl:
-        return ""
-    ok = sum(1 for x in fl.values() if x <= limit)
-    return (f"; CPU floor (CPU time / (CPUs x decode-only)) at most {limit}x on {ok} of {len(fl)} scenes: "
-            + ", ".join(f"{s}: {x:.2f}x" for s, x in fl.items()))
+    return _per_scene("CPU floor (CPU time / (CPUs x decode-only))", fl, limit)
 
 
 def _fixed_floor_detail(rows: list[dict], limit: float) -> str:
@@ -66,11 +71,7 @@ def _fixed_floor_detail(rows: list[dict], limit: float) -> str:
     work decode-only does not do)."""
     fl = {r["scene"]: 1.0 + r["fixed_s"] / r["decode_only_cpu_s"] for r in rows
           if r.get("fixed_s") is not None and r.get("decode_only_cpu_s")}
-    if not fl:
-        return ""
-    ok = sum(1 for x in fl.values() if x <= limit)
-    return (f"; fixed-cost floor (1 + fixed cost / decode-only CPU) at most {limit}x on {ok} of {len(fl)} scenes: "
-            + ", ".join(f"{s}: {x:.2f}x" for s, x in fl.items()))
+    return _per_scene("fixed-cost floor (1 + fixed cost / decode-only CPU)", fl, limit)
 
 
 def _quick_ceiling_detail(std: dict, quick: dict, limit: float) -> str:
@@ -78,11 +79,7 @@ def _quick_ceiling_detail(std: dict, quick: dict, limit: float) -> str:
     quick's fixed cost (quick's wall is at least its fixed steps, which run one after the other)."""
     ce = {s: std[s]["wall_s"] / q["fixed_s"] for s, q in quick.items()
           if s in std and std[s].get("wall_s") and q.get("fixed_s")}
-    if not ce:
-        return ""
-    ok = sum(1 for x in ce.values() if x >= limit)
-    return (f"; ceiling (standard wall / quick's fixed cost) at least {limit}x on {ok} of {len(ce)} scenes: "
-            + ", ".join(f"{s}: {x:.2f}x" for s, x in ce.items()))
+    return _per_scene("ceiling (standard wall / quick's fixed cost)", ce, limit, at_least=True)
 
 
 def targets(doc: dict) -> list[dict]:

@@ -41,11 +41,12 @@ def _log_stderr(msg: str) -> None:
 
 
 # ------------------------------------------------------------- measurements
-def measure(job: dict, timeout_s: float = TIMEOUT_S) -> dict:
-    """Run one job in `python -m heaparchive.bench.worker` and return its JSON."""
+def measure(job: dict, timeout_s: float = TIMEOUT_S, env: dict | None = None) -> dict:
+    """Run one job in `python -m heaparchive.bench.worker` and return its JSON (`env`: the worker's
+    environment, e.g. a PYTHONPATH to time another source tree: scripts/bench_pairs.py)."""
     cmd = [sys.executable, "-m", "heaparchive.bench.worker", json.dumps(job)]
     try:
-        cp = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+        cp = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, env=env)
     except subprocess.TimeoutExpired:
         return {"kind": job["kind"], "error": f"timed out after {timeout_s:g} s"}
     lines = [ln for ln in cp.stdout.splitlines() if ln.strip()]
