@@ -1,8 +1,8 @@
 """`np.median` of a 1-D float64 array without numpy's generic reduction around it.
 
-The analysis takes some 400 medians of short arrays per run (the run's noise
-over 48 prefixes, the robust lines); `np.median`'s axis handling, NaN check and
-`np.mean` cost about 15 us a call around a 2 us partition. This makes the
+The analysis takes hundreds of medians of short arrays per run (the run's
+noise over 48 prefixes, the robust lines), where `np.median`'s axis handling,
+NaN check and `np.mean` cost several times its partition. This makes the
 same partition (numpy's own kth list) and the same mean (`np.add.reduce` over
 the middle one or two values, divided by their count), so the value is numpy's
 bit for bit (tests/analysis/test_fast_median.py); any other input, and an array

@@ -38,7 +38,7 @@ class ArrayJob:
 
 @lru_cache(maxsize=None)
 def _zarr_dtype(dtype: np.dtype):
-    """zarr's data type for a numpy one (a registry lookup of about 0.1 ms, 30 a commit; the types are immutable)."""
+    """zarr's data type for a numpy one (a registry lookup, some 30 a commit; the types are immutable)."""
     from zarr.core.dtype import parse_dtype
 
     return parse_dtype(dtype, zarr_format=3)
