@@ -87,3 +87,53 @@ def test_nothing_to_write_touches_nothing():
     root = zarr.open_group(MemoryStore(), mode="w")
     write_tree(root, {}, [])
     assert list(root.keys()) == []
+
+
+def _stored(store: MemoryStore) -> dict[str, bytes]:
+    return {k: bytes(v.to_bytes()) for k, v in store._store_dict.items()}
+
+
+BYTE_CASES = CASES + [
+    ("zeros", np.zeros(5), ("frame",), {}),  # all fill value: zarr writes no chunk
+    ("nan_f4", np.array([np.nan, 1.0, -0.0], dtype=np.float32), ("frame",), {}),
+    ("neg_zero", np.array([-0.0, -0.0]), ("frame",), {}),  # not the fill value 0.0 bit for bit
+    ("edges_2d", np.arange(7 * 5, dtype=np.float64).reshape(7, 5), ("frame", "x"), dict(chunks=(3, 2))),
+    ("part_zero_2d", np.pad(np.ones((2, 2)), ((0, 3), (0, 2))), ("frame", "x"), dict(chunks=(2, 2))),
+]
+
+
+@pytest.mark.parametrize("name,data,dims,kw", BYTE_CASES, ids=[c[0] for c in BYTE_CASES])
+def test_chunks_are_the_bytes_zarr_setitem_writes(name, data, dims, kw):
+    """The in-line encoder against zarr's own write of the same data, key by key and byte by byte
+    (padded edge chunks, chunks left out as all fill value, -0.0 against the fill value 0.0)."""
+    ours, theirs = MemoryStore(), MemoryStore()
+    write_tree(zarr.open_group(ours, mode="w"), {}, [array_job(name, data, dims, **kw)])
+    arr = _zarr_create_array(name, data, dims, kw)
+    if data.size:
+        arr[...] = data
+    theirs = arr.store_path.store
+    assert _stored(ours).keys() - {"zarr.json"} == _stored(theirs).keys() - {"zarr.json"}
+    for key, value in _stored(theirs).items():
+        if key != "zarr.json":
+            assert _stored(ours)[key] == value, key
+
+
+@pytest.mark.parametrize("width,chunks", [(7, (300, 4)), (64, (300, 64))], ids=["small-chunks", "thread-chunks"])
+def test_a_row_file_is_stored_as_zarr_setitem_stores_it(width, chunks):
+    """Chunks compressed in-line and (at least `THREAD_BYTES`) in worker threads, edge chunks padded."""
+    from heaparchive.archive.nodes import THREAD_BYTES
+
+    class Rows:
+        shape, dtype = (5000, width), np.dtype(np.float32)
+
+        def read_block(self, r0, r1):
+            return np.sin(np.arange(r0 * width, min(r1, 5000) * width, dtype=np.float32)).reshape(-1, width)
+
+    assert (np.prod(chunks) * 4 >= THREAD_BYTES) == (width == 64)
+    ours = MemoryStore()
+    write_tree(zarr.open_group(ours, mode="w"), {}, [array_job("s", Rows(), ("frame", "x"), chunks=chunks)])
+    arr = _zarr_create_array("s", np.zeros((5000, width), np.float32), ("frame", "x"), dict(chunks=chunks))
+    arr[...] = Rows().read_block(0, 5000)
+    theirs = _stored(arr.store_path.store)
+    assert _stored(ours).keys() == theirs.keys() and len(theirs) > 16
+    assert all(_stored(ours)[k] == v for k, v in theirs.items())

@@ -6,7 +6,8 @@ Python an array on an icechunk session, even when many run concurrently, and a
 run's products are some 30 arrays (docs/benchmarks.md, "Issue 17, fourth
 round"). Here the whole tree's metadata goes to zarr's `create_hierarchy` in
 one call, which reads each parent once, and the arrays' chunks are then
-written concurrently on zarr's event loop.
+encoded in-line with zarr's own codecs and stored concurrently on zarr's event
+loop (`_encoder`: zarr's `setitem` of each costs more than the store's writes).
 
 An `ArrayJob` carries the metadata zarr's own `create_array` writes for the
 same keywords (zarr's default serializer and compressor; compared in
@@ -70,13 +71,77 @@ def array_job(name: str, data, dims: tuple[str, ...], *, units: str | None = Non
                                           meta or None, compress))
 
 
+def _encoder(arr):
+    """The array's chunk encoder, chunk (ndarray) -> bytes, or None where zarr would skip the chunk
+    (all fill value: zarr's `write_empty_chunks` off): zarr's own codecs, called in-line. zarr's
+    `setitem` runs the same codecs, but through its batching, and its compressor in a worker
+    thread, a fixed cost a call that a commit's some 30 small chunks paid one by one. None (the
+    caller uses `setitem`) where the array's pipeline is not zarr's plain array -> bytes -> bytes."""
+    from zarr.core.buffer import default_buffer_prototype
+    from zarr.core.codec_pipeline import BatchedCodecPipeline
+
+    pipe = arr.codec_pipeline
+    if not isinstance(pipe, BatchedCodecPipeline) or pipe.array_array_codecs:
+        return None
+    codecs = (pipe.array_bytes_codec, *pipe.bytes_bytes_codecs)
+    if not all(hasattr(c, "_encode_sync") for c in codecs):
+        return None
+    spec = arr.metadata.get_chunk_spec((0,) * arr.ndim, arr.config, default_buffer_prototype())
+
+    def encode(chunk: np.ndarray):
+        buf = spec.prototype.nd_buffer.from_numpy_array(chunk)
+        if not spec.config.write_empty_chunks and buf.all_equal(spec.fill_value):
+            return None
+        for codec in codecs:
+            buf = codec._encode_sync(buf, spec)
+        return buf
+    return encode
+
+
+def _chunks_of(block: np.ndarray, chunks: tuple[int, ...], fill, row0: int):
+    """(chunk coordinates, chunk) of a block of rows starting at `row0` (a multiple of the chunks'
+    rows); a chunk cut by the array's end padded with the fill value, as zarr pads it."""
+    from itertools import product
+
+    rest = [range(-(-n // c)) for n, c in zip(block.shape[1:], chunks[1:])]
+    for i0 in range(0, block.shape[0], chunks[0]):
+        for ks in product(*rest):
+            part = block[(slice(i0, i0 + chunks[0]), *(slice(k * c, (k + 1) * c) for k, c in zip(ks, chunks[1:])))]
+            if part.shape != chunks:
+                full = np.full(chunks, fill, dtype=block.dtype)
+                full[tuple(slice(0, n) for n in part.shape)] = part
+                part = full
+            yield ((row0 + i0) // chunks[0], *ks), part
+
+
+#: A chunk of at least this many bytes is compressed in a worker thread (zstd lets go of the GIL, so
+#: a space-time product's chunks are compressed on both cores); a smaller one costs less in-line
+#: than the hand-over to a thread.
+THREAD_BYTES = 1 << 16
+
+
+async def _write_block(arr, encode, block: np.ndarray, row0: int) -> None:
+    import asyncio
+
+    async def put(coords, part: np.ndarray) -> None:
+        buf = encode(part) if part.nbytes < THREAD_BYTES else await asyncio.to_thread(encode, part)
+        where = arr.store_path / arr.metadata.encode_chunk_key(coords)
+        await (where.delete() if buf is None else where.set(buf))
+    await asyncio.gather(*(put(coords, part)
+                           for coords, part in _chunks_of(block, arr.chunks, arr.metadata.fill_value, row0)))
+
+
 async def _fill(arr, data) -> None:
+    """Write `data` (an ndarray, or a spilled row file read a few thousand rows at a time) into the
+    new array `arr`, its chunks' bytes as zarr's `setitem` would write them."""
+    encode = _encoder(arr) if arr.ndim else None
+    step = arr.chunks[0] * max(1, 4096 // max(1, arr.chunks[0])) if arr.ndim else 0
     if hasattr(data, "read_block"):
-        step = arr.chunks[0] * max(1, 4096 // max(1, arr.chunks[0]))
         for r0 in range(0, data.shape[0], step):
-            await arr.setitem(slice(r0, r0 + step), data.read_block(r0, r0 + step))
+            block = data.read_block(r0, r0 + step)
+            await (arr.setitem(slice(r0, r0 + step), block) if encode is None else _write_block(arr, encode, block, r0))
     elif data.size:
-        await arr.setitem(Ellipsis, data)
+        await (arr.setitem(Ellipsis, data) if encode is None else _write_block(arr, encode, data, 0))
 
 
 def write_tree(parent: zarr.Group, groups: dict[str, dict], arrays: list[ArrayJob]) -> None:

@@ -159,8 +159,10 @@ def concat(parts: list[dict]) -> dict:
 
 
 def measure_products(out: dict, info: VideoInfo, setup: MeasureSetup) -> dict:
-    """Per-frame results on the video clock, plus the x / y coordinates of the fields."""
-    m = {"t_video_s": info.t_video_s[out["index"]], **{k: out[k] for k in PER_FRAME}}
+    """Per-frame results on the video clock, plus the x / y coordinates of the fields. "_frame" keeps
+    the frames' indices in the video: the stored `frame` coordinate (`measure_vars`)."""
+    m = {"t_video_s": info.t_video_s[out["index"]], "_frame": np.asarray(out["index"], np.int64),
+         **{k: out[k] for k in PER_FRAME}}
     for k in ("surface", "wall_line"):
         if k in out:
             m[k] = out[k]
@@ -170,8 +172,14 @@ def measure_products(out: dict, info: VideoInfo, setup: MeasureSetup) -> dict:
 
 
 def measure_vars(m: dict) -> dict:
-    """The stored arrays of a measure dict (its "_calibration" entry is stored as an attribute)."""
-    return {k: (MEASURE_VARS[k][0], m[k], MEASURE_VARS[k][1], MEASURE_VARS[k][2]) for k in m if not k.startswith("_")}
+    """The stored arrays of a measure dict (its "_calibration" entry is stored as an attribute). A
+    measure just made gives its `frame` coordinate from "_frame": what `layout.frame_coordinate`
+    would find by reading the video's frame times back from the archive (they strictly increase, so
+    each frame time's place among them is the frame's index)."""
+    out = {k: (MEASURE_VARS[k][0], m[k], MEASURE_VARS[k][1], MEASURE_VARS[k][2]) for k in m if not k.startswith("_")}
+    if "_frame" in m and "frame" not in out:
+        out = {"frame": (MEASURE_VARS["frame"][0], m["_frame"], *MEASURE_VARS["frame"][1:]), **out}
+    return out
 
 
 def series_vars(s: dict) -> dict:
