@@ -82,6 +82,24 @@ def test_h264_has_b_frames_and_seek_points_two_seconds_apart(tmp_path):
     assert [i for i, k in enumerate(kinds) if k == "I"] == [0, 30, 60]  # every 2 s at 15 fps
 
 
+def _decoded(video: Path) -> list[np.ndarray]:
+    with av.open(str(video)) as c:
+        return [f.to_ndarray(format="gray") for f in c.decode(video=0)]
+
+
+def test_h264_pictures_do_not_depend_on_the_cpu(tmp_path, monkeypatch):
+    """A seed gives the same H.264 pictures whatever SIMD code x264 finds: the scene encoded as shipped
+    equals the same scene encoded with x264's assembly turned off (`asm=0`, plain C). Without
+    `cpu-independent` the two differ on a CPU with AVX2, as x264's choices follow its float SIMD."""
+    from heaparchive.synth import writers
+
+    shipped = _decoded(generate(tmp_path / "a", **{**TINY, "duration_s": 4.0}, codec="h264", stem="h").video)
+    monkeypatch.setattr(writers, "X264_PARAMS", writers.X264_PARAMS + ":asm=0")
+    plain_c = _decoded(generate(tmp_path / "b", **{**TINY, "duration_s": 4.0}, codec="h264", stem="h").video)
+    assert len(shipped) == len(plain_c) == 60
+    assert all(np.array_equal(a, b) for a, b in zip(shipped, plain_c))
+
+
 def _sand_mask(img: np.ndarray, lay: Layout, polarity: str) -> np.ndarray:
     roi = img[: lay.floor_row_px]
     m = roi > 100 if polarity == "bright" else roi < 130  # between sand and back plate

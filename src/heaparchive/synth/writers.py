@@ -41,6 +41,13 @@ def fps_fraction(fps: float) -> Fraction:
     return Fraction(fps).limit_denominator(1001)
 
 
+#: x264's `cpu-independent`: without it x264's choices follow the SIMD code the CPU offers (its float
+#: macroblock-tree), so one seed gave other H.264 pictures on another host, or on this one after the
+#: sandbox moved (the trust study's H.264 row took two values at one commit). With it the pictures are
+#: those of x264's plain C code (tests/synth/test_writers.py).
+X264_PARAMS = "cpu-independent=1"
+
+
 class VideoSink:
     """Encodes grey uint8 frames into one video file with PyAV."""
 
@@ -67,11 +74,11 @@ class VideoSink:
             cc.max_b_frames = 0
         if codec == "h264":
             # constant quality from qscale (1..31 -> CRF 12..42, 5 -> 23, x264's default), 3 B-frames,
-            # a seek point every ~2 s, one thread (deterministic)
+            # a seek point every ~2 s, one thread, and the same pictures on every CPU (X264_PARAMS)
             cc.gop_size = max(1, int(round(2.0 * float(rate))))
             cc.max_b_frames = 3
             cc.options = {"crf": str(int(qscale) + 18), "preset": "veryfast", "threads": "1", "bframes": "3",
-                          "sc_threshold": "0"}
+                          "sc_threshold": "0", "x264-params": X264_PARAMS}
         self.s = s
         self.h, self.w = height, width
         self.n = 0
