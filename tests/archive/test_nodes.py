@@ -106,7 +106,7 @@ BYTE_CASES = CASES + [
 def test_chunks_are_the_bytes_zarr_setitem_writes(name, data, dims, kw):
     """The in-line encoder against zarr's own write of the same data, key by key and byte by byte
     (padded edge chunks, chunks left out as all fill value, -0.0 against the fill value 0.0)."""
-    ours, theirs = MemoryStore(), MemoryStore()
+    ours = MemoryStore()
     write_tree(zarr.open_group(ours, mode="w"), {}, [array_job(name, data, dims, **kw)])
     arr = _zarr_create_array(name, data, dims, kw)
     if data.size:

@@ -125,18 +125,19 @@ async def _write_block(arr, encode, block: np.ndarray, row0: int) -> None:
 
     async def put(coords, part: np.ndarray) -> None:
         buf = encode(part) if part.nbytes < THREAD_BYTES else await asyncio.to_thread(encode, part)
-        where = arr.store_path / arr.metadata.encode_chunk_key(coords)
-        await (where.delete() if buf is None else where.set(buf))
+        if buf is not None:  # a chunk zarr leaves out: nothing to delete, the array was just created empty
+            await (arr.store_path / arr.metadata.encode_chunk_key(coords)).set(buf)
     await asyncio.gather(*(put(coords, part)
                            for coords, part in _chunks_of(block, arr.chunks, arr.metadata.fill_value, row0)))
 
 
 async def _fill(arr, data) -> None:
     """Write `data` (an ndarray, or a spilled row file read a few thousand rows at a time) into the
-    new array `arr`, its chunks' bytes as zarr's `setitem` would write them."""
+    array `arr` just created (no chunk stored yet), its chunks' bytes as zarr's `setitem` would
+    write them."""
     encode = _encoder(arr) if arr.ndim else None
-    step = arr.chunks[0] * max(1, 4096 // max(1, arr.chunks[0])) if arr.ndim else 0
     if hasattr(data, "read_block"):
+        step = arr.chunks[0] * max(1, 4096 // max(1, arr.chunks[0]))
         for r0 in range(0, data.shape[0], step):
             block = data.read_block(r0, r0 + step)
             await (arr.setitem(slice(r0, r0 + step), block) if encode is None else _write_block(arr, encode, block, r0))
