@@ -41,10 +41,10 @@ def fps_fraction(fps: float) -> Fraction:
     return Fraction(fps).limit_denominator(1001)
 
 
-#: x264's `cpu-independent`: without it x264's choices follow the SIMD code the CPU offers (its float
-#: macroblock-tree), so one seed gave other H.264 pictures on another host, or on this one after the
-#: sandbox moved (the trust study's H.264 row took two values at one commit). With it the pictures are
-#: those of x264's plain C code (tests/synth/test_writers.py).
+#: x264's `cpu-independent`: without it x264's output follows the SIMD code the CPU offers (the same
+#: frames encoded with its assembly off, `asm=0`, come out other pictures), so one seed gave other
+#: H.264 pictures from one generation to the next as the sandbox moved between hosts. With it the
+#: pictures are those of x264's plain C code (tests/synth/test_synth_video.py).
 X264_PARAMS = "cpu-independent=1"
 
 
