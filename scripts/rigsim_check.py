@@ -124,8 +124,13 @@ def main():
             print(f"seed {seed}: ingest failed: {(err.strip().splitlines() or ['?'])[-1][:160]}", flush=True)
             continue
         ids[seed] = json.loads(out)["run_id"]
+    failed = {}
     if ids:
-        run(ha, "process", *ids.values(), "--archive", arch)
+        rc, out, err = run(ha, "process", *ids.values(), "--archive", arch)
+        for line in (out + "\n" + err).splitlines():  # "RUN_ID: FAILED: reason"
+            rid, sep, rest = line.partition(": FAILED: ")
+            if sep:
+                failed[rid.strip()] = rest.strip()
     good, dump = 0, []
     for seed, rid in ids.items():
         p, tr, gen_s = info[seed]
@@ -143,12 +148,14 @@ def main():
         print(f"seed {seed:2d} [{describe(p, tr)}] truth X_c {tr['X_c_cm'] or float('nan'):.2f} t_c "
               f"{tr['t_c_s'] or float('nan'):.2f}: " + " ".join(f"{k} {v:.3g}" for k, v in e.items())
               + f" | {'within targets' if not off else 'off: ' + '/'.join(off)} | regime {s.get('regime')}"
-              + f" | quality {q.get('status')} {flags}", flush=True)
+              + f" | quality {q.get('status')} {flags}"
+              + (f" | process failed: {failed[rid][:120]}" if rid in failed else ""), flush=True)
         dump.append({"seed": seed, "run_id": rid, "params": p, "truth": {k: tr[k] for k in (
             "X_c_cm", "t_c_s", "theta_s_deg", "F_in_cm2_s", "h_meas_cm", "px_per_cm", "regime")},
             "measured": {k: s.get(k) for k in ("X_c_cm", "t_c_s", "theta_s_deg", "F_in_cm2_s", "h_cm", "regime")},
             "errors": {k: (None if v == math.inf else v) for k, v in e.items()}, "off": off,
-            "quality": q.get("status"), "flags": flags.split(","), "generate_s": gen_s})
+            "quality": q.get("status"), "flags": flags.split(","), "process_failed": failed.get(rid),
+            "generate_s": gen_s})
     print(f"rigsim runs: {good}/{a.n} within the targets")
     if a.json:
         with open(a.json, "w") as f:

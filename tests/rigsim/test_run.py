@@ -164,3 +164,20 @@ def test_sand_on_the_right_side(tiny_run, polarity, wall):
     for c in (mirror, far):
         if 0 <= c < last.shape[1]:
             assert abs(last[row - 2:row + 3, c - 2:c + 3].mean() - first[row - 2:row + 3, c - 2:c + 3].mean()) < 10
+
+
+@pytest.mark.slow
+def test_until_open_end(tiny_run):
+    """A heap that reaches the open end before any transition: regime continuous, X_c_min the cell length,
+    the heap frozen after t_outlet while the run goes on."""
+    p = tiny_run(F_in=4.0, X_c=40.0, mode="variable", h_cm=None, h0_cm=25.0, until_open=True, after_open_s=1.0,
+                 duration_s=None, closed_wall="left")
+    tr = json.load(open(p["truth"]))
+    S, s = tr["summary"], tr["series"]
+    assert S["regime"] == "continuous" and S["X_c_cm"] is None and S["t_c_s"] is None
+    assert S["X_c_min_cm"] == pytest.approx(28.0, abs=0.01)
+    t = np.array(s["t"])
+    assert t[-1] > S["t_outlet_s"] + 0.9
+    after = t > S["t_outlet_s"] + 0.05
+    assert set(np.array(s["phase"])[after]) == {"open"}
+    assert np.ptp(np.array(s["area"])[after]) == 0.0

@@ -22,8 +22,25 @@ DURATION_AFTER_TC_S = 9.0
 
 def make_run(out_dir, seed=0, **params):
     """Write one run into out_dir; returns {'video', 'meta', 'rig_log', 'truth'} paths.
-    Parameters (all optional; None = drawn from the seed): see params.DEFAULTS and the package README in
-    __init__.py."""
+
+    Every parameter is optional; None means drawn from the seed (params.draw).
+    Camera:   px_per_cm (12-40), width/height (the smallest listed size holding the cell), fps (25/30/50),
+              roll_deg=0.0 (true roll, never written to meta), corner_error_px=(0, 0) (added to the rounded
+              true corner in meta: (d_col, d_row)), meta_px_per_cm (what meta states; default the true value).
+    Codec:    codec='h264' ('h264' -> .mp4, 'mjpeg' -> .avi, 'ffv1' -> .mkv), crf (18-26), preset='ultrafast'.
+    Physics:  F_in (cm^2/s), mode ('fixed'|'variable'), h_cm (fixed), h0_cm (variable), X_c (else
+              prefactor * F_in * sqrt(h), prefactor ~ 3.3 +- 12 %), theta_s (31-35 deg).
+    Timing:   lead_s=1.0 (t0 on the video clock; negative: the heap is already there at frame 0),
+              stream_start_s=0.0 (video time the stream's front leaves the outlet; <= 0: falling from frame
+              0), late_flow=False (True: the flow starts during the recording, landing exactly at t0, no stream
+              before), duration_s (default: to 9 s after t_c), until_open=False, after_open_s=3.0.
+    Stream:   stream_offset_cm (0.2-1 cm from the closed wall), stream_width_px (2-8), stream_density.
+    Scene:    closed_wall ('left'|'right'), polarity ('front': sand brighter | 'back': sand darker),
+              hopper ('funnel'|'box'), wall_contrast ('bright'|'dark' glass band), ticks ('none'|'floor'|
+              'wall'), dust (bool), uneven_light (0-0.25), flicker (relative amplitude, 0-0.02),
+              noise_sigma (grey levels), flowing_layer=True.
+    Metadata: run_id=None (ingest then makes its own), date='2026-03-14'.
+    """
     p = P.draw(seed, **params)
     rp, rs, rf, _rc = P.streams(seed)
     os.makedirs(out_dir, exist_ok=True)

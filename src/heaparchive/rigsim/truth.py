@@ -83,7 +83,7 @@ def summary(p, schedule, ser, layout, t0_video, n_frames):
                       / p["F_in"])
     return {
         "regime": "intermittent" if inter else "continuous",
-        "X_c_min_cm": None if inter else float(np.max(ser["X"][t <= t_stop])),
+        "X_c_min_cm": None if inter else float(np.max(ser["X"])),
         "h_meas_cm": h_meas,
         "F_in_cm2_s": float(p["F_in"]),
         "mode": p["mode"],
