@@ -19,12 +19,14 @@ from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
 from heaparchive.synth import generate
 
+from report.report_scenes import write_scene
+
 SMALL = dict(width_px=320, height_px=240, fps=20, codec="mjpeg")
 SCENES = {
     "fixed-h05": dict(mode="fixed", F_cm2_s=3.0, h_cm=0.5, duration_s=12, seed=1),
     "fixed-h1": dict(mode="fixed", F_cm2_s=3.0, h_cm=1.0, duration_s=16, seed=2),
     "fixed-h2": dict(mode="fixed", F_cm2_s=3.0, h_cm=2.0, duration_s=8, seed=3),
-    "variable-h06": dict(mode="variable", F_cm2_s=3.0, h0_cm=6.0, duration_s=10, seed=4),
+    "variable-h06": dict(meta_scale=1.05, mode="variable", F_cm2_s=3.0, h0_cm=6.0, duration_s=10, seed=4),
 }
 STEMS = ("fig1b-spacetime", "fig2-series", "fig3-collapse", "fig4a-scaling", "fig4b-tc-h", "fig5-compare",
          "events-stats")
@@ -34,7 +36,7 @@ STEMS = ("fig1b-spacetime", "fig2-series", "fig3-collapse", "fig4a-scaling", "fi
 def archive(tmp_path_factory):
     d = tmp_path_factory.mktemp("figures-archive")
     for rid, p in SCENES.items():
-        res = generate(d / "scenes", stem=rid, run_id=rid, **SMALL, **p)
+        res = write_scene(generate, d / "scenes", rid, SMALL, p)
         ingest(d / "arch", res.video, res.meta, res.rig_log)
     reports = process(d / "arch", list(SCENES), load_spec("standard"))
     assert [r.status for r in reports] == ["processed"] * 4, [r.error for r in reports]

@@ -25,7 +25,7 @@ from .measure.calibration import Calibration, estimate_k1, find_calibration
 from .measure.calibration_choice import CalibrationChoice, choose_calibration
 from .measure.rectify import CameraModel, undistort, undistorted_camera
 
-__all__ = ["CalibrateResult", "calibrate_video", "empty_cell_frame", "calibrate_frame"]
+__all__ = ["CalibrateResult", "calibrate_video", "empty_cell_frame", "calibrate_frame", "late_frame_index"]
 
 EMPTY_S = 0.3
 EMPTY_FRAMES = 9
@@ -47,6 +47,9 @@ class CalibrateResult:
         out["given"] = self.choice.given
         out["disagreement_px"] = self.choice.to_dict()["disagreement_px"]
         out["disagreement_deg"] = self.choice.to_dict()["disagreement_deg"]
+        out["evidence"] = self.choice.evidence
+        out["unresolved"] = self.choice.unresolved
+        out["scale"] = self.choice.scale
         out["written"] = str(self.written) if self.written else None
         out["picture"] = str(self.picture) if self.picture else None
         return out
@@ -64,20 +67,30 @@ def empty_cell_frame(frames: list[np.ndarray]) -> np.ndarray:
     return np.median(stack.astype(np.float32), axis=0)
 
 
-def calibrate_frame(empty: np.ndarray, meta: dict) -> tuple[Calibration | None, CameraModel | None, dict]:
-    """Find the lines in an empty-cell picture with the metadata's corner as the anchor.
-    With a camera model the search runs on the undistorted picture, from the metadata's
+def calibrate_frame(empty: np.ndarray, meta: dict, late: np.ndarray | None = None
+                    ) -> tuple[Calibration | None, CameraModel | None, dict]:
+    """Find the lines in an empty-cell picture with the metadata's corner as the anchor;
+    `late`, a frame whose heap covers the floor next to the wall, is the wall's second cue.
+    With a camera model the search runs on the undistorted pictures, from the metadata's
     corner moved there too. Returns (found, model, the camera block in those coordinates)."""
     cam, cell = meta["camera"], meta.get("cell", {})
     closed = cell.get("closed_wall", "left")
     model = CameraModel.from_metadata(cam.get("model"))
     img = undistort(empty, model) if model is not None else empty
+    if late is not None:
+        late = undistort(np.asarray(late, np.float32), model) if model is not None else late
     if model is not None:
         cam = undistorted_camera(cam, closed, model)
     found = find_calibration(img, px_per_cm=float(cam["px_per_cm"]), floor_row_px=float(cam["floor_row_px"]),
                              wall_col_px=float(cam["wall_col_px"]), closed_wall=closed,
-                             length_cm=float(cell.get("length_cm", 28.0)))
+                             length_cm=float(cell.get("length_cm", 28.0)), late=late)
     return found, model, cam
+
+
+def late_frame_index(n_frames: int, n_background: int) -> int:
+    """The frame whose heap certainly covers the floor next to the wall: 90 % into the video
+    (the pipeline's sand frame, `BackgroundModel.with_sand_frame`, is the same one)."""
+    return max(n_background, int(0.9 * (n_frames - 1)))
 
 
 def _k1(found: Calibration, shape: tuple[int, int]) -> float | None:
@@ -145,13 +158,15 @@ def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = F
     n = int(np.clip(round(EMPTY_S * info.fps), 1, EMPTY_FRAMES))
     frames = [f for _, f in read_frames(video, info, 0, min(n, info.n_frames))]
     empty = empty_cell_frame(frames)
-    found, model, cam = calibrate_frame(empty, meta)
+    k = late_frame_index(info.n_frames, len(frames))
+    late = next((f for _, f in read_frames(video, info, k, k + 1)), None) if k < info.n_frames else None
+    found, model, cam = calibrate_frame(empty, meta, late)
     if found is None:
         raise AnalysisError("calibrate: no floor and wall edges found within reach of the metadata's corner "
                             f"(camera.floor_row_px={meta['camera']['floor_row_px']}, "
                             f"camera.wall_col_px={meta['camera']['wall_col_px']}); check those keys")
     choice = choose_calibration(cam, meta.get("cell", {}).get("closed_wall", "left"), found,
-                                has_model=model is not None)
+                                has_model=model is not None, length_cm=float(meta.get("cell", {}).get("length_cm", 28.0)))
     bowed = max(abs(found.floor_bow_px), abs(found.wall_bow_px)) > max(1.0, 3 * found.residual_px)
     k1 = _k1(found, empty.shape) if model is None and bowed else None
     written = None

@@ -46,12 +46,12 @@ def test_clean_noisy_runs_raise_no_flag(case):
 def test_shape_of_the_quality_block(base):
     q = _quality(base, h=base.series["h"] + 1.0)
     d = q.to_dict()
-    assert set(d) == {"status", "flags"} and d["status"] == "suspect"
+    assert set(d) == {"status", "flags", "notes"} and d["status"] == "suspect"
     for f in d["flags"]:
         assert set(f) == {"name", "value", "threshold", "message"} and f["message"]
     full = q.to_dict(full=True)
     assert all(set(c) == {"name", "value", "threshold", "passed"} for c in full["checks"])
-    assert {c["name"] for c in full["checks"] if not c["passed"]} == {f["name"] for f in d["flags"]}
+    assert {c["name"] for c in full["checks"] if not c["passed"]} == {f["name"] for f in d["flags"] + d["notes"]}
 
 
 def test_h_offset_by_1_cm_is_flagged(base):
@@ -136,11 +136,15 @@ def test_calibration_from_the_floor_alone_is_not_flagged(base):
     assert "calibration" in _flags(_quality(base, calibration={**floor, "disagreement_px": 3.5}))
 
 
-def test_a_large_stderr_is_flagged(base):
+def test_a_large_stderr_is_a_note_not_a_flag(base):
+    """A stderr beyond its target says the number is imprecise, not that it is wrong: a note, and the
+    status stays ok (CONTRACT: imprecise is reported apart from suspect)."""
     inp = base.inputs()
     se = {**run_stderrs(inp), "theta_s_deg_stderr": 1.0}
     q = run_quality(QualityInputs.from_meta(inp, base.meta, stderrs=se))
-    assert _flags(q) == {"stderr_large"}
+    d = q.to_dict()
+    assert _flags(q) == set() and q.status == "ok"
+    assert [n["name"] for n in d["notes"]] == ["stderr_large"] and "theta_s_deg" in d["notes"][0]["message"]
 
 
 def test_variable_runs_have_no_h_check():

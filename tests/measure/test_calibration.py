@@ -184,9 +184,10 @@ def test_a_misread_wall_and_an_unclean_floor_leave_the_metadata(floor):
     assert choice.used == "metadata" and choice.roll_deg == 0.5 and choice.corner_xy == (29.0, 335.0)
 
 
-def test_low_resolution_rolled_mpeg4_is_measured_with_its_floor(tmp_path):
-    """480x360 at 12 px/cm, rolled 2 deg, MPEG-4: the container beside the wall bends the wall's points
-    (residual 1.6 px, 0.6 deg off perpendicular); the floor still gives the roll (docs/stress.md)."""
+def test_low_resolution_rolled_mpeg4_finds_its_wall_beside_the_container(tmp_path):
+    """480x360 at 12 px/cm, rolled 2 deg, MPEG-4: the container beside the wall bent the wall's points when
+    the innermost edge was taken (residual 1.6 px, 0.6 deg off perpendicular); told on the profile across
+    the wall (`wall_face`), the wall is straight, near the metadata's corner, and the image is used."""
     import json
 
     from heaparchive import calibrate as cal_mod
@@ -198,10 +199,11 @@ def test_low_resolution_rolled_mpeg4_is_measured_with_its_floor(tmp_path):
     meta = json.loads(res.meta.read_text())
     first = [f for _, f in read_frames(res.video, probe(res.video), 0, 9)]
     found = cal_mod.calibrate_frame(cal_mod.empty_cell_frame(first), meta)[0]
-    assert found is not None and found.residual_px > 1.0  # the wall: the image as a whole is not usable
+    assert found is not None and found.residual_px < 0.5 and abs(found.wall_tilt_deg) < 0.5
     choice = choose_calibration(meta["camera"], "left", found)
-    assert choice.used == "floor" and abs(choice.roll_deg - 2.0) < 0.05
-    assert abs(choice.corner_xy[0] - 29.0) < 1e-9 and abs(choice.corner_xy[1] - 335.0) < 0.5
+    assert choice.used == "image" and choice.evidence == "near the metadata" and not choice.unresolved
+    assert abs(choice.roll_deg - 2.0) < 0.05
+    assert abs(choice.corner_xy[0] - 29.0) < 0.5 and abs(choice.corner_xy[1] - 335.0) < 0.5
 
 
 @pytest.mark.parametrize("wall_side", ["left", "right"])

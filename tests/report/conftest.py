@@ -2,7 +2,7 @@
 
     fixed-h05     fixed h, F 3 cm2/s, h 0.5 cm, 12 s: intermittent, self-checks pass
     fixed-h1      fixed h, F 3 cm2/s, h 1.0 cm, 10 s: continuous (X_c only a lower bound)
-    variable-h06  variable h, F 3 cm2/s, h0 6 cm, 10 s: intermittent, suspect (theta_s stderr too large)
+    variable-h06  variable h, F 3 cm2/s, h0 6 cm, 10 s, px_per_cm 5 % off in its metadata: intermittent, suspect (scale)
     raw-only      ingested, not processed
 320x240 MJPEG synthetic scenes at 20 fps (heaparchive.synth: the truth is known).
 """
@@ -17,7 +17,7 @@ from heaparchive.ingest import ingest
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
 from heaparchive.synth import generate
-from report_scenes import PROCESSED, SCENES, SMALL
+from report_scenes import PROCESSED, SCENES, SMALL, write_scene
 
 
 @pytest.fixture(scope="session")
@@ -26,7 +26,7 @@ def report_archive(tmp_path_factory):
     d = tmp_path_factory.mktemp("report-archive")
     truth = {}
     for rid, p in SCENES.items():
-        res = generate(d / "scenes", stem=rid, run_id=rid, **SMALL, **p)
+        res = write_scene(generate, d / "scenes", rid, SMALL, p)
         ingest(d / "arch", res.video, res.meta, res.rig_log)
         truth[rid] = json.loads(res.truth.read_text())["summary"]
     reports = process(d / "arch", list(PROCESSED), load_spec("standard"))

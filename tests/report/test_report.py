@@ -85,7 +85,7 @@ def test_compare_page_leaves_suspect_runs_out_as_compare_does(built_report, repo
     out, _ = built_report
     rows = query.catalog(_view(report_archive).root)
     kept, suspect = query.leave_out_suspect(rows)
-    assert suspect, "variable-h06 was chosen to fail a self-check (theta_s stderr over its target at 320x240)"
+    assert suspect, "variable-h06 was chosen to fail a self-check (its metadata's px_per_cm 5 % off)"
     page = parse(out / "compare.html")
     text = text_of(out / "compare.html")
     for s in suspect:

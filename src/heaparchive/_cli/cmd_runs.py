@@ -153,10 +153,33 @@ def show(
         if d.get(k) is not None:
             v = d[k]
             typer.echo(f"  {k:<13} {v:.3f} {unit}" if isinstance(v, float) else f"  {k:<13} {v} {unit}")
+    for line in _trust_lines(d):
+        typer.echo(line)
     p = d["provenance"]
     typer.echo(f"  pipeline      {p['pipeline']} ({(p['pipeline_sha256'] or '')[:12]}), code {p['code_version']}")
     typer.echo(f"  input sha256  {p['input_sha256']}")
     typer.echo(f"  snapshot      {p['snapshot']}")
+
+
+def _trust_lines(d: dict) -> list[str]:
+    """The quality status with its flags and notes, and what the calibration rests on (human `show`)."""
+    out = []
+    q = d.get("quality") or {}
+    if q.get("status"):
+        names = ", ".join(f["name"] for f in q.get("flags", [])) or "no flag"
+        out.append(f"  quality       {q['status']} ({names})")
+        for n in q.get("notes", []):
+            out.append(f"  note          {n['name']}: {n['message']}")
+    c = d.get("calibration") or {}
+    if c:
+        out.append(f"  calibration   {c.get('used')} (evidence: {c.get('evidence', '-')})")
+        sc = c.get("scale") or {}
+        if sc.get("status") == "unchecked":
+            out.append("  scale         unchecked: no open end, ruler or other known length in view")
+        elif sc:
+            by = ", ".join(f"{ln['by']} {ln['px_per_cm']:.3f}" for ln in sc.get("lengths", []))
+            out.append(f"  scale         {sc['status']}: {sc['px_per_cm_given']:g} px/cm given; {by}")
+    return out
 
 
 @app.command()

@@ -7,7 +7,7 @@ definitions.md ("Quality flags"); the checks themselves are in
     inputs = QualityInputs.from_meta(stderr_inputs, meta, stderrs=run_stderrs(stderr_inputs),
                                      calibration=None)
     q = run_quality(inputs)
-    q.to_dict()            # {"status": "ok" | "suspect", "flags": [...raised only...]}
+    q.to_dict()            # {"status": "ok" | "suspect", "flags": [...raised only...], "notes": [...]}
     q.to_dict(full=True)   # ... plus "checks": every check evaluated
 """
 
@@ -24,13 +24,15 @@ __all__ = ["Check", "Quality", "QualityInputs", "run_quality", "CHECK_NAMES"]
 
 @dataclass(frozen=True)
 class Check:
-    """One evaluated check: `passed` False raises the flag `name`."""
+    """One evaluated check: `passed` False raises the flag `name` (or, for a check of `severity`
+    "note", a note: the number is imprecise, which a large stderr already says, not likely wrong)."""
 
     name: str
     value: float | None
     threshold: float | None
     passed: bool
     message: str
+    severity: str = "flag"  # "flag": the run is suspect when it fails | "note": reported apart
 
     def flag(self) -> dict:
         return {"name": self.name, "value": finite_or_none(self.value),
@@ -43,20 +45,26 @@ class Check:
 
 @dataclass(frozen=True)
 class Quality:
-    """The checks of one run; `status` is "suspect" when any flag is raised."""
+    """The checks of one run; `status` is "suspect" when any flag is raised (`suspect`: the run is
+    likely outside the accuracy targets); `notes` are the failed checks of severity "note"."""
 
     checks: tuple[Check, ...] = ()
 
     @property
     def flags(self) -> list[Check]:
-        return [c for c in self.checks if not c.passed]
+        return [c for c in self.checks if not c.passed and c.severity == "flag"]
+
+    @property
+    def notes(self) -> list[Check]:
+        return [c for c in self.checks if not c.passed and c.severity == "note"]
 
     @property
     def status(self) -> str:
         return "suspect" if self.flags else "ok"
 
     def to_dict(self, full: bool = False) -> dict:
-        d: dict[str, Any] = {"status": self.status, "flags": [c.flag() for c in self.flags]}
+        d: dict[str, Any] = {"status": self.status, "flags": [c.flag() for c in self.flags],
+                             "notes": [c.flag() for c in self.notes]}
         if full:
             d["checks"] = [c.row() for c in self.checks]
         return d
@@ -110,4 +118,4 @@ def run_quality(inputs: QualityInputs) -> Quality:
 
 CHECK_NAMES = ("h_vs_feed", "mass_balance", "sqrt_law", "sqrt_law_t0", "early_transition",
                "t0_vs_first_change", "dropped_frames", "avalanche_count", "calibration",
-               "calibration_not_found", "stderr_large")
+               "calibration_not_found", "scale", "stderr_large")

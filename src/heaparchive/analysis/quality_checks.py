@@ -12,7 +12,7 @@ import numpy as np
 from heaparchive.analysis.quality import Check, QualityInputs
 from heaparchive.analysis.series_fit import noise_sigma, robust_line
 from heaparchive.analysis.uncertainty import SQRT12, FIT_SKIP_S, ac_factor, lag1_rho, robust_slope, sawtooth_sd, window
-from heaparchive.measure.calibration_limits import DISAGREE_DEG, DISAGREE_PX, MAX_RESIDUAL_PX, bow_limit_px
+from heaparchive.measure.calibration_limits import DISAGREE_DEG, DISAGREE_PX, bow_limit_px
 
 __all__ = ["CHECKS"]
 
@@ -235,16 +235,16 @@ def calibration(q: QualityInputs) -> Check | None:
     bad = []
     px, deg = c.get("disagreement_px"), c.get("disagreement_deg")
     bow, resid = c.get("bow_px"), c.get("residual_px")
-    if _fin(px) and px > DISAGREE_PX:
+    # a disagreement a second cue settles (the sand frame's wall, either way) is not a flag: the run was
+    # measured with the corner the evidence gives (`calibration_choice`)
+    if _fin(px) and px > DISAGREE_PX and c.get("unresolved", True):
         bad.append((px, DISAGREE_PX,
-                    f"the corner found in the image is {px:.1f} px from the metadata's (> {DISAGREE_PX:g} px)"))
+                    f"the corner found in the image is {px:.1f} px from the metadata's (> {DISAGREE_PX:g} px) and no "
+                    f"second cue says which is right ({c.get('evidence', 'unconfirmed')}): measured with the "
+                    f"{'image' if c.get('used') == 'image' else 'metadata'}'s wall"))
     if _fin(deg) and abs(deg) > DISAGREE_DEG:
         bad.append((abs(deg), DISAGREE_DEG,
                     f"the camera roll found differs from the metadata's by {abs(deg):.2f} deg (> {DISAGREE_DEG:g})"))
-    if c.get("used") == "metadata":
-        bad.append((resid if _fin(resid) else None, MAX_RESIDUAL_PX,
-                    f"the floor and wall found in the image are not consistent (residual > {MAX_RESIDUAL_PX:g} px or a "
-                    "wall not perpendicular to the floor): measured with the metadata's corner, unverified"))
     if _fin(bow):
         thr = bow_limit_px(resid if _fin(resid) else 0.0)
         if bow > thr:
@@ -255,12 +255,27 @@ def calibration(q: QualityInputs) -> Check | None:
     return Check("calibration", v, thr, False, "; ".join(m for *_, m in bad))
 
 
+def scale(q: QualityInputs) -> Check | None:
+    """The metadata's px_per_cm against a length the picture shows (`calibration_choice.scale_check`):
+    every length and area of the run goes with it."""
+    c = q.calibration
+    sc = (c or {}).get("scale")
+    if not sc or sc.get("status") == "unchecked":
+        return None
+    ln = max(sc["lengths"], key=lambda x: x["disagreement_rel"] / x["threshold_rel"])
+    return Check("scale", ln["disagreement_rel"], ln["threshold_rel"], sc["status"] != "disagrees",
+                 f"px_per_cm {sc['px_per_cm_given']:g} in the metadata, {ln['px_per_cm']:.3f} from the {ln['by']} "
+                 f"({100 * ln['disagreement_rel']:.2f} % apart, > {100 * ln['threshold_rel']:.2f} %): lengths scale "
+                 "with it, areas and F_in with its square")
+
+
 TARGETS = (("X_c_cm", "relative", 0.03), ("t_c_s", "t_c", 0.5), ("theta_s_deg", "absolute", 0.75),
            ("F_in_cm2_s", "relative", 0.02), ("h_cm", "absolute", 0.2))
 
 
 def stderr_large(q: QualityInputs) -> Check | None:
-    """A stderr beyond the lab's accuracy target: the number cannot be trusted to it."""
+    """A stderr beyond the lab's accuracy target: the number is imprecise to that accuracy. A note, not a
+    flag: the stderr already says so, and a run is not likely wrong because it is imprecise."""
     worst, msgs = 0.0, []
     for key, kind, target in TARGETS:
         v, se = getattr(q.run, key), q.stderr(f"{key}_stderr")
@@ -276,8 +291,9 @@ def stderr_large(q: QualityInputs) -> Check | None:
         worst = max(worst, ratio)
         if ratio > 1.0:
             msgs.append(f"{key} stderr {se:.3g} exceeds its target {lim:.3g}")
-    return Check("stderr_large", worst, 1.0, not msgs, "; ".join(msgs) or "all stderrs within the targets")
+    return Check("stderr_large", worst, 1.0, not msgs, "; ".join(msgs) or "all stderrs within the targets",
+                 severity="note")
 
 
 CHECKS = (h_vs_feed, mass_balance, sqrt_law, early_transition, t0_vs_first_change, dropped_frames,
-          avalanche_count, calibration, stderr_large)
+          avalanche_count, calibration, scale, stderr_large)

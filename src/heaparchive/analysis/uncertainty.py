@@ -28,10 +28,14 @@ and the detector's diagnostics, the pixel size and the frame interval.
   EDGE_BIAS_PX off all along its length L = X / cos(theta) biases the area by
   that band, whose growth dL/dt biases the slope by EDGE_BIAS_PX / px_per_cm *
   dL/dt, a systematic error the residuals do not show.
-* ``theta_s_deg_stderr``: sqrt((sd / sqrt(max(1, n_cycles)))^2 + floor^2): sd
-  of the linearly detrended theta over the intermittent regime (the sawtooth
-  plus noise), over the number of independent sawtooth cycles (avalanches);
-  floor = atan(1 px / (X px_per_cm)), one pixel over the heap length.
+* ``theta_s_deg_stderr``: sqrt((noise / sqrt(n))^2 + floor^2 + edge^2): theta's
+  frame-to-frame noise (second differences) over the n frames averaged;
+  floor = atan(1 px / (X px_per_cm)), one pixel over the heap length (a bias
+  of the surface that the noise does not show); edge = |theta at t_c -
+  theta_s| t_c_stderr / T, the mean's change when its window of length T
+  starts one t_c stderr off. The sawtooth is what is averaged, not noise: it
+  was counted as noise (sd / sqrt(n_cycles)) until it gave 1.0-1.4 deg where
+  the real errors were at most 0.3 deg (docs/stress.md).
 * ``h_cm_stderr``: sqrt(sd(h)^2 / n_eff + (1 / (px_per_cm sqrt(12)))^2) over
   the continuous regime; n_eff the number of motor steps there (each step
   cycle is one independent sample of the laser loop's sawtooth) or, without a
@@ -52,7 +56,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from heaparchive._json import finite_or_none
-from heaparchive.analysis.series_fit import LineFit, ac_factor, lag1_rho, rise_then_flat_fit, rise_then_flat_sse, robust_line
+from heaparchive.analysis.series_fit import (LineFit, ac_factor, lag1_rho, noise_sigma, rise_then_flat_fit,
+                                             rise_then_flat_sse, robust_line)
 
 __all__ = ["StderrInputs", "run_stderrs", "ac_factor", "lag1_rho", "robust_slope", "window"]
 
@@ -288,15 +293,29 @@ def sawtooth_sd(inp: StderrInputs) -> tuple[float, float, int]:
 
 
 def theta_s_stderr(inp: StderrInputs) -> float:
-    if not math.isfinite(inp.theta_s_deg):
+    """The stderr of theta_s as a measurement of the mean slope over the intermittent regime: theta's
+    frame-to-frame noise over the frames averaged, one pixel over the heap length (a bias of the
+    surface the noise does not show), and the mean's change when its window starts one t_c stderr
+    earlier or later. The sawtooth itself is not noise: it is what is averaged (its spread is the
+    scatter of theta, not an error of its mean)."""
+    if not (math.isfinite(inp.theta_s_deg) and math.isfinite(inp.t_c_s)):
         return float("nan")
-    sd, X_mean, _ = sawtooth_sd(inp)
-    if not math.isfinite(sd):
+    end = inp.t_end_s if math.isfinite(inp.t_end_s) else np.inf
+    t, th, X = window(inp, inp.t_c_s, end, "theta", "X")
+    ok = np.isfinite(th) & np.isfinite(X)
+    t, th, X = t[ok], th[ok], X[ok]
+    if t.size < 4:
         return float("nan")
-    X_ref = X_mean if math.isfinite(X_mean) and X_mean > 0 else inp.X_c_cm
+    stat = noise_sigma(th) / math.sqrt(t.size)
+    X_ref = float(np.mean(X)) if np.mean(X) > 0 else inp.X_c_cm
     floor = math.degrees(math.atan(inp.pixel_cm / X_ref)) if math.isfinite(X_ref) and X_ref > 0 else 0.0
-    stat = sd / math.sqrt(max(1, inp.n_avalanches))
-    return math.hypot(stat, floor)
+    span = float(t[-1] - t[0])
+    se_tc = t_c_stderr(inp)
+    edge = 0.0
+    if span > 0 and math.isfinite(se_tc):
+        start = float(np.median(th[t <= t[0] + max(0.5, se_tc)]))
+        edge = abs(start - inp.theta_s_deg) * min(se_tc, span) / span
+    return math.sqrt(stat ** 2 + floor ** 2 + edge ** 2)
 
 
 def h_stderr(inp: StderrInputs) -> float:

@@ -37,7 +37,7 @@ N_BUCKETS = 64
 COLUMNS = ("run_id", "date", "mode", "material", "operator", "F_in_cm2_s", "h_cm", "h0_cm", "X_c_cm",
            "X_c_min_cm", "t_c_s", "theta_s_deg", "regime", "n_avalanches", "t0_video_s", "n_frames", "fps",
            "width", "height", "processed", "pipeline", "current", "input_sha256",
-           "quality", "quality_flags", "cell_length_cm", "cell_width_mm", "grain_diameter_mm",
+           "quality", "quality_flags", "quality_notes", "cell_length_cm", "cell_width_mm", "grain_diameter_mm",
            "h_at_transition_cm", "X_c_cm_stderr", "t_c_s_stderr", "theta_s_deg_stderr", "F_in_cm2_s_stderr",
            "h_cm_stderr", "t_c_sawtooth_s", "X_c_sawtooth_cm", "t_c_sawtooth_s_stderr", "X_c_sawtooth_cm_stderr")
 
@@ -48,7 +48,7 @@ SAWTOOTH_KEYS = ("t_c_sawtooth_s", "X_c_sawtooth_cm", "t_c_sawtooth_s_stderr", "
 STDERR_KEYS = ("X_c_cm", "t_c_s", "theta_s_deg", "F_in_cm2_s", "h_cm")
 
 #: bump when `entry` changes what it derives from a run (a stored table of another format is rebuilt)
-ENTRY_VERSION = 3
+ENTRY_VERSION = 4
 FORMAT = {"version": ENTRY_VERSION, "columns": list(COLUMNS)}
 
 #: the metadata the provenance keys hash (`pipeline.provenance.measure_key`, `analysis_key`)
@@ -80,6 +80,7 @@ def row(info: dict) -> dict:
         "height": video.get("height"), "processed": bool(info["summary"]),
         "pipeline": prov.get("pipeline"), "input_sha256": info["ingest"].get("video_sha256"),
         "quality": q.get("status"), "quality_flags": [f["name"] for f in q.get("flags", [])],
+        "quality_notes": [f["name"] for f in q.get("notes", [])],
         "cell_length_cm": (meta.get("cell") or {}).get("length_cm"),
         "cell_width_mm": (meta.get("cell") or {}).get("width_mm"),
         "grain_diameter_mm": (meta.get("material") or {}).get("grain_diameter_mm"),

@@ -105,8 +105,13 @@ def _wall_zone(h, bad, row, x1, nfit, tol, deep):  # pragma: no cover - compiled
     first_good = x1
     for j in range(x2):
         if j < x1:
-            line = max(ym + slope * ((j + 0.5) - xm), 0.0)
-            bad[j] = ok and (h[j] > line + tol or h[j] < line - deep)
+            if ok:
+                line = max(ym + slope * ((j + 0.5) - xm), 0.0)
+                bad[j] = h[j] > line + tol or h[j] < line - deep
+            else:
+                # no sand just outside the zone: a heap inside it is no steeper than 45 deg from the
+                # zone's outer edge; a column taller than that is the falling stream on a bare floor
+                bad[j] = h[j] > (x1 - j) + tol
             if not bad[j] and first_good == x1:
                 first_good = j
         else:
@@ -117,7 +122,7 @@ def _wall_zone(h, bad, row, x1, nfit, tol, deep):  # pragma: no cover - compiled
     _fill_bad(h, bad, x2, row)
     for j in range(x1):
         if j < first_good:
-            h[j] = np.float32(max(ym + slope * ((j + 0.5) - xm), 0.0))
+            h[j] = np.float32(max(ym + slope * ((j + 0.5) - xm), 0.0)) if ok else np.float32(0.0)
         else:
             h[j] = row[j]
 

@@ -42,6 +42,9 @@ import cv2
 import numpy as np
 
 from ._edge_scores import line_scores
+from ._sampling import bilinear as _sample
+from .ruler import ruler_scale
+from .wall_face import WallFace, face_in_empty, face_in_sand
 
 __all__ = ["EdgeLine", "Calibration", "find_calibration", "MAX_ROLL_DEG", "estimate_k1"]
 
@@ -50,6 +53,8 @@ MAX_ROLL_DEG = 5.0
 _ANGLE_STEP_DEG = 0.1  # the coarse search's step; the line fit refines the angle
 #: how far from the metadata's corner an edge is searched for: max(px, cm * px_per_cm)
 _SEARCH_PX, _SEARCH_CM = 6.0, 0.25
+#: the wall is searched for further: a corner read 10 px off is to be found (a stream in reach is told apart)
+_WALL_SEARCH_PX, _WALL_SEARCH_CM = 14.0, 0.5
 #: refinement window around the coarse line (px)
 _REFINE_PX = 4
 #: the first refinement, around the straight coarse line, reaches further (a bowed line leaves it)
@@ -104,6 +109,8 @@ class Calibration:
     closed_wall: str
     floor: EdgeLine
     wall: EdgeLine
+    wall_evidence: dict | None = None  # `_wall_evidence`: the empty frame's and the sand frame's faces
+    ruler: dict | None = None  # `ruler.RulerScale.to_dict()`: the scale from ticks on the glass (None: no ruler)
 
     def to_dict(self) -> dict:
         d = {"floor_row_px": self.floor_row_px, "wall_col_px": self.wall_col_px, "roll_deg": self.roll_deg,
@@ -111,7 +118,10 @@ class Calibration:
              "floor_bow_px": self.floor_bow_px, "wall_bow_px": self.wall_bow_px,
              "wall_tilt_deg": self.wall_tilt_deg, "open_end_col_px": self.open_end_col_px,
              "px_per_cm": self.px_per_cm, "closed_wall": self.closed_wall}
-        return {k: (None if v is None else (v if isinstance(v, str) else round(float(v), 4))) for k, v in d.items()}
+        out = {k: (None if v is None else (v if isinstance(v, str) else round(float(v), 4))) for k, v in d.items()}
+        out["wall_evidence"] = self.wall_evidence
+        out["ruler"] = self.ruler
+        return out
 
     def lines(self) -> dict:
         return {"floor": asdict(self.floor), "wall": asdict(self.wall)}
@@ -124,19 +134,6 @@ class Calibration:
 
 
 # ------------------------------------------------------------------ sampling
-def _sample(img: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """Bilinear samples of img at fractional index coordinates (NaN outside)."""
-    h, w = img.shape
-    r0 = np.floor(rows).astype(np.int64)
-    c0 = np.floor(cols).astype(np.int64)
-    fr, fc = rows - r0, cols - c0
-    ok = (r0 >= 0) & (r0 < h - 1) & (c0 >= 0) & (c0 < w - 1)
-    r0c, c0c = np.clip(r0, 0, h - 2), np.clip(c0, 0, w - 2)
-    v = (img[r0c, c0c] * (1 - fr) * (1 - fc) + img[r0c + 1, c0c] * fr * (1 - fc)
-         + img[r0c, c0c + 1] * (1 - fr) * fc + img[r0c + 1, c0c + 1] * fr * fc)
-    return np.where(ok, v, np.nan)
-
-
 def _robust_sigma(x: np.ndarray) -> float:
     x = x[np.isfinite(x)]
     if x.size == 0:
@@ -251,11 +248,11 @@ def _fit_line(s: np.ndarray, pos: np.ndarray, s_ref: float, contrast: float) -> 
 
 
 def _refit(grad: np.ndarray, s: np.ndarray, line: EdgeLine, sign: float, along_rows: bool,
-           inward: int) -> EdgeLine:
+           inward: int, reach: int = 0) -> EdgeLine:
     """Find the points again around the fitted parabola (a bowed line leaves
     the straight search window at its ends) and fit once more."""
     for _ in range(2):
-        pts = _refine_points(grad, s, line.curve_at(s), sign, along_rows=along_rows, inward=inward)
+        pts = _refine_points(grad, s, line.curve_at(s), sign, along_rows=along_rows, inward=inward, reach=reach)
         again = _fit_line(s, pts, line.s_ref, line.contrast)
         if again is None or again.n_points < line.n_points:
             break
@@ -306,10 +303,13 @@ def _find_floor(gy: np.ndarray, *, wall0: float, floor0: float, reach: float, px
     return floor
 
 
-def _find_wall(gx: np.ndarray, floor: EdgeLine, *, wall0: float, floor0: float, reach: float,
-               px_per_cm: float) -> EdgeLine | None:
+def _find_wall(gx: np.ndarray, img: np.ndarray, floor: EdgeLine, *, wall0: float, floor0: float, reach: float,
+               px_per_cm: float, late: np.ndarray | None = None) -> tuple[EdgeLine, dict] | None:
     """The wall line, nearly perpendicular to the floor (u = u0 + tan(phi) (v - v0), tan(phi) = -b),
-    over the rows from just above the floor up to 15 cm."""
+    over the rows from just above the floor up to 15 cm, and the evidence for it (`wall_face`): an edge
+    must be significant near the corner (`_coarse_line`); which edge is the wall is told on the profile
+    across it, perpendicular to the floor, in the empty frame and, where given, in a late frame
+    whose heap covers the floor next to the wall."""
     r_hi = floor.a - max(2.0, 0.15 * px_per_cm)
     r_lo = max(1.0, floor.a - min(floor.a - 1.0, 15.0 * px_per_cm))
     rows = np.arange(math.ceil(r_lo), math.floor(r_hi), dtype=float) + 0.5
@@ -320,18 +320,38 @@ def _find_wall(gx: np.ndarray, floor: EdgeLine, *, wall0: float, floor0: float, 
     wc = _coarse_line(gx, rows[::step], wall0, floor0, wslopes, reach=reach, along_rows=False, inward=+1)
     if wc is None:
         return None
-    wpts = _refine_points(gx, rows, wall0 + wc[0] + wc[1] * (rows - floor0), wc[2], along_rows=False, inward=+1,
-                          reach=_FIRST_REACH_PX)
+    slope = -floor.b  # perpendicular to the floor; the fit finds the wall's own slope (a tilt is a misreading)
+    face = face_in_empty(img, rows, anchor=wall0, slope=slope, row_ref=floor0, reach=reach, px_per_cm=px_per_cm,
+                         floor_row=float(floor.a))
+    if face is None:
+        return None
+    sand = None if late is None else face_in_sand(img, late, rows, anchor=wall0, slope=slope, row_ref=floor0,
+                                                  reach=reach, px_per_cm=px_per_cm)
+    # the points' window stops short of the nearest band inside (a stream 2-3 px from the wall, its edge
+    # stronger than the wall's, must not take them)
+    gaps = [o - wd - face.offset_px for o, wd in face.bands if o > face.offset_px]  # to its outer edge
+    w = int(np.clip(math.floor(min(gaps, default=99.0)) - 1, 1, _REFINE_PX))
+    wpts = _refine_points(gx, rows, wall0 + face.offset_px + slope * (rows - floor0), face.sign, along_rows=False,
+                          inward=+1, reach=w)
     wall = _fit_line(rows, wpts, floor0, wc[3])
-    return _refit(gx, rows, wall, wc[2], False, +1) if wall is not None else None
+    if wall is None:
+        return None
+    wall = _refit(gx, rows, wall, face.sign, False, +1, reach=w)
+    evidence = {"empty": face, "sand": sand}
+    return wall, evidence
 
 
 def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float, wall_col_px: float,
-                     closed_wall: str = "left", length_cm: float = 28.0) -> Calibration | None:
+                     closed_wall: str = "left", length_cm: float = 28.0,
+                     late: np.ndarray | None = None) -> Calibration | None:
     """The floor, the wall and the open end in a picture of the empty cell
     (grey, (H, W)); None when an edge is not found (too little contrast, or not
-    within reach of the metadata's corner)."""
+    within reach of the metadata's corner). `late`: a frame whose heap covers the
+    floor next to the wall (the wall's second cue, `wall_face`)."""
     img = _oriented(np.asarray(empty, np.float32), closed_wall)
+    late_o = None if late is None else _oriented(np.asarray(late, np.float32), closed_wall)
+    if late_o is not None and late_o.shape != img.shape:
+        late_o = None
     W = img.shape[1]
     smooth, gy, gx = _gradients(img)
     wall0 = float(W - 1 - wall_col_px if closed_wall == "right" else wall_col_px)  # edge coordinate, oriented
@@ -340,9 +360,11 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
     floor = _find_floor(gy, wall0=wall0, floor0=floor0, reach=reach, px_per_cm=px_per_cm, length_cm=length_cm)
     if floor is None:
         return None
-    wall = _find_wall(gx, floor, wall0=wall0, floor0=floor0, reach=reach, px_per_cm=px_per_cm)
-    if wall is None:
+    found_wall = _find_wall(gx, img, floor, wall0=wall0, floor0=floor0,
+                            reach=max(_WALL_SEARCH_PX, _WALL_SEARCH_CM * px_per_cm), px_per_cm=px_per_cm, late=late_o)
+    if found_wall is None:
         return None
+    wall, faces = found_wall
     # the corner: v = fa + fb (u - wall0), u = wa + wb (v - floor0)
     fa, fb, wa, wb = floor.a, floor.b, wall.a, wall.b
     u = (wa + wb * (fa - fb * wall0 - floor0)) / (1.0 - wb * fb)
@@ -352,6 +374,8 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
     scale = None if open_u is None else math.hypot(open_u - u, fb * (open_u - u)) / length_cm
     mirror = closed_wall == "right"
     wall_tilt = math.degrees(math.atan(wb)) - math.degrees(math.atan(-fb))
+    ruler = ruler_scale(img, floor_a=v, floor_b=fb, wall_u=u, wall_b=wb, floor_ref=v, px_per_cm=px_per_cm,
+                        length_cm=length_cm)
     return Calibration(
         floor_row_px=float(v),
         wall_col_px=float(W - 1 - u if mirror else u),
@@ -362,7 +386,31 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
         wall_tilt_deg=float(-wall_tilt if mirror else wall_tilt),
         open_end_col_px=None if open_u is None else float(W - open_u if mirror else open_u),
         px_per_cm=None if scale is None else float(scale),
-        closed_wall=closed_wall, floor=floor, wall=wall)
+        closed_wall=closed_wall, floor=floor, wall=wall,
+        wall_evidence=_wall_evidence(faces, wall, wall0, floor0, W, mirror),
+        ruler=None if ruler is None else ruler.to_dict())
+
+
+def _wall_evidence(faces: dict, wall: EdgeLine, wall0: float, floor0: float, W: int, mirror: bool) -> dict:
+    """What told the wall (`wall_face`), in the picture's columns at the floor: the empty frame's face
+    (a step, or the outermost of bands), the sand frame's (None: no late frame, or no sand at the wall),
+    and how far the fitted line lies from each."""
+    def col(c: float) -> float:  # the metadata's convention (`Calibration.wall_col_px`)
+        return float(W - 1 - c if mirror else c)
+
+    out = {}
+    for name in ("empty", "sand"):
+        f: WallFace | None = faces.get(name)
+        if f is None:
+            out[name] = None
+            continue
+        d = f.to_dict(wall0)
+        d["col_px"] = round(col(wall0 + f.offset_px), 3)
+        d["line_off_px"] = round(float(wall.at(floor0)) - (wall0 + f.offset_px), 3)
+        out[name] = d
+    e, s = faces.get("empty"), faces.get("sand")
+    out["sand_vs_empty_px"] = None if (e is None or s is None) else round(abs(s.offset_px - e.offset_px), 3)
+    return out
 
 
 def _open_end(smooth: np.ndarray, floor: EdgeLine, u0: float, v0: float, *, slope: float, px_per_cm: float,

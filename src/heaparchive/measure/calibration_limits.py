@@ -17,3 +17,14 @@ MAX_WALL_TILT_DEG = 0.5
 def bow_limit_px(residual_px: float) -> float:
     """The largest bow of a line read as straight: max(1 px, 3 residuals) (lens distortion shows beyond)."""
     return max(1.0, 3.0 * residual_px)
+
+
+#: the empty frame's wall and the sand frame's agree within this (px): evidence that the image is right
+WALL_CUES_AGREE_PX = 1.5
+
+#: a scale the picture shows (the open end, ruler ticks) disagrees with the metadata's beyond
+#: max(SCALE_SIGMAS stderrs, SCALE_MIN_REL): an area goes with the scale's square, so 0.3 % is F_in 0.6 %
+SCALE_SIGMAS = 3.0
+SCALE_MIN_REL = 0.003
+#: the open end's and the corner's positions are each known to about this (px): the open-end scale's stderr
+OPEN_END_PX = 0.7

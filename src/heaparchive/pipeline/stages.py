@@ -23,7 +23,7 @@ from ..analysis.events import EventInputs, event_columns, event_stats, find_even
 from ..analysis.transition import TransitionParams, analyze_transition
 from ..analysis.quality import QualityInputs, run_quality
 from ..analysis.uncertainty import StderrInputs, run_stderrs, sawtooth_stderrs
-from ..calibrate import calibrate_frame, empty_cell_frame
+from ..calibrate import calibrate_frame, empty_cell_frame, late_frame_index
 from ..measure.calibration_choice import CalibrationChoice, choose_calibration
 from ..measure.rectify import Rectifier, build_rectifier
 
@@ -60,6 +60,7 @@ class RunCalibration:
     rectifier: Rectifier | None
     geometry: CellGeometry | None  # of the rectified frames (None: not rectified)
     first: tuple[np.ndarray, ...]
+    late: np.ndarray | None = None  # the sand frame (whole), the wall's second cue; reused by `build_setup`
 
 
 def _n_background(info: VideoInfo, spec) -> int:
@@ -70,17 +71,21 @@ def _n_background(info: VideoInfo, spec) -> int:
 def calibrate_run(path: Path, info: VideoInfo, meta: dict, spec) -> RunCalibration:
     """Find the floor, wall and roll in the first frames (the background model's
     frames, before the first grains) and decide what to measure with."""
-    first = tuple(f for _, f in read_frames(path, info, 0, _n_background(info, spec)))
+    n_bg = _n_background(info, spec)
+    first = tuple(f for _, f in read_frames(path, info, 0, n_bg))
     if not first:
         raise VideoError("video: no frame could be decoded for the background model")
-    found, model, camera = calibrate_frame(empty_cell_frame(list(first)), meta)
+    k = late_frame_index(info.n_frames, n_bg)
+    late = next((f for _, f in read_frames(path, info, k, k + 1)), None)
+    found, model, camera = calibrate_frame(empty_cell_frame(list(first)), meta, late)
     closed = meta["cell"].get("closed_wall", "left")
-    choice = choose_calibration(camera, closed, found, has_model=model is not None)
+    choice = choose_calibration(camera, closed, found, has_model=model is not None,
+                                length_cm=float(meta["cell"].get("length_cm", 28.0)))
     if not choice.rectify:
-        return RunCalibration(choice, None, None, first)
+        return RunCalibration(choice, None, None, first, late)
     rect, geometry = build_rectifier(CellGeometry.from_metadata(meta), (info.height, info.width),
                                      corner_xy=choice.corner_xy, roll_deg=choice.roll_deg, model=model)
-    return RunCalibration(choice, rect, geometry, first)
+    return RunCalibration(choice, rect, geometry, first, late)
 
 
 def decode_crop(info: VideoInfo, meta: dict, spec, cal: RunCalibration | None = None
@@ -112,8 +117,11 @@ def build_setup(path: Path, info: VideoInfo, meta: dict, spec, cal: RunCalibrati
         first = [f for _, f in read_frames(path, info, 0, n_bg, crop=crop)]
     if not first:
         raise VideoError("video: no frame could be decoded for the background model")
-    late_idx = max(n_bg, int(0.9 * (info.n_frames - 1)))
-    late = next((_cut(f, None, rect) for _, f in read_frames(path, info, late_idx, late_idx + 1, crop=crop)), None)
+    late_idx = late_frame_index(info.n_frames, n_bg)
+    if cal is not None and cal.late is not None:
+        late = _cut(cal.late, crop, rect)
+    else:
+        late = next((_cut(f, None, rect) for _, f in read_frames(path, info, late_idx, late_idx + 1, crop=crop)), None)
     bg = BackgroundModel.from_frames(np.stack(first), geometry, sand_frame=late)
     ny, nx = bg.ref.shape  # the oriented ROI: one surface height per column, one wall pixel per row
     return MeasureSetup(geometry, bg, params, geometry.x_cm(nx), geometry.y_cm(ny), crop, rect)
