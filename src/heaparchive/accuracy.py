@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from ._json import finite_or_none
 
-__all__ = ["TARGETS", "QUICK_TARGETS", "ERROR_KEYS", "errors", "abs_errors", "regime_ok", "limits", "applicable",
+__all__ = ["TARGETS", "FINE_TARGETS", "FINE_FROM_PX_PER_CM", "QUICK_TARGETS", "ERROR_KEYS", "errors", "abs_errors", "regime_ok", "limits", "applicable",
            "outside_targets"]
 
 #: targets of the standard pipeline on |found - truth|: X_c and F_in relative, t_c in s, theta_s in degrees, h in cm
@@ -22,6 +22,12 @@ TARGETS: dict[str, float] = {"X_c_rel": 0.03, "t_c_s": 0.5, "theta_s_deg": 0.75,
 
 #: t_c is held to the larger of TARGETS["t_c_s"] and this fraction of the true t_c
 T_C_REL = 0.02
+
+#: from `FINE_FROM_PX_PER_CM` the targets are tighter (the trust issue's table): X_c 1 %, t_c max(0.2 s, 1 %),
+#: theta_s 0.3 deg, F_in 0.5 %, h 0.1 cm; below it `TARGETS` (the 12-20 px/cm column)
+FINE_FROM_PX_PER_CM = 20.0
+FINE_TARGETS: dict[str, float] = {"X_c_rel": 0.01, "t_c_s": 0.2, "theta_s_deg": 0.3, "F_in_rel": 0.005, "h_cm": 0.1}
+FINE_T_C_REL = 0.01
 
 #: the quick pipeline trades a known, small error on X_c and t_c
 QUICK_TARGETS: dict[str, float] = {"X_c_rel": 0.05, "t_c_s": 1.0}
@@ -61,9 +67,13 @@ def regime_ok(found: dict, truth: dict) -> bool:
 
 
 def limits(truth: dict) -> dict[str, float]:
-    """`TARGETS` for one truth: t_c within max(0.5 s, 2 % of the true t_c)."""
+    """The targets for one truth: `TARGETS` (t_c within max(0.5 s, 2 % of the true t_c)), or `FINE_TARGETS`
+    (t_c within max(0.2 s, 1 %)) when the truth gives a scale of at least `FINE_FROM_PX_PER_CM`."""
+    ppc = finite_or_none(truth.get("px_per_cm"))
+    fine = ppc is not None and ppc >= FINE_FROM_PX_PER_CM
+    base, rel = (FINE_TARGETS, FINE_T_C_REL) if fine else (TARGETS, T_C_REL)
     t_c = finite_or_none(truth.get("t_c_s"))
-    return {**TARGETS, "t_c_s": max(TARGETS["t_c_s"], T_C_REL * t_c) if t_c is not None else TARGETS["t_c_s"]}
+    return {**base, "t_c_s": max(base["t_c_s"], rel * t_c) if t_c is not None else base["t_c_s"]}
 
 
 def applicable(truth: dict) -> list[str]:

@@ -75,15 +75,28 @@ def camera_effects(
 @study.command()
 @guarded
 def trust(outdir: OutdirArg, spec: SpecOpt = "standard",
+          generator: Annotated[str, typer.Option("--generator", help="synth, rigsim (written apart from synth) "
+                                                 "or both, reported apart.")] = "both",
           json_out: Annotated[bool, typer.Option("--json", help="Print the rates and the stderr coverage as JSON.")] = False,
           ) -> None:
     """No silent failure, measured: seeded scenes with the hard cases, each within the targets or not beside its
-    quality status; the silent-failure and false-alarm rates and the stderr coverage (exit 1 when a run is outside
-    the targets with status ok)."""
+    quality status; the silent-failure and false-alarm rates, the per-check rates and the stderr coverage, per
+    scene generator (exit 1 when a run is outside the targets with status ok)."""
     from .._json import dumps
-    from ..study.trust import run_trust
+    from ..errors import InputError
+    from ..study.trust import SCENE_SETS, run_trust
 
-    _, rates, table = run_trust(outdir, spec=spec)
-    typer.echo(dumps(rates) if json_out else table)
-    if rates["silent_failures"]:
+    gens = list(SCENE_SETS) if generator == "both" else [generator]
+    if any(g not in SCENE_SETS for g in gens):
+        raise InputError(f"--generator: {generator!r} is not one of synth, rigsim, both")
+    all_rates, silent = {}, 0
+    for g in gens:
+        _, rates, table = run_trust(outdir, spec=spec, generator=g)
+        all_rates[g] = rates
+        silent += rates["silent_failures"]
+        if not json_out:
+            typer.echo(f"## {g}\n\n{table}\n")
+    if json_out:
+        typer.echo(dumps(all_rates))
+    if silent:
         raise typer.Exit(1)

@@ -23,6 +23,9 @@
   starting after the first grains: sand in the reference already covers the
   band). If nothing changed significantly the polarity stays 0 (unresolved)
   and the frame measures as "no sand".
+* The falling stream, when it is in view before the first grains, is taken out
+  of the reference (`heaparchive.measure.stream_repair`): sand in flight is
+  never the back plate.
 * Reference repair: the same sand frame also repairs the reference where an
   object that later moved (a container resting low before the run, an early
   heap when the video starts late, a jet) was frozen into it (see
@@ -44,6 +47,7 @@ from heaparchive.measure._drift import drift_fit
 from heaparchive.measure._median import median_and_mad
 from heaparchive.measure.geometry import CellGeometry
 from heaparchive.measure.reference_repair import repaired_reference
+from heaparchive.measure.stream_repair import remove_stream
 
 __all__ = ["BackgroundModel"]
 
@@ -203,10 +207,13 @@ class BackgroundModel:
             pol, c = dom, c_dom
         else:
             return self
-        repair = repaired_reference(self.ref, D, pol, c, (slice(r0, r1), slice(c0, c1)),
+        ref, n_stream, _ = remove_stream(self.ref, pol, c, ppc)
+        if n_stream:
+            D = D + (self.ref - ref)  # the change against the reference without the stream
+        repair = repaired_reference(ref, D, pol, c, (slice(r0, r1), slice(c0, c1)),
                                     px_per_cm=ppc, noise=self.noise, n_ref=self.n_ref)
-        return replace(self, polarity=pol, contrast=c, ref=repair.ref, repaired_px=repair.n_repaired_px,
-                       contrast_map=repair.contrast_map)
+        return replace(self, polarity=pol, contrast=c, ref=repair.ref,
+                       repaired_px=repair.n_repaired_px + n_stream, contrast_map=repair.contrast_map)
 
     def contrast_at(self) -> np.ndarray | float:
         """The expected sand contrast per ROI pixel (map) or everywhere (number)."""

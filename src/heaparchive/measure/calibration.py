@@ -321,8 +321,7 @@ def _find_wall(gx: np.ndarray, img: np.ndarray, floor: EdgeLine, *, wall0: float
     if wc is None:
         return None
     slope = -floor.b  # perpendicular to the floor; the fit finds the wall's own slope (a tilt is a misreading)
-    face = face_in_empty(img, rows, anchor=wall0, slope=slope, row_ref=floor0, reach=reach, px_per_cm=px_per_cm,
-                         floor_row=float(floor.a))
+    face = face_in_empty(img, rows, anchor=wall0, slope=slope, row_ref=floor0, reach=reach, px_per_cm=px_per_cm)
     if face is None:
         return None
     sand = None if late is None else face_in_sand(img, late, rows, anchor=wall0, slope=slope, row_ref=floor0,

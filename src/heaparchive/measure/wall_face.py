@@ -45,6 +45,10 @@ _DEPART_FRAC, _DEPART_MIN, _DEPART_SIGMAS = 0.08, 2.0, 6.0
 _RETURN_FRAC = 0.25
 #: the walk's level is the median of this many last samples at the level
 _TRACK = 6
+#: a row shows the wall when its interior beside the wall has the back plate's level, read this far from
+#: the wall (cm), within max(grey levels, fraction of it)
+_FAR_CM = (4.0, 6.0)
+_PLATE_TOL, _PLATE_FRAC = 6.0, 0.12
 _STEP = 0.5  # profile sampling (px)
 
 
@@ -77,20 +81,17 @@ def profile_across(img: np.ndarray, rows: np.ndarray, *, anchor: float, slope: f
     return _sample(img, np.broadcast_to(R, C.shape) - 0.5, C - 0.5)
 
 
-def _wall_rows(S: np.ndarray, rows: np.ndarray, *, floor_row: float, px_per_cm: float) -> np.ndarray:
-    """The rows that show what the rows just above the floor show (0.35-1 cm up: above ruler ticks,
-    below any hopper): a hopper or a box hiding the wall higher up makes rows of another profile. A row
-    is kept when its median absolute difference from theirs is within a fifth of their contrast."""
-    h = floor_row - rows
-    low = (h >= 0.35 * px_per_cm) & (h <= max(1.0 * px_per_cm, 0.35 * px_per_cm + 6))
-    if np.count_nonzero(low) < 3:
-        return np.zeros(rows.size, bool)
-    ref = np.nanmedian(S[low], axis=0)
-    contrast = float(np.nanmax(ref) - np.nanmin(ref))
-    if not contrast > 0:
-        return np.zeros(rows.size, bool)
-    diff = np.nanmedian(np.abs(S - ref[None, :]), axis=1)
-    return np.isfinite(diff) & (diff <= max(0.2 * contrast, _DEPART_MIN))
+def _wall_rows(img: np.ndarray, S: np.ndarray, rows: np.ndarray, offs: np.ndarray, *, anchor: float, slope: float,
+               row_ref: float, reach: float, px_per_cm: float) -> np.ndarray:
+    """The rows where the cell's interior beside the wall shows the back plate: the median of the profile's
+    interior samples (beyond `reach`) within max(`_PLATE_TOL`, `_PLATE_FRAC` of it) of the same row's level
+    `_FAR_CM` from the wall. A hopper or a container beside the wall (as low as 0.5 cm above the floor at
+    the start of a fixed-h run) covers the interior there and makes a row of another profile."""
+    inner = np.nanmedian(S[:, offs > reach], axis=1)
+    far_offs = np.arange(_FAR_CM[0] * px_per_cm, _FAR_CM[1] * px_per_cm, 1.0)
+    far = np.nanmedian(profile_across(img, rows, anchor=anchor, slope=slope, row_ref=row_ref, offs=far_offs), axis=1)
+    ok = np.isfinite(inner) & np.isfinite(far)
+    return ok & (np.abs(inner - far) <= np.maximum(_PLATE_TOL, _PLATE_FRAC * np.abs(far)))
 
 
 def _edge_at(P: np.ndarray, offs: np.ndarray, k: int) -> float:
@@ -173,13 +174,14 @@ def _level_and_tol(P: np.ndarray, interior: np.ndarray, window: np.ndarray) -> t
 
 
 def face_in_empty(img: np.ndarray, rows: np.ndarray, *, anchor: float, slope: float, row_ref: float,
-                  reach: float, px_per_cm: float, floor_row: float | None = None) -> WallFace | None:
-    """The wall's face in the empty cell's picture, within `reach` px of `anchor` (see the module doc);
-    `floor_row`: the floor's row at the wall (default `row_ref`)."""
+                  reach: float, px_per_cm: float) -> WallFace | None:
+    """The wall's face in the empty cell's picture, within `reach` px of `anchor` (see the module doc),
+    over the rows that show it (`_wall_rows`)."""
     inner = max(_INTERIOR_PX, _INTERIOR_CM * px_per_cm)
     offs = np.arange(-reach, reach + inner + 1e-9, _STEP)
     S = profile_across(img, rows, anchor=anchor, slope=slope, row_ref=row_ref, offs=offs)
-    keep = _wall_rows(S, rows, floor_row=row_ref if floor_row is None else floor_row, px_per_cm=px_per_cm)
+    keep = _wall_rows(img, S, rows, offs, anchor=anchor, slope=slope, row_ref=row_ref, reach=reach,
+                      px_per_cm=px_per_cm)
     if np.count_nonzero(keep) < 8:
         return None
     return _face_on(np.nanmedian(S[keep], axis=0), offs, reach, px_per_cm, first_only=False)

@@ -74,26 +74,47 @@ def retime_with_pts(video: Path, truth_path: Path, meta_path: Path, out_dir: Pat
     return out_video, out_meta
 
 
+def rigsim_truth(summary: dict) -> dict:
+    """A `heaparchive.rigsim` truth summary under the names of synth's (and the run summary's): h_cm is the
+    measured mean h over the continuous regime (`h_meas_cm`), as `h_cm` of a run is; px_per_cm the true scale."""
+    out = dict(summary)
+    out["h_cm"] = summary.get("h_meas_cm") if summary.get("mode") == "fixed" else None
+    out["t0_video_s"] = -float(summary["video_start_s"]) if summary.get("video_start_s") is not None else None
+    return out
+
+
 def run_case(params: dict, workdir: str | Path, *, pts: bool = False, stem: str = "run",
-             spec: str = "standard", transform=None) -> tuple[dict, dict]:
+             spec: str = "standard", transform=None, generator: str = "synth") -> tuple[dict, dict]:
     """Generate one scene in `workdir`, ingest and process it; returns
-    (found summary, truth summary). With `pts` the video is first re-muxed
-    with the true capture times (`retime_with_pts`); `transform(video, workdir)`
-    returns another video made from the scene's (e.g. `camera_effects.apply_effect`)."""
+    (found summary, truth summary, with the true `px_per_cm`). `generator`: "synth" (`heaparchive.synth`)
+    or "rigsim" (`heaparchive.rigsim`, written apart from it; `params` are `make_run`'s, `seed` among them).
+    With `pts` the video is first re-muxed with the true capture times (`retime_with_pts`, synth only);
+    `transform(video, workdir)` returns another video made from the scene's (e.g. `camera_effects.apply_effect`)."""
     from heaparchive.ingest import ingest
     from heaparchive.pipeline.process import process
     from heaparchive.pipeline.spec import load_spec
-    from heaparchive.synth import generate
 
     d = Path(workdir)
-    res = generate(d / "scene", stem=stem, **params)
-    truth = json.loads(res.truth.read_text())["summary"]
-    video, meta = res.video, res.meta
-    if pts:
-        video, meta = retime_with_pts(res.video, res.truth, res.meta, d / "vfr")
+    if generator == "rigsim":
+        from heaparchive.rigsim import make_run
+
+        paths = make_run(d / "scene", **params)
+        truth = rigsim_truth(json.loads(Path(paths["truth"]).read_text())["summary"])
+        video, meta, rig_log = Path(paths["video"]), Path(paths["meta"]), Path(paths["rig_log"])
+    elif generator == "synth":
+        from heaparchive.synth import generate
+
+        res = generate(d / "scene", stem=stem, **params)
+        doc = json.loads(res.truth.read_text())
+        truth = {**doc["summary"], "px_per_cm": (doc.get("camera") or {}).get("px_per_cm")}
+        video, meta, rig_log = res.video, res.meta, res.rig_log
+        if pts:
+            video, meta = retime_with_pts(res.video, res.truth, res.meta, d / "vfr")
+    else:
+        raise ValueError(f"unknown scene generator {generator!r} (synth or rigsim)")
     if transform is not None:
         video = transform(video, d)
-    ing = ingest(d / "arch", video, meta, res.rig_log)
+    ing = ingest(d / "arch", video, meta, rig_log)
     [rep] = process(d / "arch", [ing.run_id], load_spec(spec), keep_going=False)
     return dict(rep.summary), truth
 
