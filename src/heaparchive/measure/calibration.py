@@ -41,10 +41,12 @@ from dataclasses import asdict, dataclass
 import cv2
 import numpy as np
 
+from heaparchive._json import finite_or_none
+
 from ._edge_scores import line_scores
 from ._sampling import bilinear as _sample
 from .ruler import ruler_scale
-from .wall_face import WallFace, face_in_empty, face_in_sand
+from .wall_face import WallFace, face_in_empty, face_in_sand, rows_showing_wall
 
 __all__ = ["EdgeLine", "Calibration", "find_calibration", "MAX_ROLL_DEG", "estimate_k1"]
 
@@ -118,7 +120,8 @@ class Calibration:
              "floor_bow_px": self.floor_bow_px, "wall_bow_px": self.wall_bow_px,
              "wall_tilt_deg": self.wall_tilt_deg, "open_end_col_px": self.open_end_col_px,
              "px_per_cm": self.px_per_cm, "closed_wall": self.closed_wall}
-        out = {k: (None if v is None else (v if isinstance(v, str) else round(float(v), 4))) for k, v in d.items()}
+        out = {k: (v if isinstance(v, str) else None if finite_or_none(v) is None else round(float(v), 4))
+               for k, v in d.items()}
         out["wall_evidence"] = self.wall_evidence
         out["ruler"] = self.ruler
         return out
@@ -328,14 +331,21 @@ def _find_wall(gx: np.ndarray, img: np.ndarray, floor: EdgeLine, *, wall0: float
                                                   reach=reach, px_per_cm=px_per_cm)
     # the points' window stops short of the nearest band inside (a stream 2-3 px from the wall, its edge
     # stronger than the wall's, must not take them)
+    rows = rows_showing_wall(img, rows, anchor=wall0, slope=slope, row_ref=floor0, reach=reach, px_per_cm=px_per_cm)
     gaps = [o - wd - face.offset_px for o, wd in face.bands if o > face.offset_px]  # to its outer edge
     w = int(np.clip(math.floor(min(gaps, default=99.0)) - 1, 1, _REFINE_PX))
     wpts = _refine_points(gx, rows, wall0 + face.offset_px + slope * (rows - floor0), face.sign, along_rows=False,
                           inward=+1, reach=w)
     wall = _fit_line(rows, wpts, floor0, wc[3])
-    if wall is None:
-        return None
-    wall = _refit(gx, rows, wall, face.sign, False, +1, reach=w)
+    if wall is not None:
+        wall = _refit(gx, rows, wall, face.sign, False, +1, reach=w)
+    else:
+        # no per-row points (the wall's edge and a stream 1-2 px inside it blur into one ramp): the line of the
+        # profile's face, perpendicular to the floor, with no residual to show; never used as the image's wall
+        # (an unknown residual is not within MAX_RESIDUAL_PX), but the sand frame can still confirm the metadata
+        wall = EdgeLine(a=wall0 + face.offset_px, b=slope, s_ref=floor0, b_stderr=float("nan"),
+                        residual_px=float("nan"), n_points=0, n_scanned=int(rows.size), bow_px=0.0, span_px=0.0,
+                        contrast=wc[3])
     evidence = {"empty": face, "sand": sand}
     return wall, evidence
 
@@ -379,7 +389,7 @@ def find_calibration(empty: np.ndarray, *, px_per_cm: float, floor_row_px: float
         floor_row_px=float(v),
         wall_col_px=float(W - 1 - u if mirror else u),
         roll_deg=float(-roll_oriented if mirror else roll_oriented),
-        residual_px=float(max(floor.residual_px, wall.residual_px)),
+        residual_px=float(np.maximum(floor.residual_px, wall.residual_px)),  # NaN: the wall has no points
         roll_stderr_deg=float(math.degrees(floor.b_stderr)),
         floor_bow_px=floor.bow_px, wall_bow_px=wall.bow_px,
         wall_tilt_deg=float(-wall_tilt if mirror else wall_tilt),
@@ -414,16 +424,30 @@ def _wall_evidence(faces: dict, wall: EdgeLine, wall0: float, floor0: float, W: 
 
 def _open_end(smooth: np.ndarray, floor: EdgeLine, u0: float, v0: float, *, slope: float, px_per_cm: float,
               length_cm: float) -> float | None:
-    """Edge coordinate (oriented) where the floor band ends, within +-2 cm of the
-    expected open end; None when that is out of view or not a clear edge."""
+    """Edge coordinate (oriented) of the open end, within +-2 cm of where `length_cm` puts it: where the
+    cell's back plate ends just above the floor (0.2-0.8 cm up), else where the floor band ends (a floor
+    plate may reach past the cell's end: there the plate's end is not the open end). None when out of
+    view or not a clear edge."""
+    depth = max(1.5, 0.1 * px_per_cm)
+    above = [-(d * px_per_cm) for d in np.linspace(0.2, 0.8, 4)]
+    for offsets in (above, [depth]):
+        got = _end_along(smooth, floor, u0, offsets, px_per_cm=px_per_cm, length_cm=length_cm)
+        if got is not None:
+            return got
+    return None
+
+
+def _end_along(smooth: np.ndarray, floor: EdgeLine, u0: float, offsets, *, px_per_cm: float,
+               length_cm: float) -> float | None:
+    """The strongest step along lines parallel to the floor at `offsets` px below it (negative: above),
+    averaged, near the expected open end."""
     H, W = smooth.shape
-    depth = max(1.5, 0.1 * px_per_cm)  # inside the floor band, below its top edge
     u = np.arange(math.floor(u0 + (length_cm - 2.0) * px_per_cm), math.ceil(u0 + (length_cm + 2.0) * px_per_cm),
                   dtype=float) + 0.5
     u = u[(u > 2) & (u < W - 2)]
     if u.size < 10:
         return None
-    prof = _sample(smooth, floor.at(u) + depth - 0.5, u - 0.5)
+    prof = np.mean([_sample(smooth, floor.at(u) + off - 0.5, u - 0.5) for off in offsets], axis=0)
     if not np.all(np.isfinite(prof)):
         return None
     d = np.zeros_like(prof)

@@ -32,7 +32,8 @@ from dataclasses import dataclass
 
 from heaparchive.measure.calibration import Calibration
 from heaparchive.measure.calibration_limits import (DISAGREE_DEG, DISAGREE_PX, MAX_RESIDUAL_PX, MAX_WALL_TILT_DEG,
-                                                    OPEN_END_PX, SCALE_MIN_REL, SCALE_SIGMAS, WALL_CUES_AGREE_PX,
+                                                    OPEN_END_MIN_REL, OPEN_END_PX, SCALE_MIN_REL, SCALE_SIGMAS,
+                                                    WALL_CUES_AGREE_PX,
                                                     bow_limit_px)
 
 __all__ = ["CalibrationChoice", "choose_calibration", "scale_check", "MIN_ROLL_DEG", "MIN_SHIFT_PX", "DISAGREE_PX",
@@ -100,10 +101,12 @@ def _evidence(found: Calibration, camera: dict, consistent: bool) -> tuple[str, 
     """(evidence, image wall confirmed). The evidence values:
     "sand frame agrees" / "sand frame agrees with the metadata" / "near the metadata" /
     "unconfirmed" (no second cue) / "cues disagree" / "lines inconsistent"."""
-    if not consistent:
-        return "lines inconsistent", False
     e, s = _wall_cues(found)
     meta_wall = float(camera["wall_col_px"])
+    if not consistent:  # the image's lines are no claim; the sand frame may still confirm the metadata
+        if s is not None and abs(s - meta_wall) <= WALL_CUES_AGREE_PX:
+            return "sand frame agrees with the metadata", False
+        return "lines inconsistent", False
     if s is not None and e is not None and abs(s - e) <= WALL_CUES_AGREE_PX:
         return "sand frame agrees", True
     if abs(found.wall_col_px - meta_wall) <= DISAGREE_PX and (s is None or abs(s - meta_wall) <= DISAGREE_PX):
@@ -122,13 +125,14 @@ def scale_check(px_per_cm: float, found: Calibration | None, length_cm: float = 
     lengths = []
     if found is not None and found.px_per_cm is not None:
         lengths.append({"by": "open end", "px_per_cm": round(found.px_per_cm, 4),
-                        "stderr": round(math.sqrt(2.0) * OPEN_END_PX / length_cm, 5)})
+                        "stderr": round(math.sqrt(2.0) * OPEN_END_PX / length_cm, 5), "min_rel": OPEN_END_MIN_REL})
     if found is not None and found.ruler is not None:
-        lengths.append({"by": "ruler ticks", "px_per_cm": found.ruler["px_per_cm"], "stderr": found.ruler["stderr"]})
+        lengths.append({"by": "ruler ticks", "px_per_cm": found.ruler["px_per_cm"], "stderr": found.ruler["stderr"],
+                        "min_rel": SCALE_MIN_REL})
     worst = None
     for ln in lengths:
         rel = abs(ln["px_per_cm"] - given) / given
-        thr = max(SCALE_SIGMAS * ln["stderr"] / given, SCALE_MIN_REL)
+        thr = max(SCALE_SIGMAS * ln["stderr"] / given, ln.pop("min_rel"))
         ln["disagreement_rel"], ln["threshold_rel"] = round(rel, 5), round(thr, 5)
         if worst is None or rel / thr > worst[0]:
             worst = (rel / thr, ln)

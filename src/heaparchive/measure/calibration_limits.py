@@ -26,5 +26,8 @@ WALL_CUES_AGREE_PX = 1.5
 #: max(SCALE_SIGMAS stderrs, SCALE_MIN_REL): an area goes with the scale's square, so 0.3 % is F_in 0.6 %
 SCALE_SIGMAS = 3.0
 SCALE_MIN_REL = 0.003
-#: the open end's and the corner's positions are each known to about this (px): the open-end scale's stderr
+#: the open end's and the corner's positions are each known to about this (px) ...
 OPEN_END_PX = 0.7
+#: ... but where the cell ends is known only to the cell's build (a floor plate past the end, an end piece):
+#: a scale from the open end disagrees only beyond this fraction (the issue's 3 % is flagged, 1 % is not)
+OPEN_END_MIN_REL = 0.015

@@ -74,7 +74,7 @@ def measure_frames(
         jw = wall_column_index(geometry, nx, params.wall_line_cm)
         wl = np.empty((n, ny), np.uint8)  # filled by the surface search, which reads the frame anyway
         raw = raw_heights_px(rois, bg, params, plan, state=state, wall_col=jw, wall_out=wl)
-    h_px = clean_heights_px(raw, geometry.px_per_cm, params)
+    h_px = geometry.heights_px(clean_heights_px(raw, geometry.px_per_cm, params))
     h_cm = (h_px / np.float32(geometry.px_per_cm)).astype(np.float32)
     x = geometry.x_cm(nx)
     out = series_from_heights(h_cm, x, geometry.px_per_cm, params)

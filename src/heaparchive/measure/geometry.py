@@ -80,6 +80,11 @@ class CellGeometry:
     wall_col_px: int
     closed_wall: str = "left"
     length_cm: float = 28.0
+    #: sub-pixel corner (px): the floor's edge lies `floor_offset_px` below row `floor_row_px`'s top edge, the
+    #: wall's face `wall_offset_px` into the ROI from its column 0's outer edge (the calibration found them;
+    #: a corner read off by eye is an integer, and half a pixel of floor is 1 % of a 6 cm heap's area)
+    floor_offset_px: float = 0.0
+    wall_offset_px: float = 0.0
 
     def __post_init__(self) -> None:
         ppc = self.px_per_cm
@@ -99,6 +104,11 @@ class CellGeometry:
             raise InputError(f"cell.length_cm: expected a positive number, got {L!r}")
         object.__setattr__(self, "px_per_cm", float(ppc))
         object.__setattr__(self, "length_cm", float(L))
+        for name in ("floor_offset_px", "wall_offset_px"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and abs(v) < 1.5):
+                raise InputError(f"geometry: {name} must be a sub-pixel offset (|v| < 1.5), got {v!r}")
+            object.__setattr__(self, name, v)
 
     @classmethod
     def from_metadata(cls, meta: dict) -> "CellGeometry":
@@ -156,9 +166,15 @@ class CellGeometry:
         return sub[..., ::-1] if r.mirror else sub
 
     def x_cm(self, n_cols: int) -> np.ndarray:
-        """Distance from the wall (cm) of each ROI column centre."""
-        return ((np.arange(n_cols) + 0.5) / self.px_per_cm).astype(np.float64)
+        """Distance from the wall (cm) of each ROI column centre (the sub-pixel wall face as its origin)."""
+        return ((np.arange(n_cols) + 0.5 - self.wall_offset_px) / self.px_per_cm).astype(np.float64)
 
     def y_cm(self, n_rows: int) -> np.ndarray:
-        """Height above the floor (cm) of each ROI row centre (row 0 at the top)."""
-        return ((n_rows - np.arange(n_rows) - 0.5) / self.px_per_cm).astype(np.float64)
+        """Height above the floor (cm) of each ROI row centre (row 0 at the top; the sub-pixel floor as 0)."""
+        return ((n_rows - np.arange(n_rows) - 0.5 + self.floor_offset_px) / self.px_per_cm).astype(np.float64)
+
+    def heights_px(self, h_px: np.ndarray) -> np.ndarray:
+        """Heights counted from the ROI's last row (px) as heights above the sub-pixel floor (0 stays 0)."""
+        if self.floor_offset_px == 0.0:
+            return h_px
+        return np.where(h_px > 0, np.maximum(h_px + np.float32(self.floor_offset_px), 0), 0).astype(h_px.dtype)

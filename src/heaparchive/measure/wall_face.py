@@ -26,13 +26,14 @@ Pure numpy: no decoding, no metadata.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from ._sampling import bilinear as _sample
 
-__all__ = ["WallFace", "face_in_empty", "face_in_sand", "profile_across", "band_max_px"]
+__all__ = ["WallFace", "face_in_empty", "face_in_sand", "profile_across", "band_max_px", "rows_showing_wall"]
 
 #: a structure that comes back to the interior's level within this is a band (stream, tick), not the wall
 _BAND_MAX_PX, _BAND_MAX_CM = 10.0, 0.25
@@ -42,7 +43,7 @@ _INTERIOR_PX, _INTERIOR_CM = 20.0, 1.5
 #: levels and this many robust sigmas of the interior's samples ...
 _DEPART_FRAC, _DEPART_MIN, _DEPART_SIGMAS = 0.08, 2.0, 6.0
 #: ... and a structure comes back to the level within this fraction of its own contrast
-_RETURN_FRAC = 0.25
+_RETURN_FRAC = 0.1
 #: the walk's level is the median of this many last samples at the level
 _TRACK = 6
 #: a row shows the wall when its interior beside the wall has the back plate's level, read this far from
@@ -50,6 +51,7 @@ _TRACK = 6
 _FAR_CM = (4.0, 6.0)
 _PLATE_TOL, _PLATE_FRAC = 6.0, 0.12
 _STEP = 0.5  # profile sampling (px)
+_MIN_ROWS = 8  # rows showing the wall, at least
 
 
 @dataclass(frozen=True)
@@ -72,6 +74,13 @@ def band_max_px(px_per_cm: float) -> float:
     return max(_BAND_MAX_PX, _BAND_MAX_CM * px_per_cm)
 
 
+def _nanmedian(a: np.ndarray, axis: int) -> np.ndarray:
+    """np.nanmedian without its warning for an all-NaN slice (samples beyond the picture's edge): NaN there."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmedian(a, axis=axis)
+
+
 def profile_across(img: np.ndarray, rows: np.ndarray, *, anchor: float, slope: float, row_ref: float,
                    offs: np.ndarray) -> np.ndarray:
     """Samples (rows, offsets) of `img` along lines col = anchor + off + slope (row - row_ref);
@@ -87,17 +96,19 @@ def _wall_rows(img: np.ndarray, S: np.ndarray, rows: np.ndarray, offs: np.ndarra
     interior samples (beyond `reach`) within max(`_PLATE_TOL`, `_PLATE_FRAC` of it) of the same row's level
     `_FAR_CM` from the wall. A hopper or a container beside the wall (as low as 0.5 cm above the floor at
     the start of a fixed-h run) covers the interior there and makes a row of another profile."""
-    inner = np.nanmedian(S[:, offs > reach], axis=1)
+    inner = _nanmedian(S[:, offs > reach], axis=1)
     far_offs = np.arange(_FAR_CM[0] * px_per_cm, _FAR_CM[1] * px_per_cm, 1.0)
-    far = np.nanmedian(profile_across(img, rows, anchor=anchor, slope=slope, row_ref=row_ref, offs=far_offs), axis=1)
+    far = _nanmedian(profile_across(img, rows, anchor=anchor, slope=slope, row_ref=row_ref, offs=far_offs), axis=1)
     ok = np.isfinite(inner) & np.isfinite(far)
     return ok & (np.abs(inner - far) <= np.maximum(_PLATE_TOL, _PLATE_FRAC * np.abs(far)))
 
 
 def _edge_at(P: np.ndarray, offs: np.ndarray, k: int) -> float:
-    """Sub-sample position of the steepest step of P within two samples of the departure at k."""
+    """Sub-sample position of the steepest step of P where the walk left the level: between the departure
+    at k and its inner neighbour, or up to two samples outward (never further in: a stream 1-2 px inside
+    the wall, already walked past, has the steeper edge)."""
     d = np.abs(np.diff(P))  # d[i] between offs[i] and offs[i+1]
-    lo, hi = max(0, k - 3), min(d.size, k + 2)
+    lo, hi = max(0, k - 2), min(d.size, k + 1)
     i = lo + int(np.nanargmax(d[lo:hi]))
     y1 = d[i]
     y0 = d[i - 1] if i > 0 else 0.0
@@ -173,6 +184,16 @@ def _level_and_tol(P: np.ndarray, interior: np.ndarray, window: np.ndarray) -> t
     return level, max(_DEPART_FRAC * biggest, _DEPART_MIN, _DEPART_SIGMAS * noise)
 
 
+def rows_showing_wall(img: np.ndarray, rows: np.ndarray, *, anchor: float, slope: float, row_ref: float,
+                      reach: float, px_per_cm: float) -> np.ndarray:
+    """The subset of `rows` that show the wall (`_wall_rows`): where the edge points are to be looked for."""
+    inner = max(_INTERIOR_PX, _INTERIOR_CM * px_per_cm)
+    offs = np.arange(-reach, reach + inner + 1e-9, _STEP)
+    S = profile_across(img, rows, anchor=anchor, slope=slope, row_ref=row_ref, offs=offs)
+    return rows[_wall_rows(img, S, rows, offs, anchor=anchor, slope=slope, row_ref=row_ref, reach=reach,
+                           px_per_cm=px_per_cm)]
+
+
 def face_in_empty(img: np.ndarray, rows: np.ndarray, *, anchor: float, slope: float, row_ref: float,
                   reach: float, px_per_cm: float) -> WallFace | None:
     """The wall's face in the empty cell's picture, within `reach` px of `anchor` (see the module doc),
@@ -182,9 +203,9 @@ def face_in_empty(img: np.ndarray, rows: np.ndarray, *, anchor: float, slope: fl
     S = profile_across(img, rows, anchor=anchor, slope=slope, row_ref=row_ref, offs=offs)
     keep = _wall_rows(img, S, rows, offs, anchor=anchor, slope=slope, row_ref=row_ref, reach=reach,
                       px_per_cm=px_per_cm)
-    if np.count_nonzero(keep) < 8:
+    if np.count_nonzero(keep) < _MIN_ROWS:
         return None
-    return _face_on(np.nanmedian(S[keep], axis=0), offs, reach, px_per_cm, first_only=False)
+    return _face_on(_nanmedian(S[keep], axis=0), offs, reach, px_per_cm, first_only=False)
 
 
 def _face_on(P: np.ndarray, offs: np.ndarray, reach: float, px_per_cm: float, *, first_only: bool
@@ -205,7 +226,7 @@ def sand_rows(empty: np.ndarray, late: np.ndarray, rows: np.ndarray, *, anchor: 
     (the rows are ordered top to bottom), less the quarter nearest the heap's surface."""
     inner = max(_INTERIOR_PX, _INTERIOR_CM * px_per_cm)
     offs = np.arange(reach, reach + inner + 1e-9, 1.0)
-    d = np.nanmedian(profile_across(late, rows, anchor=anchor, slope=slope, row_ref=row_ref, offs=offs)
+    d = _nanmedian(profile_across(late, rows, anchor=anchor, slope=slope, row_ref=row_ref, offs=offs)
                      - profile_across(empty, rows, anchor=anchor, slope=slope, row_ref=row_ref, offs=offs), axis=1)
     d = np.abs(np.where(np.isfinite(d), d, 0.0))
     if d.size == 0 or not d.max() > 0:
@@ -233,6 +254,6 @@ def face_in_sand(empty: np.ndarray, late: np.ndarray, rows: np.ndarray, *, ancho
         return None
     inner = max(_INTERIOR_PX, _INTERIOR_CM * px_per_cm)
     offs = np.arange(-reach, reach + inner + 1e-9, _STEP)
-    P = np.nanmedian(profile_across(late, sr, anchor=anchor, slope=slope, row_ref=row_ref, offs=offs), axis=0)
+    P = _nanmedian(profile_across(late, sr, anchor=anchor, slope=slope, row_ref=row_ref, offs=offs), axis=0)
     face = _face_on(P, offs, reach, px_per_cm, first_only=True)
     return face if face is not None and face.contrast >= 3.0 * _DEPART_MIN else None

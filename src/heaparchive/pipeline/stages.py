@@ -9,7 +9,7 @@ per-frame series into the contract's series and summary.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +24,7 @@ from ..analysis.transition import TransitionParams, analyze_transition
 from ..analysis.quality import QualityInputs, run_quality
 from ..analysis.uncertainty import StderrInputs, run_stderrs, sawtooth_stderrs
 from ..calibrate import calibrate_frame, empty_cell_frame, late_frame_index
-from ..measure.calibration_choice import CalibrationChoice, choose_calibration
+from ..measure.calibration_choice import MIN_SHIFT_PX, CalibrationChoice, choose_calibration
 from ..measure.rectify import Rectifier, build_rectifier
 
 PER_FRAME = ("area", "X", "theta", "apex")
@@ -47,7 +47,7 @@ def roi_crop(geometry: CellGeometry, info: VideoInfo) -> tuple[tuple[int, int, i
     """The cell's bounding box in the frame, and the geometry of frames cropped to it."""
     r = geometry.roi((info.height, info.width))
     wall = 0 if geometry.closed_wall == "left" else (r.col1 - r.col0 - 1)
-    g = CellGeometry(geometry.px_per_cm, geometry.floor_row_px, wall, geometry.closed_wall, geometry.length_cm)
+    g = replace(geometry, wall_col_px=wall)
     return (r.row0, r.row1, r.col0, r.col1), g
 
 
@@ -95,9 +95,23 @@ def decode_crop(info: VideoInfo, meta: dict, spec, cal: RunCalibration | None = 
     if cal is not None and cal.rectifier is not None:
         return cal.rectifier.crop, cal.geometry
     geometry = CellGeometry.from_metadata(meta)
+    if cal is not None:
+        geometry = subpixel_corner(geometry, cal.choice.corner_xy)
     if spec.decode.roi_only:
         return roi_crop(geometry, info)
     return None, geometry
+
+
+def subpixel_corner(geometry: CellGeometry, corner_xy: tuple[float, float]) -> CellGeometry:
+    """The geometry with the corner in use (edge coordinates, `CalibrationChoice.corner_xy`) as its sub-pixel
+    origin, where that lies within `MIN_SHIFT_PX` of the metadata's integers (further, the frames are resampled)."""
+    x, y = corner_xy
+    face = float(geometry.wall_col_px) if geometry.closed_wall == "left" else float(geometry.wall_col_px) + 1.0
+    wall_off = (x - face) if geometry.closed_wall == "left" else (face - x)
+    floor_off = y - float(geometry.floor_row_px)
+    if max(abs(wall_off), abs(floor_off)) >= MIN_SHIFT_PX:
+        return geometry
+    return replace(geometry, floor_offset_px=floor_off, wall_offset_px=wall_off)
 
 
 def _cut(frame: np.ndarray, crop, rect: Rectifier | None) -> np.ndarray:
