@@ -164,3 +164,17 @@ def test_a_coarse_pipeline_s_own_skips_are_not_dropped_frames(base):
     s = {k: v[keep] for k, v in base.series.items()}
     flags = _flags(_quality(base, **s))
     assert not flags & {"dropped_frames", "avalanche_count"}, flags
+
+
+def test_the_catalog_keeps_imprecise_runs_ok_and_finds_them_by_their_notes():
+    """`quality_notes` is a catalog column: `--where` finds the imprecise runs, and `quality == "ok"` keeps them."""
+    from heaparchive.archive.catalog import row
+    from heaparchive.query import compile_where
+
+    note = {"name": "stderr_large", "value": 1.3, "threshold": 1.0, "message": "theta_s_deg stderr 1 exceeds 0.75"}
+    info = {"run_id": "r1", "metadata": {"feed": {"mode": "fixed"}}, "video": {}, "ingest": {}, "provenance": {},
+            "summary": {"quality": {"status": "ok", "flags": [], "notes": [note]}}}
+    r = row(info)
+    assert r["quality"] == "ok" and r["quality_flags"] == [] and r["quality_notes"] == ["stderr_large"]
+    assert compile_where('quality == "ok" and "stderr_large" in quality_notes')(r)
+    assert not compile_where('"stderr_large" in quality_flags')(r)
