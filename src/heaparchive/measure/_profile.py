@@ -1,6 +1,7 @@
 """Compiled clean-up of height profiles (numba, GIL released): step 3 of `surface`.
 
-Per profile: a flat open and close `kw` columns wide flag spikes and holes
+Per profile: the falling stream's columns near the wall (rising faster than any heap) are interpolated
+first; then a flat open and close `kw` columns wide flag spikes and holes
 narrower than that, flagged columns are interpolated from their good
 neighbours, the wall edge zone is judged against the line fitted just outside
 it, then a horizontal box smoothing. The same arithmetic as the OpenCV/numpy
@@ -128,6 +129,26 @@ def _wall_zone(h, bad, row, x1, nfit, tol, deep):  # pragma: no cover - compiled
 
 
 @nb.njit(nogil=True, cache=True)
+def _stream_spikes(h, bad, w, lo, reach, tol):  # pragma: no cover - compiled
+    """Flag the falling stream's columns near the wall, from `lo` (w inside the wall zone's edge: a stream
+    astride it would feed the zone's line) to `reach`: a column standing more than 2 w + tol above the column w
+    further out and the one w nearer the wall rises faster than any heap (a slope over 63 deg; a climbing
+    front's step is lower than w) and is a column of grains in flight. Deeper in the zone the zone's own
+    line judges them (a stream at the wall has no good column on its wall side to interpolate from).
+    Returns whether any was flagged; `bad` holds them."""
+    nx = h.size
+    lim = 2.0 * w + tol
+    anyb = False
+    for j in range(nx):
+        bad[j] = False
+    for j in range(max(lo, w), min(reach, nx - w)):
+        if h[j] - h[j + w] > lim and h[j] - h[j - w] > lim:
+            bad[j] = True
+            anyb = True
+    return anyb
+
+
+@nb.njit(nogil=True, cache=True)
 def _box_smooth(h, hs, tmp):  # pragma: no cover - compiled
     """Box mean of `hs` columns in place, OpenCV's anchor: window
     [j - hs // 2, j - hs // 2 + hs), the end values replicated."""
@@ -162,9 +183,14 @@ def clean_rows(H, kw, tol, nfit, deep, hs):  # pragma: no cover - compiled
     row = np.empty(nx, np.float32)
     tmp = np.empty(nx, np.float32)
     x1 = r + 1
+    ws = max(2, kw // 3)  # about 0.33 cm: a stream's width at most
+    reach = kw + kw // 2  # about 1.5 cm from the wall
     for i in range(n):
         h = H[i]
         if filt:
+            if _stream_spikes(h, bad, ws, x1 - ws, reach, tol):
+                _fill_bad(h, bad, nx, row)
+                h[:] = row
             _running(h, r, True, ero, pad, g, hb)
             _running(ero, r, False, opn, pad, g, hb)
             _running(h, r, False, dil, pad, g, hb)

@@ -192,7 +192,10 @@ class BackgroundModel:
         m = float(np.median(band))
         # the dominant significant change over the lower half of the ROI
         low = D[ny // 2:]
-        big = np.abs(low) > max(5.0 * self.noise, 4.0)
+        # significant: beyond the noise, and beyond a quarter of the band's change when that is large (a
+        # flicker the offset-only drift fit leaves, a few grey levels over the whole picture, must not outvote
+        # the sand: a back-lit rigsim run read +6 grey levels "brighter sand" against a band of -103)
+        big = np.abs(low) > max(5.0 * self.noise, 4.0, 0.25 * abs(m))
         npos = int(np.count_nonzero(big & (low > 0)))
         nneg = int(np.count_nonzero(big & (low < 0)))
         dom = 0
