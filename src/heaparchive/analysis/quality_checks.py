@@ -92,10 +92,17 @@ def sqrt_law(q: QualityInputs) -> list[Check] | None:
     t, X, tan, res, a, b, cov = fit
     sig = math.hypot(r.X_sigma_cm if _fin(r.X_sigma_cm) else 0.0, r.pixel_cm / SQRT12)
     expected = float(np.sqrt(np.mean((X * tan * sig) ** 2)))
-    spread = 1.4826 * float(np.median(np.abs(res - np.median(res))))
+    # the spread about a + b t + c X: a heap rounded under the stream, or a toe measured a constant delta
+    # off, adds a term in X to X^2 tan(theta) / 2 (A = X^2 tan/2 - c X + ...), smooth and harmless (on the
+    # second generator, rounded tops flagged 2 of 14 runs within every target at 33-40 px/cm); a toe that
+    # stalls, jumps or hides for a while still breaks it
+    M = np.stack([np.ones_like(t), t, X], axis=1)
+    sol, *_ = np.linalg.lstsq(M, 0.5 * X * X * tan, rcond=None)
+    res_x = 0.5 * X * X * tan - M @ sol
+    spread = 1.4826 * float(np.median(np.abs(res_x - np.median(res_x))))
     ratio = spread / expected if expected > 0 else float("inf")
     out = [Check("sqrt_law", ratio, 3.0, ratio <= 3.0,
-                 f"X^2 tan(theta) / 2 departs from a line in t by {ratio:.1f} times the noise of X before t_c "
+                 f"X^2 tan(theta) / 2 departs from a + b t + c X by {ratio:.1f} times the noise of X before t_c "
                  "(robust spread, > 3)")]
     if b > 0:
         t0x = -a / b
