@@ -96,9 +96,10 @@ def sqrt_law(q: QualityInputs) -> list[Check] | None:
     # off, adds a term in X to X^2 tan(theta) / 2 (A = X^2 tan/2 - c X + ...), smooth and harmless (on the
     # second generator, rounded tops flagged 2 of 14 runs within every target at 33-40 px/cm); a toe that
     # stalls, jumps or hides for a while still breaks it
+    Y = res + a + b * t  # X^2 tan(theta) / 2, as `_triangle_fit` fitted it
     M = np.stack([np.ones_like(t), t, X], axis=1)
-    sol, *_ = np.linalg.lstsq(M, 0.5 * X * X * tan, rcond=None)
-    res_x = 0.5 * X * X * tan - M @ sol
+    sol, *_ = np.linalg.lstsq(M, Y, rcond=None)
+    res_x = Y - M @ sol
     spread = 1.4826 * float(np.median(np.abs(res_x - np.median(res_x))))
     ratio = spread / expected if expected > 0 else float("inf")
     out = [Check("sqrt_law", ratio, 3.0, ratio <= 3.0,

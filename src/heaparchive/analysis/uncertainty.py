@@ -292,11 +292,11 @@ def sawtooth_sd(inp: StderrInputs) -> tuple[float, float, int]:
     return float(np.std(r, ddof=1)) if r.size > 1 else float("nan"), float(np.mean(X)), int(r.size)
 
 
-def theta_s_stderr(inp: StderrInputs) -> float:
+def theta_s_stderr(inp: StderrInputs, se_tc: float) -> float:
     """The stderr of theta_s as a measurement of the mean slope over the intermittent regime: theta's
     frame-to-frame noise over the frames averaged, one pixel over the heap length (a bias of the
     surface the noise does not show), and the mean's change when its window starts one t_c stderr
-    earlier or later. The sawtooth itself is not noise: it is what is averaged (its spread is the
+    earlier or later (`se_tc`: `t_c_stderr`, computed once by `run_stderrs`). The sawtooth itself is not noise: it is what is averaged (its spread is the
     scatter of theta, not an error of its mean)."""
     if not (math.isfinite(inp.theta_s_deg) and math.isfinite(inp.t_c_s)):
         return float("nan")
@@ -310,7 +310,6 @@ def theta_s_stderr(inp: StderrInputs) -> float:
     X_ref = float(np.mean(X)) if np.mean(X) > 0 else inp.X_c_cm
     floor = math.degrees(math.atan(inp.pixel_cm / X_ref)) if math.isfinite(X_ref) and X_ref > 0 else 0.0
     span = float(t[-1] - t[0])
-    se_tc = t_c_stderr(inp)
     edge = 0.0
     if span > 0 and math.isfinite(se_tc):
         start = float(np.median(th[t <= t[0] + max(0.5, se_tc)]))
@@ -340,7 +339,7 @@ def run_stderrs(inp: StderrInputs) -> dict[str, float | None]:
     out = {
         "X_c_cm_stderr": x_c_stderr(inp, se_tc),
         "t_c_s_stderr": se_tc,
-        "theta_s_deg_stderr": theta_s_stderr(inp),
+        "theta_s_deg_stderr": theta_s_stderr(inp, se_tc),
         "F_in_cm2_s_stderr": f_in_stderr(inp) if math.isfinite(inp.F_in_cm2_s) else float("nan"),
         "h_cm_stderr": h_stderr(inp),
     }

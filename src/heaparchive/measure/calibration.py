@@ -46,7 +46,7 @@ from heaparchive._json import finite_or_none
 from ._edge_scores import line_scores
 from ._sampling import bilinear as _sample
 from .ruler import ruler_scale
-from .wall_face import WallFace, face_in_empty, face_in_sand, rows_showing_wall
+from .wall_face import WallFace, face_in_empty, face_in_sand
 
 __all__ = ["EdgeLine", "Calibration", "find_calibration", "MAX_ROLL_DEG", "estimate_k1"]
 
@@ -251,7 +251,7 @@ def _fit_line(s: np.ndarray, pos: np.ndarray, s_ref: float, contrast: float) -> 
 
 
 def _refit(grad: np.ndarray, s: np.ndarray, line: EdgeLine, sign: float, along_rows: bool,
-           inward: int, reach: int = 0) -> EdgeLine:
+           inward: int, *, reach: int = 0) -> EdgeLine:
     """Find the points again around the fitted parabola (a bowed line leaves
     the straight search window at its ends) and fit once more."""
     for _ in range(2):
@@ -324,14 +324,14 @@ def _find_wall(gx: np.ndarray, img: np.ndarray, floor: EdgeLine, *, wall0: float
     if wc is None:
         return None
     slope = -floor.b  # perpendicular to the floor; the fit finds the wall's own slope (a tilt is a misreading)
-    face = face_in_empty(img, rows, anchor=wall0, slope=slope, row_ref=floor0, reach=reach, px_per_cm=px_per_cm)
-    if face is None:
+    got = face_in_empty(img, rows, anchor=wall0, slope=slope, row_ref=floor0, reach=reach, px_per_cm=px_per_cm)
+    if got is None:
         return None
     sand = None if late is None else face_in_sand(img, late, rows, anchor=wall0, slope=slope, row_ref=floor0,
                                                   reach=reach, px_per_cm=px_per_cm)
+    face, rows = got  # the points are looked for on the rows that show the wall
     # the points' window stops short of the nearest band inside (a stream 2-3 px from the wall, its edge
     # stronger than the wall's, must not take them)
-    rows = rows_showing_wall(img, rows, anchor=wall0, slope=slope, row_ref=floor0, reach=reach, px_per_cm=px_per_cm)
     gaps = [o - wd - face.offset_px for o, wd in face.bands if o > face.offset_px]  # to its outer edge
     w = int(np.clip(math.floor(min(gaps, default=99.0)) - 1, 1, _REFINE_PX))
     wpts = _refine_points(gx, rows, wall0 + face.offset_px + slope * (rows - floor0), face.sign, along_rows=False,

@@ -122,21 +122,22 @@ def scale_check(px_per_cm: float, found: Calibration | None, length_cm: float = 
     "agrees", "disagrees" (beyond max(SCALE_SIGMAS stderrs, SCALE_MIN_REL) on any length) or
     "unchecked" (no such length in view)."""
     given = float(px_per_cm)
-    lengths = []
+
+    lengths, ratios = [], []
+
+    def length(by: str, ppc: float, se: float, min_rel: float) -> None:
+        rel, thr = abs(ppc - given) / given, max(SCALE_SIGMAS * se / given, min_rel)
+        lengths.append({"by": by, "px_per_cm": ppc, "stderr": se, "disagreement_rel": round(rel, 5),
+                        "threshold_rel": round(thr, 5)})
+        ratios.append(rel / thr)
+
     if found is not None and found.px_per_cm is not None:
-        lengths.append({"by": "open end", "px_per_cm": round(found.px_per_cm, 4),
-                        "stderr": round(math.sqrt(2.0) * OPEN_END_PX / length_cm, 5), "min_rel": OPEN_END_MIN_REL})
+        length("open end", round(found.px_per_cm, 4), round(math.sqrt(2.0) * OPEN_END_PX / length_cm, 5),
+               OPEN_END_MIN_REL)
     if found is not None and found.ruler is not None:
-        lengths.append({"by": "ruler ticks", "px_per_cm": found.ruler["px_per_cm"], "stderr": found.ruler["stderr"],
-                        "min_rel": SCALE_MIN_REL})
-    worst = None
-    for ln in lengths:
-        rel = abs(ln["px_per_cm"] - given) / given
-        thr = max(SCALE_SIGMAS * ln["stderr"] / given, ln.pop("min_rel"))
-        ln["disagreement_rel"], ln["threshold_rel"] = round(rel, 5), round(thr, 5)
-        if worst is None or rel / thr > worst[0]:
-            worst = (rel / thr, ln)
-    status = "unchecked" if not lengths else ("disagrees" if worst[0] > 1.0 else "agrees")
+        length("ruler ticks", found.ruler["px_per_cm"], found.ruler["stderr"], SCALE_MIN_REL)
+    worst = max(ratios, default=0.0)
+    status = "unchecked" if not lengths else ("disagrees" if worst > 1.0 else "agrees")
     return {"px_per_cm_given": given, "status": status, "lengths": lengths}
 
 

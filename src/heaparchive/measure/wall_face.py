@@ -33,7 +33,7 @@ import numpy as np
 
 from ._sampling import bilinear as _sample
 
-__all__ = ["WallFace", "face_in_empty", "face_in_sand", "profile_across", "band_max_px", "rows_showing_wall"]
+__all__ = ["WallFace", "face_in_empty", "face_in_sand", "profile_across", "band_max_px"]
 
 #: a structure that comes back to the interior's level within this is a band (stream, tick), not the wall
 _BAND_MAX_PX, _BAND_MAX_CM = 10.0, 0.25
@@ -184,28 +184,24 @@ def _level_and_tol(P: np.ndarray, interior: np.ndarray, window: np.ndarray) -> t
     return level, max(_DEPART_FRAC * biggest, _DEPART_MIN, _DEPART_SIGMAS * noise)
 
 
-def rows_showing_wall(img: np.ndarray, rows: np.ndarray, *, anchor: float, slope: float, row_ref: float,
-                      reach: float, px_per_cm: float) -> np.ndarray:
-    """The subset of `rows` that show the wall (`_wall_rows`): where the edge points are to be looked for."""
-    inner = max(_INTERIOR_PX, _INTERIOR_CM * px_per_cm)
-    offs = np.arange(-reach, reach + inner + 1e-9, _STEP)
-    S = profile_across(img, rows, anchor=anchor, slope=slope, row_ref=row_ref, offs=offs)
-    return rows[_wall_rows(img, S, rows, offs, anchor=anchor, slope=slope, row_ref=row_ref, reach=reach,
-                           px_per_cm=px_per_cm)]
+def _offsets(reach: float, px_per_cm: float) -> np.ndarray:
+    """The profile's offsets: the search window (+-`reach`) and the interior beyond it, whose level the
+    walk starts from."""
+    return np.arange(-reach, reach + max(_INTERIOR_PX, _INTERIOR_CM * px_per_cm) + 1e-9, _STEP)
 
 
 def face_in_empty(img: np.ndarray, rows: np.ndarray, *, anchor: float, slope: float, row_ref: float,
-                  reach: float, px_per_cm: float) -> WallFace | None:
+                  reach: float, px_per_cm: float) -> tuple[WallFace, np.ndarray] | None:
     """The wall's face in the empty cell's picture, within `reach` px of `anchor` (see the module doc),
-    over the rows that show it (`_wall_rows`)."""
-    inner = max(_INTERIOR_PX, _INTERIOR_CM * px_per_cm)
-    offs = np.arange(-reach, reach + inner + 1e-9, _STEP)
+    over the rows that show it (`_wall_rows`), and those rows (where its edge points are looked for)."""
+    offs = _offsets(reach, px_per_cm)
     S = profile_across(img, rows, anchor=anchor, slope=slope, row_ref=row_ref, offs=offs)
     keep = _wall_rows(img, S, rows, offs, anchor=anchor, slope=slope, row_ref=row_ref, reach=reach,
                       px_per_cm=px_per_cm)
     if np.count_nonzero(keep) < _MIN_ROWS:
         return None
-    return _face_on(_nanmedian(S[keep], axis=0), offs, reach, px_per_cm, first_only=False)
+    face = _face_on(_nanmedian(S[keep], axis=0), offs, reach, px_per_cm, first_only=False)
+    return None if face is None else (face, rows[keep])
 
 
 def _face_on(P: np.ndarray, offs: np.ndarray, reach: float, px_per_cm: float, *, first_only: bool
@@ -252,8 +248,7 @@ def face_in_sand(empty: np.ndarray, late: np.ndarray, rows: np.ndarray, *, ancho
                    px_per_cm=px_per_cm)
     if sr.size < max(8, int(0.3 * px_per_cm)):
         return None
-    inner = max(_INTERIOR_PX, _INTERIOR_CM * px_per_cm)
-    offs = np.arange(-reach, reach + inner + 1e-9, _STEP)
+    offs = _offsets(reach, px_per_cm)
     P = _nanmedian(profile_across(late, sr, anchor=anchor, slope=slope, row_ref=row_ref, offs=offs), axis=0)
     face = _face_on(P, offs, reach, px_per_cm, first_only=True)
     return face if face is not None and face.contrast >= 3.0 * _DEPART_MIN else None

@@ -24,7 +24,7 @@ from ..analysis.transition import TransitionParams, analyze_transition
 from ..analysis.quality import QualityInputs, run_quality
 from ..analysis.uncertainty import StderrInputs, run_stderrs, sawtooth_stderrs
 from ..calibrate import calibrate_frame, empty_cell_frame, late_frame_index
-from ..measure.calibration_choice import MIN_SHIFT_PX, CalibrationChoice, choose_calibration
+from ..measure.calibration_choice import CalibrationChoice, choose_calibration
 from ..measure.rectify import Rectifier, build_rectifier
 
 PER_FRAME = ("area", "X", "theta", "apex")
@@ -104,14 +104,12 @@ def decode_crop(info: VideoInfo, meta: dict, spec, cal: RunCalibration | None = 
 
 def subpixel_corner(geometry: CellGeometry, corner_xy: tuple[float, float]) -> CellGeometry:
     """The geometry with the corner in use (edge coordinates, `CalibrationChoice.corner_xy`) as its sub-pixel
-    origin, where that lies within `MIN_SHIFT_PX` of the metadata's integers (further, the frames are resampled)."""
+    origin. Only for frames not resampled, whose corner is within `MIN_SHIFT_PX` of the metadata's integers
+    (`choose_calibration` resamples beyond)."""
     x, y = corner_xy
     face = float(geometry.wall_col_px) if geometry.closed_wall == "left" else float(geometry.wall_col_px) + 1.0
     wall_off = (x - face) if geometry.closed_wall == "left" else (face - x)
-    floor_off = y - float(geometry.floor_row_px)
-    if max(abs(wall_off), abs(floor_off)) >= MIN_SHIFT_PX:
-        return geometry
-    return replace(geometry, floor_offset_px=floor_off, wall_offset_px=wall_off)
+    return replace(geometry, floor_offset_px=y - float(geometry.floor_row_px), wall_offset_px=wall_off)
 
 
 def _cut(frame: np.ndarray, crop, rect: Rectifier | None) -> np.ndarray:

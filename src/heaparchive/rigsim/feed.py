@@ -17,7 +17,7 @@ LOG_DT_S = 0.1
 class Container:
     """Outlet height c(t), piecewise linear: resting, or moving up at MOTOR_CM_S."""
 
-    def __init__(self, mode, h_cm, h0_cm, apex_fn, t_start, t_end, dt=0.002):
+    def __init__(self, mode, h_cm, h0_cm, apex_fn, *, t_start, t_end, dt=0.002):
         self.mode = mode
         self.moves = []  # (t_start, c_from, c_to)
         if mode == "variable":

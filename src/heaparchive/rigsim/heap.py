@@ -182,7 +182,7 @@ class HeapSchedule:
         return self.state(t)["X"]
 
 
-def build_schedule(F, X_c, theta_s, rng, t_needed, length_cm=28.0, r=0.4, theta_c_rise=3.0,
+def build_schedule(F, X_c, theta_s, rng, *, t_needed, length_cm=28.0, r=0.4, theta_c_rise=3.0,
                    theta_c_end=None, dtheta_range=(1.0, 2.0), avalanche_speed=(25.0, 40.0)):
     """Draw a heap history: continuous up to X_c, then cycles until t_needed (or the toe reaches the end)."""
     if theta_c_end is None:

@@ -47,21 +47,8 @@ def make_run(out_dir, seed=0, **params):
     F = p["F_in"]
     r_apex = 0.3 + 0.5 * p["stream_offset_cm"]
     theta_c_end = p["theta_s"] - rp.uniform(0.1, 0.5)
-    if p["X_c"] is not None:
-        X_c = float(p["X_c"])
-    elif p["mode"] == "fixed":
-        X_c = p["prefactor"] * F * np.sqrt(p["h_cm"])
-    else:
-        X_c = solve_X_c_variable(p["prefactor"], F, p["h0_cm"], lambda X: theta_c_end, r_apex)
-    # how long: to a few cycles past t_c (or the open end when asked)
-    t_c_est = np.tan(np.radians(theta_c_end)) * X_c ** 2 / (2 * F)
-    if p["duration_s"] is not None:
-        dur = float(p["duration_s"])
-    elif p["until_open"]:
-        t_open_est = np.tan(np.radians(p["theta_s"])) * P.CELL_LENGTH_CM ** 2 / (2 * F)
-        dur = p["lead_s"] + t_open_est * 1.05 + p["after_open_s"]
-    else:
-        dur = p["lead_s"] + t_c_est + DURATION_AFTER_TC_S
+    X_c = _transition_X(p, theta_c_end, r_apex)
+    dur = _duration_s(p, theta_c_end, X_c)
     t0_video = float(p["lead_s"])  # t = 0 on the video clock
     n_frames = int(round(dur * p["fps"]))
     tv = np.arange(n_frames) / p["fps"]
@@ -72,7 +59,7 @@ def make_run(out_dir, seed=0, **params):
         tv = np.arange(n_frames) / p["fps"]
         t = tv - t0_video
     st = sch.state(t)
-    cont = Container(p["mode"], p["h_cm"], p["h0_cm"], sch.apex, t[0], t[-1] + 0.2)
+    cont = Container(p["mode"], p["h_cm"], p["h0_cm"], sch.apex, t_start=t[0], t_end=t[-1] + 0.2)
 
     layout = make_layout(p, rs)
     scene = build_scene(p, layout, rs)
@@ -86,24 +73,43 @@ def make_run(out_dir, seed=0, **params):
 
     stem = os.path.join(out_dir, "video")
     vpath = stem + EXT[p["codec"]]
-    vw = VideoWriter(vpath, layout.width, layout.height, p["fps"], p["codec"], p["crf"], p["preset"])
+    vw = VideoWriter(vpath, layout.width, layout.height, p["fps"], codec=p["codec"], crf=p["crf"], preset=p["preset"])
     for i in range(n_frames):
         vw.write(rend.frame(tv[i], st, i))
     vw.close()
 
     ser = series(sch, st, t, cont.height(t), layout.length_cm)
-    summ = summary(p, sch, ser, layout, t0_video, n_frames)
-    truth = {"summary": summ, "series": jsonable_series(ser),
+    truth = {"summary": summary(p, sch, ser, layout, t0_video, n_frames), "series": jsonable_series(ser),
              "rigsim": {"params": {k: (list(v) if isinstance(v, tuple) else v) for k, v in p.items()},
                         "stream_start_video_s": rend.stream_start_video, "apex_radius_cm": r_apex,
                         "cycles": [c.__dict__ for c in sch.cycles]}}
-    meta = metadata(p, layout)
     paths = {"video": vpath, "meta": os.path.join(out_dir, "meta.json"),
              "rig_log": os.path.join(out_dir, "rig_log.csv"), "truth": os.path.join(out_dir, "truth.json")}
-    write_json(paths["meta"], meta)
+    write_json(paths["meta"], metadata(p, layout))
     write_rig_log(paths["rig_log"], cont.log_rows(t0_video, tv[-1]))
     write_json(paths["truth"], truth)
     return paths
+
+
+def _transition_X(p, theta_c_end, r_apex):
+    """X_c: given, or the prefactor law (fixed h), or where the law meets the shrinking h (variable h)."""
+    if p["X_c"] is not None:
+        return float(p["X_c"])
+    if p["mode"] == "fixed":
+        return p["prefactor"] * p["F_in"] * np.sqrt(p["h_cm"])
+    return solve_X_c_variable(p["prefactor"], p["F_in"], p["h0_cm"], lambda X: theta_c_end, r_apex)
+
+
+def _duration_s(p, theta_c_end, X_c):
+    """How long the recording runs: given, or to a few cycles past t_c (or past the open end when asked)."""
+    F = p["F_in"]
+    if p["duration_s"] is not None:
+        return float(p["duration_s"])
+    if p["until_open"]:
+        t_open_est = np.tan(np.radians(p["theta_s"])) * P.CELL_LENGTH_CM ** 2 / (2 * F)
+        return p["lead_s"] + t_open_est * 1.05 + p["after_open_s"]
+    t_c_est = np.tan(np.radians(theta_c_end)) * X_c ** 2 / (2 * F)
+    return p["lead_s"] + t_c_est + DURATION_AFTER_TC_S
 
 
 def metadata(p, layout):

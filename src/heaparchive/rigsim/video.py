@@ -17,7 +17,7 @@ EXT = {"h264": ".mp4", "mjpeg": ".avi", "ffv1": ".mkv"}
 
 
 class VideoWriter:
-    def __init__(self, path, width, height, fps, codec="h264", crf=23, preset="ultrafast"):
+    def __init__(self, path, width, height, fps, *, codec="h264", crf=23, preset="ultrafast"):
         self.codec, self.w, self.h = codec, width, height
         self.out = av.open(path, "w", options={"fflags": "+bitexact"})
         if codec == "h264":
