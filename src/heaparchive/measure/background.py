@@ -194,7 +194,7 @@ class BackgroundModel:
         low = D[ny // 2:]
         # significant: beyond the noise, and beyond a quarter of the band's change when that is large (a
         # flicker the offset-only drift fit leaves, a few grey levels over the whole picture, must not outvote
-        # the sand: a back-lit rigsim run read +6 grey levels "brighter sand" against a band of -103)
+        # the sand: a back-lit rigsim run was read as bright sand of a few grey levels against its dark band)
         big = np.abs(low) > max(5.0 * self.noise, 4.0, 0.25 * abs(m))
         npos = int(np.count_nonzero(big & (low > 0)))
         nneg = int(np.count_nonzero(big & (low < 0)))

@@ -82,7 +82,7 @@ class CellGeometry:
     length_cm: float = 28.0
     #: sub-pixel corner (px): the floor's edge lies `floor_offset_px` below row `floor_row_px`'s top edge, the
     #: wall's face `wall_offset_px` into the ROI from its column 0's outer edge (the calibration found them;
-    #: a corner read off by eye is an integer, and half a pixel of floor is 1 % of a 6 cm heap's area)
+    #: a corner read off by eye is an integer, and half a pixel of floor is ~1 % of a 6 cm heap's area at 20 px/cm)
     floor_offset_px: float = 0.0
     wall_offset_px: float = 0.0
 

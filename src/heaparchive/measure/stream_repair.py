@@ -3,8 +3,7 @@
 On the paper's rig the recording starts with the stream already falling near
 the closed wall, so the empty-cell reference (the median of the first frames)
 holds it. Left there, the heap's top under it shows no change and is cut off
-(on a 17 px/cm run: the apex 0.5-0.7 cm low in the intermittent regime, the
-area 2 % short), and the reference repair, which only sees the late frame's
+(rig-b of the shared footage: the area grew 6.7 % below F_in after t_c), and the reference repair, which only sees the late frame's
 heap, mends it only below that heap's apex. Taken out, the stream is a thin
 column of sand in every frame, which the profile clean-up removes as a jet
 (`surface`, step 3), on a bare floor too (`_profile`, the wall zone).
