@@ -104,3 +104,20 @@ def test_the_metadata_wins_over_a_stream_when_the_wall_is_out_of_reach():
     assert abs(found.wall_evidence["sand"]["col_px"] - c.wall_col) < 0.5
     assert choice.used == "floor" and choice.corner_xy[0] == pytest.approx(c.wall_col)
     assert choice.evidence == "sand frame agrees with the metadata" and not choice.unresolved
+
+
+@pytest.mark.parametrize("given,status", [(20.0, "disagrees"), (20.59, "agrees")])
+def test_ruler_ticks_check_the_scale(given, status):
+    """Ticks every cm along the floor: a px_per_cm 3 % off (20.0 for 20.59) disagrees, the right one agrees;
+    no ticks and no open end in view: the scale is unchecked."""
+    from heaparchive.measure.calibration_choice import scale_check
+
+    c = Corner(px_per_cm=20.59, ticks=True, width=660, seed=11)
+    empty, sand = pictures(c)
+    found = find_calibration(empty, px_per_cm=given, floor_row_px=c.floor_row, wall_col_px=c.wall_col, late=sand)
+    assert found is not None and found.ruler is not None and found.ruler["n_ticks"] >= 20
+    assert found.ruler["px_per_cm"] == pytest.approx(20.59, rel=0.005)
+    assert scale_check(given, found)["status"] == status
+    bare = find_calibration(pictures(replace(c, ticks=False))[0], px_per_cm=given, floor_row_px=c.floor_row,
+                            wall_col_px=c.wall_col)
+    assert bare.ruler is None and scale_check(given, bare)["status"] == "unchecked"
