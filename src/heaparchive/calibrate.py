@@ -38,6 +38,7 @@ class CalibrateResult:
     k1_estimate: float | None  # where no camera model is given and the lines are bowed
     written: Path | None
     picture: Path | None
+    written_keys: dict | None = None  # the camera keys --write put into the metadata
 
     def to_dict(self) -> dict:
         d = self.found.to_dict()
@@ -50,7 +51,9 @@ class CalibrateResult:
         out["evidence"] = self.choice.evidence
         out["unresolved"] = self.choice.unresolved
         out["scale"] = self.choice.scale
+        out["used"] = self.choice.used
         out["written"] = str(self.written) if self.written else None
+        out["written_keys"] = self.written_keys
         out["picture"] = str(self.picture) if self.picture else None
         return out
 
@@ -107,17 +110,40 @@ def _k1(found: Calibration, shape: tuple[int, int]) -> float | None:
     return estimate_k1([fl, wl], shape)
 
 
-def _write_meta(path: Path, meta_raw: dict, found: Calibration, k1: float | None, shape) -> None:
-    cam = dict(meta_raw.get("camera", {}))
-    cam["floor_row_px"] = int(round(found.floor_row_px))
-    cam["wall_col_px"] = int(round(found.wall_col_px))
-    cam["roll_deg"] = round(found.roll_deg, 3)
-    if k1 is not None and "model" not in cam:
-        H, W = shape
-        f = float(max(H, W))
-        cam["model"] = {"matrix": [[f, 0.0, (W - 1) / 2.0], [0.0, f, (H - 1) / 2.0], [0.0, 0.0, 1.0]],
-                        "dist": [round(k1, 5), 0.0, 0.0, 0.0, 0.0]}
-    out = {**meta_raw, "camera": cam}
+def _lens_model(k1: float, shape) -> dict:
+    """OpenCV's radial model with the estimated k1: focal length max(W, H) px, centre at the picture's centre."""
+    H, W = shape
+    f = float(max(H, W))
+    return {"matrix": [[f, 0.0, (W - 1) / 2.0], [0.0, f, (H - 1) / 2.0], [0.0, 0.0, 1.0]],
+            "dist": [round(k1, 5), 0.0, 0.0, 0.0, 0.0]}
+
+
+def _to_write(found: Calibration, k1: float | None, empty: np.ndarray, meta: dict, late) -> dict:
+    """The camera keys `--write` puts into the metadata: the corner sub-pixel (2 decimals) and the roll; with a
+    lens model estimated here, the corner and roll found again in the picture undistorted by that model (what
+    `process` will search), the corner moved back to where the distorted picture shows it (the metadata's
+    convention): otherwise the bowed lines' corner would disagree with the one `process` finds."""
+    cam = meta["camera"]
+    if k1 is None or cam.get("model"):
+        return {"floor_row_px": round(found.floor_row_px, 2), "wall_col_px": round(found.wall_col_px, 2),
+                "roll_deg": round(found.roll_deg, 3)}
+    model_d = _lens_model(k1, empty.shape)
+    first = {"floor_row_px": found.floor_row_px, "wall_col_px": found.wall_col_px}
+    again, model, _ = calibrate_frame(empty, {**meta, "camera": {**cam, **first, "model": model_d}}, late)
+    if again is None:  # not found in the undistorted picture: the distorted picture's lines
+        return {**{k: round(v, 2) for k, v in first.items()}, "roll_deg": round(found.roll_deg, 3), "model": model_d}
+    right = meta.get("cell", {}).get("closed_wall", "left") == "right"
+    x = np.array([again.wall_col_px + (1.0 if right else 0.0) - 0.5])  # edge -> index coordinates
+    y = np.array([again.floor_row_px - 0.5])
+    dx, dy = model.distort_index(x, y)
+    return {"floor_row_px": round(float(dy[0]) + 0.5, 2),
+            "wall_col_px": round(float(dx[0]) + 0.5 - (1.0 if right else 0.0), 2),
+            "roll_deg": round(again.roll_deg, 3), "model": model_d}
+
+
+def _write_meta(path: Path, meta_raw: dict, camera_keys: dict) -> None:
+    """Replace the camera keys in the metadata file atomically, every other key kept."""
+    out = {**meta_raw, "camera": {**meta_raw.get("camera", {}), **camera_keys}}
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     with os.fdopen(fd, "w") as fh:
         json.dump(out, fh, indent=2)
@@ -169,13 +195,14 @@ def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = F
                                 has_model=model is not None, length_cm=float(meta.get("cell", {}).get("length_cm", 28.0)))
     bowed = max(abs(found.floor_bow_px), abs(found.wall_bow_px)) > max(1.0, 3 * found.residual_px)
     k1 = _k1(found, empty.shape) if model is None and bowed else None
-    written = None
+    written = keys = None
     if write:
         raw = json.loads(meta_path.read_text())
-        _write_meta(meta_path, raw, found, k1, empty.shape)
+        keys = _to_write(found, k1, empty, meta, late)
+        _write_meta(meta_path, raw, keys)
         written = meta_path
     pic = None
     if picture is not None:
         pic = Path(picture)
         _picture(pic, undistort(empty, model) if model is not None else empty, found)
-    return CalibrateResult(found, choice, k1, written, pic)
+    return CalibrateResult(found, choice, k1, written, pic, keys)

@@ -7,12 +7,17 @@ EXPR is a small, safe expression over catalog columns, Python-like:
     run_id in ["a", "b"]
 Only names of columns, literals, comparisons, and/or/not, and `in` lists are
 allowed; a missing value (None) compares false with everything but `== None`.
+Text compares without regard to case in ==, != and `in` ("Glass Beads" matches
+"glass beads"); ordering (<, >=...) compares text as written. A refused EXPR
+names the likely slip: `=` for `==`, `&&`/`||` for and/or, an unquoted text value.
 """
 
 from __future__ import annotations
 
 import ast
+import difflib
 import operator
+import re
 from typing import Any, Callable
 
 from .archive import catalog as _table
@@ -58,11 +63,51 @@ def catalog(root, where: str | None = None) -> list[dict]:
     return rows
 
 
+def _fold(v: Any) -> Any:
+    """Text without case (lists of text too): what ==, != and `in` compare."""
+    if isinstance(v, str):
+        return v.casefold()
+    if isinstance(v, (list, tuple)):
+        return [_fold(x) for x in v]
+    return v
+
+
 _CMP: dict[type, Callable[[Any, Any], bool]] = {
-    ast.Eq: operator.eq, ast.NotEq: operator.ne, ast.Lt: operator.lt, ast.LtE: operator.le,
-    ast.Gt: operator.gt, ast.GtE: operator.ge,
-    ast.In: lambda a, b: a in b, ast.NotIn: lambda a, b: a not in b,
+    ast.Eq: lambda a, b: _fold(a) == _fold(b), ast.NotEq: lambda a, b: _fold(a) != _fold(b),
+    ast.Lt: operator.lt, ast.LtE: operator.le, ast.Gt: operator.gt, ast.GtE: operator.ge,
+    ast.In: lambda a, b: _fold(a) in _fold(b), ast.NotIn: lambda a, b: _fold(a) not in _fold(b),
 }
+
+#: slips from other query languages, and what --where spells them
+_SLIPS = ((re.compile(r"&&"), "`and` for &&"), (re.compile(r"\|\|"), "`or` for ||"),
+          (re.compile(r"(?<![=!<>])=(?!=)"), "`==` for ="), (re.compile(r"!(?!=)"), "`not` for !"))
+
+
+def _parse_error(expr: str, msg: str) -> InputError:
+    hints = [h for rx, h in _SLIPS if rx.search(_unquoted(expr))]
+    tip = f"; write {', '.join(hints)}" if hints else ""
+    return InputError(f"--where: cannot parse {expr!r} ({msg}){tip}, e.g. 'mode == \"fixed\" and h_cm < 3'")
+
+
+def _unquoted(expr: str) -> str:
+    """EXPR without its quoted text (a slip inside a string is not one)."""
+    return re.sub(r"\"[^\"]*\"|'[^']*'", '""', expr)
+
+
+def _unknown_name(tree: ast.AST, name: str) -> InputError:
+    """An unknown column: the closest columns, or (compared with a column) a text value to quote."""
+    compared = any(isinstance(n, ast.Compare) and any(isinstance(c, ast.Name) and c.id == name
+                                                      for c in [n.left, *n.comparators])
+                   and any(isinstance(c, ast.Name) and c.id in CATALOG_COLUMNS for c in [n.left, *n.comparators])
+                   for n in ast.walk(tree))
+    close = difflib.get_close_matches(name, CATALOG_COLUMNS, n=3, cutoff=0.7)
+    if compared and not close:
+        hint = f"; if it is a text value, quote it: \"{name}\""
+    elif close:
+        hint = f"; did you mean {' or '.join(close)}?"
+    else:
+        hint = ""
+    return InputError(f"--where: unknown column {name!r}{hint} (columns: {', '.join(CATALOG_COLUMNS)})")
 
 
 def compile_where(expr: str) -> Callable[[dict], bool]:
@@ -70,12 +115,12 @@ def compile_where(expr: str) -> Callable[[dict], bool]:
     try:
         tree = ast.parse(expr, mode="eval")
     except SyntaxError as e:
-        raise InputError(f"--where: cannot parse {expr!r} ({e.msg})") from None
+        raise _parse_error(expr, e.msg) from None
 
     def check(node: ast.AST) -> None:
         if isinstance(node, ast.Name):
             if node.id not in CATALOG_COLUMNS and node.id not in ("None", "True", "False"):
-                raise InputError(f"--where: unknown column {node.id!r} (columns: {', '.join(CATALOG_COLUMNS)})")
+                raise _unknown_name(tree, node.id)
         elif not isinstance(node, (ast.Expression, ast.BoolOp, ast.And, ast.Or, ast.UnaryOp, ast.Not, ast.USub,
                                    ast.Compare, ast.Constant, ast.List, ast.Tuple, ast.Load, *_CMP)):
             raise InputError(f"--where: {type(node).__name__} is not allowed in {expr!r}")

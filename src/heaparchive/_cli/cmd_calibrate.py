@@ -11,6 +11,26 @@ from .app import app
 from .common import DebugOpt, JsonOpt, emit_json, guarded
 
 
+#: what `process` measures with, by `calibration.used` (docs/definitions.md, "Calibration": one rule)
+USED = {"image": "process will use the image's corner and roll",
+        "floor": "process will use the image's floor and roll, and the metadata's wall column",
+        "metadata": "process will use the metadata's corner"}
+
+
+def used_line(d: dict) -> str:
+    """The calibration `process` will measure this video with, by the rule it applies, and why."""
+    line = f"{USED[d['used']]} (evidence: {d['evidence']}"
+    if d["disagreement_px"] is not None:
+        line += f"; image and metadata {d['disagreement_px']:.1f} px apart"
+        if d["disagreement_deg"] is not None:
+            line += f", roll {d['disagreement_deg']:.2f} deg"
+    line += ")"
+    if d["unresolved"]:
+        line += "; nothing says which is right, so the run would be flagged `calibration`: check the corner, " \
+                "then --write puts the image's into the metadata"
+    return line
+
+
 @app.command()
 @guarded
 def calibrate(
@@ -33,16 +53,16 @@ def calibrate(
     g = d["given"]
     typer.echo(f"metadata: floor_row_px {g['floor_row_px']}  wall_col_px {g['wall_col_px']}  "
                f"roll_deg {g['roll_deg'] if g['roll_deg'] is not None else '(not given)'}")
-    if d["disagreement_px"] is not None and (d["disagreement_px"] > 3.0 or (d["disagreement_deg"] or 0) > 0.3):
-        typer.echo(f"the image and the metadata disagree: corner {d['disagreement_px']:.1f} px apart"
-                   + (f", roll {d['disagreement_deg']:.2f} deg" if d["disagreement_deg"] is not None else "")
-                   + " (the image is used; --write puts it into the metadata)")
+    typer.echo(used_line(d))
     if d["px_per_cm"] is not None:
         typer.echo(f"open end at column {d['open_end_col_px']:.1f}: {d['px_per_cm']:.3f} px/cm")
     if d["k1_estimate"] is not None:
         typer.echo(f"the floor or wall is bowed ({d['floor_bow_px']:+.1f} / {d['wall_bow_px']:+.1f} px): "
                    f"radial distortion k1 ~ {d['k1_estimate']:+.4f} (docs/user-guide.md: calibrating a new camera)")
     if d["written"]:
-        typer.echo(f"wrote {d['written']}")
+        keys = d["written_keys"] or {}
+        typer.echo(f"wrote {d['written']}: " + ", ".join(f"{k} {v}" for k, v in keys.items() if k != "model")
+                   + (f", camera.model k1 {keys['model']['dist'][0]:+.4f} (the corner found again with it)"
+                      if keys.get("model") else ""))
     if d["picture"]:
         typer.echo(f"picture {d['picture']}")

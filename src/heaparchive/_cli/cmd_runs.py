@@ -9,7 +9,7 @@ from typing import Annotated, List, Optional
 import typer
 
 from .app import app
-from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, fail, guarded, table
+from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, SchedulerOpt, emit_json, fail, guarded, table
 
 
 @app.command()
@@ -74,12 +74,27 @@ def _print_reports(reports, json_out: bool, extra: dict | None = None) -> int:
                 desc = (f"X_c={xc:.2f} cm t_c={s['t_c_s']:.2f} s theta_s={s['theta_s_deg']:.1f} deg"
                         if xc is not None else f"continuous, X_c >= {s.get('X_c_min_cm') or 0:.2f} cm")
                 f_in = s.get("F_in_cm2_s")
-                typer.echo(f"{r.run_id}: processed ({r.action}, {r.frames_decoded} frames, {r.wall_s:.1f} s): "
+                typer.echo(f"{r.run_id}: processed ({_work(r)}, {r.wall_s:.1f} s): "
                            f"F_in={f_in:.3f} cm2/s {desc}" if f_in is not None else f"{r.run_id}: processed")
         for r in suspect:
             flags = r.summary["quality"]["flags"]
             typer.echo(f"{r.run_id}: SUSPECT: " + "; ".join(f"{f['name']}: {f['message']}" for f in flags), err=True)
     return 1 if failed else 0
+
+
+#: what a run's `action` did, in words (the JSON keeps the action's name)
+ACTION_WORDS = {"full": "decoded and measured", "analysis": "analysis only, stored measurements reused"}
+
+
+def _work(r) -> str:
+    """What processing a run did and the frames it went through, each count named (docs/definitions.md)."""
+    n = r.frame_counts()
+    counts = [f"{n[k]} {w}" for k, w in (("frames_in_video", "frames in the video"), ("frames_measured", "measured"),
+                                         ("frames_analysed", "analysed")) if n.get(k) is not None]
+    if r.frames_decoded:
+        counts.append(f"{r.frames_decoded} decoded")
+    return "; ".join([ACTION_WORDS.get(r.action, r.action), ", ".join(counts)]) if counts else \
+        ACTION_WORDS.get(r.action, r.action)
 
 
 @app.command()
@@ -89,8 +104,7 @@ def process(
     all_runs: Annotated[bool, typer.Option("--all", help="Process every run in the archive.")] = False,
     pipeline: Annotated[str, typer.Option("--pipeline", help="Pipeline name (standard, quick) or a .toml file.")] = "standard",
     workers: Annotated[int, typer.Option("--workers", min=1, max=256, help="Parallel workers (threads).")] = 1,
-    scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="Dask scheduler: threads, processes, sync, "
-                                                     "or a distributed scheduler address tcp://HOST:PORT.")] = None,
+    scheduler: SchedulerOpt = None,
     force: Annotated[bool, typer.Option("--force", help="Recompute even when the products are current.")] = False,
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
@@ -100,6 +114,8 @@ def process(
 
     if not run_ids and not all_runs:
         fail("process: name RUN_ID(s) or pass --all", 2)
+    if run_ids and all_runs:
+        fail(f"process: name RUN_ID(s) or pass --all, not both (got {' '.join(run_ids)} and --all)", 2)
     spec = load_spec(pipeline)
     show_progress = not json_out and sys.stderr.isatty()
     reports = do_process(archive, None if all_runs else list(run_ids or []), spec, workers=workers,
@@ -127,7 +143,7 @@ def runs(
     typer.echo(table(rows, [("run_id", "run", 0), ("mode", "mode", 0), ("F_in_cm2_s", "F_in cm2/s", 3),
                             ("h_cm", "h cm", 2), ("h0_cm", "h0 cm", 1), ("X_c_cm", "X_c cm", 2),
                             ("t_c_s", "t_c s", 2), ("theta_s_deg", "theta_s deg", 1), ("regime", "regime", 0),
-                            ("processed", "processed", 0)]))
+                            ("quality", "quality", 0), ("processed", "processed", 0)]))
 
 
 @app.command()
@@ -144,21 +160,56 @@ def show(
     if json_out:
         emit_json(d)
         return
-    typer.echo(f"run {d['run_id']}  ({d['mode']}-h, {d['video'].get('n_frames')} frames at {d['video'].get('fps')} fps)")
+    typer.echo(f"run {d['run_id']}  ({d['mode']}-h, {d['video'].get('n_frames')} frames in the video "
+               f"at {d['video'].get('fps')} fps)")
     if not d["processed"]:
-        typer.echo("  not processed yet: heaparchive process " + d["run_id"])
-    for k, unit in (("F_in_cm2_s", "cm2/s"), ("h_cm", "cm"), ("h0_cm", "cm"), ("X_c_cm", "cm"), ("X_c_min_cm", "cm"),
-                    ("t_c_s", "s"), ("theta_s_deg", "deg"), ("regime", ""), ("n_avalanches", ""),
-                    ("t0_video_s", "s"), ("t_open_s", "s")):
-        if d.get(k) is not None:
-            v = d[k]
-            typer.echo(f"  {k:<13} {v:.3f} {unit}" if isinstance(v, float) else f"  {k:<13} {v} {unit}")
+        _show_unprocessed(d)
+        return
+    for line in _value_lines(d):
+        typer.echo(line)
     for line in _trust_lines(d):
         typer.echo(line)
     p = d["provenance"]
     typer.echo(f"  pipeline      {p['pipeline']} ({(p['pipeline_sha256'] or '')[:12]}), code {p['code_version']}")
     typer.echo(f"  input sha256  {p['input_sha256']}")
     typer.echo(f"  snapshot      {p['snapshot']}")
+
+
+#: the summary lines of human `show`: key, unit
+SHOWN = (("F_in_cm2_s", "cm2/s"), ("h_cm", "cm"), ("h0_cm", "cm"), ("X_c_cm", "cm"), ("X_c_min_cm", "cm"),
+         ("t_c_s", "s"), ("theta_s_deg", "deg"), ("regime", ""), ("n_avalanches", ""), ("t0_video_s", "s"),
+         ("t_open_s", "s"))
+
+
+def _value_lines(d: dict) -> list[str]:
+    """A processed run's measured values, each with its standard error where it has one."""
+    out = []
+    for k, unit in SHOWN:
+        v = d.get(k)
+        if v is None:
+            continue
+        se = d.get(f"{k}_stderr")
+        if isinstance(v, float):
+            text = f"{v:.3f}" + (f" ± {se:.3f}" if se is not None else "")
+        else:
+            text = str(v)
+        out.append(f"  {k:<13} {text} {unit}".rstrip())
+    s = d.get("summary") or {}
+    if s.get("frames_analysed") is not None:
+        out.append(f"  frames        {s['frames_analysed']} analysed (first grains to the "
+                   f"{s.get('analysis_end') or 'video end'})")
+    return out
+
+
+def _show_unprocessed(d: dict) -> None:
+    """An ingested run not measured yet: what the metadata says, labelled as such."""
+    feed = d["metadata"].get("feed", {})
+    for k in ("h_cm", "h0_cm"):
+        if feed.get(k) is not None:
+            typer.echo(f"  {k:<13} {feed[k]} cm (nominal, from the metadata)")
+    typer.echo("  not processed: no measurement yet (heaparchive process " + d["run_id"] + ")")
+    typer.echo(f"  input sha256  {d['provenance']['input_sha256']}")
+    typer.echo(f"  snapshot      {d['provenance']['snapshot']}")
 
 
 def _trust_lines(d: dict) -> list[str]:
@@ -191,7 +242,7 @@ def reprocess(
     force: Annotated[bool, typer.Option("--force", help="Recompute every run, current or not.")] = False,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan; compute and write nothing.")] = False,
     workers: Annotated[int, typer.Option("--workers", min=1, max=256)] = 1,
-    scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="threads, processes, sync or tcp://HOST:PORT.")] = None,
+    scheduler: SchedulerOpt = None,
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """The scheduled job: bring every run up to date, skipping runs whose products are current.

@@ -35,26 +35,45 @@ class Mode(str, Enum):
     variable = "variable"
 
 
+class Side(str, Enum):
+    left = "left"
+    right = "right"
+
+
+class Uncertainty(str, Enum):
+    delta = "delta"
+    bootstrap = "bootstrap"
+    none = "none"
+
+
+class FluxScaling(str, Enum):
+    per_flux = "per-flux"
+    group = "group"
+
+
 @app.command()
 @guarded
 def synth(
     outdir: Annotated[Path, typer.Argument(help="Folder for the video, metadata, rig log and truth.json.")],
     F: Annotated[float, typer.Option("--F", help="Input (poured) flux, cm2/s; the visible heap grows at (1 - --mass-loss-frac) times it.")] = 2.68,
-    h: Annotated[Optional[float], typer.Option("--h", help="Fixed-h run: deposition height, cm.")] = None,
-    h0: Annotated[Optional[float], typer.Option("--h0", help="Variable-h run: container height above the floor, cm.")] = None,
-    mode: Annotated[Optional[Mode], typer.Option("--mode", help="fixed or variable (default: variable when --h0 is given).")] = None,
+    h: Annotated[Optional[float], typer.Option("--h", help="Fixed-h run: deposition height, cm.", show_default="1.5")] = None,
+    h0: Annotated[Optional[float], typer.Option("--h0", help="Variable-h run: container height above the floor, cm.",
+                                                show_default="23.5 with --mode variable")] = None,
+    mode: Annotated[Optional[Mode], typer.Option("--mode", help="fixed or variable.",
+                                                 show_default="variable when --h0 is given, else fixed")] = None,
     P: Annotated[float, typer.Option("--P", help="Prefactor of X_c = P F sqrt(h), s/cm^1.5.")] = 3.27,
     theta_s: Annotated[float, typer.Option("--theta-s", help="Angle of the intermittent regime, deg.")] = 33.5,
     width: Annotated[int, typer.Option("--width", help="Frame width, px (even).")] = 640,
     height: Annotated[int, typer.Option("--height", help="Frame height, px (even).")] = 480,
-    fps: Annotated[float, typer.Option("--fps")] = 30.0,
-    duration: Annotated[Optional[float], typer.Option("--duration", help="Video length, s (default: transition + 15 s, or open end + 2 s).")] = None,
+    fps: Annotated[float, typer.Option("--fps", help="Frame rate.")] = 30.0,
+    duration: Annotated[Optional[float], typer.Option("--duration", help="Video length, s.",
+                                                      show_default="transition + 15 s, or open end + 2 s")] = None,
     t0: Annotated[float, typer.Option("--t0", help="Video time of the first grains on the floor, s.")] = 1.0,
     codec: Annotated[Codec, typer.Option("--codec")] = Codec.mpeg4,
     polarity: Annotated[Polarity, typer.Option("--polarity", help="bright sand on dark, or dark sand on bright.")] = Polarity.bright,
     noise: Annotated[float, typer.Option("--noise", help="Sensor noise std, grey levels.")] = 4.0,
     light_drift: Annotated[float, typer.Option("--light-drift", help="Relative brightness drift per minute.")] = 0.0,
-    closed_wall: Annotated[str, typer.Option("--closed-wall", help="left or right.")] = "left",
+    closed_wall: Annotated[Side, typer.Option("--closed-wall", help="Side of the picture the closed wall is on.")] = Side.left,
     no_jet: Annotated[bool, typer.Option("--no-jet", help="Do not draw the falling jet.")] = False,
     no_container: Annotated[bool, typer.Option("--no-container", help="Do not draw the container.")] = False,
     jitter: Annotated[float, typer.Option("--jitter", help="Frame-time jitter std, s.")] = 0.0,
@@ -63,16 +82,20 @@ def synth(
     k1: Annotated[float, typer.Option("--k1", help="Radial lens distortion k1 (negative: barrel; -0.3..0.3).")] = 0.0,
     camera_model: Annotated[bool, typer.Option("--camera-model-in-meta", help="Write the lens model into the metadata's camera.model.")] = False,
     occluder: Annotated[Occluder, typer.Option("--occluder", help="none, or hand: a hand crosses the frame in front of the cell for 0.7 s.")] = Occluder.none,
-    occluder_t: Annotated[Optional[float], typer.Option("--occluder-t", help="Video time the hand enters the frame, s (default: 60 % into the continuous regime).")] = None,
-    px_per_cm: Annotated[Optional[float], typer.Option("--px-per-cm", help="Image scale, px/cm (default: the largest that fits the cell and the tallest heap).")] = None,
+    occluder_t: Annotated[Optional[float], typer.Option("--occluder-t", help="Video time the hand enters the frame, s.",
+                                                        show_default="60 % into the continuous regime")] = None,
+    px_per_cm: Annotated[Optional[float], typer.Option("--px-per-cm", help="Image scale, px/cm.",
+                                                       show_default="the largest that fits the cell and the tallest heap")] = None,
     sawtooth_cv: Annotated[float, typer.Option("--sawtooth-cv", help="Relative spread of each sawtooth cycle's amplitude (0..1; 0: off).")] = 0.0,
     partial: Annotated[float, typer.Option("--partial-avalanche-frac", help="Fraction of avalanches that stop before the toe (0..0.5; 0: off).")] = 0.0,
     slope_noise: Annotated[float, typer.Option("--pre-onset-slope-noise-deg", help="Std of the slope fluctuation before the onset, deg (0..2; 0: off).")] = 0.0,
     mass_loss: Annotated[float, typer.Option("--mass-loss-frac", help="Fraction of the poured flux --F that never joins the visible heap (0..0.9; 0: off).")] = 0.0,
     law_break: Annotated[float, typer.Option("--law-break-frac", help="Variable-h: X_c is (1 + this) times the fixed-h law's crossing (-0.5..1; 0: off).")] = 0.0,
-    seed: Annotated[int, typer.Option("--seed")] = 0,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of every random draw (same seed, same frames).")] = 0,
     stem: Annotated[str, typer.Option("--stem", help="File name stem of the outputs.")] = "run",
-    run_id: Annotated[Optional[str], typer.Option("--run-id")] = None,
+    run_id: Annotated[Optional[str], typer.Option("--run-id", help="The run id written into the metadata.",
+                                                  show_default="synth-MODE-F<F>-h<h>-s<seed>, plus a hash of "
+                                                               "any other option changed")] = None,
     json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """A synthetic run (video, metadata, rig log, truth.json) with known answers."""
@@ -83,7 +106,7 @@ def synth(
     m = (mode.value if mode else ("variable" if h0 is not None else "fixed"))
     params = dict(mode=m, F_cm2_s=F, P_s_cm1_5=P, theta_s_deg=theta_s, width_px=width, height_px=height, fps=fps,
                   duration_s=duration, t0_video_s=t0, codec=codec.value, polarity=polarity.value, noise=noise,
-                  light_drift=light_drift, closed_wall=closed_wall, show_jet=not no_jet,
+                  light_drift=light_drift, closed_wall=closed_wall.value, show_jet=not no_jet,
                   show_container=not no_container, frame_jitter_s=jitter, drop_frames=drop_frames, seed=seed,
                   run_id=run_id, roll_deg=roll_deg, k1=k1, camera_model_in_meta=camera_model,
                   occluder=occluder.value, occluder_t_s=occluder_t, px_per_cm=px_per_cm,
@@ -98,8 +121,9 @@ def synth(
     paths = {k: str(getattr(res, k)) if getattr(res, k, None) else None for k in ("video", "meta", "rig_log", "truth")}
     truth = __import__("json").loads(Path(res.truth).read_text())["summary"]
     if json_out:
-        emit_json({"paths": paths, "truth": truth})
+        emit_json({"run_id": res.run_id, "paths": paths, "truth": truth})
         return
+    typer.echo(f"run_id   {res.run_id}  (its id once ingested)")
     for k, v in paths.items():
         if v:
             typer.echo(f"{k:<8} {v}")
@@ -115,26 +139,22 @@ def compare(
     flux_tol: Annotated[float, typer.Option("--flux-tol", min=0.0, max=10.0, help="Relative flux tolerance of a group.")] = 0.15,
     where: Annotated[Optional[str], typer.Option("--where", help="Select the runs taking part.")] = None,
     plot: Annotated[Optional[Path], typer.Option("--plot", help="Write the Fig. 5 analog (PNG/PDF/SVG).")] = None,
-    uncertainty: Annotated[str, typer.Option("--uncertainty", help="delta, bootstrap or none.")] = "delta",
+    uncertainty: Annotated[Uncertainty, typer.Option("--uncertainty", help="Standard errors and intervals: "
+                                                     "delta method, bootstrap, or none.")] = Uncertainty.delta,
     include_suspect: Annotated[bool, typer.Option("--include-suspect", help="Also fit runs whose self-checks failed (left out by default).")] = False,
-    flux_scaling: Annotated[str, typer.Option("--flux-scaling", help="per-flux: the group's curves at each variable-h run's own flux (X_c/F_in = P sqrt(h)); group: as fitted, at the group's mean flux.")] = "per-flux",
+    flux_scaling: Annotated[FluxScaling, typer.Option("--flux-scaling", help="per-flux: the group's curves at each variable-h run's own flux (X_c/F_in = P sqrt(h)); group: as fitted, at the group's mean flux.")] = FluxScaling.per_flux,
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Fixed-h transitions against variable-h predictions."""
     from ..analysis.compare import compare as do_compare, format_table
     from ..archive.repo import Archive
-    from ..errors import InputError
     from ..query import catalog, cell_length_cm, leave_out_suspect, variable_series
 
-    if uncertainty not in ("delta", "bootstrap", "none"):
-        raise InputError(f"--uncertainty: expected delta, bootstrap or none, got {uncertainty!r}")
-    if flux_scaling not in ("per-flux", "group"):
-        raise InputError(f"--flux-scaling: expected per-flux or group, got {flux_scaling!r}")
     view = Archive.open(archive).read(at)
     rows, suspect = leave_out_suspect(catalog(view.root, where), include_suspect)
     length = cell_length_cm(rows)
-    result = do_compare(rows, flux_tol=flux_tol, length_cm=length, uncertainty=uncertainty,
-                        flux_scaling=flux_scaling)
+    result = do_compare(rows, flux_tol=flux_tol, length_cm=length, uncertainty=uncertainty.value,
+                        flux_scaling=flux_scaling.value)
     result["snapshot"] = view.snapshot
     result["suspect_left_out"] = suspect
     _say_left_out(suspect)

@@ -18,6 +18,23 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable output o
 AtOpt = Annotated[Optional[str], typer.Option("--at", help="Version to read: tag, branch or snapshot id (default: latest).")]
 DebugOpt = Annotated[bool, typer.Option("--debug", help="Show the traceback of an error.")]
 
+#: the local Dask schedulers `--scheduler` takes besides a distributed scheduler's address
+LOCAL_SCHEDULERS = ("threads", "processes", "sync")
+
+
+def check_scheduler_name(value: Optional[str]) -> Optional[str]:
+    """--scheduler at parse time: a wrong name is wrong usage (exit 2, the choices), before any run starts."""
+    if value is None or value in LOCAL_SCHEDULERS or "://" in value:
+        return value
+    raise typer.BadParameter(f"{value!r} is not one of {', '.join(LOCAL_SCHEDULERS)}, "
+                             "nor a distributed scheduler's address such as tcp://HOST:PORT")
+
+
+SchedulerOpt = Annotated[Optional[str], typer.Option(
+    "--scheduler", callback=check_scheduler_name, metavar="[threads|processes|sync|tcp://HOST:PORT]",
+    help="Dask scheduler: threads, processes, sync, or a distributed scheduler address tcp://HOST:PORT "
+         "(default: the local thread pool of --workers).")]
+
 STATE = {"debug": False}
 
 

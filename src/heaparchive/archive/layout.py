@@ -50,11 +50,20 @@ def run_ids(root: zarr.Group) -> list[str]:
     return sorted(root["runs"].group_keys())
 
 
+def no_run(root: zarr.Group, run_id: str, where: str = "in the archive") -> NotFoundError:
+    """The error for an unknown run id, naming the closest ids the archive has (a typo is the usual cause)."""
+    import difflib
+
+    close = difflib.get_close_matches(run_id, run_ids(root), n=3, cutoff=0.6)
+    hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else " (`heaparchive runs` lists them)"
+    return NotFoundError(f"no run {run_id!r} {where}{hint}")
+
+
 def run_group(root: zarr.Group, run_id: str) -> zarr.Group:
     try:
         return root[f"runs/{run_id}"]
     except KeyError:
-        raise NotFoundError(f"no run {run_id!r} in the archive") from None
+        raise no_run(root, run_id) from None
 
 
 def has_run(root: zarr.Group, run_id: str) -> bool:

@@ -25,7 +25,7 @@ from typing import Any, Callable, Iterator, TypeVar
 import zarr
 
 from .. import __version__
-from ..errors import ArchiveError, NotFoundError
+from ..errors import ArchiveError, InputError, NotFoundError
 from . import catalog as _catalog
 from . import lock as _lock
 from .location import Location, check_creatable, parse_location
@@ -130,6 +130,9 @@ class Archive:
         heaparchive commit never happened gets it now."""
         loc = where if isinstance(where, Location) else parse_location(where)
         ic = _icechunk()
+        if loc.local is not None and loc.local.is_file():
+            raise InputError(f"--archive {loc.local}: is a file, not an archive folder "
+                             "(an archive is the folder `ingest` creates)")
         if loc.local is not None and not loc.exists():
             if not create:
                 raise NotFoundError(f"no archive at {loc.local} (ingest a run to create one, or pass --archive)")

@@ -32,7 +32,7 @@ from .. import __version__
 from .._json import dumps
 from ..archive import layout
 from ..definitions import SERIES_VARS, SUMMARY_VARS
-from ..errors import InputError, NotFoundError
+from ..errors import InputError
 from . import cf
 from .dataset import Context, not_processed_reason, run_dataset, summary_dataset
 from .formats import FORMATS, WRITERS
@@ -109,7 +109,7 @@ def select_runs(root, runs=None, where: str | None = None) -> tuple[list[str], l
         chosen = []
         for rid in named:
             if not layout.has_run(root, rid):
-                raise NotFoundError(f"export: no run {rid!r} in the archive at this version")
+                raise layout.no_run(root, rid, "in the archive at this version")
             why = not_processed_reason(root, rid)
             if why is not None:
                 raise InputError(f"export: run {rid!r} is {why}: run `heaparchive process {rid}` first")

@@ -58,6 +58,16 @@ class Roi:
         return self.col0 + j
 
 
+def _whole(v: Any, name: str) -> tuple[Any, float]:
+    """A pixel coordinate as (nearest whole pixel, the rest); anything not a number is left to the checks."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
+        return v, 0.0
+    if v < 0:
+        raise InputError(f"camera.{name}: expected a non-negative number, got {v!r}")
+    whole = int(round(float(v)))
+    return whole, float(v) - whole
+
+
 def _number(meta: dict, section: str, key: str, default: Any = None) -> Any:
     sec = meta.get(section)
     if not isinstance(sec, dict):
@@ -117,12 +127,15 @@ class CellGeometry:
         ``cell.length_cm`` (default 28))."""
         if not isinstance(meta, dict):
             raise InputError(f"metadata: expected an object, got {type(meta).__name__}")
+        closed = _number(meta, "cell", "closed_wall", "left")
+        row, row_off = _whole(_number(meta, "camera", "floor_row_px"), "floor_row_px")
+        col, col_off = _whole(_number(meta, "camera", "wall_col_px"), "wall_col_px")
         return cls(
             px_per_cm=_number(meta, "camera", "px_per_cm"),
-            floor_row_px=_number(meta, "camera", "floor_row_px"),
-            wall_col_px=_number(meta, "camera", "wall_col_px"),
-            closed_wall=_number(meta, "cell", "closed_wall", "left"),
+            floor_row_px=row, wall_col_px=col, closed_wall=closed,
             length_cm=_number(meta, "cell", "length_cm", 28.0),
+            # a sub-pixel corner (`calibrate --write` keeps it): the nearest pixel and the edge's offset from it
+            floor_offset_px=row_off, wall_offset_px=col_off if closed != "right" else -col_off,
         )
 
     def to_dict(self) -> dict:

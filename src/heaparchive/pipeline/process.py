@@ -28,7 +28,7 @@ import numpy as np
 from ..archive import catalog, layout
 from ..archive.location import scratch
 from ..archive.repo import Archive
-from ..errors import HeapArchiveError, NotFoundError
+from ..errors import HeapArchiveError
 from ..query import catalog_entries
 from . import provenance as prov
 from .spec import PipelineSpec
@@ -67,7 +67,13 @@ class RunReport:
     def to_dict(self) -> dict:
         return {"run_id": self.run_id, "status": self.status, "action": self.action, "summary": self.summary,
                 "snapshot": self.snapshot, "error": self.error, "wall_s": round(self.wall_s, 3),
-                "frames_decoded": self.frames_decoded}
+                "frames_decoded": self.frames_decoded, **self.frame_counts()}
+
+    def frame_counts(self) -> dict:
+        """The frame counts, each named for what it counts (docs/definitions.md, "Frame counts")."""
+        return {"frames_in_video": self.timings.get("frames_in_video"),
+                "frames_measured": self.timings.get("frames_measured"),
+                "frames_analysed": (self.summary or {}).get("frames_analysed")}
 
 
 def plan_run(root, run_id: str, spec: PipelineSpec, *, force: bool = False) -> RunPlan:
@@ -97,7 +103,7 @@ def plan(arch: Archive, run_ids: list[str] | None, spec: PipelineSpec, *, force:
     for rid in ids:
         if rid not in entries:
             if not layout.has_run(root, rid):
-                raise NotFoundError(f"no run {rid!r} in the archive")
+                raise layout.no_run(root, rid)
             entries[rid] = catalog.entry(layout.run_info(root, rid))  # a group the table does not know
     return [plan_entry(rid, entries[rid], spec, force=force) for rid in ids]
 
@@ -174,6 +180,7 @@ def _measure(arch: Archive, g, meta: dict, spec: PipelineSpec, timings: dict, *,
             ahead.close()
     measure = stages.measure_products(out, info, setup)
     measure["_calibration"] = {**cal.choice.to_dict(), "check": cal.choice.quality_input()}
+    timings["frames_in_video"] = int(info.n_frames)
     timings["frames_measured"] = int(len(out["index"]))
     timings["frames_decoded"] = int(out["decoded"])
     return measure

@@ -215,7 +215,7 @@ class ProgressPrinter:
         el = max(now - self.t0, 1e-9)
         rate = done / el
         left = (total - done) / rate if rate > 0 else float("inf")
-        self.stream.write(f"\r{self.label}: {done}/{total} frames  {rate:6.0f} fps  {left:5.0f} s left ")
+        self.stream.write(f"\r{self.label}: {done}/{total} frames measured  {rate:6.0f} fps  {left:5.0f} s left ")
         if done >= total:
             self.stream.write("\n")
         self.stream.flush()
