@@ -145,6 +145,7 @@ def _write_meta(path: Path, meta_raw: dict, camera_keys: dict) -> None:
     """Replace the camera keys in the metadata file atomically, every other key kept."""
     out = {**meta_raw, "camera": {**meta_raw.get("camera", {}), **camera_keys}}
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    os.chmod(tmp, path.stat().st_mode & 0o7777)  # the file keeps its mode (mkstemp's is 0600)
     with os.fdopen(fd, "w") as fh:
         json.dump(out, fh, indent=2)
         fh.write("\n")

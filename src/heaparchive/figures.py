@@ -8,7 +8,6 @@ renamed into place, so a failure never leaves half a set.
 from __future__ import annotations
 
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -17,6 +16,8 @@ from .errors import InputError, NotFoundError
 from .export.bundle import _place  # the one rename-into-place
 from .plots import SUFFIXES
 from .query import catalog, cell_length_cm, events_over_runs, leave_out_suspect, run_events, run_products, variable_series
+from ._progress import ProgressFn, noop
+from ._staging import staging_dir
 
 __all__ = ["DPI", "make_figures", "representative_run"]
 
@@ -98,7 +99,8 @@ def _readme(view, plan, suspect, run_id, include_suspect: bool) -> str:
     return "\n".join(lines) + "\n"
 
 
-def make_figures(view, outdir, *, where: str | None = None, include_suspect: bool = False) -> list[Path]:
+def make_figures(view, outdir, *, where: str | None = None, include_suspect: bool = False,
+                 progress: ProgressFn = noop) -> list[Path]:
     """Write every figure (PNG 300 dpi, PDF, SVG) and README.txt into OUTDIR (which must be
     absent or empty); returns the files written, as they are under OUTDIR."""
     outdir = Path(outdir).absolute()
@@ -107,11 +109,13 @@ def make_figures(view, outdir, *, where: str | None = None, include_suspect: boo
     if not any(r.get("processed") for r in rows):
         raise InputError("figures: no processed run" + (f" matches --where {where!r}" if where else ""))
     run_id = representative_run(rows)
+    progress(f"reading {len(rows)} run(s)")
     plan = _plan(view, rows, run_id, where)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
+    tmp = staging_dir(outdir)
     try:
         names = []
-        for stem, _, draw in plan:
+        for i, (stem, _, draw) in enumerate(plan):
+            progress(f"{stem} ({i + 1}/{len(plan)})")
             for suf in SUFFIXES:
                 draw(tmp / f"{stem}.{suf}")
                 names.append(f"{stem}.{suf}")

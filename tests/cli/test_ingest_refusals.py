@@ -109,7 +109,7 @@ def test_frame_folder_needs_fps(archive_with_run, tmp_path):
     ({"feed": ...}, "feed"),
     ({"feed__h_cm": ...}, "feed.h_cm"),
     ({"camera__px_per_cm": "34"}, "camera.px_per_cm"),
-    ({"camera__floor_row_px": 10.5}, "camera.floor_row_px"),
+    ({"camera__floor_row_px": -0.5}, "camera.floor_row_px"),  # sub-pixel is kept (calibrate --write), negative is not
     ({"camera__px_per_cm": -3.0}, "camera.px_per_cm"),
     ({"feed__h_cm": 150.0}, "feed.h_cm"),
     ({"feed__mode": "sometimes"}, "feed.mode"),

@@ -10,7 +10,7 @@ import typer
 
 from ..export.formats import FORMATS, help_text
 from .app import app
-from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, guarded
+from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, guarded, steps
 
 
 #: the --format choices: the export formats' names
@@ -33,8 +33,9 @@ def export(
     """A self-describing bundle for collaborators: data files, manifest.json (sha256), README.txt, schemas."""
     from ..export import export_bundle
 
-    res = export_bundle(archive, outdir, runs=runs, where=where, fmt=fmt.value, at=at, with_raw=with_raw, force=force,
-                        with_report=report)
+    with steps("export", json_out) as progress:
+        res = export_bundle(archive, outdir, runs=runs, where=where, fmt=fmt.value, at=at, with_raw=with_raw,
+                            force=force, with_report=report, progress=progress)
     if json_out:
         emit_json(res.to_dict())
         return

@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from .app import app
-from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, guarded
+from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, guarded, steps
 
 
 @app.command()
@@ -25,7 +25,8 @@ def figures(
     from ..figures import make_figures
 
     view = Archive.open(archive).read(at)
-    files = make_figures(view, outdir, where=where, include_suspect=include_suspect)
+    with steps("figures", json_out) as progress:
+        files = make_figures(view, outdir, where=where, include_suspect=include_suspect, progress=progress)
     if json_out:
         emit_json({"outdir": str(Path(outdir).absolute()), "snapshot": view.snapshot,
                    "files": [str(f) for f in files]})

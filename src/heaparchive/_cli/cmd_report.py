@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from .app import app
-from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, guarded
+from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, guarded, steps
 
 
 @app.command()
@@ -26,7 +26,9 @@ def report(
     from ..report import build_report
 
     view = Archive.open(archive).read(at)
-    files = build_report(view, outdir, where, ref=at, force=force, include_suspect=include_suspect)
+    with steps("report", json_out) as progress:
+        files = build_report(view, outdir, where, ref=at, force=force, include_suspect=include_suspect,
+                             progress=progress)
     index = Path(outdir).absolute() / "index.html"
     if json_out:
         emit_json({"outdir": str(Path(outdir).absolute()), "index": str(index), "snapshot": view.snapshot,

@@ -32,8 +32,11 @@ def ingest(
 
         def report(r: dict) -> None:
             if not json_out:
-                line = f"{r.get('run_id') or r['stem']}: {r['status']}" + (f" ({r['error']})" if r.get("error") else "")
+                line = f"{r.get('run_id') or r['stem']}: {r['status']} <- {r['source']}" + \
+                    (f" ({r['error']})" if r.get("error") else "")
                 typer.echo(line, err=r["status"] == "failed")
+                for w in r.get("warnings") or []:
+                    typer.echo(f"warning: {w}", err=True)
 
         res = ingest_folder(archive, video, on_run=report)
         if json_out:
@@ -51,7 +54,7 @@ def ingest(
     for w in res.warnings:
         typer.echo(f"warning: {w}", err=True)
     if res.status == "exists":
-        typer.echo(f"{res.run_id} (already in the archive, nothing written)")
+        typer.echo(f"{res.run_id} (this video is already in the archive, nothing written)")
     else:
         typer.echo(res.run_id)
 
@@ -82,6 +85,16 @@ def _print_reports(reports, json_out: bool, extra: dict | None = None) -> int:
     return 1 if failed else 0
 
 
+def _say_compile() -> None:
+    """Before the first measurement on a machine: a line saying the kernels compile now, once."""
+    from ..pipeline.kernel_cache import modules_to_compile
+
+    todo = modules_to_compile()
+    if todo:
+        typer.echo(f"compiling the measurement kernels ({len(todo)} modules; once per installation, about 30 s; "
+                   "cached for every later run)", err=True)
+
+
 #: what a run's `action` did, in words (the JSON keeps the action's name)
 ACTION_WORDS = {"full": "decoded and measured", "analysis": "analysis only, stored measurements reused"}
 
@@ -109,6 +122,8 @@ def process(
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Run a pipeline on runs and commit the products (one commit per run)."""
+    if not json_out:
+        _say_compile()
     from ..pipeline.process import default_progress, process as do_process
     from ..pipeline.spec import load_spec
 
@@ -248,6 +263,8 @@ def reprocess(
     """The scheduled job: bring every run up to date, skipping runs whose products are current.
 
     A second reprocess started while one runs exits 0 at once saying so."""
+    if not json_out and not dry_run:
+        _say_compile()
     from ..pipeline.process import default_progress
     from ..pipeline.spec import load_spec
     from ..reprocess import reprocess as do_reprocess

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import sys
 import traceback
@@ -44,6 +45,21 @@ def emit_json(obj: Any) -> None:
     sys.stdout.write(dumps(obj, indent=2) + "\n")
 
 
+
+
+@contextlib.contextmanager
+def steps(label: str, json_out: bool):
+    """The progress callable of a long command's steps on stderr (none with --json: its output is for a program)."""
+    from .._progress import StepPrinter, noop
+
+    if json_out:
+        yield noop
+        return
+    printer = StepPrinter(label)
+    try:
+        yield printer
+    finally:
+        printer.close()
 
 
 def fail(message: str, code: int = 1) -> None:

@@ -39,6 +39,8 @@ from .formats import FORMATS, WRITERS
 from .writer import Writer
 from .names import check_run_id, run_id_problem
 from .raw import write_raw
+from .._progress import ProgressFn, noop
+from .._staging import staging_dir
 
 MANIFEST = "manifest.json"
 SUMS = "SHA256SUMS"
@@ -291,8 +293,9 @@ def _readme_quantities() -> list[str]:
 # ---- the export -------------------------------------------------------------------------------
 def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: str = "netcdf",
                   at: str | None = None, with_raw: bool = False, force: bool = False,
-                  with_report: bool = False) -> ExportResult:
-    """Export the selected runs of one archive version as a self-describing bundle at OUTDIR."""
+                  with_report: bool = False, progress: ProgressFn = noop) -> ExportResult:
+    """Export the selected runs of one archive version as a self-describing bundle at OUTDIR.
+    `progress(what)` is told each step as it starts."""
     from ..archive.repo import Archive
 
     if fmt not in FORMATS:
@@ -313,15 +316,18 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
                   archive=str(arch.location.url))
 
     outdir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
+    tmp = staging_dir(outdir)
     try:
         known: dict[str, tuple[int, str]] = {}
+        progress(f"{len(chosen)} run file(s), {fmt}")
         run_entries = _write_runs(view.root, chosen, ctx, WRITERS[fmt], tmp, known, with_raw=with_raw)
         _copy_schemas(tmp)
         if with_report:
             from ..report import build_report
 
-            build_report(view, tmp / "report", f"run_id in {dumps(chosen)}", ref=at)
+            build_report(view, tmp / "report", f"run_id in {dumps(chosen)}", ref=at,
+                         progress=lambda what: progress(f"report: {what}"))
+        progress("manifest and checksums")
         (tmp / README).write_text(_readme(fmt=fmt, created=created, command=command, snapshot=view.snapshot,
                                           tags=tags, archive=ctx.archive, runs=run_entries, skipped=skipped,
                                           with_raw=with_raw, with_report=with_report), encoding="utf-8")

@@ -43,6 +43,11 @@ def find_runs(folder: Path) -> list[Candidate]:
     return out
 
 
+def _source(c) -> str:
+    """The file (or frame folder) a run came from, as the batch report names it."""
+    return (c.video or c.meta).name
+
+
 def ingest_folder(archive, folder: Path, *, on_run: Callable[[dict], None] | None = None) -> dict:
     """Ingest every run found in `folder`; one commit per new run.
 
@@ -59,11 +64,12 @@ def ingest_folder(archive, folder: Path, *, on_run: Callable[[dict], None] | Non
             if c.video is None:
                 raise InputError(f"no video found for {c.meta.name} (expected {c.stem}.mp4/.avi/.mkv/.mov or a "
                                  f"frame folder {c.stem}/)")
-            r = {"stem": c.stem, **ingest(archive, c.video, c.meta, c.rig_log).to_dict()}
+            r = {"stem": c.stem, "source": _source(c), **ingest(archive, c.video, c.meta, c.rig_log).to_dict()}
         except HeapArchiveError as e:
-            r = {"stem": c.stem, "run_id": None, "status": "failed", "error": str(e)}
+            r = {"stem": c.stem, "source": _source(c), "run_id": None, "status": "failed", "error": str(e)}
         except Exception as e:  # noqa: BLE001 - one bad run must not stop the batch
-            r = {"stem": c.stem, "run_id": None, "status": "failed", "error": f"{type(e).__name__}: {e}"}
+            r = {"stem": c.stem, "source": _source(c), "run_id": None, "status": "failed",
+                 "error": f"{type(e).__name__}: {e}"}
         reports.append(r)
         if on_run is not None:
             on_run(r)

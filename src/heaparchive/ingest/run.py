@@ -112,7 +112,7 @@ def _nominal_warnings(meta: dict, rig_log_path) -> list[str]:
     return []
 
 
-def _existing(arch: Archive, sha: str, meta: dict, rig_log_path) -> IngestResult | None:
+def _existing(arch: Archive, sha: str, meta: dict, rig_log_path, meta_path=None) -> IngestResult | None:
     """The run that already holds this video, or None. A rig log given with it is still checked
     against that run (refused when it cannot be its log); one that differs from the stored log is
     not stored: a warning says how to replace it."""
@@ -121,7 +121,11 @@ def _existing(arch: Archive, sha: str, meta: dict, rig_log_path) -> IngestResult
     if rid is None or not layout.has_run(root, rid):
         return None
     g = layout.run_group(root, rid)
-    warnings = _nominal_warnings(meta, rig_log_path)
+    warnings = []  # nothing is written: no word on a missing rig log
+    changed = _meta_changes(dict(g.attrs["metadata"]), meta)
+    if changed:
+        warnings.append(f"run {rid} is already in the archive with other metadata ({', '.join(changed)} differ); "
+                        f"this one was not stored: `heaparchive amend {rid} --meta {meta_path or 'FILE'}` replaces it")
     if rig_log_path is not None:
         rig, data = load_rig_log(rig_log_path)
         warnings += check_rig_log(rig, meta, np.asarray(g["video/t_video_s"][:]))
@@ -130,6 +134,21 @@ def _existing(arch: Archive, sha: str, meta: dict, rig_log_path) -> IngestResult
                             f"not stored: `heaparchive amend {rid} --rig-log {Path(rig_log_path).name}` replaces it")
     v = dict(g.attrs.get("video", {}))
     return IngestResult(rid, "exists", sha, int(v.get("n_frames", 0)), float(v.get("fps", 0.0)), None, warnings)
+
+
+def _meta_changes(stored: dict, given: dict, prefix: str = "") -> list[str]:
+    """The dotted keys whose values differ between the stored metadata and the given one (a run id the
+    given file leaves out is derived, not a difference)."""
+    out = []
+    for k in sorted(set(stored) | set(given)):
+        if not prefix and k == "run_id" and k not in given:
+            continue
+        a, b = stored.get(k), given.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _meta_changes(a, b, f"{prefix}{k}.")
+        elif a != b:
+            out.append(f"{prefix}{k}")
+    return out
 
 
 def _open_existing(archive) -> Archive | None:
@@ -155,7 +174,7 @@ def ingest(archive: str | Path | None, video_path: str | Path, meta_path: str | 
         except (OSError, InputError):
             sha = None  # let the full check name the problem
         if sha is not None:
-            found = _existing(arch, sha, meta, rig_log_path)
+            found = _existing(arch, sha, meta, rig_log_path, meta_path)
             if found is not None:
                 return found
     plan = plan_ingest(vpath, meta_path, rig_log_path, sha256=sha, meta=meta)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import datetime as dt
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -29,30 +28,36 @@ from . import pages
 from .events import EVENT_COLUMNS, run_events
 from .figures import compare_figures, run_figures
 from .render import GENERATOR, copy_assets, render
+from .._progress import ProgressFn, noop
+from .._staging import staging_dir
 
 #: the cell length when no run gives one (the paper's cell), cm
 
 
 def build_report(view, outdir, where: str | None = None, *, ref: str | None = None, force: bool = False,
-                 include_suspect: bool = False) -> list[Path]:
+                 include_suspect: bool = False, progress: ProgressFn = noop) -> list[Path]:
     """Write the report of the runs selected by `where` at this archive version; the files written
     (paths under OUTDIR). OUTDIR must be absent or empty, or (with `force`) an earlier report.
     The comparison leaves suspect runs out, as `compare` does, unless `include_suspect`."""
     outdir = Path(outdir).absolute()
     check_outdir(outdir, force=force)
     rows = catalog(view.root, where)
+    if not rows:  # as `figures` does: an empty site would look like a report of nothing wrong
+        raise InputError("report: " + (f"no run matches --where {where!r}" if where else "the archive has no run yet"))
     shows = {r["run_id"]: show_run(view, r["run_id"]) for r in rows}
     site = {"snapshot": view.snapshot, "ref": ref or "main", "where": where, "version": __version__,
             "created": dt.datetime.now(dt.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")}
     outdir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
+    tmp = staging_dir(outdir)
     try:
         copy_assets(tmp)
         index = [pages.index_row(r, shows[r["run_id"]]) for r in rows]
         for i, row in enumerate(rows):
             neighbours = (rows[i - 1]["run_id"] if i else None, rows[i + 1]["run_id"] if i + 1 < len(rows) else None)
+            progress(f"run page {i + 1}/{len(rows)} ({row['run_id']})")
             _run_page(view, shows[row["run_id"]], neighbours, site, tmp)
         kept = leave_out_suspect(rows, include_suspect)
+        progress("compare and scaling page")
         _compare_page(kept, shows, site, tmp, series=variable_series(view, kept[0]))
         render("index.html.j2", tmp / "index.html", root="", site=site, rows=index, columns=pages.INDEX_COLUMNS,
                menus={k: pages.choices(index, k) for k in ("mode", "regime", "quality")})
