@@ -37,6 +37,7 @@ def _cli(*args: str, capture: bool = True) -> str:
 def main(out: str = "demo-out") -> None:
     outdir = Path(out).absolute()
     if outdir.exists():
+        print(f"replacing {outdir} (the previous demo's output)")
         shutil.rmtree(outdir)
     (outdir / "scenes").mkdir(parents=True)
     archive = str(outdir / "archive")
