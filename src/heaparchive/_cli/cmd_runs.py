@@ -100,7 +100,7 @@ ACTION_WORDS = {"full": "decoded and measured", "analysis": "analysis only, stor
 
 
 def _work(r) -> str:
-    """What processing a run did and the frames it went through, each count named (docs/definitions.md)."""
+    """What processing a run did and the frames it went through, each count named (docs/user-guide.md, §3)."""
     n = r.frame_counts()
     counts = [f"{n[k]} {w}" for k, w in (("frames_in_video", "frames in the video"), ("frames_measured", "measured"),
                                          ("frames_analysed", "analysed")) if n.get(k) is not None]

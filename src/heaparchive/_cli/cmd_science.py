@@ -123,7 +123,12 @@ def synth(
     if json_out:
         emit_json({"run_id": res.run_id, "paths": paths, "truth": truth})
         return
-    typer.echo(f"run_id   {res.run_id}  (its id once ingested)")
+    _print_synth(res.run_id, paths, truth)
+
+
+def _print_synth(run_id: str, paths: dict, truth: dict) -> None:
+    """synth's human output: the run id it will have, its files, the known answer."""
+    typer.echo(f"run_id   {run_id}  (its id once ingested)")
     for k, v in paths.items():
         if v:
             typer.echo(f"{k:<8} {v}")

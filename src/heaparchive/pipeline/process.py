@@ -70,7 +70,7 @@ class RunReport:
                 "frames_decoded": self.frames_decoded, **self.frame_counts()}
 
     def frame_counts(self) -> dict:
-        """The frame counts, each named for what it counts (docs/definitions.md, "Frame counts")."""
+        """The frame counts, each named for what it counts (docs/user-guide.md, §3)."""
         return {"frames_in_video": self.timings.get("frames_in_video"),
                 "frames_measured": self.timings.get("frames_measured"),
                 "frames_analysed": (self.summary or {}).get("frames_analysed")}
