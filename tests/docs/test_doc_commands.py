@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -58,7 +59,7 @@ def script_of(path: Path) -> str:
         for n, line in enumerate(body, start=first):
             if not line.strip() or line.lstrip().startswith("#") or SKIP_LINE.search(line):
                 continue
-            parts.append(f"echo {f'+ {path.name}:{n}: {line}'!r} >&2")
+            parts.append(f"echo {shlex.quote(f'+ {path.name}:{n}: {line}')} >&2")
             parts.append(line)
     return "\n".join(parts) + "\n"
 
@@ -84,6 +85,11 @@ def test_skip_markers_are_read(tmp_path):
     assert [(n, s) for n, _, s in command_blocks(doc)] == [(3, False), (8, True)]
     script = script_of(doc)
     assert "echo one" in script and "echo two" not in script and "exit 3" not in script
+    quoted = tmp_path / "q.md"
+    quoted.write_text("```sh\necho 'a > b' \"c\"  # it's\n```\n")
+    res = subprocess.run(["bash", "-c", script_of(quoted)], cwd=tmp_path, capture_output=True, text=True)
+    assert res.stdout == "a > b c\n" and "q.md:2: echo 'a > b'" in res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.md", "q.md"]  # the echo of a line redirects nothing
 
 
 def test_a_drifted_doc_fails(tmp_path):
@@ -103,7 +109,7 @@ def test_doc_commands_run(doc, tmp_path):
                          timeout=900)
     last = [ln for ln in res.stderr.splitlines() if ln.startswith("+ ")][-1:]
     assert res.returncode == 0, f"{doc.name}: failed at {last}:\n{res.stderr[-3000:]}\n{res.stdout[-2000:]}"
-    left = sorted(p.name for p in tmp_path.iterdir() if p.name != ".venv")
+    left = sorted(p.name + ("/" if p.is_dir() else "") for p in tmp_path.iterdir() if p.name != ".venv")
     ignored = subprocess.run(["git", "check-ignore", "--no-index", "--stdin"], cwd=REPO, input="\n".join(left),
                              capture_output=True, text=True).stdout.split()
     assert sorted(set(left) - set(ignored)) == [], "outputs of the docs that .gitignore does not ignore"

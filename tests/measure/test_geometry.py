@@ -21,7 +21,8 @@ def test_from_metadata_defaults_and_values():
     [
         ({"camera": {"floor_row_px": 220, "wall_col_px": 12}}, r"camera\.px_per_cm"),
         ({"camera": {"px_per_cm": -1, "floor_row_px": 220, "wall_col_px": 12}}, r"camera\.px_per_cm"),
-        ({"camera": {"px_per_cm": 10, "floor_row_px": 2.5, "wall_col_px": 12}}, r"camera\.floor_row_px"),
+        ({"camera": {"px_per_cm": 10, "floor_row_px": "220", "wall_col_px": 12}}, r"camera\.floor_row_px"),  # 2.5: sub-pixel, kept
+        ({"camera": {"px_per_cm": 10, "floor_row_px": -2.5, "wall_col_px": 12}}, r"camera\.floor_row_px"),
         ({"cell": {"closed_wall": "top"}}, r"cell\.closed_wall"),
     ],
 )
