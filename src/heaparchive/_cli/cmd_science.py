@@ -64,6 +64,9 @@ def synth(
     camera_model: Annotated[bool, typer.Option("--camera-model-in-meta", help="Write the lens model into the metadata's camera.model.")] = False,
     occluder: Annotated[Occluder, typer.Option("--occluder", help="none, or hand: a hand crosses the frame in front of the cell for 0.7 s.")] = Occluder.none,
     occluder_t: Annotated[Optional[float], typer.Option("--occluder-t", help="Video time the hand enters the frame, s (default: 60 % into the continuous regime).")] = None,
+    haze: Annotated[float, typer.Option("--haze", help="A dusty glass: haze patches 0.4-1.8 cm across of opacity up to this (0..0.9; 0: a clean glass).")] = 0.0,
+    haze_cover: Annotated[float, typer.Option("--haze-cover", help="Fraction of the cell the haze veils (0..1).")] = 0.25,
+    dust: Annotated[float, typer.Option("--dust", help="Fine dust specks per 100 cm^2 of the glass (0..1000).")] = 0.0,
     px_per_cm: Annotated[Optional[float], typer.Option("--px-per-cm", help="Image scale, px/cm (default: the largest that fits the cell and the tallest heap).")] = None,
     sawtooth_cv: Annotated[float, typer.Option("--sawtooth-cv", help="Relative spread of each sawtooth cycle's amplitude (0..1; 0: off).")] = 0.0,
     partial: Annotated[float, typer.Option("--partial-avalanche-frac", help="Fraction of avalanches that stop before the toe (0..0.5; 0: off).")] = 0.0,
@@ -87,6 +90,7 @@ def synth(
                   show_container=not no_container, frame_jitter_s=jitter, drop_frames=drop_frames, seed=seed,
                   run_id=run_id, roll_deg=roll_deg, k1=k1, camera_model_in_meta=camera_model,
                   occluder=occluder.value, occluder_t_s=occluder_t, px_per_cm=px_per_cm,
+                  haze_opacity=haze, haze_cover=haze_cover, dust_specks=dust,
                   sawtooth_cv=sawtooth_cv, partial_avalanche_frac=partial,
                   pre_onset_slope_noise_deg=slope_noise, mass_loss_frac=mass_loss, law_break_frac=law_break)
     if h is not None:

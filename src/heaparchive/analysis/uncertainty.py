@@ -28,14 +28,18 @@ and the detector's diagnostics, the pixel size and the frame interval.
   EDGE_BIAS_PX off all along its length L = X / cos(theta) biases the area by
   that band, whose growth dL/dt biases the slope by EDGE_BIAS_PX / px_per_cm *
   dL/dt, a systematic error the residuals do not show.
-* ``theta_s_deg_stderr``: sqrt((noise / sqrt(n))^2 + floor^2 + edge^2): theta's
-  frame-to-frame noise (second differences) over the n frames averaged;
-  floor = atan(1 px / (X px_per_cm)), one pixel over the heap length (a bias
-  of the surface that the noise does not show); edge = |theta at t_c -
-  theta_s| t_c_stderr / T, the mean's change when its window of length T
-  starts one t_c stderr off. The sawtooth is what is averaged, not noise: it
-  was counted as noise (sd / sqrt(n_cycles)) until it gave 1.0-1.4 deg where
-  the real errors were at most 0.3 deg (docs/stress.md).
+* ``theta_s_deg_stderr``: sqrt((noise / sqrt(n))^2 + floor^2 + edge^2 + cut^2):
+  theta's frame-to-frame noise (second differences) over the n frames
+  averaged; floor = atan(EDGE_BIAS_PX px / (X px_per_cm)), the sub-pixel edge
+  bias over the heap length (a bias of the surface that the noise does not
+  show); edge = |theta at t_c - theta_s| t_c_stderr / T, the mean's change when
+  its window of length T starts one t_c stderr off; cut = CUT_CYCLE sd /
+  n_avalanches, the mean's error from the sawtooth's last cycle cut at a random
+  phase by the window's end (sd: the detrended sawtooth's). The sawtooth is
+  what is averaged, not noise: it was counted as noise (sd / sqrt(n_cycles))
+  until it gave 1.0-1.4 deg where the real errors were at most 0.3 deg
+  (docs/stress.md); the floor was one whole pixel until the second generator
+  showed errors of 0.01-0.4 px (docs/stress.md, "Trust on other rigs").
 * ``h_cm_stderr``: sqrt(sd(h)^2 / n_eff + (1 / (px_per_cm sqrt(12)))^2) over
   the continuous regime; n_eff the number of motor steps there (each step
   cycle is one independent sample of the laser loop's sawtooth) or, without a
@@ -292,12 +296,21 @@ def sawtooth_sd(inp: StderrInputs) -> tuple[float, float, int]:
     return float(np.std(r, ddof=1)) if r.size > 1 else float("nan"), float(np.mean(X)), int(r.size)
 
 
+#: the rms error of the mean of a ramp sawtooth over a window whose last cycle is cut at a random phase,
+#: per (sd of the sawtooth / number of cycles): a ramp of height A has sd A / sqrt(12); cut at phase
+#: phi of its last cycle of length P the mean of the window moves by (P / T) phi (1 - phi) A / 2, whose rms
+#: over phi uniform is (P / T) (A / 2) sqrt(1 / 30) = sqrt(12) / 2 sqrt(1 / 30) sd P / T = 0.316 sd / n
+CUT_CYCLE = math.sqrt(12.0) / 2.0 * math.sqrt(1.0 / 30.0)
+
+
 def theta_s_stderr(inp: StderrInputs, se_tc: float) -> float:
     """The stderr of theta_s as a measurement of the mean slope over the intermittent regime: theta's
-    frame-to-frame noise over the frames averaged, one pixel over the heap length (a bias of the
-    surface the noise does not show), and the mean's change when its window starts one t_c stderr
-    earlier or later (`se_tc`: `t_c_stderr`, computed once by `run_stderrs`). The sawtooth itself is not noise: it is what is averaged (its spread is the
-    scatter of theta, not an error of its mean)."""
+    frame-to-frame noise over the frames averaged; EDGE_BIAS_PX over the heap length (a surface found
+    a fraction of a pixel off, more at one end than at the other, tilts the fitted line: a bias the noise
+    does not show); the mean's change when its window starts one t_c stderr earlier or later (`se_tc`:
+    `t_c_stderr`, computed once by `run_stderrs`); and the sawtooth's cut last cycle (`CUT_CYCLE` times
+    its sd over the number of avalanches). The sawtooth itself is not noise: it is what is averaged (its
+    spread is the scatter of theta, not an error of its mean)."""
     if not (math.isfinite(inp.theta_s_deg) and math.isfinite(inp.t_c_s)):
         return float("nan")
     end = inp.t_end_s if math.isfinite(inp.t_end_s) else np.inf
@@ -308,13 +321,16 @@ def theta_s_stderr(inp: StderrInputs, se_tc: float) -> float:
         return float("nan")
     stat = noise_sigma(th) / math.sqrt(t.size)
     X_ref = float(np.mean(X)) if np.mean(X) > 0 else inp.X_c_cm
-    floor = math.degrees(math.atan(inp.pixel_cm / X_ref)) if math.isfinite(X_ref) and X_ref > 0 else 0.0
+    floor = (math.degrees(math.atan(EDGE_BIAS_PX * inp.pixel_cm / X_ref))
+             if math.isfinite(X_ref) and X_ref > 0 else 0.0)
     span = float(t[-1] - t[0])
     edge = 0.0
     if span > 0 and math.isfinite(se_tc):
         start = float(np.median(th[t <= t[0] + max(0.5, se_tc)]))
         edge = abs(start - inp.theta_s_deg) * min(se_tc, span) / span
-    return math.sqrt(stat ** 2 + floor ** 2 + edge ** 2)
+    sd = sawtooth_sd(inp)[0]
+    cut = CUT_CYCLE * sd / max(inp.n_avalanches, 1) if math.isfinite(sd) else 0.0
+    return math.sqrt(stat ** 2 + floor ** 2 + edge ** 2 + cut ** 2)
 
 
 def h_stderr(inp: StderrInputs) -> float:

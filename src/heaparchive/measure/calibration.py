@@ -425,16 +425,21 @@ def _wall_evidence(faces: dict, wall: EdgeLine, wall0: float, floor0: float, W: 
 def _open_end(smooth: np.ndarray, floor: EdgeLine, u0: float, v0: float, *, slope: float, px_per_cm: float,
               length_cm: float) -> float | None:
     """Edge coordinate (oriented) of the open end, within +-2 cm of where `length_cm` puts it: where the
-    cell's back plate ends just above the floor (0.2-0.8 cm up), else where the floor band ends (a floor
-    plate may reach past the cell's end: there the plate's end is not the open end). None when out of
-    view or not a clear edge."""
+    cell's back plate ends above the floor (the median over lines 0.2-3 cm up, each on its own: a haze
+    patch or a speck on the glass makes a step on some of them, the plate's end is on all; at least half
+    of them must agree within 1 px), else where the floor band ends (a floor plate may reach past the
+    cell's end: there the plate's end is not the open end). None when out of view or not a clear edge."""
     depth = max(1.5, 0.1 * px_per_cm)
-    above = [-(d * px_per_cm) for d in np.linspace(0.2, 0.8, 4)]
-    for offsets in (above, [depth]):
-        got = _end_along(smooth, floor, u0, offsets, px_per_cm=px_per_cm, length_cm=length_cm)
-        if got is not None:
-            return got
-    return None
+    heights = np.linspace(0.2, 3.0, 8)
+    found = [_end_along(smooth, floor, u0, [-(d * px_per_cm)], px_per_cm=px_per_cm, length_cm=length_cm)
+             for d in heights]
+    ends = np.array([e for e in found if e is not None])
+    if ends.size >= heights.size // 2:
+        mid = float(np.median(ends))
+        agree = ends[np.abs(ends - mid) <= 1.0]
+        if agree.size >= heights.size // 2:
+            return float(np.mean(agree))
+    return _end_along(smooth, floor, u0, [depth], px_per_cm=px_per_cm, length_cm=length_cm)
 
 
 def _end_along(smooth: np.ndarray, floor: EdgeLine, u0: float, offsets, *, px_per_cm: float,

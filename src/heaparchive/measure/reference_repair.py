@@ -27,10 +27,19 @@ shows it:
    uniform one and with one proportional to the illumination (the smoothed
    reference: front- and back-lit sand both scale with the light); the better
    one becomes the contrast map (None = uniform).
+7. A veiled glass (`_veiled`): haze or dust on the glass dims sand and back
+   plate alike, in patches (0.4-1.8 cm) that the empty cell's picture already
+   shows. Where the heap shows such patches, its contrast is taken as seen
+   (cell medians, carried beyond the heap by a smooth fill), and only changes
+   below WEAK_VEILED of the heap's around them count as weak (step 3): a haze
+   patch is the back plate, veiled, not an object to repair. A sand-grey object
+   frozen into the reference (a low container) looks the same; measured with the
+   contrast seen over it, its place reads right too (tests/measure/test_surface.py).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -171,8 +180,8 @@ def _illumination(ref: np.ndarray, band: tuple[slice, slice], ppc: float) -> np.
     return np.clip(smoothed / in_band, 0.3, 3.0).astype(np.float32)
 
 
-def _contrast_model(ref: np.ndarray, observed: np.ndarray, inside: np.ndarray, contrast: float,
-                    band: tuple[slice, slice], ppc: float) -> np.ndarray | None:
+def _parametric_contrast(ref: np.ndarray, observed: np.ndarray, inside: np.ndarray, contrast: float,
+                         band: tuple[slice, slice], ppc: float) -> np.ndarray | None:
     """Uniform contrast (None) or one proportional to the illumination
     (map), whichever fits the sand frame's heap better."""
     sel = inside & (observed > 0.05 * contrast)
@@ -187,6 +196,56 @@ def _contrast_model(ref: np.ndarray, observed: np.ndarray, inside: np.ndarray, c
     return None
 
 
+#: a veil on the glass (haze, dust) shows as patches of heap pixels whose contrast departs from the heap's
+#: around them (its median within ~3 cm, `_local_heap_median`: uneven light is smooth on that scale, haze
+#: patches 0.4-1.8 cm across are not) by more than VEIL_LOG (|log|: ~20 %), over more than VEILED_FRACTION of
+#: the heap; the contrast is then taken as the sand frame shows it
+VEIL_LOG = 0.2
+VEILED_FRACTION = 0.05
+VEIL_MIN_KEPT = 0.3  # the contrast a veil keeps at the least (haze of opacity up to 0.7)
+
+
+def _seen_contrast(observed: np.ndarray, inside: np.ndarray, contrast: float, ppc: float) -> np.ndarray:
+    """The contrast the sand frame's heap shows, as medians of ~0.25 cm cells (a median of their 3x3
+    neighbours), carried beyond the heap by a smooth fill (`_smooth_fill`) and interpolated back to pixels."""
+    ny, nx = observed.shape
+    cell = max(1, int(round(0.25 * ppc)))
+    grid = nan_median_filter(np.ascontiguousarray(
+        nan_block_median(np.where(inside, observed, np.nan).astype(np.float32), cell)), 1)
+    known = np.isfinite(grid)
+    filled = _smooth_fill(np.where(known, grid, contrast).astype(np.float32), ~known, known)
+    gy, gx = filled.shape
+    full = cv2.resize(filled, (gx * cell, gy * cell), interpolation=cv2.INTER_LINEAR)[:ny, :nx]
+    return np.clip(full, 0.1 * contrast, 3.0 * contrast).astype(np.float32)
+
+
+def _veiled(observed: np.ndarray, inside: np.ndarray, ref: np.ndarray, contrast: float, noise: float,
+            ppc: float) -> np.ndarray | None:
+    """The seen contrast map (`_seen_contrast`) when the heap shows a veil, else None. A veil dims the
+    contrast without removing it (an object in front of the heap, the hopper, removes it), and it is on
+    the glass from the first frame: the empty cell's picture shows it, standing out of the back plate
+    around it (the hopper's place in the sand frame is plain back plate there)."""
+    sel = inside & (observed > 0.05 * contrast)
+    if np.count_nonzero(sel) <= 50:
+        return None
+    seen = _seen_contrast(observed, inside, contrast, ppc)
+    local = np.maximum(_local_heap_median(observed, inside, ppc), 0.05 * contrast)
+    ratio = seen / local
+    everywhere = np.ones(ref.shape, bool)
+    plate = _local_heap_median(ref.astype(np.float32), everywhere, ppc)
+    in_ref = np.abs(cv2.blur(ref.astype(np.float32), (3, 3)) - plate) > max(4.0 * noise, 0.1 * contrast)
+    veiled = sel & (ratio < math.exp(-VEIL_LOG)) & (ratio > VEIL_MIN_KEPT) & in_ref
+    return seen if float(np.count_nonzero(veiled)) > VEILED_FRACTION * np.count_nonzero(sel) else None
+
+
+def _contrast_model(ref: np.ndarray, observed: np.ndarray, inside: np.ndarray, contrast: float,
+                    band: tuple[slice, slice], ppc: float, *, veil: np.ndarray | None) -> np.ndarray | None:
+    """The parametric contrast (`_parametric_contrast`), or the seen one where a veil departs from it
+    (`veil`: `_veiled`'s map, computed on the reference before its repair)."""
+    seen = None if veil is None else _seen_contrast(observed, inside, contrast, ppc)
+    return _parametric_contrast(ref, observed, inside, contrast, band, ppc) if seen is None else seen
+
+
 def _sand_of_frame(change: np.ndarray, polarity: int, contrast: float, ppc: float) -> np.ndarray:
     """Sand of the sand frame (uint8 0/255), with enclosed holes filled
     (background not connected to the top of the ROI is not air)."""
@@ -197,11 +256,19 @@ def _sand_of_frame(change: np.ndarray, polarity: int, contrast: float, ppc: floa
     return np.where(air, 0, 255).astype(np.uint8)
 
 
-def _weak_change(observed: np.ndarray, inside: np.ndarray, contrast: float, ppc: float) -> np.ndarray:
+#: heap pixels whose change is below this fraction of the heap's around them are weak (an object frozen into
+#: the reference); behind a veiled glass only those below WEAK_VEILED are (a haze patch of opacity a keeps
+#: 1 - a of the contrast: it is the back plate, veiled, not an object)
+WEAK = 0.65
+WEAK_VEILED = 0.3
+
+
+def _weak_change(observed: np.ndarray, inside: np.ndarray, contrast: float, ppc: float,
+                 frac: float = WEAK) -> np.ndarray:
     """Heap pixels whose change is weak for the heap around them (none when
     they are over half of the heap: the contrast is then merely uneven)."""
     local = _local_heap_median(observed, inside, ppc)
-    weak = inside & (observed < 0.65 * np.clip(local, 0.25 * contrast, contrast))
+    weak = inside & (observed < frac * np.clip(local, 0.25 * contrast, contrast))
     if np.count_nonzero(weak) > 0.5 * int(np.count_nonzero(inside)):
         weak[:] = False
     return weak
@@ -292,13 +359,14 @@ def repaired_reference(ref: np.ndarray, change: np.ndarray, polarity: int, contr
     inside = _heap_interior(sand, ppc)
     ks = _odd_width(0.5, ppc)
     observed = cv2.blur((polarity * change).astype(np.float32), (ks, ks))
-    weak = _weak_change(observed, inside, contrast, ppc)
+    veil = _veiled(observed, inside, ref, contrast, noise, ppc)
+    weak = _weak_change(observed, inside, contrast, ppc, WEAK if veil is None else WEAK_VEILED)
     _add_moved_objects(weak, observed, sand, inside, ref, contrast=contrast, noise=noise, n_ref=n_ref, ppc=ppc)
     mask = _repair_mask(weak, ppc)
     if mask is None:
-        return RepairedReference(ref, 0, _contrast_model(ref, observed, inside, contrast, band, ppc))
+        return RepairedReference(ref, 0, _contrast_model(ref, observed, inside, contrast, band, ppc, veil=veil))
     # the hidden background: interpolated from the reference around the blob
     fixed = _fill_from_surroundings(ref, mask)
     observed_fixed = cv2.blur((polarity * (change + ref - fixed)).astype(np.float32), (ks, ks))
     return RepairedReference(fixed, int(np.count_nonzero(mask)),
-                             _contrast_model(fixed, observed_fixed, inside & ~mask, contrast, band, ppc))
+                             _contrast_model(fixed, observed_fixed, inside & ~mask, contrast, band, ppc, veil=veil))

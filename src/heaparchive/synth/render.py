@@ -109,6 +109,15 @@ def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], cell: int) -
     return (out - out.mean()) / (out.std() + 1e-12)
 
 
+def _veil(p: SceneParams, layout: "Layout"):
+    """The dusty glass (`synth.glass`), None when the scene has none."""
+    from heaparchive.synth.glass import cell_box, glass_veil
+    from heaparchive.synth.truth import rng_for
+
+    return glass_veil((p.height_px, p.width_px), cell_box(layout), layout.px_per_cm, haze_opacity=p.haze_opacity,
+                      haze_cover=p.haze_cover, dust_specks=p.dust_specks, rng=rng_for(p.seed, "glass"))
+
+
 class Renderer:
     """Renders frames of one scene. Build once (static layers), then call
     `frame(...)` per frame; the per-frame randomness comes from `rng_dynamic`
@@ -133,6 +142,7 @@ class Renderer:
         inside = (self.x_cols >= 0) & (self.x_cols <= layout.length_cm)
         self.inside = inside
         self.rows1 = (np.arange(H, dtype=np.float32) + 1.0)[:, None]
+        self.veil = _veil(p, layout)
 
     def _illumination(self, rs: np.random.Generator) -> np.ndarray:
         """Uneven illumination: a tilted plane plus a vignette, random direction."""
@@ -245,6 +255,8 @@ class Renderer:
             self._draw_container(out, container_cm)
         if p.light_drift:
             out *= np.float32(max(0.05, 1.0 + p.light_drift * t_video / 60.0))
+        if self.veil is not None:  # the glass's haze veils what is behind it; the sensor noise comes after
+            self.veil.apply(out)
         if p.noise > 0:
             out += np.float32(p.noise) * self._slice(3)
         np.clip(out, 0.0, 255.0, out=out)

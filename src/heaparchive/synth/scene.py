@@ -154,6 +154,10 @@ class SceneParams:
         occluder: "none", or "hand" (an opaque ~3 x 6 cm blob crossing the
             frame in front of the cell for 0.7 s, entering at video time
             occluder_t_s; None: 60 % into the continuous regime).
+        haze_opacity, haze_cover, dust_specks: a dusty front glass
+            (`synth.glass`): static haze patches 0.4-1.8 cm across of opacity
+            up to haze_opacity over haze_cover of the cell, and dust_specks
+            fine specks per 100 cm^2 (0: a clean glass).
         px_per_cm: image scale (None: the largest that fits the cell and the
             tallest heap in the frame; a larger one is refused).
     Stress
@@ -217,6 +221,9 @@ class SceneParams:
     camera_model_in_meta: bool = False
     occluder: str = "none"
     occluder_t_s: float | None = None
+    haze_opacity: float = 0.0
+    haze_cover: float = 0.25
+    dust_specks: float = 0.0
     px_per_cm: float | None = None
     sawtooth_cv: float = 0.0
     partial_avalanche_frac: float = 0.0
@@ -310,6 +317,9 @@ class SceneParams:
         s(self, "occluder", _choice("occluder", self.occluder, ("none", "hand")))
         if self.occluder_t_s is not None:
             s(self, "occluder_t_s", _real("occluder_t_s", self.occluder_t_s, 0, 86400))
+        s(self, "haze_opacity", _real("haze_opacity", self.haze_opacity, 0, 0.9))
+        s(self, "haze_cover", _real("haze_cover", self.haze_cover, 0, 1))
+        s(self, "dust_specks", _real("dust_specks", self.dust_specks, 0, 1000))
         if self.px_per_cm is not None:
             s(self, "px_per_cm", _real("px_per_cm", self.px_per_cm, 0, 10000, lo_open=True))
             fit = frame_geometry(self.width_px, self.height_px, self.length_cm, self.theta_s_deg)[2]
