@@ -42,7 +42,12 @@ def test_contract_keys_and_strict_json():
     assert "cens" not in res["groups"][0]["fixed_runs"]
     res_no = compare([r for r in rows if r["run_id"] != "cens"])
     assert res_no["groups"][0]["P_s_cm1_5"] == res["groups"][0]["P_s_cm1_5"]
-    assert res_no["predictions"] == res["predictions"]
+    # ... but the predictions of its group use the censored P, and say so; the other group's are unchanged
+    by, by_no = ({p["run_id"]: p for p in r["predictions"]} for r in (res, res_no))
+    assert by["var-0-0"]["P_source"] == "censored" and by_no["var-0-0"]["P_source"] == "transitions"
+    assert by["var-0-0"]["P_used_s_cm1_5"] == res["groups"][0]["P_censored_s_cm1_5"]
+    assert by_no["var-0-0"]["P_used_s_cm1_5"] == res["groups"][0]["P_s_cm1_5"]
+    assert by["var-1-0"] == by_no["var-1-0"]
 
 
 def test_synthetic_campaign_predictions_within_tolerance():
@@ -175,7 +180,9 @@ def _with(rows, **cols):
 
 
 def test_spread_stderr_intervals_and_tc_ratio_keys():
-    rows, truth = campaign(3.27, [0.75, 2.43], [1.5, 3.0, 6.0, 10.0, 15.0], noise=0.2, seed=3)
+    # seed 4: seed 3's draws hold a run at +3.3 spreads, which the outlier screen now (rightly, at its stated
+    # rate) leaves out, making its group's P_sd exactly 2 P_sem
+    rows, truth = campaign(3.27, [0.75, 2.43], [1.5, 3.0, 6.0, 10.0, 15.0], noise=0.2, seed=4)
     for r in rows:  # a heap that is not triangular: measured t_c 1.5 x the mass-conservation value
         if r["mode"] == "variable":
             r["t_c_s"] *= 1.5
@@ -239,3 +246,34 @@ def test_row_stderrs_are_used_and_reported():
     g = res["groups"][0]
     assert g["P_stderr_weighted"] is True
     assert all(r["X_c_cm_stderr"] is not None for r in g["runs"])
+
+
+def test_t_c_interval_is_open_above_when_its_upper_crossing_lies_beyond_the_open_end():
+    rows, _ = campaign(3.27, [2.43], [1.5, 2.5, 4.0], noise=0.2, seed=5)
+    rows.append(variable_row("v", 2.43, 23.5))
+    p = next(p for p in compare(rows, length_cm=28.0)["predictions"] if p["run_id"] == "v")
+    assert p["t_c_pred_lo_s"] is not None and p["t_c_pred_hi_s"] is None
+    assert "t_c_pred interval: open above" in p["reason"]
+    q = next(p for p in compare(rows, length_cm=None)["predictions"] if p["run_id"] == "v")
+    assert q["t_c_pred_lo_s"] == p["t_c_pred_lo_s"] and q["t_c_pred_hi_s"] > q["t_c_pred_s"]
+
+
+def test_theta_s_uncertainty_widens_the_intervals():
+    rows, _ = campaign(3.27, [2.43], [1.5, 2.5, 4.0, 6.0], noise=0.2, seed=5)
+    rows.append(variable_row("v", 2.43, 23.5))
+    exact = next(p for p in compare(rows, length_cm=None)["predictions"] if p["run_id"] == "v")
+    assert exact["theta_s_sd_used_deg"] == 0.0  # the fixed runs' theta_s are all alike here
+    rows[-1]["theta_s_deg_stderr"] = 2.0
+    wide = next(p for p in compare(rows, length_cm=None)["predictions"] if p["run_id"] == "v")
+    assert wide["theta_s_sd_used_deg"] == 2.0
+    for lo, hi in (("X_c_pred_lo_cm", "X_c_pred_hi_cm"), ("t_c_pred_lo_s", "t_c_pred_hi_s")):
+        assert wide[hi] - wide[lo] > exact[hi] - exact[lo]
+    assert wide["X_c_pred_cm"] == exact["X_c_pred_cm"]
+
+
+def test_P_sd_carries_its_chi_square_interval_and_c4_correction():
+    rows, _ = campaign(3.27, [0.75], [1.5, 3.0, 6.0, 10.0, 15.0], noise=0.2, seed=3)
+    res = compare(rows)
+    g, o = res["groups"][0], res["overall"]
+    assert g["P_sd_lo"] < g["P_sd"] < g["P_sd_unbiased"] < g["P_sd_hi"]
+    assert o["P_sd_lo"] == res["setups"][0]["P_sd_lo"] and o["P_sd_hi"] is not None

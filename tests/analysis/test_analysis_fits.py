@@ -328,7 +328,8 @@ def test_censored_likelihood_matches_scipy_and_recovers_the_truth():
     ref = optimize.minimize(nll, [3.0, math.log(0.5)], method="Nelder-Mead",
                             options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})
     assert f.P_s_cm1_5 == pytest.approx(ref.x[0], abs=1e-5)
-    assert f.P_sd == pytest.approx(math.exp(ref.x[1]), abs=1e-5)
+    assert f.P_sd_ml == pytest.approx(math.exp(ref.x[1]), abs=1e-5)
+    assert f.P_sd == pytest.approx(f.P_sd_ml * math.sqrt(300 / 299), rel=1e-12)  # small-sample corrected
     assert abs(f.P_s_cm1_5 - 3.27) < 2.5 * f.P_sem  # truth recovered
     assert np.mean(obs) < 3.27 - 5 * f.P_sem  # dropping the bounds biases P low
     assert f.n_censored == bounds.size and f.n_runs == obs.size
@@ -348,3 +349,28 @@ def test_free_exponents_and_trends():
     assert t.significant and t.slope > 0
     few = fits.fit_exponents(law[:3])
     assert few.a is None and "needs" in few.reason
+
+
+def test_chi_square_quantiles_c4_and_the_sd_interval_match_scipy():
+    from heaparchive.analysis.fits.stats import c4, chi2_quantile, sd_interval
+
+    for k in (1, 2, 3, 7, 40):
+        for p in (0.025, 0.5, 0.975):
+            assert chi2_quantile(p, k) == pytest.approx(stats.chi2.ppf(p, k), rel=1e-8)
+    for n in (2, 3, 8):
+        ref = math.sqrt(2 / (n - 1)) * math.gamma(n / 2) / math.gamma((n - 1) / 2)
+        assert c4(n) == pytest.approx(ref, rel=1e-12)
+    lo, hi = sd_interval(0.62, 8)
+    assert lo == pytest.approx(0.62 * math.sqrt(7 / stats.chi2.ppf(0.975, 7)), rel=1e-8)
+    assert hi == pytest.approx(0.62 * math.sqrt(7 / stats.chi2.ppf(0.025, 7)), rel=1e-8)
+    assert lo < 0.65 < hi  # one series of 8 runs cannot tell 0.62 from the paper's 0.65
+
+
+def test_censored_P_small_sample_spread_and_t_interval():
+    f = fits.fit_P_censored([3.0, 3.5, 2.8], [3.6])
+    assert f.P_sd == pytest.approx(f.P_sd_ml * math.sqrt(4 / 3), rel=1e-12)
+    lo, hi = f.interval
+    q = stats.t.ppf(0.975, 2)  # k = 3 runs with a transition, less one
+    assert (hi - lo) / 2 == pytest.approx(q * f.P_sem, rel=5e-3)
+    plain = fits.fit_P_censored([3.0, 3.5, 2.8, 3.3], [])
+    assert plain.P_sd == pytest.approx(np.std([3.0, 3.5, 2.8, 3.3], ddof=1), rel=1e-6)  # ddof 1 when nothing is censored

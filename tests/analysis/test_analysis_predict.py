@@ -182,12 +182,16 @@ def test_theta_fallback_to_group_and_missing_theta():
     assert p.X_c.value is None and "theta_s" in p.X_c.reason
 
 
-def test_group_without_line_gives_t_reason():
+def test_t_c_needs_two_runs_with_t_c_but_not_two_heights():
+    """The t_c(h) line goes through the origin (the model): runs at one h give it; one run with t_c does not."""
     rs = [FixedRun(f"n{j}", 1.0, 4.0, 3.3 * 2.0 * (1 + 0.01 * j), 10.0 + j, TH) for j in range(3)]
     g = fits.fit_groups(rs).groups[0]
+    assert g.tc_line is None  # the free line of Fig. 5b needs two heights
     p = predict.predict_run(VariableRun("v", 1.0, 15.0, TH), g)
-    assert p.X_c.value is not None
-    assert p.t_c.value is None and "same h" in p.t_c.reason
+    assert p.X_c.value is not None and p.t_c.value is not None
+    one_t = [FixedRun("a", 1.0, 4.0, 6.6, 10.0, TH), FixedRun("b", 1.0, 6.0, 8.0, None, TH)]
+    p = predict.predict_run(VariableRun("v", 1.0, 15.0, TH), fits.fit_groups(one_t).groups[0])
+    assert p.t_c.value is None and "2 needed" in p.t_c.reason
 
 
 def test_bad_arguments():

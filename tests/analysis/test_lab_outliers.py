@@ -40,11 +40,20 @@ def test_a_run_at_a_quarter_of_the_law_is_left_out_and_named():
     assert abs(res["overall"]["P_s_cm1_5"] - clean["overall"]["P_s_cm1_5"]) < 1e-9
 
 
-def test_the_lab_scatter_sets_the_threshold_and_few_runs_are_not_judged():
-    flagged = 0
-    for seed in range(200):  # 20 % scatter, no outlier planted: a true run is rarely far from 7 others
-        runs = [FixedRun(r["run_id"], r["F_in_cm2_s"], r["h_cm"], r["X_c_cm"]) for r in _runs(seed)]
-        flagged += bool(lab_outliers(runs))
-    assert flagged <= 8  # measured: 5 of 200 campaigns (a 2.5-sigma draw beside 7 runs that happen to lie close)
+def test_false_alarms_at_most_1_percent_at_6_runs_and_a_run_at_twice_its_law_caught():
+    """Normal 20 % scatter on P, 6 runs: a campaign of true runs loses one in <= 1 % (the screen's
+    stated rate); a run at 2x its law beside 5 true ones is flagged in most campaigns."""
+    fp = caught = 0
+    m = 600
+    for seed in range(m):
+        runs = [FixedRun(r["run_id"], r["F_in_cm2_s"], r["h_cm"], r["X_c_cm"]) for r in _runs(seed, n=6)]
+        fp += bool(lab_outliers(runs))
+        runs[-1] = FixedRun("bad", 2.0, 6.0, 2 * 3.27 * 2.0 * math.sqrt(6.0))
+        caught += [o.run_id for o in lab_outliers(runs)] == ["bad"]
+    assert fp / m <= 0.01  # measured: 1 of 600 (study intervals: 0.15 % of 2000 campaigns)
+    assert caught / m >= 0.65  # measured: 0.76 of 2000 campaigns (study intervals)
+
+
+def test_few_runs_are_not_judged():
     few = [FixedRun(r["run_id"], r["F_in_cm2_s"], r["h_cm"], r["X_c_cm"]) for r in _runs(0, n=3, bad=1.0)]
     assert lab_outliers(few) == []

@@ -11,7 +11,7 @@ from .app import app
 from .common import fail, guarded
 
 study = typer.Typer(name="study", no_args_is_help=True, add_completion=False, rich_markup_mode=None,
-                    help="Validation studies: errors against the truth of synthetic scenes (docs/stress.md).")
+                    help="Validation studies: errors against the truth of synthetic scenes (docs/stress.md), and the Monte Carlo of compare's intervals (docs/definitions.md).")
 app.add_typer(study)
 
 OutdirArg = Annotated[Path, typer.Argument(help="Folder for the study's JSON and table (scenes are made and "
@@ -100,3 +100,19 @@ def trust(outdir: OutdirArg, spec: SpecOpt = "standard",
         typer.echo(dumps(all_rates))
     if silent:
         raise typer.Exit(1)
+
+
+@study.command()
+@guarded
+def intervals(
+    trials: Annotated[int, typer.Option("--trials", help="Trials per configuration.", min=10)] = 1000,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the draws.")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the configurations' figures as JSON.")] = False,
+) -> None:
+    """The Monte Carlo of compare's prediction intervals and P estimates (no video): coverages, tails and
+    biases per configuration, and the outlier screen's false-alarm and catch rates (docs/definitions.md)."""
+    from .._json import dumps
+    from ..study.intervals import format_intervals, run_intervals
+
+    doc = run_intervals(trials=trials, seed=seed)
+    typer.echo(dumps(doc) if json_out else format_intervals(doc))

@@ -193,6 +193,7 @@ def _overall(fits: list[FitResult | None], setups: list[dict], groups: list[dict
         "P_stderr": None if P is None else P.P_sem,
         "P_sem": None if P is None else P.P_sem,
         "P_sd": None if P is None else P.P_sd,
+        "P_sd_lo": s.get("P_sd_lo"), "P_sd_hi": s.get("P_sd_hi"), "P_sd_unbiased": s.get("P_sd_unbiased"),
         "P_censored_s_cm1_5": s.get("P_censored_s_cm1_5"),
         "P_censored_sem": s.get("P_censored_sem"),
         "n_runs": sum(f.overall.n for f, _ in fitted),

@@ -15,10 +15,10 @@ import numpy as np
 from .fits import ExponentFit, FixedRun, GroupFit, Setup, TrendFit, fit_exponents, fit_P_trend
 from .fits.censored import CensoredPFit
 from .fits.runs import _sort_key
-from .fits.stats import LEVEL
+from .fits.stats import LEVEL, c4, sd_interval
 from .model import PAPER, delta_stop_from_grain_cm, identifiable_group_cm_2, prefactor_P, t_c_triangular_s
 
-__all__ = ["group_dict", "prediction_dict", "setup_dict", "setup_fields"]
+__all__ = ["group_dict", "prediction_dict", "setup_dict", "setup_fields", "sd_fields"]
 
 
 def _f(x) -> float | None:
@@ -44,10 +44,21 @@ def setup_fields(s: Setup | None) -> dict:
 
 
 def _censored_fields(c: CensoredPFit | None) -> dict:
+    lo, hi = (None, None) if c is None else c.interval
     return {"P_censored_s_cm1_5": None if c is None else c.P_s_cm1_5,
             "P_censored_sem": None if c is None else c.P_sem,
             "P_censored_sd": None if c is None else c.P_sd,
+            "P_censored_sd_ml": None if c is None else c.P_sd_ml,
+            "P_censored_lo": lo, "P_censored_hi": hi,
             "n_censored_used": 0 if c is None else c.n_censored}
+
+
+def sd_fields(sd: float | None, n: int) -> dict:
+    """P_sd's small-sample side: its LEVEL chi-square interval and the c4-corrected value."""
+    if sd is None or n < 2:
+        return {"P_sd_lo": None, "P_sd_hi": None, "P_sd_unbiased": None}
+    lo, hi = sd_interval(sd, n)
+    return {"P_sd_lo": lo, "P_sd_hi": hi, "P_sd_unbiased": sd / c4(n)}
 
 
 def _run_dicts(gf: GroupFit) -> list[dict]:
@@ -81,6 +92,7 @@ def group_dict(gf: GroupFit) -> dict:
         "F_in_cm2_s": g.F_in_cm2_s, "F_min_cm2_s": g.F_min_cm2_s, "F_max_cm2_s": g.F_max_cm2_s,
         "fixed_runs": [r.run_id for r in g.runs], "n_runs": len(g.runs),
         "P_s_cm1_5": P.P_s_cm1_5, "P_stderr": P.P_sem, "P_sem": P.P_sem, "P_sd": P.P_sd,
+        **sd_fields(P.P_sd, P.n),
         "P_rel_sd": _ratio(P.P_sd, P.P_s_cm1_5), "P_intrinsic_sd": P.P_intrinsic_sd,
         "P_stderr_weighted": P.stderr_weighted,
         **_censored_fields(gf.P_censored),
@@ -95,7 +107,7 @@ def group_dict(gf: GroupFit) -> dict:
         "tc_per_flux_intercept_s2_cm2": None if pf is None else pf.intercept_s,
         "tc_per_flux_slope_s2_cm3": None if pf is None else pf.slope_s_cm,
         "h_min_cm": min(hs), "h_max_cm": max(hs),
-        "theta_s_deg": gf.theta_s_mean_deg,
+        "theta_s_deg": gf.theta_s_mean_deg, "theta_s_sd_deg": gf.theta_s_sd_deg,
         "tc_ratio_mean": float(np.mean(ratios)) if ratios else None,
         "runs": _run_dicts(gf),
         "censored_runs": cens, "n_censored": len(cens),
@@ -113,7 +125,7 @@ def _reasons(p, uncertainty: str) -> str | None:
         elif est.stderr is None and uncertainty != "none":
             reasons.append(f"{label} stderr: {est.reason or 'not available'}")
     for label, iv in (("X_c_pred interval", p.X_c_interval), ("t_c_pred interval", p.t_c_interval)):
-        if iv.lo is None and iv.reason and p.group_F_in_cm2_s is not None:
+        if (iv.lo is None or iv.hi is None) and iv.reason and p.group_F_in_cm2_s is not None:
             reasons.append(f"{label}: {iv.reason}")
     if r.X_c_cm is None:
         reasons.append("X_c_meas: " + ("censored run (no transition seen), see X_c_min_cm"
@@ -129,6 +141,14 @@ def _tc_ratio(r) -> float | None:
     if r.X_c_cm is None or r.t_c_s is None or r.theta_s_deg is None:
         return None
     return _ratio(r.t_c_s, float(t_c_triangular_s(r.X_c_cm, r.theta_s_deg, r.F_in_cm2_s)))
+
+
+def _law_fields(law) -> dict:
+    """Which P the predictions used (censored or not), the t link and theta's uncertainty."""
+    return {"P_used_s_cm1_5": None if law is None else law.P, "P_used_sd": None if law is None else law.P_sd,
+            "P_used_sem": None if law is None else law.P_sem, "P_source": None if law is None else law.source,
+            "tc_link_kappa": None if law is None else law.kappa,
+            "theta_s_sd_used_deg": None if law is None else law.theta_sd_deg}
 
 
 def prediction_dict(p, uncertainty: str) -> dict:
@@ -154,6 +174,7 @@ def prediction_dict(p, uncertainty: str) -> dict:
         "t_c_meas_s": r.t_c_s, "t_c_rel_err": _rel(t.value, r.t_c_s),
         "t_c_pred_triangular_s": tt.value, "t_c_pred_triangular_err_s": tt.stderr,
         "tc_ratio": _tc_ratio(r), "prediction_level": LEVEL,
+        **_law_fields(p.law),
         "group_F_in_cm2_s": p.group_F_in_cm2_s,
         "reason": _reasons(p, uncertainty),
     }
@@ -196,6 +217,7 @@ def setup_dict(s: Setup, fixed: list[FixedRun], fit) -> dict:
     scale = (lambda v: None if v is None or k is None else v * k)  # noqa: E731
     out.update({
         "P_s_cm1_5": None if P is None else P.P_s_cm1_5, "P_sd": None if P is None else P.P_sd,
+        **sd_fields(None if P is None else P.P_sd, 0 if P is None else P.n),
         "P_sem": None if P is None else P.P_sem,
         **_censored_fields(None if fit is None else fit.overall_censored),
         "alpha_over_mu_w_delta_stop2_cm_2": scale(None if P is None else P.P_s_cm1_5),

@@ -34,7 +34,7 @@ def parse_rows(rows: Iterable[Mapping[str, Any]]) -> tuple[list[FixedRun], list[
     "intermittent" or None) or X_c_min_cm (regime "continuous": censored).
     Variable rows need F_in_cm2_s > 0 and h0_cm > 0; measured values are optional.
     Optional columns: the ``<key>_stderr`` of X_c_cm, t_c_s, F_in_cm2_s, h_cm (the
-    run's own stderrs), ``material``, ``cell_width_mm``, ``grain_diameter_mm`` (its
+    run's own stderrs) and of theta_s_deg (a variable run's, for its intervals), ``material``, ``cell_width_mm``, ``grain_diameter_mm`` (its
     setup) and ``h_at_transition_cm`` (a variable run's measured h at t_c).
     """
     fixed: list[FixedRun] = []
@@ -69,6 +69,7 @@ class _RowValues:
     Xmin: float | None
     censored: bool
     setup: Setup
+    theta_se: float | None = None
 
 
 def _row_values(i: int, row, seen: set[str], notes: list[str]) -> _RowValues | None:
@@ -100,6 +101,9 @@ def _row_values(i: int, row, seen: set[str], notes: list[str]) -> _RowValues | N
         notes.append(f"run {rid}: unknown regime {regime!r}, skipped")
         return None
     theta = _num(row, "theta_s_deg")
+    theta_se = _num(row, "theta_s_deg_stderr")
+    if theta_se is not None and theta_se < 0:
+        theta_se = None
     if theta is not None and not (0 < theta < 90):
         notes.append(f"run {rid}: theta_s_deg = {theta:g} outside (0, 90), ignored")
         theta = None
@@ -113,7 +117,7 @@ def _row_values(i: int, row, seen: set[str], notes: list[str]) -> _RowValues | N
         notes.append(f"run {rid}: t_c_s = {t:g} <= 0, ignored")
         t = None
     censored = regime == "continuous" or (regime is None and X is None and _pos(Xmin) is not None)
-    return _RowValues(rid, mode, F, theta, X, t, Xmin, censored, _setup(row))
+    return _RowValues(rid, mode, F, theta, X, t, Xmin, censored, _setup(row), theta_se if theta is not None else None)
 
 
 def _setup(row) -> Setup:
@@ -158,7 +162,8 @@ def _variable_run(r: _RowValues, row, notes: list[str]) -> VariableRun | None:
     if h0 is None:
         return None
     if r.censored:
-        return VariableRun(r.rid, r.F, h0, r.theta, None, None, True, _pos(r.Xmin), setup=r.setup)
+        return VariableRun(r.rid, r.F, h0, r.theta, None, None, True, _pos(r.Xmin), setup=r.setup,
+                           theta_s_stderr_deg=r.theta_se)
     hc = _num(row, "h_at_transition_cm") if r.X is not None else None
     return VariableRun(r.rid, r.F, h0, r.theta, r.X, r.t, False, None, setup=r.setup,
-                       h_c_meas_cm=hc if hc is not None and hc > 0 else None)
+                       h_c_meas_cm=hc if hc is not None and hc > 0 else None, theta_s_stderr_deg=r.theta_se)

@@ -12,7 +12,7 @@ from heaparchive.errors import InputError
 
 from .fits import LinearFit
 
-__all__ = ["crossing_x_cm", "crossing_x_P_cm", "crossing_t_s"]
+__all__ = ["crossing_x_cm", "crossing_x_P_cm", "crossing_t_s", "crossing_t_origin"]
 
 
 def _tan(theta_s_deg: Any) -> np.ndarray:
@@ -97,3 +97,17 @@ def crossing_t_s(line: LinearFit | tuple[float, float], h0_cm: float, F_in_cm2_s
         return None, None, (f"the crossing lies at h = {h_c:.4g} cm < 0 (heap would reach the "
                             "container first)")
     return s * s, h_c, None
+
+
+def crossing_t_origin(slope_s_cm: Any, h0_cm: float, F_in_cm2_s: float, theta_s_deg: float):
+    """Where h0 - sqrt(2 F t tan(theta_s)) meets the line through the origin t = slope h
+    (slope > 0), vectorised: ``(t_s, h_cm, X_cm)`` at the crossing, X = (h0 - h) / tan.
+    The crossing always exists and lies at 0 < h < h0: with s = sqrt(t), k = sqrt(2 F T),
+    s^2 + slope k s - slope h0 = 0, s = 2 slope h0 / (slope k + sqrt((slope k)^2 + 4 slope h0))."""
+    b = np.asarray(slope_s_cm, dtype=float)
+    T = _tan(theta_s_deg)
+    k = np.sqrt(2.0 * F_in_cm2_s * T)
+    B, C = b * k, b * h0_cm
+    s = 2.0 * C / (B + np.sqrt(B * B + 4.0 * C))
+    h = h0_cm - k * s
+    return _out(s * s), _out(h), _out(k * s / T)

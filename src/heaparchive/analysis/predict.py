@@ -11,23 +11,25 @@ these curves cross the fixed-h transition curves of the same flux group:
 * **X_c from P** (alternative): ``X = P F sqrt(h0 - X T)``, i.e. the same
   quadratic with ``a = 1/(P F)^2``, written ``X = 2 h0 P F / (T P F + sqrt((T P F)^2 + 4 h0))``
   (:func:`crossing_x_P_cm`).
-* **t_c**: ``t = b0 + b1 h`` (linear fit).  With ``s = sqrt(t)`` and
-  ``k = sqrt(2 F T)``: ``s^2 + B s - C = 0``, ``B = b1 k``,
-  ``C = b0 + b1 h0`` (the line's t_c at h0, evaluated in centred form).  The
-  physical root is the first time the run reaches the fixed-h line: it exists
-  iff ``C > 0`` and is the unique positive root,
-  ``s = 2 C / (B + sqrt(B^2 + 4 C))`` for ``B >= 0`` and
-  ``s = (-B + sqrt(B^2 + 4 C)) / 2`` for ``B < 0`` (no cancellation either
-  way); ``b1 = 0`` gives ``t = b0``.  ``C <= 0`` means the line gives no
-  positive t_c at h0: no crossing (:func:`crossing_t_s`).
+* **t_c**: the model's t_c(h) line through the origin, ``t = (kappa P)^2 F h``
+  with P the prefactor in use and kappa the group's t link (:mod:`.run_law`:
+  the censored P whenever the group has censored runs).  With ``s = sqrt(t)``
+  and ``k = sqrt(2 F T)``: ``s^2 + B s - C = 0``, ``B = b k``, ``C = b h0``,
+  ``b = (kappa P)^2 F``; the crossing always exists, at 0 < h < h0
+  (:func:`crossing_t_origin`).  :func:`predict_t_c` keeps the crossing with a
+  free line ``t = b0 + b1 h`` (:func:`crossing_t_s`: it exists iff
+  ``b0 + b1 h0 > 0``), the paper's Fig. 5b fit, which ``compare`` reports per
+  group but no longer predicts from: its intercept, 0 in the model, costs a
+  degree of freedom that 3 or 4 runs cannot spare.
 
 Flux scaling (``flux_scaling``): a group holds runs whose fluxes differ by up
 to ``flux_tol``, and X_c is proportional to F_in, so the group's curves are
 used at the variable-h run's own flux: ``X = P F_run sqrt(h)`` (P the group's
-fit of X_c/(F_in sqrt(h)), i.e. "X_c from P" above) and ``t = F_run (b0' +
-b1' h)``, the line fitted to t_c/F_in (``"per-flux"``, the default).
-``"group"`` uses the curves as fitted, which puts the group's mean flux in
-place of the run's (a 14 % flux mismatch shifts X_c by about -6 to -10 %).
+fit of X_c/(F_in sqrt(h)), i.e. "X_c from P" above) and ``t = (kappa P)^2
+F_run h`` (``"per-flux"``, the default).  ``"group"`` uses the curves at the
+group's mean flux in place of the run's (a run 14 % above its group's flux,
+inside the default tolerance, is predicted 6-10 % short in X_c; at the default
+0.15 a run can lie at most 1 - 1/1.15 = 13 % below a group's flux).
 Prediction intervals for the new run: :mod:`.predict_interval`.
 
 A crossing beyond the open end of the cell (``X > length_cm``), or at a negative
@@ -52,9 +54,10 @@ import numpy as np
 
 from heaparchive.errors import AnalysisError, InputError
 
-from .crossings import _positive_root, _tan, crossing_t_s, crossing_x_cm, crossing_x_P_cm
+from .crossings import _positive_root, _tan, crossing_t_origin, crossing_t_s, crossing_x_cm, crossing_x_P_cm
 from .fits import GroupFit, LinearFit, QuadFit, Setup
 from .predict_interval import Interval, t_interval, x_interval
+from .run_law import RunLaw, run_law
 
 __all__ = [
     "VariableRun",
@@ -68,6 +71,7 @@ __all__ = [
     "predict_x_c",
     "predict_x_c_from_P",
     "predict_t_c",
+    "predict_t_c_law",
     "predict_run",
     "run_rng",
 ]
@@ -98,6 +102,7 @@ class VariableRun:
     X_c_min_cm: float | None = None
     setup: Setup | None = None
     h_c_meas_cm: float | None = None  # measured deposition height at the transition
+    theta_s_stderr_deg: float | None = None  # the run's own theta_s stderr (None: unknown)
 
     def __post_init__(self) -> None:
         if not isinstance(self.run_id, str) or not self.run_id:
@@ -111,6 +116,9 @@ class VariableRun:
             if not math.isfinite(v) or v <= 0:
                 raise AnalysisError(f"run {self.run_id!r}: {name} must be finite and > 0, got {v!r}")
             object.__setattr__(self, name, v)
+        if self.theta_s_stderr_deg is not None:
+            v = float(self.theta_s_stderr_deg)
+            object.__setattr__(self, "theta_s_stderr_deg", v if math.isfinite(v) and v >= 0 else None)
         for name in ("theta_s_deg", "X_c_cm", "t_c_s", "X_c_min_cm"):
             v = getattr(self, name)
             if v is None:
@@ -147,6 +155,7 @@ class RunPrediction:
     flux_scaling: str = "per-flux"
     X_c_interval: Interval = Interval()  # LEVEL prediction interval for a new run
     t_c_interval: Interval = Interval()
+    law: RunLaw | None = None  # the P in use (censored or not), the t link, theta's uncertainty
 
     @property
     def reasons(self) -> list[str]:
@@ -327,33 +336,36 @@ def predict_t_c(line: LinearFit, h0_cm: float, F_in_cm2_s: float, theta_s_deg: f
     return Estimate(t, se, why, h_c)
 
 
-def _theta(run: VariableRun, group: GroupFit) -> tuple[float | None, str | None]:
-    """theta_s for the predictions: the run's own, else its group's mean."""
-    if run.theta_s_deg is not None:
-        return run.theta_s_deg, "run"
-    if group.theta_s_mean_deg is not None:
-        return group.theta_s_mean_deg, "group"
-    return None, None
-
-
-def _t_line(group: GroupFit, F_in_cm2_s: float, flux_scaling: str) -> tuple[LinearFit | None, str | None]:
-    """The fixed-h t_c(h) line at the run's flux ("per-flux": t_c/F_in fitted, times F_in)
-    or the group's own line ("group"); None with the reason when there is none."""
-    line = group.tc_line if flux_scaling == "group" else group.tc_per_flux
-    if line is None:
-        why = next((n[len("no t_c(h) line: "):] for n in group.notes if n.startswith("no t_c(h) line")),
-                   "no t_c(h) line for this group")
-        return None, f"no fixed-h t_c(h) line ({why})"
-    return (line if flux_scaling == "group" else line.scaled(F_in_cm2_s)), None
-
-
-def _x_interval(group: GroupFit, run: VariableRun, th: float, flux_scaling: str) -> Interval:
-    if flux_scaling == "group":
-        q = group.quad
-        return x_interval(q.c_cm0_5, q.c_stderr, q.c_sd, q.n, run.h0_cm, th)
-    P, F = group.P, run.F_in_cm2_s
-    return x_interval(P.P_s_cm1_5 * F, None if P.P_sem is None else P.P_sem * F,
-                      None if P.P_sd is None else P.P_sd * F, P.n, run.h0_cm, th)
+def predict_t_c_law(law: RunLaw, h0_cm: float, *, length_cm: float | None = DEFAULT_LENGTH_CM,
+                    uncertainty: str = "delta", n_boot: int = 1000, rng=None) -> Estimate:
+    """t_c where h0 - sqrt(2 F t tan(theta_s)) meets the law's line through the origin
+    t = (kappa P)^2 F h (:mod:`.run_law`).  Stderr: that of r = kappa P, r's relative
+    stderr sqrt((P_sem/P)^2 + (kappa_sem/kappa)^2), by the delta method or by normal draws."""
+    _check_unc(uncertainty, n_boot)
+    L = _check_length(length_cm)
+    r, F, Fh, th = law.r, law.F, law.F_h, law.theta_deg
+    if r is None:
+        return Estimate(None, None, f"no t_c link: {law.kappa_n} fixed-h run(s) with t_c (2 needed)")
+    t, h_c, X = (float(v) for v in crossing_t_origin(r * r * F, h0_cm, Fh, th))
+    if X > L:
+        return Estimate(None, None, _beyond(X, L))
+    if uncertainty == "none":
+        return Estimate(t, None, None, h_c)
+    if law.P_sem is None:
+        return Estimate(t, None, "no stderr (fit without spare degrees of freedom)", h_c)
+    se_r = r * math.hypot(law.P_sem / law.P, law.kappa_sem / law.kappa)
+    if uncertainty == "delta":
+        dr = 1e-6 * r
+        dt = (crossing_t_origin((r + dr) ** 2 * F, h0_cm, Fh, th)[0]
+              - crossing_t_origin((r - dr) ** 2 * F, h0_cm, Fh, th)[0]) / (2 * dr)
+        return Estimate(t, abs(dt) * se_r, None, h_c)
+    rs = _rng(rng).normal(r, se_r, n_boot)
+    draws = np.full(n_boot, np.nan)
+    ok = rs > 0
+    tt, _, XX = crossing_t_origin(rs[ok] ** 2 * F, h0_cm, Fh, th)
+    draws[ok] = np.where(np.asarray(XX) > L, np.nan, tt)
+    se, why = _boot_std(draws)
+    return Estimate(t, se, why, h_c)
 
 
 def _t_triangular(x: Estimate, th: float, F: float, uncertainty: str) -> Estimate:
@@ -388,22 +400,23 @@ def predict_run(run: VariableRun, group: GroupFit | None, *,
                              none(why), none(why), none(why), none(why), flux_scaling,
                              Interval(reason=why), Interval(reason=why))
     Fg = group.group.F_in_cm2_s
-    th, src = _theta(run, group)
+    law = run_law(run, group, flux_scaling)
+    th, src = law.theta_deg, law.theta_source
     if th is None:
         why = "no theta_s for the run nor for its fixed-h group"
         return RunPrediction(run, Fg, None, None, none(why), none(why), none(why), none(why), flux_scaling,
-                             Interval(reason=why), Interval(reason=why))
+                             Interval(reason=why), Interval(reason=why), law)
     kw = dict(length_cm=length_cm, uncertainty=uncertainty, n_boot=n_boot)
-    xp = predict_x_c_from_P(group.P.P_s_cm1_5, group.P.P_stderr, run.F_in_cm2_s, run.h0_cm, th,
+    xp = predict_x_c_from_P(law.P, law.P_sem, run.F_in_cm2_s, run.h0_cm, th,
                             rng=run_rng(seed, run.run_id + "/XP"), **kw)
-    if flux_scaling == "group":
+    if flux_scaling == "group" and law.source != "censored":
         x = predict_x_c(group.quad, run.h0_cm, th, rng=run_rng(seed, run.run_id + "/X"), **kw)
+    elif flux_scaling == "group":
+        x = predict_x_c_from_P(law.P, law.P_sem, Fg, run.h0_cm, th, rng=run_rng(seed, run.run_id + "/X"), **kw)
     else:
         x = xp
-    line, why = _t_line(group, run.F_in_cm2_s, flux_scaling)
-    t = none(why) if line is None else predict_t_c(line, run.h0_cm, run.F_in_cm2_s, th,
-                                                   rng=run_rng(seed, run.run_id + "/T"), **kw)
-    ti = (t_interval(line, t.h_cm, run.h0_cm, run.F_in_cm2_s, th) if t.value is not None
-          else Interval(reason=t.reason))
+    t = predict_t_c_law(law, run.h0_cm, rng=run_rng(seed, run.run_id + "/T"), **kw)
+    L = math.inf if length_cm is None else float(length_cm)
+    ti = t_interval(law, run.h0_cm, L) if law.r is not None else Interval(reason=t.reason)
     return RunPrediction(run, Fg, th, src, x, xp, t, _t_triangular(x, th, run.F_in_cm2_s, uncertainty),
-                         flux_scaling, _x_interval(group, run, th, flux_scaling), ti)
+                         flux_scaling, x_interval(law, run.h0_cm, L), ti, law)

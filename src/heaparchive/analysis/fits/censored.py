@@ -11,8 +11,17 @@ replaces a bound by ``E[P | P > b] = mu + sigma lambda``, ``lambda =
 phi(a) / (1 - Phi(a))``, ``a = (b - mu) / sigma``, and ``E[P^2 | P > b] = mu^2
 + sigma^2 + sigma lambda (b + mu)``; the M-step takes their mean and variance.
 ``mu_sem`` comes from the observed information (numerical Hessian of the
-log-likelihood in (mu, log sigma)).  ``sigma`` is the maximum-likelihood spread
-(divides by n, not n - 1).
+log-likelihood in (mu, log sigma)).
+
+Small samples: the maximum-likelihood spread divides by n (``P_sd_ml``: 23-31 %
+low at n = 3-4), and +- 1.96 observed-information stderrs cover far less than
+95 % there.  What the predictions use is corrected as for an uncensored sample:
+``P_sd = sigma_ml sqrt(n / (n - 1))`` (n all runs, bounds included: exactly the
+ddof-1 SD when nothing is censored), ``P_sem`` the observed-information stderr
+times the same factor, and the interval ``mu -+ t_k P_sem`` (``P_lo``,
+``P_hi``), k = the runs with a transition less one (a bound tells less than a
+value; exactly the t interval of a mean when nothing is censored).  Their
+coverage is measured by ``heaparchive study intervals`` (docs/definitions.md).
 """
 
 from __future__ import annotations
@@ -24,14 +33,15 @@ import numpy as np
 
 from heaparchive.errors import AnalysisError
 
-from .stats import norm_pdf, norm_sf
+from .stats import LEVEL, norm_pdf, norm_sf, t_quantile
 
 __all__ = ["CensoredPFit", "fit_P_censored"]
 
 
 @dataclass(frozen=True)
 class CensoredPFit:
-    """The censored-likelihood P: mean mu (s/cm^1.5), its stderr, the spread sigma."""
+    """The censored-likelihood P: mean mu (s/cm^1.5), its stderr and the spread, small-sample
+    corrected (module docstring); the maximum-likelihood spread apart."""
 
     P_s_cm1_5: float
     P_sem: float | None
@@ -39,6 +49,20 @@ class CensoredPFit:
     n_runs: int  # with a transition
     n_censored: int  # lower bounds used
     iterations: int
+    P_sd_ml: float | None = None  # the maximum-likelihood spread (divisor n)
+
+    @property
+    def dof(self) -> int:
+        """For Student's t: the runs with a transition less one (a bound carries less than a value)."""
+        return max(self.n_runs - 1, 1)
+
+    @property
+    def interval(self) -> tuple[float | None, float | None]:
+        """mu -+ t_{n-1} P_sem: the LEVEL confidence interval of the mean P."""
+        if self.P_sem is None:
+            return None, None
+        half = t_quantile(0.5 + LEVEL / 2.0, self.dof) * self.P_sem
+        return self.P_s_cm1_5 - half, self.P_s_cm1_5 + half
 
 
 def _mills(a: np.ndarray) -> np.ndarray:
@@ -105,5 +129,7 @@ def fit_P_censored(P_obs, P_min, *, tol: float = 1e-10, max_iter: int = 5000) ->
             break
     if not (math.isfinite(mu) and math.isfinite(sd)):
         raise AnalysisError("censored fit of P: did not converge")
-    return CensoredPFit(P_s_cm1_5=mu, P_sem=_sem(mu, sd, P, b), P_sd=sd, n_runs=int(P.size),
-                        n_censored=int(b.size), iterations=it)
+    k = math.sqrt(n / (n - 1.0))
+    sem = _sem(mu, sd, P, b)
+    return CensoredPFit(P_s_cm1_5=mu, P_sem=None if sem is None else sem * k, P_sd=sd * k, n_runs=int(P.size),
+                        n_censored=int(b.size), iterations=it, P_sd_ml=sd)

@@ -81,6 +81,8 @@ def fit_exponents(runs: Sequence[FixedRun]) -> ExponentFit:
         f = ols(A, np.log(X))
     except AnalysisError as exc:
         return ExponentFit(n, reason=str(exc))
+    if not abs(f.beta[0]) < 700:  # fluxes too close to separate F^a from K: exp would overflow
+        return ExponentFit(n, reason="the fluxes are too close together to determine the exponent of F_in")
     a_lo, a_hi = interval(f.beta[1], f.stderr(1), f.dof)
     b_lo, b_hi = interval(f.beta[2], f.stderr(2), f.dof)
     return ExponentFit(n, K=math.exp(f.beta[0]), a=f.beta[1], a_lo=a_lo, a_hi=a_hi,

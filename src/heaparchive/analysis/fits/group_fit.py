@@ -46,6 +46,8 @@ class GroupFit:
     notes: tuple[str, ...] = ()
     tc_per_flux: LinearFit | None = None  # t_c / F_in = b0' + b1' h (times in s^2/cm^2)
     P_censored: CensoredPFit | None = None  # with the censored runs as lower bounds
+    theta_s_sd_deg: float | None = None  # run-to-run spread of the runs' theta_s (ddof 1)
+    theta_s_n: int = 0  # runs with a theta_s
 
 
 @dataclass(frozen=True)
@@ -113,7 +115,8 @@ def fit_group(group: FluxGroup, *, weighting: str = "relative") -> GroupFit:
     return GroupFit(group=group, P=P, quad=quad, tc_line=line,
                     tc_ratio=tuple(tc_consistency(runs)), censored_checks=tuple(checks),
                     theta_s_mean_deg=float(np.mean(ths)) if ths else None, notes=tuple(notes),
-                    tc_per_flux=per_flux, P_censored=censored_P(runs, group.censored, notes))
+                    tc_per_flux=per_flux, P_censored=censored_P(runs, group.censored, notes),
+                    theta_s_sd_deg=float(np.std(ths, ddof=1)) if len(ths) >= 2 else None, theta_s_n=len(ths))
 
 
 def censored_P(runs, censored, notes: list[str]) -> CensoredPFit | None:
