@@ -67,7 +67,7 @@ def _with_theta(sd: float, value_of, v: float, law: RunLaw) -> float:
     return math.hypot(sd, abs(d_th) / d_v * s_th)
 
 
-def _bounds(v: float, sd: float, dof: float, value_of, x_of, law: RunLaw, L: float) -> Interval:
+def _bounds(v: float, sd: float, dof: float, value_of, x_of, *, law: RunLaw, L: float) -> Interval:
     """Crossings at v -+ q sd (0 below 0; open above beyond the open end)."""
     sd = _with_theta(sd, value_of, v, law)
     half = _q(dof) * sd
@@ -88,7 +88,7 @@ def x_interval(law: RunLaw, h0_cm: float, length_cm: float = math.inf) -> Interv
     def X(P, th):
         return crossing_x_P_cm(P, law.F, h0_cm, th)
 
-    return _bounds(law.P, law.P_new_sd, law.dof, X, X, law, length_cm)
+    return _bounds(law.P, law.P_new_sd, law.dof, X, X, law=law, L=length_cm)
 
 
 def t_interval(law: RunLaw, h0_cm: float, length_cm: float = math.inf) -> Interval:
@@ -106,4 +106,4 @@ def t_interval(law: RunLaw, h0_cm: float, length_cm: float = math.inf) -> Interv
     def x(r, th):
         return crossing_t_origin(r * r * law.F, h0_cm, law.F_h, th)[2]
 
-    return _bounds(law.r, law.r * rel, dof, t, x, law, length_cm)
+    return _bounds(law.r, law.r * rel, dof, t, x, law=law, L=length_cm)

@@ -6,7 +6,9 @@ with its truth; the study tables' error keys and targets from
 `spotcheck` (single scenes unlike the synth defaults), `camera_effects`
 (camera effects applied to lossless scenes). On the command line:
 ``heaparchive study stress|spotcheck|camera-effects OUTDIR``; the results are
-in docs/stress.md.
+in docs/stress.md. `intervals` is apart: a Monte Carlo of the paper's model
+with no video, through `compare` (``heaparchive study intervals``,
+docs/definitions.md).
 """
 
 from __future__ import annotations
