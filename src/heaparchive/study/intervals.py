@@ -199,7 +199,7 @@ def outlier_screen(n_runs: int, campaigns: int = 2000, seed: int = 0) -> dict:
 def run_intervals(trials: int = 1000, seed: int = 0, configs=CONFIGS, outlier_runs=(6, 8, 16)) -> dict:
     """The study's JSON document: {"configurations": [...], "outlier_screen": [...]}."""
     return {"configurations": [run_config(c, trials, seed) for c in configs],
-            "outlier_screen": [outlier_screen(n, max(trials, 1000) * 2, seed) for n in outlier_runs]}
+            "outlier_screen": [outlier_screen(n, 2 * trials, seed) for n in outlier_runs]}
 
 
 def _pct(v) -> str:
