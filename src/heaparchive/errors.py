@@ -43,3 +43,11 @@ class ArchiveError(HeapArchiveError, RuntimeError):
 
 class AnalysisError(HeapArchiveError, ArithmeticError):
     """Degenerate data for a fit or prediction (too few runs, zero flux...)."""
+
+
+class OutOfSpaceError(ArchiveError):
+    """The disk (or quota) filled while writing: what was being written and how much room it needed."""
+
+
+class DamagedError(ArchiveError):
+    """Stored data that fails its own check (a sha256, a chunk that does not decode): `heaparchive check`."""

@@ -13,7 +13,9 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from . import plots, plots_events, plots_paper
+from .archive.space import translated
 from .errors import InputError, NotFoundError
+from .outputs import check_outdir, marked_files, write_mark
 from .export.bundle import _place  # the one rename-into-place
 from .plots import SUFFIXES
 from .query import catalog, cell_length_cm, events_over_runs, leave_out_suspect, run_events, run_products, variable_series
@@ -37,9 +39,8 @@ def representative_run(rows: Sequence[Mapping[str, Any]]) -> str | None:
     return done[0]["run_id"] if done else None
 
 
-def _check_outdir(outdir: Path) -> None:
-    if outdir.exists() and (not outdir.is_dir() or any(outdir.iterdir())):
-        raise InputError(f"figures: {str(outdir)!r} exists and is not an empty folder")
+def _check_outdir(outdir: Path, force: bool) -> None:
+    check_outdir(outdir, "figures", force=force, listed=marked_files("figures"))
     if not outdir.parent.is_dir():
         raise InputError(f"figures: folder {str(outdir.parent)!r} does not exist")
 
@@ -98,16 +99,25 @@ def _readme(view, plan, suspect, run_id, include_suspect: bool) -> str:
     return "\n".join(lines) + "\n"
 
 
-def make_figures(view, outdir, *, where: str | None = None, include_suspect: bool = False) -> list[Path]:
+def make_figures(view, outdir, *, where: str | None = None, include_suspect: bool = False,
+                 force: bool = False) -> list[Path]:
     """Write every figure (PNG 300 dpi, PDF, SVG) and README.txt into OUTDIR (which must be
-    absent or empty); returns the files written, as they are under OUTDIR."""
+    absent or empty, or with `force` hold only an earlier set of figures); returns the files
+    written, as they are under OUTDIR."""
     outdir = Path(outdir).absolute()
-    _check_outdir(outdir)
+    _check_outdir(outdir, force)
     rows, suspect = leave_out_suspect(catalog(view.root, where), include_suspect)
     if not any(r.get("processed") for r in rows):
         raise InputError("figures: no processed run" + (f" matches --where {where!r}" if where else ""))
     run_id = representative_run(rows)
     plan = _plan(view, rows, run_id, where)
+    with translated(f"figures {outdir}", outdir.parent, unchanged=f"nothing was left at {outdir}"):
+        names = _draw(view, plan, outdir, suspect=suspect, run_id=run_id, include_suspect=include_suspect)
+    return [outdir / n for n in names]
+
+
+def _draw(view, plan, outdir: Path, *, suspect, run_id, include_suspect: bool) -> list[str]:
+    """Draw every figure in a hidden folder beside OUTDIR and rename it into place; the file names."""
     tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
     try:
         names = []
@@ -117,8 +127,9 @@ def make_figures(view, outdir, *, where: str | None = None, include_suspect: boo
                 names.append(f"{stem}.{suf}")
         (tmp / "README.txt").write_text(_readme(view, plan, suspect, run_id, include_suspect))
         names.append("README.txt")
+        write_mark(tmp, "figures")
         _place(tmp, outdir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return [outdir / n for n in names]
+    return names

@@ -23,6 +23,7 @@ from . import cmd_events  # noqa: E402,F401
 from . import cmd_report  # noqa: E402,F401
 from . import cmd_amend  # noqa: E402,F401
 from . import cmd_figures  # noqa: E402,F401
+from . import cmd_check  # noqa: E402,F401
 
 
 def main() -> None:

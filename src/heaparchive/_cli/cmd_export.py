@@ -26,7 +26,7 @@ def export(
     where: Annotated[Optional[str], typer.Option("--where", help='Selection, e.g. \'mode == "fixed"\'.')] = None,
     fmt: Annotated[Format, typer.Option("--format", help=help_text())] = Format("netcdf"),
     with_raw: Annotated[bool, typer.Option("--with-raw", help="Add each run's video and rig log, bit-exact.")] = False,
-    force: Annotated[bool, typer.Option("--force", help="Replace a non-empty OUTDIR.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Replace an earlier export at OUTDIR (nothing else).")] = False,
     report: Annotated[bool, typer.Option("--report", help="Add the browsable HTML report of the runs (report/).")] = False,
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:

@@ -14,10 +14,11 @@ from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, guarded
 @app.command()
 @guarded
 def figures(
-    outdir: Annotated[Path, typer.Argument(help="Folder to write (refused when it exists and is not empty).")],
+    outdir: Annotated[Path, typer.Argument(help="Folder to write (refused when not empty, unless --force).")],
     where: Annotated[Optional[str], typer.Option("--where", help='Runs to draw, e.g. \'F_in_cm2_s > 2\'.')] = None,
     include_suspect: Annotated[bool, typer.Option("--include-suspect", help="Also draw runs whose self-checks "
                                                   "failed (left out by default).")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Replace earlier figures at OUTDIR (nothing else).")] = False,
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """The paper's Figs. 1b, 2, 3, 4a/b, 5 and the avalanche statistics as 300 dpi PNG, PDF and SVG."""
@@ -25,7 +26,7 @@ def figures(
     from ..figures import make_figures
 
     view = Archive.open(archive).read(at)
-    files = make_figures(view, outdir, where=where, include_suspect=include_suspect)
+    files = make_figures(view, outdir, where=where, include_suspect=include_suspect, force=force)
     if json_out:
         emit_json({"outdir": str(Path(outdir).absolute()), "snapshot": view.snapshot,
                    "files": [str(f) for f in files]})

@@ -18,6 +18,8 @@ def ingest(
     video: Annotated[Path, typer.Argument(help="Video file, frame folder, or (without --meta) a folder of runs.")],
     meta: Annotated[Optional[Path], typer.Option("--meta", help="Run metadata JSON.")] = None,
     rig_log: Annotated[Optional[Path], typer.Option("--rig-log", help="Rig log (CSV or JSON Lines).")] = None,
+    repair: Annotated[bool, typer.Option("--repair", help="The video is already in the archive and `heaparchive "
+                                         "check` found its stored copy damaged: rewrite it from this file.")] = False,
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Validate a run's inputs and store them (bit-exact, sha256) in the archive as one commit."""
@@ -44,7 +46,7 @@ def ingest(
             c = res["counts"]
             typer.echo(f"{c['ingested']} ingested, {c['exists']} already in the archive, {c['failed']} failed")
         raise typer.Exit(1 if res["failed"] else 0)
-    res = do_ingest(archive, video, meta, rig_log)
+    res = do_ingest(archive, video, meta, rig_log, repair=repair)
     if json_out:
         emit_json(res.to_dict())
         return
@@ -52,6 +54,9 @@ def ingest(
         typer.echo(f"warning: {w}", err=True)
     if res.status == "exists":
         typer.echo(f"{res.run_id} (already in the archive, nothing written)")
+    elif res.status == "repaired":
+        typer.echo(f"{res.run_id} (stored video rewritten from {video.name} in snapshot {res.snapshot}; "
+                   f"`heaparchive process {res.run_id} --force` recomputes its products)")
     else:
         typer.echo(res.run_id)
 

@@ -73,6 +73,8 @@ def synth(
     seed: Annotated[int, typer.Option("--seed")] = 0,
     stem: Annotated[str, typer.Option("--stem", help="File name stem of the outputs.")] = "run",
     run_id: Annotated[Optional[str], typer.Option("--run-id")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Replace an earlier synthetic run of this --stem in "
+                                        "OUTDIR (only files synth wrote).")] = False,
     json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """A synthetic run (video, metadata, rig log, truth.json) with known answers."""
@@ -93,8 +95,7 @@ def synth(
         params["h_cm"] = h
     if h0 is not None:
         params["h0_cm"] = h0
-    outdir.mkdir(parents=True, exist_ok=True)
-    res = generate(outdir, stem=stem, **params)
+    res = generate(outdir, stem=stem, force=force, **params)
     paths = {k: str(getattr(res, k)) if getattr(res, k, None) else None for k in ("video", "meta", "rig_log", "truth")}
     truth = __import__("json").loads(Path(res.truth).read_text())["summary"]
     if json_out:

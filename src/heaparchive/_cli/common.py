@@ -50,6 +50,15 @@ def guarded(fn: Callable) -> Callable:
             fail(str(e) or type(e).__name__)
         except KeyboardInterrupt:
             fail("interrupted; the archive is unchanged by the unfinished step", 130)
+        except Exception as e:
+            from ..archive.space import is_out_of_space, store_key
+
+            if not is_out_of_space(e):
+                raise
+            if debug:
+                traceback.print_exc()
+            target = getattr(e, "filename", None) or store_key(e) or "its output"
+            fail(f"{fn.__name__}: out of space while writing {target}: free some room and run it again")
 
     return wrapper
 

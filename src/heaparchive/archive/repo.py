@@ -25,9 +25,10 @@ from typing import Any, Callable, Iterator, TypeVar
 import zarr
 
 from .. import __version__
-from ..errors import ArchiveError, NotFoundError
+from ..errors import ArchiveError, NotFoundError, OutOfSpaceError
 from . import catalog as _catalog
 from . import lock as _lock
+from . import space as _space
 from .location import Location, check_creatable, parse_location
 
 BRANCH = "main"
@@ -264,6 +265,9 @@ class Archive:
         try:
             self._repo.create_tag(name, sid)
         except Exception as e:
+            if _space.is_out_of_space(e):
+                raise OutOfSpaceError(_space.message(f"tag {name}", self.location.local or self.location.url,
+                                                     needed=4096, unchanged="no tag was made")) from None
             raise ArchiveError(f"cannot create tag {name!r}: {str(e).splitlines()[0][:200]}") from None
         return sid
 
@@ -287,7 +291,7 @@ class Archive:
 
     @contextmanager
     def transaction(self, message: str, *, command: str, lock_timeout_s: float | None = None,
-                    **metadata: Any) -> Iterator[zarr.Group]:
+                    needs_bytes: int | None = None, **metadata: Any) -> Iterator[zarr.Group]:
         """Write on the tip of main and commit once, under the cross-process lock.
 
         The caller writes into the yielded root group. Before the commit, the
@@ -296,21 +300,53 @@ class Archive:
         raises or if it changed nothing; the commit's snapshot id is then in
         `self.last_commit` (None when nothing was written). On object storage a
         conflicting concurrent commit raises ArchiveError: use `write` there,
-        which runs the body again on the new tip."""
+        which runs the body again on the new tip. A full disk (in the body or the commit) becomes an
+        OutOfSpaceError naming `message` and the room it needed (`needs_bytes`, when the caller
+        knows it); on a local archive the chunks it had written are collected at once."""
         self.last_commit: str | None = None
         ic = _icechunk()
         timeout = _lock_timeout() if lock_timeout_s is None else lock_timeout_s
         with _lock.exclusive(self.location.lock_path, timeout, what=str(self.location.url)):
             session = self._repo.writable_session(BRANCH)
-            root = zarr.open_group(session.store, mode="a")
-            yield root
-            if not session.has_uncommitted_changes:
-                return
-            _catalog.refresh_changed(root, _changed_paths(session.status()))
             try:
-                self.last_commit = self._commit(session, message, self._commit_meta(command, **metadata))
-            except (ic.ConflictError, ic.RebaseFailedError) as e:
-                raise ArchiveError(f"commit conflict on {self.location.url}: {_first_line(e)}") from None
+                root = zarr.open_group(session.store, mode="a")
+                yield root
+                if not session.has_uncommitted_changes:
+                    return
+                _catalog.refresh_changed(root, _changed_paths(session.status()))
+                try:
+                    self.last_commit = self._commit(session, message, self._commit_meta(command, **metadata))
+                except (ic.ConflictError, ic.RebaseFailedError) as e:
+                    raise ArchiveError(f"commit conflict on {self.location.url}: {_first_line(e)}") from None
+            except Exception as e:
+                if isinstance(e, OutOfSpaceError) or not _space.is_out_of_space(e):
+                    raise
+                del session
+                raise OutOfSpaceError(self._out_of_space(message, needs_bytes)) from None
+
+    def _out_of_space(self, message: str, needs_bytes: int | None) -> str:
+        """The line of a write the disk had no room for, after its chunks are collected (local archives,
+        under the commit lock, where no other writer has chunks in flight: `collect_unreferenced`).
+        On an object store they stay for the next `gc`."""
+        left = "the archive is unchanged"
+        if self.location.local is None:
+            return _space.message(message, self.location.url, needed=needs_bytes,
+                                  unchanged=left + " (`heaparchive gc` removes the chunks it had written)")
+        try:
+            self.collect_unreferenced()
+        except Exception:  # noqa: BLE001 - the write's failure is the news; the next gc collects them
+            left += " (its chunks stay until the next `heaparchive gc`)"
+        return _space.message(message, self.location.local, needed=needs_bytes, unchanged=left)
+
+    def collect_unreferenced(self) -> int:
+        """Delete every stored object no snapshot refers to (chunks of writes that never committed),
+        whatever its age; the bytes freed. Local archives only: it takes the commit lock, so no
+        writer has uncommitted chunks in flight while it runs."""
+        if self.location.local is None:
+            raise ArchiveError("collect_unreferenced: only for local archives (an object store has no commit lock)")
+        with _lock.exclusive(self.location.lock_path, _lock_timeout(), what=str(self.location.url)):
+            summary = self._repo.garbage_collect(_after_now())
+        return int(summary.bytes_deleted)
 
     def write(self, message: str, body: Callable[[zarr.Group], T], *, command: str, attempts: int = 8,
               **metadata: Any) -> T:
@@ -349,20 +385,24 @@ class Archive:
 
         Tagged snapshots and branch tips stay readable with all their data; the
         history of main keeps its tip and the repository's first snapshot. Runs
-        under the commit lock, so no writer's uncommitted chunks can be collected."""
+        under the commit lock, so no writer's uncommitted chunks can be collected; on a
+        local archive (where every writer takes that lock) the objects no snapshot refers
+        to, such as the chunks of a write that failed, go whatever their age. On an object
+        store, where writers take no lock, only those older than `older_than` go."""
         with _lock.exclusive(self.location.lock_path, _lock_timeout(), what=str(self.location.url)):
             before = self._reachable()
             keep = set(self.tags().values()) | {self._repo.lookup_branch(b) for b in self._repo.list_branches()}
             roots = {v.id for v in before.values() if not v.metadata and v.message == "Repository initialized"}
+            collect_before = older_than if self.location.local is None else _after_now()
             if dry_run:
                 candidates = sorted(i for i, v in before.items() if dt.datetime.fromisoformat(v.time) < older_than
                                     and i not in keep and i not in roots)
-                summary = self._repo.garbage_collect(older_than, dry_run=True)
+                summary = self._repo.garbage_collect(collect_before, dry_run=True)
                 return {"dry_run": True, "expire_candidates": candidates, "kept_tags": self.tags(),
                         "chunks_deleted": summary.chunks_deleted, "bytes_deleted": summary.bytes_deleted,
                         "note": "chunk and byte counts are for data unreferenced now, before expiring"}
             self._repo.expire_snapshots(older_than)
-            summary = self._repo.garbage_collect(older_than)
+            summary = self._repo.garbage_collect(collect_before)
             after = self._reachable()
         return {"dry_run": False, "expired": sorted(set(before) - set(after)), "kept_tags": self.tags(),
                 "chunks_deleted": summary.chunks_deleted, "bytes_deleted": summary.bytes_deleted}
@@ -385,6 +425,11 @@ def _changed_paths(diff) -> set[str]:
     """Every node path an uncommitted session changed (groups, arrays, chunks)."""
     return (set(diff.new_groups) | set(diff.new_arrays) | set(diff.updated_groups) | set(diff.updated_arrays)
             | set(diff.deleted_groups) | set(diff.deleted_arrays) | set(diff.updated_chunks))
+
+
+def _after_now() -> dt.datetime:
+    """A cut-off every stored object is older than (a minute ahead: clocks of file systems lag)."""
+    return dt.datetime.now(dt.timezone.utc) + dt.timedelta(minutes=1)
 
 
 def _first_line(e: BaseException) -> str:

@@ -31,8 +31,10 @@ from pathlib import Path
 from .. import __version__
 from .._json import dumps
 from ..archive import layout
+from ..archive.space import translated
 from ..definitions import SERIES_VARS, SUMMARY_VARS
 from ..errors import InputError, NotFoundError
+from ..outputs import check_outdir as check_outdir_of
 from . import cf
 from .dataset import Context, not_processed_reason, run_dataset, summary_dataset
 from .formats import FORMATS, WRITERS
@@ -148,20 +150,26 @@ def _contains(outer: Path, inner: Path) -> bool:
 
 
 def check_outdir(outdir: Path, *, force: bool, archive_path: Path | None) -> None:
-    """Refuse a file, a non-empty folder without force, and (even with force) a folder
-    holding the archive, the current directory or the home directory."""
-    if outdir.exists() or outdir.is_symlink():
-        if not outdir.is_dir() or outdir.is_symlink():
-            raise InputError(f"export: {outdir} exists and is not a folder")
-        if any(outdir.iterdir()):
-            if not force:
-                raise InputError(f"export: {outdir} is not empty (pass --force to replace it)")
-            for what, p in (("the archive", archive_path), ("the current directory", Path.cwd()),
-                            ("your home directory", Path.home())):
-                if p is not None and _contains(outdir, p):
-                    raise InputError(f"export: refusing to replace {outdir}: it holds {what}")
+    """Refuse a file, a folder inside the archive, a non-empty folder without force, and (even
+    with force) a folder holding anything but an earlier bundle as its manifest lists it
+    (`outputs.check_outdir`): an archive, the current or home directory, a foreign file."""
     if archive_path is not None and _contains(archive_path, outdir):
         raise InputError(f"export: {outdir} is inside the archive {archive_path}; choose another folder")
+    check_outdir_of(outdir, "export", force=force, listed=bundle_files)
+
+
+def bundle_files(folder: Path) -> dict[str, int] | None:
+    """The files (path -> size) an export bundle's manifest lists, itself included; None: no bundle."""
+    import json
+
+    try:
+        doc = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+        if doc.get("format") != MANIFEST_FORMAT:
+            return None
+        files = {e["path"]: int(e["size"]) for e in doc["files"]}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+    return {**files, MANIFEST: (folder / MANIFEST).stat().st_size}
 
 
 def _place(tmp: Path, outdir: Path) -> None:
@@ -312,6 +320,16 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
                   history=f"{created} heaparchive {__version__}: {command} (archive snapshot {view.snapshot})",
                   archive=str(arch.location.url))
 
+    with translated(f"export {outdir}", outdir.parent, unchanged=f"nothing was left at {outdir}"):
+        entries = _build(view, outdir, arch, chosen, skipped, ctx, fmt=fmt, tags=tags, at=at, runs=runs,
+                         where=where, created=created, command=command, with_raw=with_raw, with_report=with_report)
+    total = sum(e["size"] for e in entries) + (outdir / MANIFEST).stat().st_size
+    return ExportResult(outdir, fmt, view.snapshot, tags, chosen, skipped, len(entries) + 1, total)
+
+
+def _build(view, outdir: Path, arch, chosen, skipped, ctx: Context, *, fmt: str, tags: list[str], at, runs, where,
+           created: str, command: str, with_raw: bool, with_report: bool) -> list[dict]:
+    """Write the bundle in a hidden folder beside OUTDIR and rename it into place; its file entries."""
     outdir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
     try:
@@ -343,8 +361,7 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    total = sum(e["size"] for e in entries) + (outdir / MANIFEST).stat().st_size
-    return ExportResult(outdir, fmt, view.snapshot, tags, chosen, skipped, len(entries) + 1, total)
+    return entries
 
 
 def _tags_of(arch, snapshot: str, at: str | None) -> list[str]:

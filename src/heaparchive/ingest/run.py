@@ -24,6 +24,7 @@ import numpy as np
 
 from ..archive import layout
 from ..archive.location import parse_location
+from ..archive.space import check_room
 from ..archive.repo import Archive
 from ..errors import InputError, NotFoundError
 from ..inputs import metadata as md
@@ -143,8 +144,10 @@ def _open_existing(archive) -> Archive | None:
 
 
 def ingest(archive: str | Path | None, video_path: str | Path, meta_path: str | Path,
-           rig_log_path: str | Path | None = None) -> IngestResult:
-    """Validate, then store the run's raw inputs, frame index and parsed rig log in one commit."""
+           rig_log_path: str | Path | None = None, *, repair: bool = False) -> IngestResult:
+    """Validate, then store the run's raw inputs, frame index and parsed rig log in one commit.
+    With `repair`, a video already in the archive has its stored copy re-hashed, and rewritten
+    from this file when it is damaged (`heaparchive check`)."""
     meta = md.load_metadata(meta_path)
     vpath = Path(video_path)
     sha = None
@@ -157,10 +160,59 @@ def ingest(archive: str | Path | None, video_path: str | Path, meta_path: str | 
         if sha is not None:
             found = _existing(arch, sha, meta, rig_log_path)
             if found is not None:
-                return found
+                return repair_raw(arch, found, vpath) if repair else found
     plan = plan_ingest(vpath, meta_path, rig_log_path, sha256=sha, meta=meta)
-    arch = Archive.open(archive, create=True)
+    loc = parse_location(archive)
+    if loc.local is not None:  # a local folder can tell its free room: refuse at once rather than half-way
+        check_room(loc.local, room_needed(plan), f"ingest {plan.run_id} ({plan.video_path.name})")
+    arch = Archive.open(loc, create=True)
     return commit_plan(arch, plan)
+
+
+#: room asked for beyond the raw bytes: the frame index, manifests, snapshot, catalog (a few KB a
+#: run, more for long videos) and the file system's own blocks, with room to spare
+MARGIN_BYTES = 1 << 20
+
+
+def room_needed(plan: IngestPlan) -> int:
+    """Bytes an ingest of `plan` needs on the archive's disk: the raw inputs, the frame index
+    (17 bytes a frame), 1 % for the file system's blocks and `MARGIN_BYTES`."""
+    path = plan.video_path
+    raw = sum(f.stat().st_size for f in vid.list_frame_files(path)) if path.is_dir() else path.stat().st_size
+    raw += len(plan.rig_bytes or b"")
+    return raw + 17 * plan.info.n_frames + raw // 100 + MARGIN_BYTES
+
+
+def repair_raw(arch: Archive, found: IngestResult, vpath: Path) -> IngestResult:
+    """Rewrite a run's stored video from the original file (the same sha256) when the stored copy
+    does not hash to it; one commit ("repair RUN"). Status `repaired`, or `exists` when it was whole."""
+    from ..archive.scrub import stored_digest
+
+    rid = found.run_id
+    if stored_digest(layout.run_group(arch.read().root, rid)) == found.sha256:
+        found.warnings.append(f"run {rid}: its stored video is whole (sha256 matches); nothing to repair")
+        return found
+    info = vid.probe(vpath, None) if vpath.is_dir() else None
+    stub = IngestPlan(vpath, {}, info or _FileKind(), found.sha256, rid, None, None, None)
+    if arch.location.local is not None:
+        check_room(arch.location.local, room_needed(stub), f"ingest --repair {rid}")
+
+    def body(root) -> None:
+        g = layout.run_group(root, rid)
+        _raw_writer(stub)(g["raw"])
+
+    arch.write(f"repair {rid}: raw video rewritten from {vpath.name}", body, command="repair", run_id=rid,
+               input_sha256=found.sha256, needs_bytes=room_needed(stub))
+    found.status, found.snapshot = "repaired", arch.last_commit
+    return found
+
+
+@dataclass
+class _FileKind:
+    """What `_raw_writer` and `room_needed` ask of a plan's probe, for a video file."""
+
+    kind: str = "file"
+    n_frames: int = 0
 
 
 def write_plan(root, plan: IngestPlan) -> IngestResult:
@@ -188,7 +240,7 @@ def write_plan(root, plan: IngestPlan) -> IngestResult:
 def commit_plan(arch: Archive, plan: IngestPlan) -> IngestResult:
     """One commit of the run (its catalog entry is written in the same commit by `Archive.transaction`)."""
     res = arch.write(f"ingest {plan.run_id}", lambda root: write_plan(root, plan), command="ingest",
-                     run_id=plan.run_id, input_sha256=plan.sha256, video_name=plan.video_path.name)
+                     needs_bytes=room_needed(plan), run_id=plan.run_id, input_sha256=plan.sha256, video_name=plan.video_path.name)
     if res.status == "ingested":
         res.snapshot = arch.last_commit
     return res

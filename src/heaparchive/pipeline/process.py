@@ -28,6 +28,7 @@ import numpy as np
 from ..archive import catalog, layout
 from ..archive.location import scratch
 from ..archive.repo import Archive
+from ..archive.space import is_out_of_space, message as space_message
 from ..errors import HeapArchiveError, NotFoundError
 from ..query import catalog_entries
 from . import provenance as prov
@@ -298,6 +299,8 @@ def _process_run(arch: Archive, rp: RunPlan, spec: PipelineSpec, *, workers: int
         if not keep_going:
             raise
         msg = str(e) if isinstance(e, HeapArchiveError) else f"{type(e).__name__}: {e}"
+        if not isinstance(e, HeapArchiveError) and is_out_of_space(e):  # a spill file, in the cache
+            msg = space_message(f"process {rp.run_id}", arch.location.cache_dir)
         return RunReport(rp.run_id, "failed", rp.action, None, None, msg, time.perf_counter() - t0)
 
 

@@ -21,7 +21,8 @@ import numpy as np
 
 from ..archive import layout
 from ..archive.location import Location, clean_stale_scratch, scratch
-from ..errors import ArchiveError
+from ..archive.space import check_room, translated
+from ..errors import DamagedError
 
 
 def _cached_ok(final: Path, kind: str, expected: int, n_files: int | None) -> bool:
@@ -48,7 +49,9 @@ def local_video(loc: Location, run_group) -> Path:
         clean_stale_scratch(loc.cache_dir)  # leftovers of killed runs: one listing, cheap
     if _cached_ok(final, kind, expected, None if names is None else len(names)):
         return final
-    with scratch(loc) as tmp:
+    what = f"process {run_group.basename}: extracting its video into the cache"
+    check_room(loc.cache_dir, expected + (1 << 20), what)
+    with translated(what, loc.cache_dir, needed=expected), scratch(loc) as tmp:
         out = tmp / name
         if kind == "file":
             h = hashlib.sha256()
@@ -57,7 +60,7 @@ def local_video(loc: Location, run_group) -> Path:
                     fh.write(piece)
                     h.update(piece)
             if h.hexdigest() != sha:
-                raise ArchiveError(f"archive: stored video of run {run_group.basename} fails its sha256 check")
+                raise DamagedError(damaged_line(run_group.basename, "video"))
         else:
             out.mkdir()
             offsets = np.asarray(raw["frame_offsets"][:])
@@ -67,7 +70,7 @@ def local_video(loc: Location, run_group) -> Path:
             from ..inputs.video import sha256_of
 
             if sha256_of(out) != sha:
-                raise ArchiveError(f"archive: stored frames of run {run_group.basename} fail their sha256 check")
+                raise DamagedError(damaged_line(run_group.basename, "frame folder"))
         final.parent.mkdir(parents=True, exist_ok=True)
         if final.exists() and not _cached_ok(final, kind, expected, None if names is None else len(names)):
             _discard(final, tmp)  # a damaged entry: move it aside (atomic) and drop it
@@ -77,6 +80,11 @@ def local_video(loc: Location, run_group) -> Path:
             if not final.exists():
                 raise
         return final
+
+
+def damaged_line(run_id: str, what: str) -> str:
+    return (f"archive: the stored {what} of run {run_id} differs from the one ingested (its sha256 does not match): "
+            "the archive is damaged; run `heaparchive check` to see what else is, and how to restore")
 
 
 def _discard(path: Path, tmp: Path) -> None:

@@ -22,7 +22,9 @@ from typing import Any, Mapping
 
 from .. import __version__
 from ..analysis.compare import compare
+from ..archive.space import translated
 from ..errors import InputError, NotFoundError
+from ..outputs import check_outdir as check_outdir_of, folder_files, marked_files, write_mark
 from ..export.bundle import _place  # the one rename-into-place (an earlier OUTDIR kept until the new one is there)
 from ..query import catalog, cell_length_cm, leave_out_suspect, run_products, show_run, variable_series
 from . import pages
@@ -44,6 +46,13 @@ def build_report(view, outdir, where: str | None = None, *, ref: str | None = No
     shows = {r["run_id"]: show_run(view, r["run_id"]) for r in rows}
     site = {"snapshot": view.snapshot, "ref": ref or "main", "where": where, "version": __version__,
             "created": dt.datetime.now(dt.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")}
+    with translated(f"report {outdir}", outdir.parent, unchanged=f"nothing was left at {outdir}"):
+        _build(view, outdir, rows, shows, site, include_suspect)
+    return sorted(p for p in outdir.rglob("*") if p.is_file())
+
+
+def _build(view, outdir: Path, rows: list[dict], shows: dict, site: dict, include_suspect: bool) -> None:
+    """Write the site in a hidden folder beside OUTDIR and rename it into place."""
     outdir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
     try:
@@ -56,26 +65,37 @@ def build_report(view, outdir, where: str | None = None, *, ref: str | None = No
         _compare_page(kept, shows, site, tmp, series=variable_series(view, kept[0]))
         render("index.html.j2", tmp / "index.html", root="", site=site, rows=index, columns=pages.INDEX_COLUMNS,
                menus={k: pages.choices(index, k) for k in ("mode", "regime", "quality")})
+        write_mark(tmp, "report")
         _place(tmp, outdir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return sorted(p for p in outdir.rglob("*") if p.is_file())
+
+
+#: what a report writes, for reports made before reports were marked (`outputs.MARK`)
+_LEGACY = ("index.html", "compare.html", "runs/", "figures/", "assets/")
+
+
+def report_files(folder: Path) -> dict[str, int] | None:
+    """The files (path -> size) an earlier report wrote: as its mark lists them, or, for a report
+    made before marks, every file where a report puts its files when its index.html says it is one."""
+    listed = marked_files("report")(folder)
+    if listed is not None:
+        return listed
+    index = folder / "index.html"
+    try:
+        if not (index.is_file() and f'content="{GENERATOR}"' in index.read_text(encoding="utf-8", errors="replace")):
+            return None
+    except OSError:
+        return None
+    files = folder_files(folder)
+    return {p: n for p, n in files.items() if p in _LEGACY or p.startswith(_LEGACY[2:])}
 
 
 def check_outdir(outdir: Path, *, force: bool) -> None:
-    """Refuse a file, and a non-empty folder unless `force` is given and the folder is an earlier report."""
-    if not outdir.exists():
-        return
-    if not outdir.is_dir() or outdir.is_symlink():
-        raise InputError(f"report: {outdir} exists and is not a folder")
-    if not any(outdir.iterdir()):
-        return
-    if not force:
-        raise InputError(f"report: {outdir} is not empty (pass --force to replace an earlier report)")
-    index = outdir / "index.html"
-    if not (index.is_file() and f'content="{GENERATOR}"' in index.read_text(encoding="utf-8", errors="replace")):
-        raise InputError(f"report: refusing to replace {outdir}: it does not hold a heaparchive report")
+    """Refuse a file, a non-empty folder unless `force` and it holds only an earlier report, and an
+    archive or any other file even with `force` (`outputs.check_outdir`)."""
+    check_outdir_of(outdir, "report", force=force, listed=report_files)
 
 
 def _products(view, show: Mapping[str, Any]) -> dict | None:

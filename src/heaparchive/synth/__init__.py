@@ -35,6 +35,7 @@ from heaparchive.synth.kinematics import HeapKinematics, HeapState, transition_l
 from heaparchive.synth.meta import metadata_dict
 from heaparchive.synth.render import G_CM_S2, Layout, Renderer
 from heaparchive.synth.scene import SceneParams
+from heaparchive.synth.stems import check_stem, manifest_bytes, manifest_path
 from heaparchive.synth.truth import (SceneModel, build_model, compute_series, events_info,
                                      model_info, rng_for, summarize)
 from heaparchive.synth.writers import StagedFiles, csv_bytes, json_bytes, open_sink
@@ -149,7 +150,8 @@ def iter_frames(params: SceneParams | None = None, **overrides: Any
 
 
 def generate(outdir: str | Path, params: SceneParams | None = None, *, stem: str = "run",
-             progress: Callable[[int, int], None] | None = None, **overrides: Any) -> SynthResult:
+             progress: Callable[[int, int], None] | None = None, force: bool = True,
+             **overrides: Any) -> SynthResult:
     """Write one synthetic run into `outdir` (created if needed):
 
     * ``<stem>.<ext>`` video (or folder ``<stem>_frames/`` for codec "png"),
@@ -159,8 +161,10 @@ def generate(outdir: str | Path, params: SceneParams | None = None, *, stem: str
 
     `overrides` are SceneParams fields applied on top of `params` (default
     SceneParams()). Files are written under temporary names and renamed into
-    place at the end (existing files of the same stem are replaced); on error
-    nothing is left behind. `progress(done, total)` is called per frame.
+    place at the end, with ``<stem>.manifest.json`` listing them; on error nothing is
+    left behind. Files of the same stem that synth wrote before are replaced when `force`
+    (the library's default; the CLI's --force), and refused otherwise; files it did not
+    write are never replaced (`stems.check_stem`). `progress(done, total)` is called per frame.
     """
     p = _params(params, overrides)
     if not isinstance(stem, str) or not _STEM.match(stem):
@@ -175,6 +179,7 @@ def generate(outdir: str | Path, params: SceneParams | None = None, *, stem: str
     video = out / (f"{stem}_frames" if p.codec == "png" else f"{stem}.{p.extension}")
     meta_path, rig_path, truth_path = (out / f"{stem}.json", out / f"{stem}.rig.csv",
                                        out / f"{stem}.truth.json")
+    check_stem(out, stem, [video, meta_path, rig_path, truth_path], force=force)
     staged = StagedFiles(out)
     sink = open_sink(staged.temp_for(video), p.codec, p.extension, p.fps, p.width_px,
                      p.height_px, qscale=p.qscale)
@@ -190,7 +195,9 @@ def generate(outdir: str | Path, params: SceneParams | None = None, *, stem: str
         summary = summarize(model, series)
         staged.write_bytes(rig_path, csv_bytes(["t_s", "event", "container_cm"], model.rig_rows()))
         staged.write_bytes(meta_path, json_bytes(metadata_dict(p, paint.layout, truth_name=truth_path.name)))
-        staged.write_bytes(truth_path, _truth_bytes(_truth_document(model, series, summary)))
+        truth = _truth_bytes(_truth_document(model, series, summary))
+        staged.write_bytes(manifest_path(out, stem), manifest_bytes(stem, staged.pending, {truth_path.name: len(truth)}))
+        staged.write_bytes(truth_path, truth)  # last: renamed last, its presence means a complete scene
         staged.commit()
     except BaseException:
         sink.abort()

@@ -155,6 +155,11 @@ class StagedFiles:
         self._pending.append((tmp, final))
         return tmp
 
+    @property
+    def pending(self) -> list[tuple[Path, Path]]:
+        """(temporary path, final path) of every output staged so far."""
+        return list(self._pending)
+
     def write_bytes(self, final: Path, data: bytes) -> None:
         tmp = self.temp_for(final)
         with open(tmp, "wb") as fh:
