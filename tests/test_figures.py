@@ -15,6 +15,7 @@ from heaparchive._cli.app import app
 from heaparchive.archive.repo import Archive
 from heaparchive.figures import make_figures, representative_run
 from heaparchive.ingest import ingest
+from heaparchive.outputs import MARK
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
 from heaparchive.synth import generate
@@ -52,7 +53,7 @@ def figures(archive, tmp_path_factory):
 def test_every_figure_in_three_formats(figures):
     out, files = figures
     names = {f.name for f in files}
-    assert names == {f"{s}.{x}" for s in STEMS for x in ("png", "pdf", "svg")} | {"README.txt"}
+    assert names == {f"{s}.{x}" for s in STEMS for x in ("png", "pdf", "svg")} | {"README.txt", MARK}
     assert sorted(p.name for p in out.iterdir()) == sorted(names)  # nothing else, no partial folder
     assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]
     for s in STEMS:
@@ -102,7 +103,7 @@ def test_cli_refuses_non_empty_outdir(archive, tmp_path):
     r = CliRunner().invoke(app, ["figures", str(out), "--archive", str(archive)])
     assert r.exit_code == 1
     msg = (r.stderr or r.output).strip()
-    assert len(msg.splitlines()) == 1 and "not an empty folder" in msg, msg
+    assert len(msg.splitlines()) == 1 and "it holds keep.txt (no manifest of an earlier figures)" in msg, msg
     assert [p.name for p in out.iterdir()] == ["keep.txt"] and (out / "keep.txt").read_text() == "mine"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
     assert Archive.open(archive).read().snapshot == before
@@ -114,5 +115,34 @@ def test_cli_writes_with_where(archive, tmp_path):
                                  "--json"])
     assert r.exit_code == 0, r.output
     files = json.loads(r.stdout)["files"]
-    assert len(files) == 3 * len(STEMS) + 1 and all((out / p.split("/")[-1]).exists() for p in files)
+    assert len(files) == 3 * len(STEMS) + 2 and all((out / p.split("/")[-1]).exists() for p in files)
     assert "variable-h06" not in (out / "README.txt").read_text()
+
+
+def test_force_replaces_only_earlier_figures(archive, figures, tmp_path):
+    """--force over an earlier set of figures replaces it; over anything else (a foreign file beside
+    the figures, a figure changed since, an archive) it refuses in one line and touches nothing."""
+    import shutil
+
+    def run(out, *extra):
+        return CliRunner().invoke(app, ["figures", str(out), "--archive", str(archive), "--where",
+                                        'run_id == "fixed-h1"', *extra])
+
+    earlier, _ = figures
+    mine = tmp_path / "mine"
+    shutil.copytree(earlier, mine)
+    r = run(mine)
+    assert r.exit_code == 1 and "holds an earlier figures (pass --force" in r.stderr, r.output
+    r = run(mine, "--force")
+    assert r.exit_code == 0, r.output
+    assert "fig5-compare.png" in {p.name for p in mine.iterdir()}
+    (mine / "notes.txt").write_text("mine")
+    r = run(mine, "--force")
+    assert r.exit_code == 1 and "it holds notes.txt that no earlier figures wrote" in r.stderr, r.output
+    (mine / "notes.txt").unlink()
+    (mine / "README.txt").write_text("edited")
+    r = run(mine, "--force")
+    assert r.exit_code == 1 and "README.txt changed since the figures wrote it" in r.stderr, r.output
+    r = run(archive.parent, "--force")
+    assert r.exit_code == 1 and "a heaparchive archive (arch/)" in r.stderr, r.output
+    assert (archive / "icechunk").is_dir()

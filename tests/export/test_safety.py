@@ -61,18 +61,42 @@ def test_runs_and_where_together_and_text_output(archive_env, tmp_path):
 
 
 def test_non_empty_outdir_refused_then_forced(archive_env, tmp_path):
+    """--force replaces an earlier bundle, never a folder with anything else in it (issue 28)."""
     out = tmp_path / "b"
     out.mkdir()
     (out / "keep.txt").write_text("mine")
-    one_error_line(_export(archive_env, out, "--runs", "tiny-run"), "is not empty (pass --force")
-    assert (out / "keep.txt").read_text() == "mine"
+    one_error_line(_export(archive_env, out, "--runs", "tiny-run"), "it holds keep.txt (no manifest of an earlier export)")
+    one_error_line(_export(archive_env, out, "--runs", "tiny-run", "--force"), "refusing to replace")
+    assert (out / "keep.txt").read_text() == "mine" and [p.name for p in out.iterdir()] == ["keep.txt"]
+    out = tmp_path / "c"
+    assert _export(archive_env, out, "--runs", "tiny-run").exit_code == 0
+    one_error_line(_export(archive_env, out, "--runs", "tiny-run"), "holds an earlier export (pass --force")
     res = _export(archive_env, out, "--runs", "tiny-run", "--force")
     assert res.exit_code == 0, res.output
-    assert not (out / "keep.txt").exists()
     verify_bundle(out)
+    (out / "notes.txt").write_text("mine")
+    one_error_line(_export(archive_env, out, "--force"), "it holds notes.txt that no earlier export wrote")
+    (out / "notes.txt").unlink()
+    (out / "README.txt").write_text("edited")
+    one_error_line(_export(archive_env, out, "--force"), "README.txt changed since the export wrote it")
+    assert (out / "README.txt").read_text() == "edited"
     _no_partial(tmp_path)
     (tmp_path / "afile").write_text("x")
     one_error_line(_export(archive_env, tmp_path / "afile", "--force"), "is not a folder")
+
+
+def test_force_never_replaces_another_archive_or_a_report(archive_env, tmp_path):
+    """Not the archive selected, nor any other (the demo's), nor another command's output."""
+    other = tmp_path / "demo-out"
+    other.mkdir()
+    _mini_archive(other / "archive", "r1")
+    for target, match in ((other / "archive", "a heaparchive archive"), (other, "a heaparchive archive (archive/)")):
+        one_error_line(_export(archive_env, target, "--runs", "tiny-run", "--force"), match)
+    assert Archive.open(other / "archive").read().root["runs/r1"] is not None
+    site = tmp_path / "site"
+    assert runner.invoke(app, ["report", str(site), "--archive", str(archive_env["archive"])]).exit_code == 0
+    one_error_line(_export(archive_env, site, "--runs", "tiny-run", "--force"), "no manifest of an earlier export")
+    assert (site / "index.html").is_file()
 
 
 def test_empty_outdir_is_fine(archive_env, tmp_path):
@@ -165,7 +189,7 @@ def test_force_never_replaces_the_archive(tmp_path):
     (tmp_path / "box").mkdir()
     _mini_archive(tmp_path / "box" / "arch", "r1")
     res = runner.invoke(app, ["export", str(tmp_path / "box"), "--force", "--archive", str(tmp_path / "box" / "arch")])
-    one_error_line(res, "holds the archive")
+    one_error_line(res, "a heaparchive archive (arch/)")
     assert Archive.open(tmp_path / "box" / "arch").read().root["runs/r1"] is not None
     res = runner.invoke(app, ["export", str(tmp_path / "box" / "arch" / "b"), "--archive", str(tmp_path / "box" / "arch")])
     one_error_line(res, "inside the archive")

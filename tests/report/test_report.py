@@ -29,7 +29,8 @@ def test_every_page_and_figure_is_written(built_report):
     out, files = built_report
     rel = sorted(p.relative_to(out).as_posix() for p in files)
     assert rel == sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
-    expected = {"index.html", "compare.html", "assets/report.css", "assets/report.js", "figures/compare.png",
+    expected = {".heaparchive-output.json", "index.html", "compare.html", "assets/report.css", "assets/report.js",
+                "figures/compare.png",
                 "figures/scaling.png", *(f"runs/{rid}.html" for rid in SCENES),
                 *(f"figures/{rid}-{k}.png" for rid in PROCESSED for k in ("series", "spacetime"))}
     assert set(rel) == expected
@@ -140,14 +141,15 @@ def test_cli_writes_and_refuses(report_archive, tmp_path):
     assert res.exit_code == 0, res.output
     assert str(tmp_path / "site" / "index.html") in res.stdout
     before = {p: p.stat().st_mtime_ns for p in (tmp_path / "site").rglob("*")}
-    one_error_line(_cli("report", tmp_path / "site", "--archive", arch), "is not empty")
+    one_error_line(_cli("report", tmp_path / "site", "--archive", arch), "holds an earlier report (pass --force")
     one_error_line(_cli("report", tmp_path / "new", "--where", "colour == 1", "--archive", arch), "unknown column")
     one_error_line(_cli("report", tmp_path / "new", "--at", "no-such-tag", "--archive", arch), "no-such-tag")
     assert not (tmp_path / "new").exists()
     assert {p: p.stat().st_mtime_ns for p in (tmp_path / "site").rglob("*")} == before
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
-    one_error_line(_cli("report", tmp_path / "other", "--force", "--archive", arch), "does not hold a heaparchive report")
+    one_error_line(_cli("report", tmp_path / "other", "--force", "--archive", arch),
+                   "it holds notes.txt (no manifest of an earlier report)")
     assert (tmp_path / "other" / "notes.txt").read_text() == "mine"
     res = _cli("report", tmp_path / "site", "--force", "--where", 'run_id == "raw-only"', "--archive", arch)
     assert res.exit_code == 0, res.output
