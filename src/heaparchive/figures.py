@@ -15,7 +15,7 @@ from typing import Any, Callable, Mapping, Sequence
 from . import plots, plots_events, plots_paper
 from .archive.space import translated
 from .errors import InputError, NotFoundError
-from .outputs import check_outdir, marked_files, write_mark
+from .outputs import MARK, check_outdir, marked_files, write_mark
 from .export.bundle import _place  # the one rename-into-place
 from .plots import SUFFIXES
 from .query import catalog, cell_length_cm, events_over_runs, leave_out_suspect, run_events, run_products, variable_series
@@ -128,6 +128,7 @@ def _draw(view, plan, outdir: Path, *, suspect, run_id, include_suspect: bool) -
         (tmp / "README.txt").write_text(_readme(view, plan, suspect, run_id, include_suspect))
         names.append("README.txt")
         write_mark(tmp, "figures")
+        names.append(MARK)
         _place(tmp, outdir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
