@@ -135,7 +135,8 @@ def show_run(view, run_id: str) -> dict:
         **{k: summ.get(k) for k in SAWTOOTH_KEYS},
         "theta_s_deg": summ.get("theta_s_deg"), "regime": summ.get("regime"),
         "n_avalanches": summ.get("n_avalanches"), "t0_video_s": summ.get("t0_video_s"),
-        "t_open_s": summ.get("t_open_s"), "processed": bool(info["summary"]),
+        "t_open_s": summ.get("t_open_s"), "t_outlet_s": summ.get("t_outlet_s", summ.get("t_open_s")),
+        "processed": bool(info["summary"]),
         **{f"{k}_stderr": (summ.get(f"{k}_stderr") if summ.get(k) is not None else None) for k in STDERR_KEYS},
         "quality": _quality(summ) or None, "calibration": summ.get("calibration"),
         "provenance": {

@@ -100,6 +100,26 @@ def test_open_end_before_any_transition():
     assert r.F_in_cm2_s == pytest.approx(F, rel=0.01)
 
 
+def test_a_plateau_just_short_of_the_open_end_is_not_the_outlet():
+    """The staircase's plateau at L - 0.06 cm (within the 0.3 cm margin) holds for ~2.7 s before the next
+    avalanche carries the toe to the lip; past it the heap spills (the area saws about a constant). The outlet
+    is where the toe reaches the lip, and the plateau's avalanche count and slope stay in the analysis."""
+    tv, A, X, th, t_c = _staircase(sigma=0.005, dur=60.0)
+    t = tv - 1.0
+    L = 12.06
+    lip = np.flatnonzero(X >= L)[0]
+    t_lip = t[lip]
+    X = np.minimum(X, L)
+    past = t > t_lip
+    A = np.where(past, A[lip] + 1.5 * np.abs(np.sin(np.pi * (t - t_lip) / 1.7)) - 0.75, A)  # sand leaves the cell
+    r = analyze_transition(tv, A, X, th, length_cm=L)
+    assert r.regime == "intermittent"
+    assert r.t_open_s == pytest.approx(t_lip, abs=0.1)  # the 0.3 cm margin alone gave the plateau's start
+    assert r.t_end_s < r.t_open_s
+    assert r.F_in_cm2_s == pytest.approx(2.68, rel=0.005)
+    assert r.n_avalanches == 4  # the steps 10 -> 10.5 -> 11 -> 11.5 -> 12 before the lip
+
+
 TRUTH_CASES = {
     "default": {},
     "variable-0.75": dict(mode="variable", F_cm2_s=0.75, h0_cm=23.5),

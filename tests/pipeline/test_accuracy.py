@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from heaparchive.accuracy import QUICK_TARGETS, TARGETS, abs_errors, applicable
@@ -100,3 +101,40 @@ def test_a_container_frozen_into_the_reference_does_not_bias_the_slope(tmp_path_
     assert found["regime"] == "intermittent"
     assert abs(found["theta_s_deg"] - truth["theta_s_deg"]) < 0.25
     assert abs(found["X_c_cm"] / truth["X_c_cm"] - 1) < 0.01
+
+
+# the heap reaches the open end in the intermittent regime and spills for 12 s more (issue 25 section 4)
+SPILL = dict(length_cm=12.0, F_cm2_s=2.68, h_cm=1.0, spill_s=12.0, width_px=320, height_px=240, fps=15)
+
+
+@pytest.mark.parametrize("codec,seed,stop", [("mjpeg", 5, True), ("h264", 6, True), ("mjpeg", 7, False)],
+                         ids=["mjpeg-coarse-pass", "h264-streaming-stop", "mjpeg-every-frame"])
+def test_a_run_spilling_past_the_open_end(tmp_path_factory, codec, seed, stop):
+    """Past the open end the area no longer measures F_in and the apex (h) follows the spill: F_in and h come
+    from the regime before it, within the fine targets (24 px/cm); the outlet is where the toe reaches the
+    lip; no flag. With `stop_at_open_end` off every spilling frame is measured, and the analysis still ends
+    at the outlet."""
+    from dataclasses import replace
+
+    from heaparchive.accuracy import limits, outside_targets
+
+    d = tmp_path_factory.mktemp(f"spill-{codec}-{seed}")
+    res = generate(d / "scene", stem="run", codec=codec, seed=seed, **SPILL)
+    truth = json.loads(res.truth.read_text())["summary"]
+    ppc = json.loads(res.meta.read_text())["camera"]["px_per_cm"]
+    truth = {**truth, "px_per_cm": ppc}
+    assert ppc >= 20 and limits(truth)["F_in_rel"] == 0.005 and limits(truth)["h_cm"] == 0.1
+    spec = load_spec("standard")
+    if not stop:
+        spec = replace(spec, decode=replace(spec.decode, stop_at_open_end=False))
+    ing = ingest(d / "arch", res.video, res.meta, res.rig_log)
+    [rep] = process(d / "arch", [ing.run_id], spec, keep_going=False)
+    found = rep.summary
+    assert not outside_targets(found, truth), (outside_targets(found, truth), abs_errors(found, truth))
+    # the outlet: where the toe reaches the lip, or a plateau within a pixel or two of it (seed 7: 0.04 cm short)
+    series = json.loads(res.truth.read_text())["series"]
+    k = int(np.searchsorted(series["t"], found["t_outlet_s"]))
+    assert found["t_outlet_s"] <= truth["t_outlet_s"] + 0.3
+    assert series["X"][k] >= SPILL["length_cm"] - 2.0 / ppc, (found["t_outlet_s"], truth["t_outlet_s"])
+    assert found["n_avalanches"] == pytest.approx(truth["n_avalanches"], abs=1)
+    assert found["quality"]["status"] == "ok", found["quality"]

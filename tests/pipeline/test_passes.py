@@ -65,10 +65,13 @@ def test_open_end_rule_in_measured_frames():
 def test_fine_span_from_before_first_sand_to_after_open_end():
     vi = info(300)
     idx = np.arange(0, 300, 30)
-    X = [0, 0, 0, 2, 5, 9, 14, 27.8, 27.9, 27.9]
+    X = [0, 0, 0, 2, 5, 9, 14, 27.95, 28.0, 28.0]
     fine, stop = passes.fine_indices(vi, DecodeStep(), coarse(idx, X), 28.0, None, None)
     assert fine[0] <= 60 - 1 and fine[0] >= 30  # from the last empty sample, minus a margin
     assert stop == min(300, 240 + 15) and fine[-1] == stop - 1
+    # a plateau a few mm short of the lip (the staircase's last step) is not the open end
+    _, stop = passes.fine_indices(vi, DecodeStep(), coarse(idx, X[:7] + [27.8, 27.8, 27.8]), 28.0, None, None)
+    assert stop == 300
 
 
 def test_fine_no_sand_seen_means_every_frame():

@@ -149,10 +149,12 @@ def show(
         typer.echo("  not processed yet: heaparchive process " + d["run_id"])
     for k, unit in (("F_in_cm2_s", "cm2/s"), ("h_cm", "cm"), ("h0_cm", "cm"), ("X_c_cm", "cm"), ("X_c_min_cm", "cm"),
                     ("t_c_s", "s"), ("theta_s_deg", "deg"), ("regime", ""), ("n_avalanches", ""),
-                    ("t0_video_s", "s"), ("t_open_s", "s")):
+                    ("t0_video_s", "s"), ("t_outlet_s", "s")):
         if d.get(k) is not None:
             v = d[k]
             typer.echo(f"  {k:<13} {v:.3f} {unit}" if isinstance(v, float) else f"  {k:<13} {v} {unit}")
+    if d["processed"] and d.get("t_outlet_s") is None:
+        typer.echo(f"  {'t_outlet_s':<13} none (the toe did not reach the open end)")
     for line in _trust_lines(d):
         typer.echo(line)
     p = d["provenance"]

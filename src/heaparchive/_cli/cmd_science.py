@@ -50,6 +50,8 @@ def synth(
     fps: Annotated[float, typer.Option("--fps")] = 30.0,
     duration: Annotated[Optional[float], typer.Option("--duration", help="Video length, s (default: transition + 15 s, or open end + 2 s).")] = None,
     t0: Annotated[float, typer.Option("--t0", help="Video time of the first grains on the floor, s.")] = 1.0,
+    length: Annotated[float, typer.Option("--length", help="Cell floor length, cm.")] = 28.0,
+    spill_s: Annotated[float, typer.Option("--spill-s", help="Film this long past the open end, s, the heap spilling over the lip (its sand leaves the cell); 0: the heap freezes there. Not with --duration.")] = 0.0,
     codec: Annotated[Codec, typer.Option("--codec")] = Codec.mpeg4,
     polarity: Annotated[Polarity, typer.Option("--polarity", help="bright sand on dark, or dark sand on bright.")] = Polarity.bright,
     noise: Annotated[float, typer.Option("--noise", help="Sensor noise std, grey levels.")] = 4.0,
@@ -82,7 +84,7 @@ def synth(
         fail("synth: give --h (fixed-h) or --h0 (variable-h), not both", 2)
     m = (mode.value if mode else ("variable" if h0 is not None else "fixed"))
     params = dict(mode=m, F_cm2_s=F, P_s_cm1_5=P, theta_s_deg=theta_s, width_px=width, height_px=height, fps=fps,
-                  duration_s=duration, t0_video_s=t0, codec=codec.value, polarity=polarity.value, noise=noise,
+                  duration_s=duration, t0_video_s=t0, length_cm=length, spill_s=spill_s, codec=codec.value, polarity=polarity.value, noise=noise,
                   light_drift=light_drift, closed_wall=closed_wall, show_jet=not no_jet,
                   show_container=not no_container, frame_jitter_s=jitter, drop_frames=drop_frames, seed=seed,
                   run_id=run_id, roll_deg=roll_deg, k1=k1, camera_model_in_meta=camera_model,

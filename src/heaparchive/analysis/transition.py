@@ -3,11 +3,15 @@
 Input: series on the video clock (t_video_s, area, X, theta), the cell
 length. Output: a frozen `TransitionResult`. Method, step by step:
 
-1. Open end: the first time X stays within `open_margin_cm` of the cell length
-   for `open_persist_s`; everything after it is ignored. ``t_open_s``: in the
-   continuous regime X^2(t) over the `open_fit_s` before it is extrapolated to
-   L^2 (the toe creeps in); in the staircase it is that first frame (an
-   avalanche carries the toe there).
+1. Open end: the toe pinned at the lip. Within `open_margin_cm` of the cell
+   length the toe may still be on a plateau short of it (the staircase's steps
+   near L are long); it is at the lip from the first frame it holds the highest
+   level it ever holds, within `open_tol_cm` or 4 sigma of its noise there
+   (`_open_end`). Everything after it is ignored (past it sand leaves the cell:
+   the area no longer measures F_in, the apex follows the spill). ``t_open_s``:
+   in the continuous regime X^2(t) over the `open_fit_s` before it is
+   extrapolated to L^2 (the toe creeps in); in the staircase it is that first
+   frame (an avalanche carries the toe there).
 2. First fit of area(t): robust line (residual-based outlier rejection) over the
    frames whose area is between `area_lo_frac` and `area_hi_frac` of the largest
    area before the open end; t0 = where that line meets area = 0 (sub-frame;
@@ -51,6 +55,7 @@ class TransitionParams:
     open_margin_cm: float = 0.3
     open_persist_s: float = 0.1
     open_fit_s: float = 3.0
+    open_tol_cm: float = 0.03
     area_lo_frac: float = 0.03
     area_hi_frac: float = 0.6
     t0_skip_s: float = 0.3
@@ -146,6 +151,31 @@ def _as_series(name: str, v, n: int | None) -> np.ndarray:
 
 
 def _open_end(t: np.ndarray, X: np.ndarray, L: float, p: TransitionParams) -> int | None:
+    """Index of the first frame with the toe at the lip (None if never): the first run of frames within
+    `open_margin_cm` of L lasting `open_persist_s` (`_near_end`), then the first frame from it on that holds
+    the top level (`_lip_start`)."""
+    i = _near_end(t, X, L, p)
+    return None if i is None else _lip_start(t, X, i, p)
+
+
+def _lip_start(t: np.ndarray, X: np.ndarray, i: int, p: TransitionParams) -> int:
+    """From frame i (the toe near the end) on, the first frame whose `open_persist_s` of frames all hold the
+    highest such level within max(`open_tol_cm`, 4 sigma of X there): a plateau short of the lip holds a
+    lower one and stays in the analysis. A run that ends on that plateau has it as its top (the lip unseen)."""
+    Xa = np.where(np.isfinite(X[i:]), X[i:], -np.inf)
+    k = max(1, int(np.searchsorted(t[i:], t[i] + p.open_persist_s)))
+    if Xa.size <= k:
+        return i
+    held = np.lib.stride_tricks.sliding_window_view(Xa, k).min(axis=1)  # held[j]: min of X over j .. j+k-1
+    top = float(held.max())
+    if not np.isfinite(top):
+        return i
+    at_top = Xa[Xa >= top - 0.5 * p.open_margin_cm]
+    tol = max(p.open_tol_cm, 4.0 * noise_sigma(at_top))
+    return i + int(np.flatnonzero(held >= top - tol)[0])
+
+
+def _near_end(t: np.ndarray, X: np.ndarray, L: float, p: TransitionParams) -> int | None:
     """Index of the first frame of the first run of frames with X >= L - margin
     lasting open_persist_s (None if never)."""
     hit = np.isfinite(X) & (X >= L - p.open_margin_cm)

@@ -19,17 +19,17 @@ __all__ = ["clean_rows"]
 
 
 @nb.njit(nogil=True, cache=True)
-def _running(src, r, use_min, out, pad, g, h):  # pragma: no cover - compiled
-    """Running min (or max) over [j - r, j + r] (values beyond the ends ignored),
-    van Herk / Gil-Werman: three comparisons per value whatever the width. A max
-    is the min of the negated values."""
+def _running(src, r, use_min, out, pad, g, h, floor_right=False):  # pragma: no cover - compiled
+    """Running min (or max) over [j - r, j + r] (values beyond the ends ignored; with `floor_right`, those
+    beyond the right end, the open end, are the bare floor, 0), van Herk / Gil-Werman: three comparisons per
+    value whatever the width. A max is the min of the negated values."""
     n = src.size
     k = 2 * r + 1
     m = pad.size  # n + 2r rounded up to a multiple of k
     sg = np.float32(1.0) if use_min else np.float32(-1.0)
     for i in range(m):
         j = i - r
-        pad[i] = sg * src[j] if 0 <= j < n else np.inf
+        pad[i] = sg * src[j] if 0 <= j < n else (np.float32(0.0) if floor_right and j >= n else np.inf)
     for b0 in range(0, m, k):
         g[b0] = pad[b0]
         for i in range(b0 + 1, b0 + k):
@@ -194,7 +194,9 @@ def clean_rows(H, kw, tol, nfit, deep, hs):  # pragma: no cover - compiled
             _running(h, r, True, ero, pad, g, hb)
             _running(ero, r, False, opn, pad, g, hb)
             _running(h, r, False, dil, pad, g, hb)
-            _running(dil, r, True, cls, pad, g, hb)
+            # the closing ends on the floor past the open end: the bare floor between a toe a few mm short of
+            # it and the image's end is no hole (ignored, it was filled flat and the toe read at the open end)
+            _running(dil, r, True, cls, pad, g, hb, True)
             for j in range(nx):
                 bad[j] = j >= x1 and ((h[j] - opn[j]) > tol or (cls[j] - h[j]) > tol)
             _fill_bad(h, bad, nx, row)

@@ -30,7 +30,10 @@ from ..inputs.video import VideoInfo, is_intra
 
 SAND_X_CM = 0.3        # a coarse sample "has sand" when X exceeds this...
 SAND_AREA_CM2 = 0.05   # ...and the area this
-OPEN_MARGIN_CM = 0.5   # the toe "is at the open end" within this of the cell length
+# the toe "is at the open end" within this of the cell length: at the lip it measures L to a pixel (the cell's
+# image ends there), while the staircase's last plateau can hold for seconds a few mm short of it (0.5 cm let a
+# plateau at L - 0.3 cm stop the pass before the toe reached the lip: the outlet seen seconds early)
+OPEN_MARGIN_CM = 0.1
 MAX_KEY_GAP_S = 3.0    # seek points sparser than this make a keyframe pass too coarse
 MAX_KEY_GAP_FINE_S = 1.1  # ...and sparser than this too coarse a start for coarse-to-fine
 BACK_SPACINGS = 3.0   # a trusted transition has at least this many coarse spacings of full rate before it

@@ -26,7 +26,7 @@ from .spec import PipelineSpec
 
 #: The code version of each stage, hashed into its key: bumped when the stage's output changes
 #: (what each version changed: docs/architecture.md, "Step versions").
-STEP_VERSIONS = {"measure": "8", "analysis": "5"}
+STEP_VERSIONS = {"measure": "9", "analysis": "6"}
 
 
 def _sha(obj) -> str:

@@ -289,6 +289,7 @@ def analyse(m: dict, meta: dict, rig, spec, *, fps: float | None = None) -> tupl
         "n_avalanches": int(d["n_avalanches"]),
         "t0_video_s": d["t0_video_s"],
         "t_open_s": d["t_open_s"],
+        "t_outlet_s": d["t_open_s"],  # the contract's name (`show`); t_open_s kept for stored products and exports
         "analysis_end": "open end" if np.isfinite(end) else "video end",
         "frames_analysed": int(np.count_nonzero(sel)),
         "diagnostics": {k: d.get(k) for k in ("F_in_stderr", "F_fit_rms_cm2", "F_fit_n", "X_sigma_cm",

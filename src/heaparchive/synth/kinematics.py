@@ -40,6 +40,7 @@ import numpy as np
 
 from heaparchive.synth.fluctuation import NOISE_POS, NOISE_SIG, SlopeNoise
 from heaparchive.synth.schedule import SCHEDULE_KEYS, Avalanche, avalanche_X, build_schedule
+from heaparchive.synth.spill import SpillCycles, build_spill
 from heaparchive.synth.shape import (FRONT_WIDTH_CM, front_position, lobe, smoothstep, wedge,
                                      wedge_area)
 
@@ -127,7 +128,8 @@ class HeapKinematics:
     def __init__(self, *, F: float, X_c: float, theta_s_deg: float, length_cm: float,
                  rng: np.random.Generator, ceiling_cm: float | None = None,
                  max_events: int = 200_000, sawtooth_cv: float = 0.0, partial_frac: float = 0.0,
-                 slope_noise_deg: float = 0.0, noise_rng: np.random.Generator | None = None) -> None:
+                 slope_noise_deg: float = 0.0, noise_rng: np.random.Generator | None = None,
+                 spill_s: float = 0.0, spill_rng: np.random.Generator | None = None) -> None:
         if F <= 0 or X_c <= 0 or length_cm <= 0:
             raise ValueError("F, X_c and length_cm must be > 0")
         self.F = float(F)
@@ -169,6 +171,24 @@ class HeapKinematics:
             if hit is not None:
                 self.t_choke = hit
                 self.t_stop, self.stop_reason = hit, "choked"
+        #: past the open end: the sawtooth at the lip (None: the heap freezes there)
+        self.spill: SpillCycles | None = None
+        if spill_s > 0 and self.stop_reason == "open_end":
+            assert spill_rng is not None
+            self.spill = self._spill_cycles(spill_s, spill_rng)
+
+    def _spill_cycles(self, spill_s: float, rng: np.random.Generator) -> SpillCycles:
+        """The spill from the open end on (`synth.spill`), continuing the avalanche that reached the lip."""
+        sc, t_open = self._sched, self.t_open
+        if self.transition and sc["tp1"].size:
+            ta0, ta1, thi, tnx = (float(sc[k][-1]) for k in ("tp1", "ta1", "thi", "tlo_next"))
+            th_open = float(avalanche_X(self.F, np.array(t_open), ta0, ta1 - ta0, thi, tnx)[1])
+            th_end, t_av = tnx, ta1
+        else:
+            th_open = float(self._cont_theta(np.array(self.L)))
+            th_end, t_av = th_open, t_open
+        return build_spill(F=self.F, L=self.L, theta_s=self.theta_s, t_open=t_open, th_open=th_open,
+                           th_end=th_end, t_end_avalanche=t_av, t_until=t_open + spill_s + 1.0, rng=rng)
 
     def _first_apex_at(self, level: float) -> float | None:
         """First time the apex reaches `level` before the open end. The apex
@@ -233,7 +253,20 @@ class HeapKinematics:
             st.flow_end[frozen] = st.X[frozen]
             st.flow_taper[frozen] = 0.0
             st.lobe_amp[frozen] = 0.0
+            if self.spill is not None:
+                self._set_spill(st, t_in[frozen], frozen)
         return st
+
+    def _set_spill(self, st: HeapState, ts: np.ndarray, idx: np.ndarray) -> None:
+        """Past the open end with a spill: the toe at the lip, the slope on the spill's sawtooth."""
+        th, spilling = self.spill.slope(ts)
+        st.phase[idx] = np.where(spilling, PHASE_AVALANCHE, PHASE_PLATEAU)
+        st.X[idx] = self.L
+        st.tan_a[idx] = st.tan_b[idx] = np.tan(np.radians(th))
+        st.u[idx] = 0.0
+        st.step[idx] = 0.0
+        st.flow_top[idx] = np.where(spilling, 0.25, 0.08)
+        st.flow_end[idx] = self.L
 
     def _set_continuous(self, st: HeapState, tc: np.ndarray, cont: np.ndarray) -> None:
         """Fill `st` (in place) where `cont`, times `tc` in the continuous regime."""
@@ -344,8 +377,12 @@ class HeapKinematics:
         return np.where(xx >= 0, st.flow_top[:, None] * shape, 0.0)
 
     def area_target(self, t: np.ndarray) -> np.ndarray:
-        """F t until growth stops, then F t_stop (0 before t = 0)."""
-        return self.F * np.clip(np.asarray(t, dtype=float), 0.0, self.t_stop)
+        """F t until growth stops, then F t_stop (0 before t = 0), or with a spill what the lip keeps."""
+        t = np.asarray(t, dtype=float)
+        a = self.F * np.clip(t, 0.0, self.t_stop)
+        if self.spill is not None:
+            a = np.where(t > self.t_stop, self.spill.area(np.maximum(t, self.t_stop)), a)
+        return a
 
     def profile(self, t: float, x: np.ndarray | None = None) -> tuple[np.ndarray, HeapState, float]:
         """Profile H(x) at time t on x (default: the fine truth grid), scaled so

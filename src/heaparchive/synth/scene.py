@@ -133,7 +133,10 @@ class SceneParams:
         t0_video_s (video time of the first grains on the floor; earlier
         frames show the empty cell; negative: the video starts mid-growth),
         stop_at_open_end (end ~2 s after the heap stops growing: toe at the
-        open end, or choked outlet), codec ("mpeg4", "mjpeg", "ffv1", "h264", "png"),
+        open end, or choked outlet), spill_s (0: the heap freezes at the open end; > 0:
+        it keeps cycling at the lip, the sand it spills leaving the cell, and the video
+        ends spill_s after the toe reached the open end: `synth.spill`; not with
+        duration_s), codec ("mpeg4", "mjpeg", "ffv1", "h264", "png"),
         video_ext (None: codec default; mpeg4 also allows "avi", h264 "mkv"), qscale
         (encoder quantiser 1..31, lower is better; h264: CRF qscale + 18, with
         3 B-frames and a seek point every ~2 s; ignored by lossless codecs).
@@ -196,6 +199,7 @@ class SceneParams:
     duration_s: float | None = None
     t0_video_s: float = 1.0
     stop_at_open_end: bool = True
+    spill_s: float = 0.0
     codec: str = "mpeg4"
     video_ext: str | None = None
     qscale: int = 5
@@ -269,6 +273,9 @@ class SceneParams:
             raise _err("t0_video_s", f"a time before the end of the video ({self.duration_s:g} s)",
                        self.t0_video_s)
         s(self, "stop_at_open_end", _bool("stop_at_open_end", self.stop_at_open_end))
+        s(self, "spill_s", _real("spill_s", self.spill_s, 0, 3600))
+        if self.spill_s > 0 and self.duration_s is not None:
+            raise _err("spill_s", "0 when duration_s is given (spill_s sets where the video ends)", self.spill_s)
         s(self, "codec", _choice("codec", self.codec, tuple(CODEC_EXTENSIONS)))
         if self.video_ext is not None:
             allowed = CODEC_EXTENSIONS[self.codec]

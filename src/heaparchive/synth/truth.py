@@ -39,7 +39,7 @@ OPEN_END_TAIL_S = 2.0
 #: variable-h: the feed chokes when the apex comes this close to the outlet
 CHOKE_GAP_CM = 0.3
 SERIES_KEYS = ("t_video_s", "t", "area", "X", "theta", "apex", "h", "container_cm")
-_STREAMS = {"schedule": 1, "clock": 2, "static": 3, "dynamic": 4, "occluder": 5, "slope_noise": 6}
+_STREAMS = {"schedule": 1, "clock": 2, "static": 3, "dynamic": 4, "occluder": 5, "slope_noise": 6, "spill": 7}
 
 
 def rng_for(seed: int, stream: str) -> np.random.Generator:
@@ -81,7 +81,9 @@ def _resolve_duration(p: SceneParams, kin: HeapKinematics) -> float:
         dur = p.t0_video_s + end_t
     else:
         dur = p.duration_s
-    if p.stop_at_open_end:
+    if kin.spill is not None:  # filmed spilling for spill_s past the open end
+        dur = p.t0_video_s + kin.t_stop + p.spill_s
+    elif p.stop_at_open_end:
         dur = min(dur, p.t0_video_s + kin.t_stop + OPEN_END_TAIL_S)
     dur = max(dur, 1.0 / p.fps)
     if dur * p.fps > MAX_FRAMES:
@@ -131,14 +133,17 @@ def build_model(p: SceneParams) -> SceneModel:
                          rng=rng_for(p.seed, "schedule"), ceiling_cm=ceiling,
                          sawtooth_cv=p.sawtooth_cv, partial_frac=p.partial_avalanche_frac,
                          slope_noise_deg=noise,
-                         noise_rng=rng_for(p.seed, "slope_noise") if noise > 0 else None)
+                         noise_rng=rng_for(p.seed, "slope_noise") if noise > 0 else None,
+                         spill_s=p.spill_s, spill_rng=rng_for(p.seed, "spill") if p.spill_s > 0 else None)
     duration = _resolve_duration(p, kin)
     t_cap, t_vid, n_cap = _frame_clock(p, duration)
     t_end = max(0.0, float(t_cap[-1]) - p.t0_video_s) + 0.1
     offset = None
     if p.mode == "fixed":
         offset = p.laser_offset
-        kw = dict(step_cm=p.motor_step_cm, speed_cm_s=p.motor_speed_cm_s, t_still=kin.t_stop)
+        # the loop keeps following the apex while it spills; a frozen heap stops it
+        kw = dict(step_cm=p.motor_step_cm, speed_cm_s=p.motor_speed_cm_s,
+                  t_still=math.inf if kin.spill is not None else kin.t_stop)
         if p.laser_offset_cm is None:
             # calibrate the beam like an operator would: one correction so the
             # mean h over the continuous regime is the nominal h
@@ -197,6 +202,7 @@ def summarize(model: SceneModel, series: dict[str, np.ndarray]) -> dict[str, Any
     t_last = float(t[-1])
     t_an = min(t_last, kin.t_stop)
     seen = kin.transition_before_stop and kin.t_c <= t_last
+    t_outlet = _r(kin.t_open) if (kin.stop_reason == "open_end" and kin.t_open <= t_last) else None
     summary: dict[str, Any] = {
         "mode": p.mode,
         "F_in_cm2_s": round(p.F_visible, 9),
@@ -208,8 +214,8 @@ def summarize(model: SceneModel, series: dict[str, np.ndarray]) -> dict[str, Any
         "regime": "intermittent" if seen else "continuous",
         "X_c_min_cm": None,
         "t0_video_s": p.t0_video_s,
-        "t_open_s": _r(kin.t_open) if (kin.stop_reason == "open_end" and kin.t_open <= t_last)
-        else None,
+        "t_open_s": t_outlet,
+        "t_outlet_s": t_outlet,
         "n_avalanches": 0,
         "P_s_cm1_5": p.P_s_cm1_5,
         "F_pour_cm2_s": p.F_cm2_s,
