@@ -15,14 +15,17 @@ from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, fail, guard
 @app.command()
 @guarded
 def ingest(
-    video: Annotated[Path, typer.Argument(help="Video file, frame folder, or (without --meta) a folder of runs.")],
+    video: Annotated[Path, typer.Argument(help="Video file, frame folder, HDF5 or multi-page TIFF file, or (without --meta) a folder of runs.")],
     meta: Annotated[Optional[Path], typer.Option("--meta", help="Run metadata JSON.")] = None,
     rig_log: Annotated[Optional[Path], typer.Option("--rig-log", help="Rig log (CSV or JSON Lines).")] = None,
+    dataset: Annotated[Optional[str], typer.Option("--dataset", help="HDF5 file: the (n, height, width) frame dataset (default: the file's only 3-D dataset).")] = None,
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Validate a run's inputs and store them (bit-exact, sha256) in the archive as one commit."""
     from ..ingest import ingest as do_ingest
 
+    if meta is None and dataset is not None:
+        fail("ingest: --dataset names the frames of one HDF5 file; give it with --meta META.json", 2)
     if meta is None:
         if not video.exists():
             fail(f"ingest: {video} not found")
@@ -44,7 +47,7 @@ def ingest(
             c = res["counts"]
             typer.echo(f"{c['ingested']} ingested, {c['exists']} already in the archive, {c['failed']} failed")
         raise typer.Exit(1 if res["failed"] else 0)
-    res = do_ingest(archive, video, meta, rig_log)
+    res = do_ingest(archive, video, meta, rig_log, dataset=dataset)
     if json_out:
         emit_json(res.to_dict())
         return

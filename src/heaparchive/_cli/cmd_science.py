@@ -18,6 +18,8 @@ class Codec(str, Enum):
     ffv1 = "ffv1"
     h264 = "h264"
     png = "png"
+    hdf5 = "hdf5"
+    tiff = "tiff"
 
 
 class Polarity(str, Enum):
@@ -38,7 +40,7 @@ class Mode(str, Enum):
 @app.command()
 @guarded
 def synth(
-    outdir: Annotated[Path, typer.Argument(help="Folder for the video, metadata, rig log and truth.json.")],
+    outdir: Annotated[Path, typer.Argument(help="Folder for the video (or camera file), metadata, rig log and truth.json.")],
     F: Annotated[float, typer.Option("--F", help="Input (poured) flux, cm2/s; the visible heap grows at (1 - --mass-loss-frac) times it.")] = 2.68,
     h: Annotated[Optional[float], typer.Option("--h", help="Fixed-h run: deposition height, cm.")] = None,
     h0: Annotated[Optional[float], typer.Option("--h0", help="Variable-h run: container height above the floor, cm.")] = None,
@@ -50,7 +52,9 @@ def synth(
     fps: Annotated[float, typer.Option("--fps")] = 30.0,
     duration: Annotated[Optional[float], typer.Option("--duration", help="Video length, s (default: transition + 15 s, or open end + 2 s).")] = None,
     t0: Annotated[float, typer.Option("--t0", help="Video time of the first grains on the floor, s.")] = 1.0,
-    codec: Annotated[Codec, typer.Option("--codec")] = Codec.mpeg4,
+    codec: Annotated[Codec, typer.Option("--codec", help="Video codec; png: a frame folder; hdf5, tiff: a scientific camera's file.")] = Codec.mpeg4,
+    bit_depth: Annotated[int, typer.Option("--bit-depth", help="hdf5, tiff: 8, or 12 or 16 significant bits in uint16.")] = 8,
+    no_frame_times: Annotated[bool, typer.Option("--no-frame-times", help="hdf5: no /timestamps dataset (the frame times come from camera.fps).")] = False,
     polarity: Annotated[Polarity, typer.Option("--polarity", help="bright sand on dark, or dark sand on bright.")] = Polarity.bright,
     noise: Annotated[float, typer.Option("--noise", help="Sensor noise std, grey levels.")] = 4.0,
     light_drift: Annotated[float, typer.Option("--light-drift", help="Relative brightness drift per minute.")] = 0.0,
@@ -88,7 +92,8 @@ def synth(
                   run_id=run_id, roll_deg=roll_deg, k1=k1, camera_model_in_meta=camera_model,
                   occluder=occluder.value, occluder_t_s=occluder_t, px_per_cm=px_per_cm,
                   sawtooth_cv=sawtooth_cv, partial_avalanche_frac=partial,
-                  pre_onset_slope_noise_deg=slope_noise, mass_loss_frac=mass_loss, law_break_frac=law_break)
+                  pre_onset_slope_noise_deg=slope_noise, mass_loss_frac=mass_loss, law_break_frac=law_break,
+                  bit_depth=bit_depth, hdf5_times=not no_frame_times)
     if h is not None:
         params["h_cm"] = h
     if h0 is not None:

@@ -156,7 +156,8 @@ def video_info(g: zarr.Group) -> VideoInfo:
     return VideoInfo(v["kind"], int(v["n_frames"]), int(v["width"]), int(v["height"]), float(v["fps"]),
                      v["fps_source"], v["codec"], np.asarray(g["video/t_video_s"][:]),
                      np.asarray(g["video/pts"][:]), np.asarray(g["video/keyframe"][:]),
-                     depth_bits=int(v.get("depth_bits", 0)))  # 0: not stored by earlier ingests
+                     depth_bits=int(v.get("depth_bits", 0)),  # 0: not stored by earlier ingests
+                     dataset=str(v.get("dataset", "")))
 
 
 def read_rig(g: zarr.Group):

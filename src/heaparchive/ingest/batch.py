@@ -1,6 +1,7 @@
 """Batch ingest: find runs in a folder by file stem.
 
-A run is `<stem>.json` (metadata) beside a video `<stem>.<ext>` or a frame
+A run is `<stem>.json` (metadata) beside a video `<stem>.<ext>` (a camera
+file `<stem>.h5`/`.tif` too, its frames found without `--dataset`) or a frame
 folder `<stem>/` or `<stem>_frames/`, with an optional rig log
 `<stem>.rig.csv`, `<stem>.rig.jsonl`, `<stem>.csv` or `<stem>.jsonl`.
 `<stem>.truth.json` files (synthetic answers) are not metadata.
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-VIDEO_EXTS = (".mp4", ".avi", ".mkv", ".mov", ".m4v")
+VIDEO_EXTS = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".h5", ".hdf5", ".tif", ".tiff")
 RIG_SUFFIXES = (".rig.csv", ".rig.jsonl", ".csv", ".jsonl")
 
 

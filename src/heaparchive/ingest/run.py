@@ -61,11 +61,12 @@ class IngestResult:
 
 
 def plan_ingest(video_path: str | Path, meta_path: str | Path, rig_log_path: str | Path | None = None, *,
-                sha256: str | None = None, meta: dict | None = None) -> IngestPlan:
-    """Read and check every input; raise an InputError naming the first problem."""
+                sha256: str | None = None, meta: dict | None = None, dataset: str | None = None) -> IngestPlan:
+    """Read and check every input; raise an InputError naming the first problem. `dataset`: an HDF5
+    file's frame dataset (default: its only 3-D one)."""
     meta = md.load_metadata(meta_path) if meta is None else meta
     vpath = Path(video_path)
-    info = vid.probe(vpath, meta.get("camera", {}).get("fps"))
+    info = vid.probe(vpath, meta.get("camera", {}).get("fps"), dataset)
     md.check_against_video(meta, info.width, info.height)
     rig = rig_bytes = rig_name = None
     warnings: list[str] = list(info.notes)
@@ -83,7 +84,7 @@ def _raw_writer(plan: IngestPlan):
     path = plan.video_path
 
     def write(raw) -> None:
-        if plan.info.kind == "file":
+        if _stored_as(plan.info) == "file":
             size = path.stat().st_size
 
             def pieces():
@@ -106,16 +107,23 @@ def _raw_writer(plan: IngestPlan):
     return write
 
 
+def _stored_as(info: vid.VideoInfo) -> str:
+    """How the raw bytes are kept (`ingest.video_kind`): "file" (a video or camera file, its bytes as they
+    are) or "frames" (a folder's files one after the other)."""
+    return "frames" if info.kind == "frames" else "file"
+
+
 def _nominal_warnings(meta: dict, rig_log_path) -> list[str]:
     if rig_log_path is None and meta["feed"]["mode"] == "fixed":
         return ["fixed-h run without a rig log: h will be taken as the nominal feed.h_cm"]
     return []
 
 
-def _existing(arch: Archive, sha: str, meta: dict, rig_log_path) -> IngestResult | None:
+def _existing(arch: Archive, sha: str, meta: dict, rig_log_path, dataset: str | None = None) -> IngestResult | None:
     """The run that already holds this video, or None. A rig log given with it is still checked
     against that run (refused when it cannot be its log); one that differs from the stored log is
-    not stored: a warning says how to replace it."""
+    not stored: a warning says how to replace it. So is another `dataset` of an HDF5 file: a file
+    is one run."""
     root = arch.read().root
     rid = layout.sha_index(root).get(sha)
     if rid is None or not layout.has_run(root, rid):
@@ -129,6 +137,9 @@ def _existing(arch: Archive, sha: str, meta: dict, rig_log_path) -> IngestResult
             warnings.append(f"run {rid} is already in the archive with another rig log (or none); this one was "
                             f"not stored: `heaparchive amend {rid} --rig-log {Path(rig_log_path).name}` replaces it")
     v = dict(g.attrs.get("video", {}))
+    if dataset is not None and dataset.strip("/") != str(v.get("dataset", "")).strip("/"):
+        warnings.append(f"run {rid} holds this file's dataset {v.get('dataset')}; {dataset} was not stored "
+                        "(one file is one run)")
     return IngestResult(rid, "exists", sha, int(v.get("n_frames", 0)), float(v.get("fps", 0.0)), None, warnings)
 
 
@@ -143,8 +154,9 @@ def _open_existing(archive) -> Archive | None:
 
 
 def ingest(archive: str | Path | None, video_path: str | Path, meta_path: str | Path,
-           rig_log_path: str | Path | None = None) -> IngestResult:
-    """Validate, then store the run's raw inputs, frame index and parsed rig log in one commit."""
+           rig_log_path: str | Path | None = None, *, dataset: str | None = None) -> IngestResult:
+    """Validate, then store the run's raw inputs, frame index and parsed rig log in one commit.
+    `dataset`: an HDF5 file's frame dataset (default: its only 3-D one)."""
     meta = md.load_metadata(meta_path)
     vpath = Path(video_path)
     sha = None
@@ -155,10 +167,10 @@ def ingest(archive: str | Path | None, video_path: str | Path, meta_path: str | 
         except (OSError, InputError):
             sha = None  # let the full check name the problem
         if sha is not None:
-            found = _existing(arch, sha, meta, rig_log_path)
+            found = _existing(arch, sha, meta, rig_log_path, dataset)
             if found is not None:
                 return found
-    plan = plan_ingest(vpath, meta_path, rig_log_path, sha256=sha, meta=meta)
+    plan = plan_ingest(vpath, meta_path, rig_log_path, sha256=sha, meta=meta, dataset=dataset)
     arch = Archive.open(archive, create=True)
     return commit_plan(arch, plan)
 
@@ -174,7 +186,7 @@ def write_plan(root, plan: IngestPlan) -> IngestResult:
         raise InputError(f"run id {plan.run_id!r} is already in the archive with a different video; "
                          "give another run_id in the metadata")
     ingest_attrs = {
-        "video_sha256": plan.sha256, "video_name": plan.video_path.name, "video_kind": info.kind,
+        "video_sha256": plan.sha256, "video_name": plan.video_path.name, "video_kind": _stored_as(info),
         "ingested_at": dt.datetime.now(dt.timezone.utc).isoformat(),
         "rig_log_sha256": hashlib.sha256(plan.rig_bytes).hexdigest() if plan.rig_bytes is not None else None,
         "rig_log_name": plan.rig_name, "warnings": plan.warnings,

@@ -1,8 +1,9 @@
 """Video input: probe without decoding everything, and read frames by range.
 
-A run's frames come either from a video file (PyAV/FFmpeg: MP4, AVI, MKV, MOV
-with H.264, MPEG-4, MJPEG, FFV1...) or from a folder of numbered PNG/TIFF
-images. `probe` demuxes every packet (so a truncated file is caught), counts
+A run's frames come from a video file (PyAV/FFmpeg: MP4, AVI, MKV, MOV
+with H.264, MPEG-4, MJPEG, FFV1...), a folder of numbered PNG/TIFF images, or
+a scientific camera's file (an HDF5 frame dataset, a multi-page TIFF: see
+`camera_files`). `probe` demuxes every packet (so a truncated file is caught), counts
 the frames itself (container frame counts lie), and decodes the last GOP.
 Frame times come from packet timestamps, so jittered or dropped frames keep
 their true times. `read_frames` yields greyscale uint8 frames of a frame range
@@ -28,7 +29,7 @@ FRAME_EXTS = (".png", ".tif", ".tiff")
 class VideoInfo:
     """What the probe found. `t_video_s[i]` is the time of frame i (0 = first frame)."""
 
-    kind: str  # "file" or "frames"
+    kind: str  # "file" (a video), "frames" (a folder), "hdf5" or "tiff" (a camera file)
     n_frames: int
     width: int
     height: int
@@ -39,11 +40,13 @@ class VideoInfo:
     pts: np.ndarray  # int64 presentation timestamps (file) or frame numbers (frames)
     keyframe: np.ndarray  # bool per frame: a seek can start here
     notes: tuple[str, ...] = ()  # things the user should know (e.g. timestamps overridden)
-    depth_bits: int = 8  # significant bits of a frame folder's pixels (12 for 12-bit data in 16-bit TIFF; 0: unknown)
+    depth_bits: int = 8  # significant bits of 16-bit pixels (12 for 12-bit data in 16-bit TIFF; 0: unknown)
+    dataset: str = ""  # kind "hdf5": the frame dataset's path in the file
 
     def to_attrs(self) -> dict:
-        return {"kind": self.kind, "n_frames": self.n_frames, "width": self.width, "height": self.height,
-                "fps": self.fps, "fps_source": self.fps_source, "codec": self.codec, "depth_bits": self.depth_bits}
+        d = {"kind": self.kind, "n_frames": self.n_frames, "width": self.width, "height": self.height,
+             "fps": self.fps, "fps_source": self.fps_source, "codec": self.codec, "depth_bits": self.depth_bits}
+        return {**d, "dataset": self.dataset} if self.dataset else d
 
 
 def _natural_key(name: str) -> list:
@@ -180,15 +183,31 @@ def _check_tail_decodes(path: Path, info: VideoInfo) -> None:
         raise VideoError(f"video: {path.name} is truncated (the last {n_expected - got} frames do not decode)")
 
 
-def probe(path: str | Path, fps: float | None = None) -> VideoInfo:
-    """Open a video file or frame folder, check every frame is there, and describe it."""
+def probe(path: str | Path, fps: float | None = None, dataset: str | None = None) -> VideoInfo:
+    """Open a video file, frame folder or camera file, check every frame is there, and describe it.
+    `dataset`: the frame dataset of an HDF5 file (default: its only 3-D dataset)."""
+    from . import camera_files
+
     p = Path(path)
+    if not p.exists():
+        raise VideoError(f"video not found: {p}")
+    kind = camera_files.kind_of(p) if p.is_file() else None
+    if dataset is not None and kind != "hdf5":
+        raise VideoError(f"--dataset names a dataset of an HDF5 file; {p.name} is not one")
     if p.is_dir():
         return _probe_frames(p, fps)
     if not p.is_file():
         raise VideoError(f"video not found: {p}")
     if p.stat().st_size == 0:
         raise VideoError(f"video: {p.name} is empty (0 bytes)")
+    if kind == "hdf5":
+        from .camera_hdf5 import probe_hdf5
+
+        return probe_hdf5(p, fps, dataset)
+    if kind == "tiff":
+        from .camera_tiff import probe_tiff
+
+        return probe_tiff(p, fps)
     return _probe_file(p, fps)
 
 
@@ -225,8 +244,8 @@ def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | N
     if wanted.size == 0:
         return
     box = crop if crop is not None else (0, info.height, 0, info.width)
-    if info.kind == "frames":
-        yield from _read_frame_folder(Path(path), info, wanted, box, stats)
+    if info.kind != "file":
+        yield from _read_intra(Path(path), info, wanted, box, stats)
     else:
         yield from _decode_video_file(Path(path), info, wanted, box, threads=threads, keyframes_only=keyframes_only,
                                       stats=stats)
@@ -253,12 +272,23 @@ def _count_decoded(stats: dict | None) -> None:
         stats["decoded"] = stats.get("decoded", 0) + 1
 
 
-def _read_frame_folder(folder: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int],
-                       stats: dict | None) -> Iterator[tuple[int, np.ndarray]]:
-    r0, r1, c0, c1 = box
-    for i, img in _read_frame_files(folder, wanted, info.depth_bits):
+def _read_intra(path: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int],
+                stats: dict | None) -> Iterator[tuple[int, np.ndarray]]:
+    """`read_frames` of a frame folder or camera file: every frame read on its own, cropped to `box`."""
+    if info.kind == "hdf5":
+        from .camera_hdf5 import read_hdf5
+
+        frames = read_hdf5(path, info.dataset, info.depth_bits, wanted, box)
+    elif info.kind == "tiff":
+        from .camera_tiff import read_tiff
+
+        frames = read_tiff(path, info.depth_bits, wanted, box)
+    else:
+        r0, r1, c0, c1 = box
+        frames = ((i, img[r0:r1, c0:c1]) for i, img in _read_frame_files(path, wanted, info.depth_bits))
+    for i, img in frames:
         _count_decoded(stats)
-        yield i, img[r0:r1, c0:c1]
+        yield i, img
 
 
 class _FrameClock:
@@ -363,9 +393,9 @@ def read_spans(path: str | Path, info: VideoInfo, spans: list[np.ndarray], *, th
     if not spans:
         return
     box = crop if crop is not None else (0, info.height, 0, info.width)
-    if info.kind == "frames":
+    if info.kind != "file":
         for w in spans:
-            yield from _read_frame_folder(Path(path), info, w, box, stats)
+            yield from _read_intra(Path(path), info, w, box, stats)
         return
     yield from _decode_video_file(Path(path), info, spans[0], box, threads=threads, keyframes_only=False,
                                   stats=stats, spans=spans)
@@ -379,15 +409,14 @@ def _read_frame_files(folder: Path, indices: np.ndarray, depth_bits: int = 8) ->
     full 16-bit, as then."""
     import cv2
 
+    from .camera_files import to_grey8
+
     files = list_frame_files(folder)
-    scale = 255.0 / float(2 ** (max(8, int(depth_bits)) if depth_bits else 16) - 1)
     for i in (int(k) for k in indices):
         img = cv2.imread(str(files[i]), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH)
         if img is None:
             raise VideoError(f"video: frame {files[i].name} is not a readable image")
-        if img.dtype != np.uint8:
-            img = cv2.convertScaleAbs(img, alpha=scale)  # rounds and saturates to uint8
-        yield i, img
+        yield i, to_grey8(img, depth_bits)
 
 
 def sha256_of(path: str | Path, chunk: int = 1 << 22) -> str:

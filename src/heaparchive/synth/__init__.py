@@ -152,7 +152,8 @@ def generate(outdir: str | Path, params: SceneParams | None = None, *, stem: str
              progress: Callable[[int, int], None] | None = None, **overrides: Any) -> SynthResult:
     """Write one synthetic run into `outdir` (created if needed):
 
-    * ``<stem>.<ext>`` video (or folder ``<stem>_frames/`` for codec "png"),
+    * ``<stem>.<ext>`` video (or folder ``<stem>_frames/`` for codec "png"; a camera
+      file ``<stem>.h5`` or ``<stem>.tif`` for codec "hdf5" or "tiff"),
     * ``<stem>.json`` run metadata (contract format, plus ``synthetic``),
     * ``<stem>.rig.csv`` rig log (``t_s,event,container_cm``),
     * ``<stem>.truth.json`` the known answer (summary, params, per-frame series).
@@ -176,9 +177,10 @@ def generate(outdir: str | Path, params: SceneParams | None = None, *, stem: str
     meta_path, rig_path, truth_path = (out / f"{stem}.json", out / f"{stem}.rig.csv",
                                        out / f"{stem}.truth.json")
     staged = StagedFiles(out)
-    sink = open_sink(staged.temp_for(video), p.codec, p.extension, p.fps, p.width_px,
-                     p.height_px, qscale=p.qscale)
     n = model.n_frames
+    sink = open_sink(staged.temp_for(video), p.codec, p.extension, p.fps, p.width_px, p.height_px,
+                     qscale=p.qscale, n_frames=n, bit_depth=p.bit_depth, rng=rng_for(p.seed, "depth"),
+                     times_s=model.t_video if p.hdf5_times else None)
     try:
         def on_frame(i, t, st, scale, c):
             sink.write(paint(i, t, st, scale, c))

@@ -22,7 +22,7 @@ from typing import Any
 from heaparchive._tables import dataclass_from_dict
 from heaparchive.errors import InputError
 
-__all__ = ["SceneParams", "CODEC_EXTENSIONS", "RUN_ID_PATTERN", "frame_geometry"]
+__all__ = ["SceneParams", "CODEC_EXTENSIONS", "CAMERA_FILE_CODECS", "RUN_ID_PATTERN", "frame_geometry"]
 
 #: codec -> allowed file extensions (first one is the default). "png" writes a
 #: folder ``<stem>_frames/`` of numbered PNGs instead of a file.
@@ -32,7 +32,11 @@ CODEC_EXTENSIONS: dict[str, tuple[str, ...]] = {
     "ffv1": ("mkv",),
     "h264": ("mp4", "mkv"),
     "png": ("",),
+    "hdf5": ("h5", "hdf5"),  # a scientific camera's file: a (n, height, width) dataset, frame times beside it
+    "tiff": ("tif", "tiff"),  # a multi-page TIFF, a page per frame
 }
+#: codecs that write a scientific camera's file, with 8-, 12- or 16-bit pixels (`bit_depth`)
+CAMERA_FILE_CODECS = ("hdf5", "tiff")
 
 RUN_ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 _DATE_PATTERN = re.compile(r"^[0-9]{4}-[0-9]{2}-[0-9]{2}$")
@@ -133,10 +137,15 @@ class SceneParams:
         t0_video_s (video time of the first grains on the floor; earlier
         frames show the empty cell; negative: the video starts mid-growth),
         stop_at_open_end (end ~2 s after the heap stops growing: toe at the
-        open end, or choked outlet), codec ("mpeg4", "mjpeg", "ffv1", "h264", "png"),
+        open end, or choked outlet), codec ("mpeg4", "mjpeg", "ffv1", "h264", "png",
+        or a scientific camera's file: "hdf5", "tiff"),
         video_ext (None: codec default; mpeg4 also allows "avi", h264 "mkv"), qscale
         (encoder quantiser 1..31, lower is better; h264: CRF qscale + 18, with
         3 B-frames and a seek point every ~2 s; ignored by lossless codecs).
+        bit_depth (hdf5, tiff: 8, or 12 or 16 significant bits in uint16; the
+        rendered grey level g is written as g (2^bits - 1) / 255 plus a seeded
+        dither of +-half a grey level), hdf5_times (hdf5: write the frame times,
+        in ms, as the dataset /timestamps beside /frames; False: camera.fps only).
     Look
         polarity ("bright": front-lit sand on a dark back plate; "dark":
         back-lit sand darker than the background), noise (sensor noise std in
@@ -199,6 +208,8 @@ class SceneParams:
     codec: str = "mpeg4"
     video_ext: str | None = None
     qscale: int = 5
+    bit_depth: int = 8
+    hdf5_times: bool = True
     polarity: str = "bright"
     noise: float = 4.0
     texture: float = 0.12
@@ -279,6 +290,12 @@ class SceneParams:
                 raise _err("video_ext", exp, self.video_ext)
             s(self, "video_ext", ext)
         s(self, "qscale", _int("qscale", self.qscale, 1, 31))
+        s(self, "bit_depth", _int("bit_depth", self.bit_depth, 8, 16))
+        if self.bit_depth not in ((8, 12, 16) if self.codec in CAMERA_FILE_CODECS else (8,)):
+            exp = ("8, 12 or 16" if self.codec in CAMERA_FILE_CODECS
+                   else f"8 for codec {self.codec!r} (deeper pixels: codec hdf5 or tiff)")
+            raise _err("bit_depth", exp, self.bit_depth)
+        s(self, "hdf5_times", _bool("hdf5_times", self.hdf5_times))
 
     def _check_look(self) -> None:
         """Rendering (polarity, noise, light, jet, container), timing faults, seed, run id and date."""

@@ -39,7 +39,7 @@ OPEN_END_TAIL_S = 2.0
 #: variable-h: the feed chokes when the apex comes this close to the outlet
 CHOKE_GAP_CM = 0.3
 SERIES_KEYS = ("t_video_s", "t", "area", "X", "theta", "apex", "h", "container_cm")
-_STREAMS = {"schedule": 1, "clock": 2, "static": 3, "dynamic": 4, "occluder": 5, "slope_noise": 6}
+_STREAMS = {"schedule": 1, "clock": 2, "static": 3, "dynamic": 4, "occluder": 5, "slope_noise": 6, "depth": 7}
 
 
 def rng_for(seed: int, stream: str) -> np.random.Generator:

@@ -1,5 +1,6 @@
-"""Writing a scene to disk: the video (PyAV), a PNG frame folder (OpenCV),
-the JSON and CSV side files, all under temporary names until `commit()`.
+"""Writing a scene to disk: the video (PyAV), a PNG frame folder (OpenCV), a
+scientific camera's file (HDF5 with h5py, multi-page TIFF with tifffile), the
+JSON and CSV side files, all under temporary names until `commit()`.
 
 PyAV is used for every container because it controls what matters for a test
 oracle: exact frame rate (a rational time base), constant quantiser (realistic
@@ -23,7 +24,7 @@ import numpy as np
 
 from heaparchive._json import clean, dumps
 
-__all__ = ["VideoSink", "PngFolderSink", "open_sink", "StagedFiles", "json_bytes", "csv_bytes"]
+__all__ = ["VideoSink", "PngFolderSink", "CameraFileSink", "open_sink", "StagedFiles", "json_bytes", "csv_bytes"]
 
 _CODECS = {
     # codec -> (PyAV codec, pix_fmt, container format by extension)
@@ -133,10 +134,71 @@ class PngFolderSink:
         shutil.rmtree(self.path, ignore_errors=True)
 
 
+class CameraFileSink:
+    """Writes the frames into one scientific camera file: an HDF5 dataset /frames of (n, height, width)
+    (one chunk per frame; with `times_s`, their times in ms as /timestamps beside it), or a TIFF with a
+    page per frame. With `bit_depth` 12 or 16 the pixels are uint16: grey level g becomes
+    g (2^bits - 1) / 255 plus a dither of +-half a grey level from `rng`, so the low bits carry noise as
+    a camera's do, and the frames read back at 8 bits are the rendered ones (to within rounding)."""
+
+    def __init__(self, path: Path, codec: str, n_frames: int, width: int, height: int, *, bit_depth: int = 8,
+                 times_s: np.ndarray | None = None, rng: np.random.Generator | None = None) -> None:
+        self.path = Path(path)
+        self.codec, self.bit_depth = codec, int(bit_depth)
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self.n = 0
+        if codec == "hdf5":
+            import h5py
+
+            self._f = h5py.File(str(self.path), "w")
+            dtype = np.uint8 if self.bit_depth == 8 else np.uint16
+            self._ds = self._f.create_dataset("frames", (n_frames, height, width), dtype=dtype,
+                                              chunks=(1, height, width))
+            self._ds.attrs["bit_depth"] = self.bit_depth
+            if times_s is not None:
+                ts = self._f.create_dataset("timestamps", data=np.asarray(times_s, np.float64) * 1e3)
+                ts.attrs["units"] = "ms"
+        else:
+            import tifffile
+
+            self._f = tifffile.TiffWriter(str(self.path))
+
+    def _pixels(self, img: np.ndarray) -> np.ndarray:
+        if self.bit_depth == 8:
+            return img
+        step = (2 ** self.bit_depth - 1) / 255.0
+        v = img.astype(np.float64) * step + self._rng.uniform(-0.5, 0.5, img.shape) * step
+        return np.clip(np.round(v), 0, 2 ** self.bit_depth - 1).astype(np.uint16)
+
+    def write(self, img: np.ndarray) -> None:
+        px = self._pixels(img)
+        if self.codec == "hdf5":
+            self._ds[self.n] = px
+        else:
+            self._f.write(px, photometric="minisblack", contiguous=False, metadata=None)
+        self.n += 1
+
+    def close(self) -> None:
+        self._f.close()
+
+    def abort(self) -> None:
+        """Close what was written, if it can be, and remove it."""
+        try:
+            self.close()
+        except Exception:  # pragma: no cover - best effort on an error path
+            pass
+        self.path.unlink(missing_ok=True)
+
+
 def open_sink(path: Path, codec: str, ext: str, fps: float, width: int, height: int, *,
-              qscale: int) -> VideoSink | PngFolderSink:
+              qscale: int, n_frames: int = 0, bit_depth: int = 8, times_s: np.ndarray | None = None,
+              rng: np.random.Generator | None = None) -> VideoSink | PngFolderSink | CameraFileSink:
+    """The sink of a codec: a video, a PNG folder, or a camera file (hdf5, tiff: `n_frames`, `bit_depth`,
+    `times_s`, `rng` are theirs)."""
     if codec == "png":
         return PngFolderSink(path)
+    if codec in ("hdf5", "tiff"):
+        return CameraFileSink(path, codec, n_frames, width, height, bit_depth=bit_depth, times_s=times_s, rng=rng)
     return VideoSink(path, codec, ext, fps, width, height, qscale=qscale)
 
 
