@@ -71,6 +71,8 @@ QUICK = [
     ("quick-fixed-mpeg4-dark-late-t0", dict(mode="fixed", F_cm2_s=1.2, h_cm=4.0, codec="mpeg4", polarity="dark",
                                             t0_video_s=4.0, seed=32)),
     ("quick-variable-ffv1", dict(mode="variable", F_cm2_s=2.0, h0_cm=12.0, codec="ffv1", seed=33)),
+    ("quick-fixed-hdf5-12bit", dict(mode="fixed", F_cm2_s=2.68, h_cm=1.5, codec="hdf5", bit_depth=12,
+                                    width_px=320, height_px=240, seed=34)),
 ]
 
 
