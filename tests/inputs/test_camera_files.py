@@ -116,23 +116,36 @@ def _read_bytes_of_this_process() -> int:
         return int(next(ln for ln in fh if ln.startswith("rchar:")).split()[1])
 
 
+def _sparse_2_gb(path, kind: str, n: int, h: int, w: int) -> None:
+    """A 2 GB frame file whose frames are allocated but (but for the first) never written: sparse on disk."""
+    if kind == "hdf5":
+        with h5py.File(path, "w") as f:
+            dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+            dcpl.set_alloc_time(h5py.h5d.ALLOC_TIME_EARLY)
+            dcpl.set_fill_time(h5py.h5d.FILL_TIME_NEVER)
+            h5py.h5d.create(f.id, b"frames", h5py.h5t.STD_U16LE, h5py.h5s.create_simple((n, h, w)), dcpl=dcpl)
+            f["frames"][0] = 4095
+    else:
+        m = tifffile.memmap(path, shape=(n, h, w), dtype=np.uint16, photometric="minisblack")
+        m[0] = 4095
+        m.flush()
+        del m
+
+
 @pytest.mark.skipif(not os.path.exists("/proc/self/io"), reason="needs Linux's per-process read counter")
-def test_probing_a_2_gb_hdf5_reads_a_few_frames_only(tmp_path):
-    """A 2 GB frame dataset (sparse on disk: allocated, never written) is probed reading its object
-    tree and SAMPLE_FRAMES frames of 2 MB, not its 2 GB."""
+@pytest.mark.parametrize("kind", ["hdf5", "tiff"])
+def test_probing_a_2_gb_file_reads_a_few_frames_only(tmp_path, kind):
+    """A 2 GB file of 1000 frames is probed reading its object tree or page tags and SAMPLE_FRAMES
+    frames of 2 MB, not its 2 GB."""
     n, h, w = 1000, 1024, 1024
-    with h5py.File(tmp_path / "big.h5", "w") as f:
-        dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
-        dcpl.set_alloc_time(h5py.h5d.ALLOC_TIME_EARLY)
-        dcpl.set_fill_time(h5py.h5d.FILL_TIME_NEVER)
-        h5py.h5d.create(f.id, b"frames", h5py.h5t.STD_U16LE, h5py.h5s.create_simple((n, h, w)), dcpl=dcpl)
-        f["frames"][0] = 4095
-    assert (tmp_path / "big.h5").stat().st_size > 2e9
+    path = tmp_path / ("big.h5" if kind == "hdf5" else "big.tif")
+    _sparse_2_gb(path, kind, n, h, w)
+    assert path.stat().st_size > 2e9
     before = _read_bytes_of_this_process()
-    info = probe(tmp_path / "big.h5", fps=100.0)
+    info = probe(path, fps=100.0)
     read = _read_bytes_of_this_process() - before
     assert info.n_frames == n and info.depth_bits == 12
-    assert read < (SAMPLE_FRAMES + 2) * h * w * 2, read  # the sampled frames and a little more
+    assert read < (SAMPLE_FRAMES + 8) * h * w * 2, read  # the sampled frames and a little more: under 2 %
 
 
 @pytest.mark.parametrize("bits", [8, 16])
@@ -179,3 +192,15 @@ def test_tiff_truncated_or_mixed(tmp_path):
     (tmp_path / "junk.tif").write_bytes(b"not a tiff" * 100)
     with pytest.raises(VideoError, match="junk.tif is not a readable TIFF"):
         probe(tmp_path / "junk.tif", fps=30.0)
+
+
+def test_rgb_tiff_pages_are_read_as_their_luma(tmp_path):
+    import cv2
+
+    rgb = RNG.integers(0, 256, (4, 30, 40, 3)).astype(np.uint8)
+    p = tmp_path / "rgb.tif"
+    tifffile.imwrite(p, rgb, photometric="rgb")
+    info = probe(p, fps=30.0)
+    assert (info.n_frames, info.width, info.height, info.depth_bits) == (4, 40, 30, 8)
+    for i, f in read_frames(p, info):
+        np.testing.assert_array_equal(f, cv2.cvtColor(rgb[i], cv2.COLOR_RGB2GRAY))

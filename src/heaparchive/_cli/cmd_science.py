@@ -99,7 +99,11 @@ def synth(
     if h0 is not None:
         params["h0_cm"] = h0
     outdir.mkdir(parents=True, exist_ok=True)
-    res = generate(outdir, stem=stem, **params)
+    _say_written(generate(outdir, stem=stem, **params), json_out)
+
+
+def _say_written(res, json_out: bool) -> None:
+    """What `synth` wrote (paths) and the truth's summary, as text or JSON."""
     paths = {k: str(getattr(res, k)) if getattr(res, k, None) else None for k in ("video", "meta", "rig_log", "truth")}
     truth = __import__("json").loads(Path(res.truth).read_text())["summary"]
     if json_out:
