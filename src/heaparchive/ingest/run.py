@@ -1,7 +1,8 @@
 """Ingest: validate a run's inputs, then store them in one commit.
 
 Decide, then act: `plan_ingest` reads and checks everything (metadata schema,
-rig log, a full demux of the video, sha256) without touching the archive;
+rig log, a full demux of the video or a camera file's structure and sampled
+frames, sha256) without touching the archive;
 `ingest` commits only a plan that passed. A video already in the archive (same
 sha256) is reported and nothing is written; that check needs only the
 metadata and the sha256, not the full demux, so re-scanning a folder of runs
