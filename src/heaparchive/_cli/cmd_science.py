@@ -18,6 +18,8 @@ class Codec(str, Enum):
     ffv1 = "ffv1"
     h264 = "h264"
     png = "png"
+    hdf5 = "hdf5"
+    tiff = "tiff"
 
 
 class Polarity(str, Enum):
@@ -38,7 +40,7 @@ class Mode(str, Enum):
 @app.command()
 @guarded
 def synth(
-    outdir: Annotated[Path, typer.Argument(help="Folder for the video, metadata, rig log and truth.json.")],
+    outdir: Annotated[Path, typer.Argument(help="Folder for the video (or camera file), metadata, rig log and truth.json.")],
     F: Annotated[float, typer.Option("--F", help="Input (poured) flux, cm2/s; the visible heap grows at (1 - --mass-loss-frac) times it.")] = 2.68,
     h: Annotated[Optional[float], typer.Option("--h", help="Fixed-h run: deposition height, cm.")] = None,
     h0: Annotated[Optional[float], typer.Option("--h0", help="Variable-h run: container height above the floor, cm.")] = None,
@@ -52,7 +54,9 @@ def synth(
     t0: Annotated[float, typer.Option("--t0", help="Video time of the first grains on the floor, s.")] = 1.0,
     length: Annotated[float, typer.Option("--length", help="Cell floor length, cm.")] = 28.0,
     spill_s: Annotated[float, typer.Option("--spill-s", help="Film this long past the open end, s, the heap spilling over the lip (its sand leaves the cell); 0: the heap freezes there. Not with --duration.")] = 0.0,
-    codec: Annotated[Codec, typer.Option("--codec")] = Codec.mpeg4,
+    codec: Annotated[Codec, typer.Option("--codec", help="Video codec; png: a frame folder; hdf5, tiff: a scientific camera's file.")] = Codec.mpeg4,
+    bit_depth: Annotated[int, typer.Option("--bit-depth", help="hdf5, tiff: 8, or 12 or 16 significant bits in uint16.")] = 8,
+    no_frame_times: Annotated[bool, typer.Option("--no-frame-times", help="hdf5: no /timestamps dataset (the frame times come from camera.fps).")] = False,
     polarity: Annotated[Polarity, typer.Option("--polarity", help="bright sand on dark, or dark sand on bright.")] = Polarity.bright,
     noise: Annotated[float, typer.Option("--noise", help="Sensor noise std, grey levels.")] = 4.0,
     light_drift: Annotated[float, typer.Option("--light-drift", help="Relative brightness drift per minute.")] = 0.0,
@@ -96,12 +100,17 @@ def synth(
                   occluder=occluder.value, occluder_t_s=occluder_t, px_per_cm=px_per_cm,
                   haze_opacity=haze, haze_cover=haze_cover, dust_specks=dust,
                   sawtooth_cv=sawtooth_cv, partial_avalanche_frac=partial,
-                  pre_onset_slope_noise_deg=slope_noise, mass_loss_frac=mass_loss, law_break_frac=law_break)
+                  pre_onset_slope_noise_deg=slope_noise, mass_loss_frac=mass_loss, law_break_frac=law_break,
+                  bit_depth=bit_depth, hdf5_times=not no_frame_times)
     if h is not None:
         params["h_cm"] = h
     if h0 is not None:
         params["h0_cm"] = h0
-    res = generate(outdir, stem=stem, force=force, **params)
+    _say_written(generate(outdir, stem=stem, force=force, **params), json_out)
+
+
+def _say_written(res, json_out: bool) -> None:
+    """What `synth` wrote (paths) and the truth's summary, as text or JSON."""
     paths = {k: str(getattr(res, k)) if getattr(res, k, None) else None for k in ("video", "meta", "rig_log", "truth")}
     truth = __import__("json").loads(Path(res.truth).read_text())["summary"]
     if json_out:

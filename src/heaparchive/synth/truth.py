@@ -40,7 +40,7 @@ OPEN_END_TAIL_S = 2.0
 CHOKE_GAP_CM = 0.3
 SERIES_KEYS = ("t_video_s", "t", "area", "X", "theta", "apex", "h", "container_cm")
 _STREAMS = {"schedule": 1, "clock": 2, "static": 3, "dynamic": 4, "occluder": 5, "slope_noise": 6, "glass": 7,
-            "spill": 8}
+            "spill": 8, "depth": 9}
 
 
 def rng_for(seed: int, stream: str) -> np.random.Generator:
