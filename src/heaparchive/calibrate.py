@@ -23,6 +23,7 @@ from .inputs.metadata import load_metadata
 from .inputs.video import probe, read_frames
 from .measure.calibration import Calibration, estimate_k1, find_calibration
 from .measure.calibration_choice import CalibrationChoice, choose_calibration
+from .measure.perspective import cell_mapping
 from .measure.rectify import CameraModel, undistort, undistorted_camera
 
 __all__ = ["CalibrateResult", "calibrate_video", "empty_cell_frame", "calibrate_frame", "late_frame_index"]
@@ -166,7 +167,8 @@ def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = F
                             f"(camera.floor_row_px={meta['camera']['floor_row_px']}, "
                             f"camera.wall_col_px={meta['camera']['wall_col_px']}); check those keys")
     choice = choose_calibration(cam, meta.get("cell", {}).get("closed_wall", "left"), found,
-                                has_model=model is not None, length_cm=float(meta.get("cell", {}).get("length_cm", 28.0)))
+                                has_model=model is not None, length_cm=float(meta.get("cell", {}).get("length_cm", 28.0)),
+                                mapping=cell_mapping(meta))
     bowed = max(abs(found.floor_bow_px), abs(found.wall_bow_px)) > max(1.0, 3 * found.residual_px)
     k1 = _k1(found, empty.shape) if model is None and bowed else None
     written = None

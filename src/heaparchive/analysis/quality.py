@@ -118,4 +118,4 @@ def run_quality(inputs: QualityInputs) -> Quality:
 
 CHECK_NAMES = ("h_vs_feed", "mass_balance", "sqrt_law", "sqrt_law_t0", "early_transition",
                "t0_vs_first_change", "dropped_frames", "avalanche_count", "calibration",
-               "calibration_not_found", "scale", "stderr_large")
+               "calibration_not_found", "scale", "perspective", "stderr_large")

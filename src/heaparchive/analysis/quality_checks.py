@@ -13,6 +13,7 @@ from heaparchive.analysis.quality import Check, QualityInputs
 from heaparchive.analysis.series_fit import noise_sigma, robust_line
 from heaparchive.analysis.uncertainty import SQRT12, FIT_SKIP_S, ac_factor, lag1_rho, robust_slope, sawtooth_sd, window
 from heaparchive.measure.calibration_limits import DISAGREE_DEG, DISAGREE_PX, bow_limit_px
+from heaparchive.measure.perspective import HOW_TO_CALIBRATE
 
 __all__ = ["CHECKS"]
 
@@ -237,6 +238,8 @@ def calibration(q: QualityInputs) -> Check | None:
     c = q.calibration
     if c is None:
         return None
+    if c.get("used") == "mapping":  # the user's measured mapping: the image's lines were not used
+        return Check("calibration", None, None, True, f"measured through {c['mapping']['source']}")
     if not c.get("found", True):
         return Check("calibration_not_found", None, None, False,
                      "the floor line and the closed wall were not found in the image")
@@ -277,6 +280,20 @@ def scale(q: QualityInputs) -> Check | None:
                  "with it, areas and F_in with its square")
 
 
+def perspective(q: QualityInputs) -> Check | None:
+    """Without a picture -> cell mapping, ruler ticks whose period changes across the picture: a camera not
+    square to the glass, the scale not one number (`measure.perspective.perspective_check`)."""
+    p = (q.calibration or {}).get("perspective")
+    if not p:
+        return None
+    ok = p["status"] != "shows perspective"
+    msg = (f"{p['by']} {p['period_near_px']:.2f} px apart near the wall, {p['period_far_px']:.2f} px far from it "
+           f"({100 * p['change_rel']:.1f} % apart, > {100 * p['threshold_rel']:.1f} %): the camera is not square to "
+           f"the glass and the scale changes across the picture; {HOW_TO_CALIBRATE}"
+           if not ok else "the ruler's ticks are evenly spaced across the picture")
+    return Check("perspective", p["change_rel"], p["threshold_rel"], ok, msg)
+
+
 TARGETS = (("X_c_cm", "relative", 0.03), ("t_c_s", "t_c", 0.5), ("theta_s_deg", "absolute", 0.75),
            ("F_in_cm2_s", "relative", 0.02), ("h_cm", "absolute", 0.2))
 
@@ -304,4 +321,4 @@ def stderr_large(q: QualityInputs) -> Check | None:
 
 
 CHECKS = (h_vs_feed, mass_balance, sqrt_law, early_transition, t0_vs_first_change, dropped_frames,
-          avalanche_count, calibration, scale, stderr_large)
+          avalanche_count, calibration, scale, perspective, stderr_large)

@@ -58,6 +58,9 @@ def _describe(err: jsonschema.ValidationError) -> str:
         return f"{key}: expected a value {bound[err.validator]} {err.validator_value}, got {json.dumps(err.instance)}"
     if err.validator == "enum":
         return f"{key}: expected one of {err.validator_value}, got {json.dumps(err.instance)}"
+    if err.validator in ("minItems", "maxItems") and isinstance(err.instance, list):
+        bound = "at least" if err.validator == "minItems" else "at most"
+        return f"{key}: expected {bound} {err.validator_value} items, got {len(err.instance)}"
     if err.validator == "pattern":
         return f"{key}: {json.dumps(err.instance)} does not match {err.validator_value}"
     return f"{key}: {err.message}"
@@ -88,6 +91,9 @@ def validate_metadata(meta: Any) -> dict:
     if errors:
         best = jsonschema.exceptions.best_match(errors)
         raise MetadataError(f"metadata: {_describe(best)}")
+    from ..measure.perspective import cell_mapping
+
+    cell_mapping(meta)  # camera.homography / camera.control_points against the corner and the scale
     return meta
 
 

@@ -20,6 +20,12 @@ only on evidence that the image is right, never on a small residual alone.
 * The frames are resampled (`rectify`) only when it matters: a camera model
   is given, the roll in use is at least `MIN_ROLL_DEG`, or the corner in use
   is at least `MIN_SHIFT_PX` off the metadata's pixel.
+* A plane mapping in the metadata (`perspective`: ``camera.homography`` or
+  ``camera.control_points``) is the user's measured evidence: the frames are
+  resampled through it (`used` "mapping") and no line the image shows
+  replaces it; the lines are still found and reported. Without one, ruler
+  ticks whose period changes across the picture are reported
+  (`perspective`, the `perspective` quality flag).
 * `unresolved`: the image and the metadata disagree beyond `DISAGREE_PX` and
   no second cue says which is right (the `calibration` quality flag). A
   disagreement the sand frame settles, either way, is not a flag.
@@ -28,9 +34,10 @@ only on evidence that the image is right, never on a small residual alone.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from heaparchive.measure.calibration import Calibration
+from heaparchive.measure.perspective import CellMapping, apply_homography, corner_edge_x, perspective_check
 from heaparchive.measure.calibration_limits import (DISAGREE_DEG, DISAGREE_PX, MAX_RESIDUAL_PX, MAX_WALL_TILT_DEG,
                                                     OPEN_END_MIN_REL, OPEN_END_PX, SCALE_MIN_REL, SCALE_SIGMAS,
                                                     WALL_CUES_AGREE_PX,
@@ -57,6 +64,8 @@ class CalibrationChoice:
     evidence: str = "none"  # what decided (`_evidence`)
     unresolved: bool = False  # image and metadata disagree and nothing says which is right
     scale: dict | None = None  # `scale_check`: the metadata's px_per_cm against lengths the picture shows
+    mapping: CellMapping | None = None  # the metadata's picture -> cell mapping (used "mapping")
+    perspective: dict | None = None  # `perspective.perspective_check` (None: nothing to say)
 
     def to_dict(self) -> dict:
         """The `calibration` block of a run's summary (`show --json`)."""
@@ -66,7 +75,18 @@ class CalibrationChoice:
                 "residual_px": None if f is None else f["residual_px"],
                 "disagreement_px": None if self.disagreement_px is None else round(self.disagreement_px, 3),
                 "disagreement_deg": None if self.disagreement_deg is None else round(self.disagreement_deg, 3),
-                "evidence": self.evidence, "unresolved": self.unresolved, "scale": self.scale}
+                "evidence": self.evidence, "unresolved": self.unresolved, "scale": self.scale,
+                **self._perspective_dict()}
+
+    def _perspective_dict(self) -> dict:
+        """The mapping in use and the perspective the ruler shows: keys only where there is something to say
+        (a level camera without a mapping keeps the block it had)."""
+        out = {}
+        if self.mapping is not None:
+            out["mapping"] = self.mapping.to_dict()
+        if self.perspective is not None:
+            out["perspective"] = self.perspective
+        return out
 
     def quality_input(self) -> dict:
         """What the `calibration` self-check reads."""
@@ -75,14 +95,9 @@ class CalibrationChoice:
         bows = () if f is None else (f["floor_bow_px"],) if self.used == "floor" else (f["floor_bow_px"], f["wall_bow_px"])
         return {"found": f is not None, "used": self.used, "disagreement_px": self.disagreement_px or 0.0,
                 "unresolved": self.unresolved, "evidence": self.evidence, "scale": self.scale,
-                "disagreement_deg": self.disagreement_deg,
+                "disagreement_deg": self.disagreement_deg, **self._perspective_dict(),
                 "bow_px": max((abs(b) for b in bows), default=0.0),
                 "residual_px": 0.0 if f is None else f["residual_px"]}
-
-
-def _corner_edge_x(wall_col_px: float, closed_wall: str) -> float:
-    """The wall's inner face as an edge coordinate from the metadata's first interior column."""
-    return float(wall_col_px) if closed_wall == "left" else float(wall_col_px) + 1.0
 
 
 def _straight(line) -> bool:
@@ -141,18 +156,31 @@ def scale_check(px_per_cm: float, found: Calibration | None, length_cm: float = 
     return {"px_per_cm_given": given, "status": status, "lengths": lengths}
 
 
+def _mapped(choice: CalibrationChoice, mapping: CellMapping) -> CalibrationChoice:
+    """The choice with the metadata's mapping in use: the corner where it puts (0, 0) cm, the lines not used,
+    the lengths the mapping's (no scale to check against the picture's perspective)."""
+    corner = apply_homography(mapping.inverse, [[0.0, 0.0]])[0]
+    scale = {"px_per_cm_given": choice.scale["px_per_cm_given"], "status": "unchecked", "lengths": []}
+    return replace(choice, used="mapping", rectify=True, corner_xy=(float(corner[0]), float(corner[1])),
+                   roll_deg=0.0, unresolved=False, scale=scale, mapping=mapping, perspective=None,
+                   evidence=f"camera.{mapping.source} given: measured through the user's mapping, "
+                            "not replaced by the lines the image shows")
+
+
 def choose_calibration(camera: dict, closed_wall: str, found: Calibration | None, *,
-                       has_model: bool = False, length_cm: float = 28.0) -> CalibrationChoice:
-    """Decide from the metadata's `camera` block and what `find_calibration` saw."""
+                       has_model: bool = False, length_cm: float = 28.0,
+                       mapping: CellMapping | None = None) -> CalibrationChoice:
+    """Decide from the metadata's `camera` block, its mapping (`perspective.cell_mapping`) and what
+    `find_calibration` saw."""
     given_roll = camera.get("roll_deg")
     given = {"floor_row_px": camera["floor_row_px"], "wall_col_px": camera["wall_col_px"],
              "roll_deg": given_roll, "model": bool(has_model)}
-    meta_xy = (_corner_edge_x(camera["wall_col_px"], closed_wall), float(camera["floor_row_px"]))
+    meta_xy = (corner_edge_x(camera["wall_col_px"], closed_wall), float(camera["floor_row_px"]))
     consistent = (found is not None and found.residual_px <= MAX_RESIDUAL_PX
                   and abs(found.wall_tilt_deg) <= MAX_WALL_TILT_DEG)
     evidence, confirmed = _evidence(found, camera, consistent) if found is not None else ("not found", False)
     if consistent and confirmed:
-        xy = (_corner_edge_x(found.wall_col_px, closed_wall), found.floor_row_px)
+        xy = (corner_edge_x(found.wall_col_px, closed_wall), found.floor_row_px)
         roll = found.roll_deg
         used = "image"
     elif found is not None and _straight(found.floor):
@@ -166,7 +194,9 @@ def choose_calibration(camera: dict, closed_wall: str, found: Calibration | None
     unresolved = bool(d_px is not None and d_px > DISAGREE_PX and not settled)
     shift = math.hypot(xy[0] - meta_xy[0], xy[1] - meta_xy[1])
     rectify = bool(has_model or abs(roll) >= MIN_ROLL_DEG or shift >= MIN_SHIFT_PX)
-    return CalibrationChoice(given=given, found=None if found is None else found.to_dict(), used=used,
-                             rectify=rectify, corner_xy=xy, roll_deg=float(roll), disagreement_px=d_px,
-                             disagreement_deg=d_deg, evidence=evidence, unresolved=unresolved,
-                             scale=scale_check(camera["px_per_cm"], found, length_cm))
+    choice = CalibrationChoice(given=given, found=None if found is None else found.to_dict(), used=used,
+                               rectify=rectify, corner_xy=xy, roll_deg=float(roll), disagreement_px=d_px,
+                               disagreement_deg=d_deg, evidence=evidence, unresolved=unresolved,
+                               scale=scale_check(camera["px_per_cm"], found, length_cm),
+                               perspective=perspective_check(None if found is None else found.ruler))
+    return _mapped(choice, mapping) if mapping is not None else choice

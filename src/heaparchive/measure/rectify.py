@@ -5,7 +5,10 @@ column (`geometry`). When the camera is rolled, the corner sits off the
 metadata's pixel, or a lens model is given, each decoded frame is resampled
 once (`cv2.remap`, bilinear) onto the cell ROI of a level, undistorted camera
 whose corner is exactly at the metadata's `floor_row_px` / `wall_col_px`:
-the kernels then run unchanged. Runs whose camera is level and whose corner
+the kernels then run unchanged. With a plane mapping from the picture to the
+cell (`perspective`: a camera not square to the glass), the same resampling
+puts each output pixel where the mapping puts its cell coordinates, at the
+metadata's `px_per_cm`: a true cell frame. Runs whose camera is level and whose corner
 agrees with the metadata skip this (no resampling: their own pixels).
 """
 
@@ -86,11 +89,25 @@ def _unit_vectors(roll_deg: float, closed_wall: str) -> tuple[tuple[float, float
     return e_u, e_v
 
 
+def _through_mapping(mapping: np.ndarray, x_cm: np.ndarray, y_cm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Picture index coordinates of cell points (cm) through the inverse of the picture -> cell mapping."""
+    inv = np.linalg.inv(np.asarray(mapping, np.float64))
+    w = inv[2, 0] * x_cm + inv[2, 1] * y_cm + inv[2, 2]
+    xs = (inv[0, 0] * x_cm + inv[0, 1] * y_cm + inv[0, 2]) / w - 0.5
+    ys = (inv[1, 0] * x_cm + inv[1, 1] * y_cm + inv[1, 2]) / w - 0.5
+    return xs, ys
+
+
 def build_rectifier(geometry: CellGeometry, frame_shape: tuple[int, int], *, corner_xy: tuple[float, float],
-                    roll_deg: float, model: CameraModel | None = None) -> tuple[Rectifier, CellGeometry]:
+                    roll_deg: float, model: CameraModel | None = None,
+                    mapping: np.ndarray | None = None) -> tuple[Rectifier, CellGeometry]:
     """The resampling onto `geometry`'s ROI for a camera whose corner (edge
     coordinates, as `calibration.find_calibration` gives it: x = the wall's
     inner face, y = the floor's top) is at `corner_xy` and rolled by roll_deg.
+
+    With `mapping` (3x3, picture edge px -> cell cm, `perspective.CellMapping.H`) the corner and the roll
+    are the mapping's: each output pixel samples the picture where the mapping puts its centre's cell
+    coordinates ((u, v) / px_per_cm).
 
     Returns the rectifier and the geometry of its output frames (the ROI
     alone, closed wall at its first or last column)."""
@@ -104,9 +121,12 @@ def build_rectifier(geometry: CellGeometry, frame_shape: tuple[int, int], *, cor
     else:
         u = (geometry.wall_col_px + 1) - X
     v = geometry.floor_row_px - Y
-    e_u, e_v = _unit_vectors(roll_deg, geometry.closed_wall)
-    xs = corner_xy[0] + u * e_u[0] + v * e_v[0] - 0.5
-    ys = corner_xy[1] + u * e_u[1] + v * e_v[1] - 0.5
+    if mapping is not None:
+        xs, ys = _through_mapping(mapping, u / geometry.px_per_cm, v / geometry.px_per_cm)
+    else:
+        e_u, e_v = _unit_vectors(roll_deg, geometry.closed_wall)
+        xs = corner_xy[0] + u * e_u[0] + v * e_v[0] - 0.5
+        ys = corner_xy[1] + u * e_u[1] + v * e_v[1] - 0.5
     if model is not None:
         xs, ys = model.distort_index(xs, ys)
     r0 = int(np.clip(math.floor(np.nanmin(ys)) - 2, 0, H - 1))

@@ -17,6 +17,8 @@ Method, on the oriented empty-cell picture:
 3. Each tick's position (the centroid of the profile's departure within a
    third of a period of where the comb puts it), and a straight line through
    positions against tick number: its slope is the period, with its stderr.
+   The same line over each half of the ticks gives the period near the wall
+   (or the floor) and far from it: perspective changes it.
 
 Pure numpy. Nothing found (no ruler, too few ticks) is None.
 """
@@ -44,10 +46,16 @@ class RulerScale:
     n_ticks: int
     where: str  # "floor" | "wall"
     peak_ratio: float
+    #: the period (px) and its stderr over the ruler's near and far halves (from the wall, or the floor): a
+    #: camera not square to the glass changes it across the picture (`perspective.perspective_check`)
+    halves: tuple[tuple[float, float], tuple[float, float]] | None = None
 
     def to_dict(self) -> dict:
-        return {"px_per_cm": round(self.px_per_cm, 4), "stderr": round(self.stderr, 5), "n_ticks": self.n_ticks,
-                "where": self.where, "peak_ratio": round(self.peak_ratio, 1)}
+        out = {"px_per_cm": round(self.px_per_cm, 4), "stderr": round(self.stderr, 5), "n_ticks": self.n_ticks,
+               "where": self.where, "peak_ratio": round(self.peak_ratio, 1)}
+        if self.halves is not None:
+            out["halves"] = [{"px_per_cm": round(p, 4), "stderr": round(se, 5)} for p, se in self.halves]
+        return out
 
 
 def _running_median(x: np.ndarray, w: int) -> np.ndarray:
@@ -121,13 +129,24 @@ def _scale_from_profile(prof: np.ndarray, s: np.ndarray, ppc: float, stretch: fl
             break
         keep = new
     nk, xk = ns[keep], xs[keep]
+    period, se = _line(nk, xk)
+    half = nk < np.median(nk)
+    halves = None
+    if min(int(half.sum()), int((~half).sum())) >= 3:
+        (p0, s0), (p1, s1) = _line(nk[half], xk[half]), _line(nk[~half], xk[~half])
+        halves = ((p0 * stretch, s0 * stretch), (p1 * stretch, s1 * stretch))
+    return RulerScale(period * stretch, se * stretch, int(nk.size), where, ratio, halves)
+
+
+def _line(nk: np.ndarray, xk: np.ndarray) -> tuple[float, float]:
+    """(slope, its stderr) of the straight line through tick positions against tick numbers."""
     A = np.stack([np.ones(nk.size), nk], axis=1)
     coef, *_ = np.linalg.lstsq(A, xk, rcond=None)
     r = xk - A @ coef
     dof = max(1, nk.size - 2)
     sxx = float(np.sum((nk - nk.mean()) ** 2))
     se = math.sqrt(float(np.sum(r ** 2)) / dof / sxx) if sxx > 0 else float("inf")
-    return RulerScale(float(coef[1]) * stretch, se * stretch, int(nk.size), where, ratio)
+    return float(coef[1]), se
 
 
 def ruler_scale(img: np.ndarray, *, floor_a: float, floor_b: float, wall_u: float, wall_b: float, floor_ref: float,

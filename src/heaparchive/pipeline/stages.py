@@ -25,6 +25,7 @@ from ..analysis.quality import QualityInputs, run_quality
 from ..analysis.uncertainty import StderrInputs, run_stderrs, sawtooth_stderrs
 from ..calibrate import calibrate_frame, empty_cell_frame, late_frame_index
 from ..measure.calibration_choice import CalibrationChoice, choose_calibration
+from ..measure.perspective import cell_mapping
 from ..measure.rectify import Rectifier, build_rectifier
 
 PER_FRAME = ("area", "X", "theta", "apex")
@@ -70,7 +71,8 @@ def _n_background(info: VideoInfo, spec) -> int:
 
 def calibrate_run(path: Path, info: VideoInfo, meta: dict, spec) -> RunCalibration:
     """Find the floor, wall and roll in the first frames (the background model's
-    frames, before the first grains) and decide what to measure with."""
+    frames, before the first grains) and decide what to measure with (the metadata's
+    picture -> cell mapping, when it gives one)."""
     n_bg = _n_background(info, spec)
     first = tuple(f for _, f in read_frames(path, info, 0, n_bg))
     if not first:
@@ -80,11 +82,12 @@ def calibrate_run(path: Path, info: VideoInfo, meta: dict, spec) -> RunCalibrati
     found, model, camera = calibrate_frame(empty_cell_frame(list(first)), meta, late)
     closed = meta["cell"].get("closed_wall", "left")
     choice = choose_calibration(camera, closed, found, has_model=model is not None,
-                                length_cm=float(meta["cell"].get("length_cm", 28.0)))
+                                length_cm=float(meta["cell"].get("length_cm", 28.0)), mapping=cell_mapping(meta))
     if not choice.rectify:
         return RunCalibration(choice, None, None, first, late)
     rect, geometry = build_rectifier(CellGeometry.from_metadata(meta), (info.height, info.width),
-                                     corner_xy=choice.corner_xy, roll_deg=choice.roll_deg, model=model)
+                                     corner_xy=choice.corner_xy, roll_deg=choice.roll_deg, model=model,
+                                     mapping=None if choice.mapping is None else choice.mapping.H)
     return RunCalibration(choice, rect, geometry, first, late)
 
 

@@ -11,6 +11,7 @@ operations on the rows the heap occupies (docs/benchmarks.md, "Notes moved from 
 * the falling jet from the container outlet to the apex, landing
   `JET_X_CM` from the wall, and the container block above it,
 * after the open end is reached, grains falling off the end of the floor,
+* ruler ticks on the glass (`ticks`), in front of everything in the cell,
 * slow light drift, then sensor noise drawn from a bank at random offsets.
 
 Drawing is done with the closed wall on the left; `closed_wall="right"`
@@ -109,6 +110,32 @@ def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], cell: int) -
     return (out - out.mean()) / (out.std() + 1e-12)
 
 
+#: the ruler's ticks: this far up from the floor (cm; every fifth twice that), this opaque, this grey (unlit; by
+#: polarity: light ticks on a dark back plate, dark ones on a bright one)
+TICK_CM, TICK_ALPHA = 0.25, 0.7
+TICK_LEVEL = {"bright": 235.0, "dark": 15.0}
+
+
+def _ruler_ticks(layout: "Layout", illum: np.ndarray, level: float) -> tuple[int, int, np.ndarray, np.ndarray]:
+    """(row0, row1, alpha, lit grey) of ticks on the glass every 1 cm along the floor from the wall, 1 px
+    wide, anti-aliased; drawn without random numbers (a scene without ticks draws the same ones)."""
+    ppc, fr, wc = layout.px_per_cm, layout.floor_row_px, layout.wall_col_left
+    W = layout.width_px
+    r0 = max(0, int(math.floor(fr - 2 * TICK_CM * ppc)))
+    cols = np.arange(W, dtype=np.float64)
+    rows = np.arange(r0, fr, dtype=np.float64)
+    alpha = np.zeros((fr - r0, W), np.float64)
+    for k in range(1, int(math.ceil(layout.length_cm))):
+        if k >= layout.length_cm:
+            break
+        c = wc + k * ppc  # the tick's centre line (edge coordinates)
+        ca = np.clip(np.minimum(cols + 1.0, c + 0.5) - np.maximum(cols, c - 0.5), 0.0, 1.0)
+        top = fr - (2 if k % 5 == 0 else 1) * TICK_CM * ppc
+        ra = np.clip(np.minimum(rows + 1.0, fr) - np.maximum(rows, top), 0.0, 1.0)
+        alpha = np.maximum(alpha, TICK_ALPHA * ra[:, None] * ca[None, :])
+    return r0, fr, alpha.astype(np.float32), (level * illum[r0:fr]).astype(np.float32)
+
+
 class Renderer:
     """Renders frames of one scene. Build once (static layers), then call
     `frame(...)` per frame; the per-frame randomness comes from `rng_dynamic`
@@ -133,6 +160,7 @@ class Renderer:
         inside = (self.x_cols >= 0) & (self.x_cols <= layout.length_cm)
         self.inside = inside
         self.rows1 = (np.arange(H, dtype=np.float32) + 1.0)[:, None]
+        self.ticks = _ruler_ticks(layout, self.illum, TICK_LEVEL[p.polarity]) if p.ticks == "floor" else None
 
     def _illumination(self, rs: np.random.Generator) -> np.ndarray:
         """Uneven illumination: a tilted plane plus a vignette, random direction."""
@@ -243,6 +271,10 @@ class Renderer:
             self._draw_outflow(out, H_cols)
         if p.show_container:
             self._draw_container(out, container_cm)
+        if self.ticks is not None:
+            r0, r1, alpha, value = self.ticks
+            reg = out[r0:r1]
+            reg += alpha * (value - reg)
         if p.light_drift:
             out *= np.float32(max(0.05, 1.0 + p.light_drift * t_video / 60.0))
         if p.noise > 0:

@@ -151,6 +151,16 @@ class SceneParams:
             f = max(width, height) and the centre at the image centre.
         camera_model_in_meta: write that model into the metadata's
             ``camera.model`` (a lab that calibrated its lens).
+        turn_deg: the camera turned about a vertical axis (not square to
+            the glass; positive: the picture's right side farther away, its
+            scale smaller), re-aimed so the floor's middle stays in place:
+            a perspective homography (`camera.turn_homography`).
+        control_points_in_meta: write the mapping as the lab measures it,
+            ``camera.control_points`` (the picture's pixels of four glass
+            marks: the floor's two ends and 0.6 of the ROI's height above
+            them, to 0.1 px).
+        ticks: "none", or "floor": ruler ticks on the glass every 1 cm along
+            the floor (0.25 cm tall, 0.5 cm every 5 cm), in front of the sand.
         occluder: "none", or "hand" (an opaque ~3 x 6 cm blob crossing the
             frame in front of the cell for 0.7 s, entering at video time
             occluder_t_s; None: 60 % into the continuous regime).
@@ -215,6 +225,9 @@ class SceneParams:
     roll_deg: float = 0.0
     k1: float = 0.0
     camera_model_in_meta: bool = False
+    turn_deg: float = 0.0
+    control_points_in_meta: bool = False
+    ticks: str = "none"
     occluder: str = "none"
     occluder_t_s: float | None = None
     px_per_cm: float | None = None
@@ -307,6 +320,9 @@ class SceneParams:
         s(self, "roll_deg", _real("roll_deg", self.roll_deg, -5, 5))
         s(self, "k1", _real("k1", self.k1, -0.3, 0.3))
         s(self, "camera_model_in_meta", _bool("camera_model_in_meta", self.camera_model_in_meta))
+        s(self, "turn_deg", _real("turn_deg", self.turn_deg, -10, 10))
+        s(self, "control_points_in_meta", _bool("control_points_in_meta", self.control_points_in_meta))
+        s(self, "ticks", _choice("ticks", self.ticks, ("none", "floor")))
         s(self, "occluder", _choice("occluder", self.occluder, ("none", "hand")))
         if self.occluder_t_s is not None:
             s(self, "occluder_t_s", _real("occluder_t_s", self.occluder_t_s, 0, 86400))
