@@ -5,7 +5,9 @@ first grains land (the first `EMPTY_S` seconds, at most `EMPTY_FRAMES`
 frames, median-combined so that noise and a passing grain average out), finds
 the lines (`measure.calibration`), compares them with the metadata, and can
 write the keys into the metadata file (atomically, the other keys kept) and
-save a picture with the lines drawn on the frame.
+save a picture with the lines drawn on the frame. With a checkerboard picture
+(`--board`) it finds the picture -> cell mapping of a camera not square to
+the glass (`measure.board`) and writes that instead.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 from .errors import AnalysisError, InputError
 from .inputs.metadata import load_metadata
 from .inputs.video import probe, read_frames
+from .measure.board import BoardMapping, board_mapping, parse_squares
 from .measure.calibration import Calibration, estimate_k1, find_calibration
 from .measure.calibration_choice import CalibrationChoice, choose_calibration
 from .measure.perspective import cell_mapping
@@ -39,6 +42,7 @@ class CalibrateResult:
     k1_estimate: float | None  # where no camera model is given and the lines are bowed
     written: Path | None
     picture: Path | None
+    board: BoardMapping | None = None  # the mapping found from a checkerboard picture (`--board`)
 
     def to_dict(self) -> dict:
         d = self.found.to_dict()
@@ -53,6 +57,7 @@ class CalibrateResult:
         out["scale"] = self.choice.scale
         out["written"] = str(self.written) if self.written else None
         out["picture"] = str(self.picture) if self.picture else None
+        out["board"] = None if self.board is None else self.board.to_dict()
         return out
 
 
@@ -118,12 +123,35 @@ def _write_meta(path: Path, meta_raw: dict, found: Calibration, k1: float | None
         f = float(max(H, W))
         cam["model"] = {"matrix": [[f, 0.0, (W - 1) / 2.0], [0.0, f, (H - 1) / 2.0], [0.0, 0.0, 1.0]],
                         "dist": [round(k1, 5), 0.0, 0.0, 0.0, 0.0]}
-    out = {**meta_raw, "camera": cam}
+    _replace_json(path, {**meta_raw, "camera": cam})
+
+
+def _write_mapping(path: Path, meta_raw: dict, board: BoardMapping) -> None:
+    """The board's mapping as camera.homography (a control_points key it replaces is removed: one mapping)."""
+    cam = {k: v for k, v in meta_raw.get("camera", {}).items() if k != "control_points"}
+    cam["homography"] = board.to_dict()["homography"]
+    _replace_json(path, {**meta_raw, "camera": cam})
+
+
+def _replace_json(path: Path, doc: dict) -> None:
+    """Write `doc` to `path` atomically (a temporary file renamed over it)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     with os.fdopen(fd, "w") as fh:
-        json.dump(out, fh, indent=2)
+        json.dump(doc, fh, indent=2)
         fh.write("\n")
     os.replace(tmp, path)
+
+
+def _board(path: str | Path, squares: str, square_cm: float | None, meta: dict, model) -> BoardMapping:
+    """The mapping from a checkerboard picture (`measure.board`)."""
+    import cv2
+
+    if square_cm is None:
+        raise InputError("calibrate: --board needs --square-cm (the side of one square, cm)")
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise InputError(f"calibrate: --board: {str(path)!r} is not a readable image")
+    return board_mapping(img, parse_squares(squares), float(square_cm), meta, model)
 
 
 def _picture(path: Path, frame: np.ndarray, found: Calibration) -> None:
@@ -149,10 +177,12 @@ def _picture(path: Path, frame: np.ndarray, found: Calibration) -> None:
 
 
 def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = False,
-                    picture: str | Path | None = None) -> CalibrateResult:
-    """Find the calibration of `video` (see the module doc). Refuses, with one
-    line, a video that cannot be read, metadata that is not valid, or a picture
-    whose lines cannot be found near the metadata's corner."""
+                    picture: str | Path | None = None, board: str | Path | None = None,
+                    board_squares: str | None = None, square_cm: float | None = None) -> CalibrateResult:
+    """Find the calibration of `video` (see the module doc), and with `board` the picture -> cell mapping
+    from a checkerboard picture (`measure.board`; `write` then writes that mapping alone). Refuses, with one
+    line, a video that cannot be read, metadata that is not valid, a picture whose lines cannot be found near
+    the metadata's corner, or a board that cannot be found."""
     meta_path = Path(meta_path)
     meta = load_metadata(meta_path)
     info = probe(video, fps=(meta.get("camera") or {}).get("fps"))
@@ -171,13 +201,19 @@ def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = F
                                 mapping=cell_mapping(meta))
     bowed = max(abs(found.floor_bow_px), abs(found.wall_bow_px)) > max(1.0, 3 * found.residual_px)
     k1 = _k1(found, empty.shape) if model is None and bowed else None
+    mapping = None
+    if board is not None:
+        mapping = _board(board, board_squares or "", square_cm, meta, model)
     written = None
     if write:
         raw = json.loads(meta_path.read_text())
-        _write_meta(meta_path, raw, found, k1, empty.shape)
+        if mapping is not None:
+            _write_mapping(meta_path, raw, mapping)
+        else:
+            _write_meta(meta_path, raw, found, k1, empty.shape)
         written = meta_path
     pic = None
     if picture is not None:
         pic = Path(picture)
         _picture(pic, undistort(empty, model) if model is not None else empty, found)
-    return CalibrateResult(found, choice, k1, written, pic)
+    return CalibrateResult(found, choice, k1, written, pic, mapping)

@@ -1,4 +1,5 @@
-"""The calibrate command: floor, wall and roll found from a video's first frames."""
+"""The calibrate command: floor, wall and roll found from a video's first frames; the picture -> cell
+mapping from a checkerboard picture."""
 
 from __future__ import annotations
 
@@ -18,12 +19,16 @@ def calibrate(
     meta: Annotated[Path, typer.Option("--meta", help="Run metadata JSON (its corner is where the search starts).")],
     write: Annotated[bool, typer.Option("--write", help="Write floor_row_px, wall_col_px, roll_deg (and a lens model when the lines are bowed) into the metadata file.")] = False,
     picture: Annotated[Optional[Path], typer.Option("--picture", help="Save the first frame with the found lines drawn (PNG).")] = None,
+    board: Annotated[Optional[Path], typer.Option("--board", help="A picture of a checkerboard flat on the glass, its rows parallel to the floor, the camera where it films the runs: find the picture -> cell mapping (--write writes it as camera.homography).")] = None,
+    board_squares: Annotated[Optional[str], typer.Option("--board-squares", help="The board's squares, NxM (e.g. 10x7).")] = None,
+    square_cm: Annotated[Optional[float], typer.Option("--square-cm", help="The side of one square of the board, cm.")] = None,
     json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Find the floor line, the closed wall and the camera roll in the empty cell's picture."""
     from ..calibrate import calibrate_video
 
-    res = calibrate_video(video, meta, write=write, picture=picture)
+    res = calibrate_video(video, meta, write=write, picture=picture, board=board, board_squares=board_squares,
+                          square_cm=square_cm)
     d = res.to_dict()
     if json_out:
         emit_json(d)
@@ -42,6 +47,10 @@ def calibrate(
     if d["k1_estimate"] is not None:
         typer.echo(f"the floor or wall is bowed ({d['floor_bow_px']:+.1f} / {d['wall_bow_px']:+.1f} px): "
                    f"radial distortion k1 ~ {d['k1_estimate']:+.4f} (docs/user-guide.md: calibrating a new camera)")
+    if d["board"] is not None:
+        b = d["board"]
+        typer.echo(f"board: {b['n_corners']} corners, rms {b['rms_px']:.3f} px: the picture -> cell mapping "
+                   + ("written as camera.homography" if d["written"] else "(--write puts it into the metadata)"))
     if d["written"]:
         typer.echo(f"wrote {d['written']}")
     if d["picture"]:

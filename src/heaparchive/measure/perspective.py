@@ -29,7 +29,7 @@ import numpy as np
 
 from heaparchive.errors import MetadataError
 
-__all__ = ["CellMapping", "cell_mapping", "fit_homography", "apply_homography", "corner_edge_x", "perspective_check",
+__all__ = ["CellMapping", "cell_mapping", "check_against_camera", "fit_homography", "apply_homography", "corner_edge_x", "perspective_check",
            "HOW_TO_CALIBRATE", "PERSPECTIVE_SIGMAS", "PERSPECTIVE_MIN_REL",
            "CORNER_TOL_CM", "CORNER_TOL_PX", "SCALE_TOL_REL", "MAX_RMS_PX"]
 
@@ -155,9 +155,10 @@ def _given_mapping(cam: dict) -> CellMapping | None:
     return None
 
 
-def _check_against_camera(m: CellMapping, cam: dict, cell: dict) -> None:
-    """The mapping agrees with the rest of the camera block: corner, scale, orientation, horizon."""
-    key = f"camera.{m.source}"
+def check_against_camera(m: CellMapping, cam: dict, cell: dict, key: str | None = None) -> None:
+    """The mapping agrees with the rest of the camera block: corner, scale, orientation, horizon. Refuses with
+    one line naming `key` (default: the metadata's key it came from)."""
+    key = key or f"metadata: camera.{m.source}"
     closed = cell.get("closed_wall", "left")
     ppc = float(cam["px_per_cm"])
     inv = m.inverse
@@ -166,7 +167,7 @@ def _check_against_camera(m: CellMapping, cam: dict, cell: dict) -> None:
     tol = max(CORNER_TOL_PX, CORNER_TOL_CM * ppc)
     d = float(np.hypot(*(corner - meta_xy)))
     if not d <= tol:
-        raise MetadataError(f"metadata: {key}: puts the cell's corner (0, 0) cm at pixel ({corner[0]:.1f}, "
+        raise MetadataError(f"{key}: puts the cell's corner (0, 0) cm at pixel ({corner[0]:.1f}, "
                             f"{corner[1]:.1f}), {d:.1f} px from camera.wall_col_px / camera.floor_row_px "
                             f"({meta_xy[0]:g}, {meta_xy[1]:g}; > {tol:.1f} px)")
     L = float(cell.get("length_cm", 28.0))
@@ -174,15 +175,15 @@ def _check_against_camera(m: CellMapping, cam: dict, cell: dict) -> None:
     box = np.array([[0, 0], [L, 0], [L, top], [0, top]], np.float64)
     w = np.column_stack([box, np.ones(4)]) @ inv[2]
     if not (np.all(w > 0) or np.all(w < 0)):
-        raise MetadataError(f"metadata: {key}: the cell crosses the mapping's horizon (not a camera's view of it)")
+        raise MetadataError(f"{key}: the cell crosses the mapping's horizon (not a camera's view of it)")
     along, up = apply_homography(inv, [[1.0, 0.0], [0.0, 1.0]]) - corner
     sign = 1.0 if closed == "left" else -1.0
     if not (sign * along[0] > 0 and up[1] < 0):
-        raise MetadataError(f"metadata: {key}: x must run from the closed wall ({closed}) to the open end and "
+        raise MetadataError(f"{key}: x must run from the closed wall ({closed}) to the open end and "
                             "y up from the floor (image rows grow downwards)")
     scale = float(np.hypot(*along))
     if abs(scale / ppc - 1.0) > SCALE_TOL_REL:
-        raise MetadataError(f"metadata: {key}: {scale:.2f} px per cm along the floor at the corner, camera.px_per_cm "
+        raise MetadataError(f"{key}: {scale:.2f} px per cm along the floor at the corner, camera.px_per_cm "
                             f"is {ppc:g} (more than {100 * SCALE_TOL_REL:g} % apart: cm or mm?)")
 
 
@@ -191,7 +192,7 @@ def cell_mapping(meta: dict) -> CellMapping | None:
     cam = meta.get("camera") or {}
     m = _given_mapping(cam)
     if m is not None:
-        _check_against_camera(m, cam, meta.get("cell") or {})
+        check_against_camera(m, cam, meta.get("cell") or {})
     return m
 
 

@@ -85,11 +85,12 @@ def _period(h: np.ndarray, s: np.ndarray, ppc: float) -> tuple[float, float] | N
 
 def _positions(h: np.ndarray, s: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
     """(tick numbers, sub-pixel positions) of the ticks the comb's phase predicts."""
-    phase = float(np.angle(np.sum(h * np.exp(2j * np.pi * s / period))))
+    w = np.abs(h)
+    # the phase of the departure's size: dark ticks on a bright glass (h < 0) sit where h's comb has its trough
+    phase = float(np.angle(np.sum((w - w.mean()) * np.exp(2j * np.pi * s / period))))
     x0 = (phase / (2 * np.pi)) * period  # a tick where the comb's cosine peaks
     ks = np.arange(math.floor((s[0] - x0) / period), math.ceil((s[-1] - x0) / period) + 1)
     ns, xs = [], []
-    w = np.abs(h)
     for k in ks:
         c = x0 + k * period
         m = np.abs(s - c) <= period / 3
