@@ -13,6 +13,7 @@ the glass (`measure.board`) and writes that instead.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass
@@ -25,8 +26,8 @@ from .inputs.metadata import load_metadata
 from .inputs.video import probe, read_frames
 from .measure.board import BoardMapping, board_mapping, parse_squares
 from .measure.calibration import Calibration, estimate_k1, find_calibration
-from .measure.calibration_choice import CalibrationChoice, choose_calibration
-from .measure.perspective import cell_mapping
+from .measure.calibration_choice import DISAGREE_PX, CalibrationChoice, choose_calibration
+from .measure.perspective import cell_mapping, corner_edge_x
 from .measure.rectify import CameraModel, undistort, undistorted_camera
 
 __all__ = ["CalibrateResult", "calibrate_video", "empty_cell_frame", "calibrate_frame", "late_frame_index"]
@@ -142,16 +143,24 @@ def _replace_json(path: Path, doc: dict) -> None:
     os.replace(tmp, path)
 
 
-def _board(path: str | Path, squares: str, square_cm: float | None, meta: dict, model) -> BoardMapping:
-    """The mapping from a checkerboard picture (`measure.board`)."""
+def _board(path: str | Path, squares: str, square_cm: float | None, meta: dict, model, found: Calibration,
+           cam: dict) -> BoardMapping:
+    """The mapping from a checkerboard picture (`measure.board`), its origin the corner the lines meet at
+    (sub-pixel: half a pixel of floor is ~1 % of a small heap's area) when it is within DISAGREE_PX of the
+    metadata's, else the metadata's."""
     import cv2
+
+    closed = meta.get("cell", {}).get("closed_wall", "left")
+    corner = None
+    if math.hypot(found.wall_col_px - cam["wall_col_px"], found.floor_row_px - cam["floor_row_px"]) <= DISAGREE_PX:
+        corner = (corner_edge_x(found.wall_col_px, closed), float(found.floor_row_px))
 
     if square_cm is None:
         raise InputError("calibrate: --board needs --square-cm (the side of one square, cm)")
     img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if img is None:
         raise InputError(f"calibrate: --board: {str(path)!r} is not a readable image")
-    return board_mapping(img, parse_squares(squares), float(square_cm), meta, model)
+    return board_mapping(img, parse_squares(squares), float(square_cm), meta, model, corner)
 
 
 def _picture(path: Path, frame: np.ndarray, found: Calibration) -> None:
@@ -203,7 +212,7 @@ def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = F
     k1 = _k1(found, empty.shape) if model is None and bowed else None
     mapping = None
     if board is not None:
-        mapping = _board(board, board_squares or "", square_cm, meta, model)
+        mapping = _board(board, board_squares or "", square_cm, meta, model, found, cam)
     written = None
     if write:
         raw = json.loads(meta_path.read_text())

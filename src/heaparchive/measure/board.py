@@ -9,9 +9,10 @@ their known positions on the board give the plane mapping picture -> board
 
 The board says where the glass is, not where the cell is on it. Assumed (and
 documented in docs/user-guide.md): the board's rows are parallel to the floor.
-The origin is the metadata's corner (``camera.floor_row_px`` /
-``camera.wall_col_px``, edge coordinates as the calibration uses them),
-x along the board's axis closest to the floor's direction towards the open
+The origin is the corner where the floor and wall lines the calibration finds
+meet (sub-pixel; a line stays a line in perspective) when it is within
+`DISAGREE_PX` of the metadata's (``camera.floor_row_px`` /
+``camera.wall_col_px``), else the metadata's (`calibrate`), x along the board's axis closest to the floor's direction towards the open
 end, y up. With ``camera.model`` the corners are undistorted first: the
 mapping's pixels are those of the undistorted picture, as for the lines.
 """
@@ -84,8 +85,9 @@ def _cell_frame(Hb: np.ndarray, corner: np.ndarray, closed_wall: str) -> np.ndar
 
 
 def board_mapping(image: np.ndarray, squares: tuple[int, int], square_cm: float, meta: dict,
-                  model=None) -> BoardMapping:
-    """The mapping from the board in `image` (grey, or BGR) and the metadata's corner (see the module doc)."""
+                  model=None, corner_xy: tuple[float, float] | None = None) -> BoardMapping:
+    """The mapping from the board in `image` (grey, or BGR) with its origin at `corner_xy` (edge coordinates;
+    None: the metadata's corner). See the module doc."""
     import cv2
 
     if not (isinstance(square_cm, (int, float)) and square_cm > 0):
@@ -110,7 +112,8 @@ def board_mapping(image: np.ndarray, squares: tuple[int, int], square_cm: float,
         raise AnalysisError("calibrate: the board's corners fit no plane mapping")
     cam, cell = meta["camera"], meta.get("cell", {})
     closed = cell.get("closed_wall", "left")
-    corner = np.array([corner_edge_x(cam["wall_col_px"], closed), float(cam["floor_row_px"])])
+    corner = np.array(corner_xy if corner_xy is not None else
+                      (corner_edge_x(cam["wall_col_px"], closed), float(cam["floor_row_px"])), np.float64)
     H = _cell_frame(Hb, corner, closed) @ Hb
     H = H / H[2, 2]
     back = apply_homography(np.linalg.inv(Hb), board)
