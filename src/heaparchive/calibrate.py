@@ -143,7 +143,7 @@ def _replace_json(path: Path, doc: dict) -> None:
     os.replace(tmp, path)
 
 
-def _board(path: str | Path, squares: str, square_cm: float | None, meta: dict, model, found: Calibration,
+def _board(path: str | Path, squares: str, square_cm: float | None, meta: dict, *, model, found: Calibration,
            cam: dict) -> BoardMapping:
     """The mapping from a checkerboard picture (`measure.board`), its origin the corner the lines meet at
     (sub-pixel: half a pixel of floor is ~1 % of a small heap's area) when it is within DISAGREE_PX of the
@@ -212,7 +212,7 @@ def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = F
     k1 = _k1(found, empty.shape) if model is None and bowed else None
     mapping = None
     if board is not None:
-        mapping = _board(board, board_squares or "", square_cm, meta, model, found, cam)
+        mapping = _board(board, board_squares or "", square_cm, meta, model=model, found=found, cam=cam)
     written = None
     if write:
         raw = json.loads(meta_path.read_text())
