@@ -20,6 +20,7 @@ import numpy as np
 
 from .errors import AnalysisError, InputError
 from .inputs.metadata import load_metadata
+from .inputs.colour import run_projection
 from .inputs.video import probe, read_frames
 from .measure.calibration import Calibration, estimate_k1, find_calibration
 from .measure.calibration_choice import CalibrationChoice, choose_calibration
@@ -156,10 +157,11 @@ def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = F
     meta = load_metadata(meta_path)
     info = probe(video, fps=(meta.get("camera") or {}).get("fps"))
     n = int(np.clip(round(EMPTY_S * info.fps), 1, EMPTY_FRAMES))
-    frames = [f for _, f in read_frames(video, info, 0, min(n, info.n_frames))]
+    k = late_frame_index(info.n_frames, min(n, info.n_frames))
+    proj = run_projection(video, info, meta, n, k)  # colour footage: the picture `process` measures
+    frames = [f for _, f in read_frames(video, info, 0, min(n, info.n_frames), colour=proj)]
     empty = empty_cell_frame(frames)
-    k = late_frame_index(info.n_frames, len(frames))
-    late = next((f for _, f in read_frames(video, info, k, k + 1)), None) if k < info.n_frames else None
+    late = next((f for _, f in read_frames(video, info, k, k + 1, colour=proj)), None) if k < info.n_frames else None
     found, model, cam = calibrate_frame(empty, meta, late)
     if found is None:
         raise AnalysisError("calibrate: no floor and wall edges found within reach of the metadata's corner "

@@ -211,7 +211,8 @@ def is_intra(info: VideoInfo) -> bool:
 def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | None = None, *,
                 step: int = 1, threads: int = 1, indices: np.ndarray | None = None,
                 crop: tuple[int, int, int, int] | None = None,
-                keyframes_only: bool = False, stats: dict | None = None) -> Iterator[tuple[int, np.ndarray]]:
+                keyframes_only: bool = False, stats: dict | None = None,
+                colour=None) -> Iterator[tuple[int, np.ndarray]]:
     """Yield (index, grey uint8 frame) for frames start, start+step, ... < stop,
     or for the sorted frame `indices` when given.
 
@@ -220,16 +221,18 @@ def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | N
     that are not wanted are not decoded when the video is all-intra;
     `keyframes_only` decodes only seek points (a cheap coarse pass over
     inter-coded video). `crop` = (row0, row1, col0, col1) keeps only that part.
-    `stats["decoded"]` (when given) counts the frames actually decoded."""
+    `stats["decoded"]` (when given) counts the frames actually decoded.
+    `colour` (a `colour.Projection`; None: the luma, as ever) converts each
+    decoded colour frame into the grey picture measured (`inputs.colour`)."""
     wanted = _wanted_frames(info, start, stop, step, indices, keyframes_only)
     if wanted.size == 0:
         return
     box = crop if crop is not None else (0, info.height, 0, info.width)
     if info.kind == "frames":
-        yield from _read_frame_folder(Path(path), info, wanted, box, stats)
+        yield from _read_frame_folder(Path(path), info, wanted, box, stats, colour)
     else:
         yield from _decode_video_file(Path(path), info, wanted, box, threads=threads, keyframes_only=keyframes_only,
-                                      stats=stats)
+                                      stats=stats, colour=colour)
 
 
 def _wanted_frames(info: VideoInfo, start: int, stop: int | None, step: int, indices: np.ndarray | None,
@@ -254,8 +257,14 @@ def _count_decoded(stats: dict | None) -> None:
 
 
 def _read_frame_folder(folder: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int],
-                       stats: dict | None) -> Iterator[tuple[int, np.ndarray]]:
+                       stats: dict | None, colour=None) -> Iterator[tuple[int, np.ndarray]]:
     r0, r1, c0, c1 = box
+    if colour is not None:
+        files = list_frame_files(folder)
+        for i in (int(k) for k in wanted):
+            _count_decoded(stats)
+            yield i, colour.image_file(files[i], info.depth_bits, box)
+        return
     for i, img in _read_frame_files(folder, wanted, info.depth_bits):
         _count_decoded(stats)
         yield i, img[r0:r1, c0:c1]
@@ -292,7 +301,7 @@ def _open_stream(container, info: VideoInfo, seek_from: int, *, threads: int, ke
 
 def _decode_video_file(path: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int], *,
                        threads: int, keyframes_only: bool, stats: dict | None,
-                       spans: list[np.ndarray] | None = None) -> Iterator[tuple[int, np.ndarray]]:
+                       spans: list[np.ndarray] | None = None, colour=None) -> Iterator[tuple[int, np.ndarray]]:
     """`read_frames` of a video file: seek, then decode forward up to the last wanted frame; with
     `spans` (sorted, increasing frame indices each), that for every span in turn in one open file."""
     with _av().open(str(path)) as container:
@@ -303,11 +312,11 @@ def _decode_video_file(path: Path, info: VideoInfo, wanted: np.ndarray, box: tup
         for k, w in enumerate(spans if spans else [wanted]):
             if w.size:
                 yield from _decode_span(container, stream, info, w, box, keyframes_only=keyframes_only,
-                                        stats=stats, seek=k > 0)
+                                        stats=stats, seek=k > 0, colour=colour)
 
 
 def _decode_span(container, stream, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int], *,
-                 keyframes_only: bool, stats: dict | None, seek: bool) -> Iterator[tuple[int, np.ndarray]]:
+                 keyframes_only: bool, stats: dict | None, seek: bool, colour=None) -> Iterator[tuple[int, np.ndarray]]:
     """The wanted frames from the seek point at or before the first one (sought first when `seek`:
     the stream was opened there otherwise) up to the last one."""
     want = np.zeros(info.n_frames, bool)
@@ -330,7 +339,7 @@ def _decode_span(container, stream, info: VideoInfo, wanted: np.ndarray, box: tu
                 yield None
                 return
             if want[i]:
-                yield i, _gray(frame)[r0:r1, c0:c1]
+                yield i, _gray(frame)[r0:r1, c0:c1] if colour is None else colour.av_frame(frame, box)
 
     for packet in container.demux(stream):
         if skip_packets and packet.size and packet.pts is not None:
@@ -352,7 +361,7 @@ def _decode_span(container, stream, info: VideoInfo, wanted: np.ndarray, box: tu
 
 
 def read_spans(path: str | Path, info: VideoInfo, spans: list[np.ndarray], *, threads: int = 1,
-               crop: tuple[int, int, int, int] | None = None, stats: dict | None = None
+               crop: tuple[int, int, int, int] | None = None, stats: dict | None = None, colour=None
                ) -> Iterator[tuple[int, np.ndarray]]:
     """`read_frames` of each of `spans` (sorted frame indices, one span after the other, each best
     starting at a seek point) in turn, from one open file: a seek between spans costs next to
@@ -365,10 +374,10 @@ def read_spans(path: str | Path, info: VideoInfo, spans: list[np.ndarray], *, th
     box = crop if crop is not None else (0, info.height, 0, info.width)
     if info.kind == "frames":
         for w in spans:
-            yield from _read_frame_folder(Path(path), info, w, box, stats)
+            yield from _read_frame_folder(Path(path), info, w, box, stats, colour)
         return
     yield from _decode_video_file(Path(path), info, spans[0], box, threads=threads, keyframes_only=False,
-                                  stats=stats, spans=spans)
+                                  stats=stats, spans=spans, colour=colour)
 
 
 def _read_frame_files(folder: Path, indices: np.ndarray, depth_bits: int = 8) -> Iterator[tuple[int, np.ndarray]]:

@@ -173,7 +173,10 @@ def _measure(arch: Archive, g, meta: dict, spec: PipelineSpec, timings: dict, *,
         if ahead is not None:
             ahead.close()
     measure = stages.measure_products(out, info, setup)
-    measure["_calibration"] = {**cal.choice.to_dict(), "check": cal.choice.quality_input()}
+    from ..inputs.colour import projection_entry
+
+    measure["_calibration"] = {**cal.choice.to_dict(), "projection": projection_entry(cal.projection),
+                               "check": cal.choice.quality_input()}
     timings["frames_measured"] = int(len(out["index"]))
     timings["frames_decoded"] = int(out["decoded"])
     return measure

@@ -52,7 +52,8 @@ def start_coarse_decoding(path: Path, info: VideoInfo, meta: dict, spec: Pipelin
         return None
     crop, _ = stages.decode_crop(info, meta, spec, cal)
     return tasks.start_decoding(path, info, plan.coarse.indices, crop=crop, threads=plan.prefetch_threads,
-                                keyframes_only=plan.coarse.keyframes_only, depth=plan.prefetch_depth)
+                                keyframes_only=plan.coarse.keyframes_only, depth=plan.prefetch_depth,
+                                colour=cal.projection if cal is not None else None)
 
 
 def measure_passes(run: RunPasses, timings: dict, coarse_ahead: DecodeAhead | None = None) -> dict:

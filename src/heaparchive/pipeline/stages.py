@@ -17,6 +17,7 @@ import numpy as np
 from .._json import finite_or_none
 from ..definitions import EVENT_VARS, MEASURE_VARS, SERIES_VARS
 from ..errors import AnalysisError, VideoError
+from ..inputs.colour import Projection, run_projection
 from ..inputs.video import VideoInfo, read_frames
 from ..measure import BackgroundModel, CellGeometry, MeasureParams, measure_frames
 from ..analysis.events import EventInputs, event_columns, event_stats, find_events
@@ -41,6 +42,7 @@ class MeasureSetup:
     y_cm: np.ndarray
     crop: tuple[int, int, int, int] | None = None  # (row0, row1, col0, col1) applied at decode
     rectify: Rectifier | None = None  # resampling of the decoded frames into the cell's frame (rolled camera, lens)
+    projection: Projection | None = None  # colour footage: the grey picture measured (None: luma, `inputs.colour`)
 
 
 def roi_crop(geometry: CellGeometry, info: VideoInfo) -> tuple[tuple[int, int, int, int], CellGeometry]:
@@ -61,6 +63,7 @@ class RunCalibration:
     geometry: CellGeometry | None  # of the rectified frames (None: not rectified)
     first: tuple[np.ndarray, ...]
     late: np.ndarray | None = None  # the sand frame (whole), the wall's second cue; reused by `build_setup`
+    projection: Projection | None = None  # what the frames are read as (None: luma, `inputs.colour`)
 
 
 def _n_background(info: VideoInfo, spec) -> int:
@@ -70,22 +73,24 @@ def _n_background(info: VideoInfo, spec) -> int:
 
 def calibrate_run(path: Path, info: VideoInfo, meta: dict, spec) -> RunCalibration:
     """Find the floor, wall and roll in the first frames (the background model's
-    frames, before the first grains) and decide what to measure with."""
+    frames, before the first grains) and decide what to measure with; colour
+    footage is first given the grey picture it is measured on (`inputs.colour.run_projection`)."""
     n_bg = _n_background(info, spec)
-    first = tuple(f for _, f in read_frames(path, info, 0, n_bg))
+    k = late_frame_index(info.n_frames, n_bg)
+    proj = run_projection(path, info, meta, n_bg, k)
+    first = tuple(f for _, f in read_frames(path, info, 0, n_bg, colour=proj))
     if not first:
         raise VideoError("video: no frame could be decoded for the background model")
-    k = late_frame_index(info.n_frames, n_bg)
-    late = next((f for _, f in read_frames(path, info, k, k + 1)), None)
+    late = next((f for _, f in read_frames(path, info, k, k + 1, colour=proj)), None)
     found, model, camera = calibrate_frame(empty_cell_frame(list(first)), meta, late)
     closed = meta["cell"].get("closed_wall", "left")
     choice = choose_calibration(camera, closed, found, has_model=model is not None,
                                 length_cm=float(meta["cell"].get("length_cm", 28.0)))
     if not choice.rectify:
-        return RunCalibration(choice, None, None, first, late)
+        return RunCalibration(choice, None, None, first, late, proj)
     rect, geometry = build_rectifier(CellGeometry.from_metadata(meta), (info.height, info.width),
                                      corner_xy=choice.corner_xy, roll_deg=choice.roll_deg, model=model)
-    return RunCalibration(choice, rect, geometry, first, late)
+    return RunCalibration(choice, rect, geometry, first, late, proj)
 
 
 def decode_crop(info: VideoInfo, meta: dict, spec, cal: RunCalibration | None = None
@@ -126,7 +131,7 @@ def build_setup(path: Path, info: VideoInfo, meta: dict, spec, cal: RunCalibrati
     if cal is not None:
         first = [_cut(f, crop, rect) for f in cal.first]
     else:
-        first = [f for _, f in read_frames(path, info, 0, n_bg, crop=crop)]
+        first = [f for _, f in read_frames(path, info, 0, n_bg, crop=crop)]  # (luma: no calibration, no colour)
     if not first:
         raise VideoError("video: no frame could be decoded for the background model")
     late_idx = late_frame_index(info.n_frames, n_bg)
@@ -136,7 +141,8 @@ def build_setup(path: Path, info: VideoInfo, meta: dict, spec, cal: RunCalibrati
         late = next((_cut(f, None, rect) for _, f in read_frames(path, info, late_idx, late_idx + 1, crop=crop)), None)
     bg = BackgroundModel.from_frames(np.stack(first), geometry, sand_frame=late)
     ny, nx = bg.ref.shape  # the oriented ROI: one surface height per column, one wall pixel per row
-    return MeasureSetup(geometry, bg, params, geometry.x_cm(nx), geometry.y_cm(ny), crop, rect)
+    return MeasureSetup(geometry, bg, params, geometry.x_cm(nx), geometry.y_cm(ny), crop, rect,
+                        cal.projection if cal is not None else None)
 
 
 def search_state():

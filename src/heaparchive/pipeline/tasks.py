@@ -144,18 +144,18 @@ def chunk_jobs(path: Path, info: VideoInfo, setup: stages.MeasureSetup, indices:
 def _read(job: ChunkJob, stats: dict, indices: np.ndarray | None = None) -> Iterator[tuple[int, np.ndarray]]:
     return read_frames(job.path, job.info, indices=job.indices if indices is None else indices,
                        threads=job.decoder.thread_count(), crop=job.setup.crop,
-                       keyframes_only=job.decoder.keyframes_only, stats=stats)
+                       keyframes_only=job.decoder.keyframes_only, stats=stats, colour=job.setup.projection)
 
 
 def start_decoding(path: str | Path, info: VideoInfo, indices: np.ndarray, *, crop, threads: int,
-                   keyframes_only: bool = False, depth: int = 2 * BATCH) -> DecodeAhead:
+                   keyframes_only: bool = False, depth: int = 2 * BATCH, colour=None) -> DecodeAhead:
     """Start decoding these frames now, in a helper thread, at most `depth`
     ahead; hand the result to `run_chunk` with a job of the same frames (see
     `DecodeAhead`). One thread even on all-intra video: a second one would
     slow down the background model being built meanwhile."""
     stats: dict = {}
     return DecodeAhead(read_frames(path, info, indices=indices, threads=threads, crop=crop,
-                                   keyframes_only=keyframes_only, stats=stats), stats, depth,
+                                   keyframes_only=keyframes_only, stats=stats, colour=colour), stats, depth,
                        group=min(BATCH, depth))
 
 
@@ -205,7 +205,8 @@ def _frame_source(job: ChunkJob, ahead: DecodeAhead | None) -> tuple[Iterator[tu
                                       group=group, work=_measurer(job))
         elif job.decoder.decoders > 1 and not job.decoder.keyframes_only:  # inter-coded: spans from seek points
             spans = keyframe_spans(job.indices, job.info.keyframe, span_frames(job.info.width, job.info.height))
-            ahead = DecodeAhead.spans(lambda sp, st: read_spans(job.path, job.info, sp, crop=job.setup.crop, stats=st),
+            ahead = DecodeAhead.spans(lambda sp, st: read_spans(job.path, job.info, sp, crop=job.setup.crop, stats=st,
+                                                                 colour=job.setup.projection),
                                       spans, job.decoder.decoders, group=group, work=_measurer(job))
         else:
             own: dict = {}

@@ -135,7 +135,7 @@ def simulate(params: SceneParams | None = None, **overrides: Any) -> dict[str, A
 
 def iter_frames(params: SceneParams | None = None, **overrides: Any
                 ) -> Iterator[tuple[float, np.ndarray]]:
-    """Yield (t_video_s, grey uint8 frame) of a scene, in memory (no codec);
+    """Yield (t_video_s, grey uint8 frame; RGB for a colour scene) of a scene, in memory (no codec);
     the frames are exactly those `generate` encodes."""
     p = _params(params, overrides)
     model = build_model(p)
@@ -177,7 +177,7 @@ def generate(outdir: str | Path, params: SceneParams | None = None, *, stem: str
                                        out / f"{stem}.truth.json")
     staged = StagedFiles(out)
     sink = open_sink(staged.temp_for(video), p.codec, p.extension, p.fps, p.width_px,
-                     p.height_px, qscale=p.qscale)
+                     p.height_px, qscale=p.qscale, colour=p.colour != "none")
     n = model.n_frames
     try:
         def on_frame(i, t, st, scale, c):

@@ -194,6 +194,8 @@ class CameraEffects:
         shade = shade + self.p.noise * self.rng.standard_normal(shade.shape)
         out = img.copy()
         reg = out[r[0]:r[-1] + 1, c0:c1].astype(np.float64)
+        if reg.ndim == 3:  # a colour scene: a grey hand
+            alpha, shade = alpha[..., None], shade[..., None]
         reg += alpha * (shade - reg)
         out[r[0]:r[-1] + 1, c0:c1] = np.clip(np.round(reg), 0, 255).astype(np.uint8)
         return out

@@ -212,7 +212,8 @@ class Renderer:
 
     def frame(self, H_cols: np.ndarray, *, flow_depth_cm: np.ndarray, container_cm: float,
               t_video: float, jet_head_cm: float | None, outflow: bool) -> np.ndarray:
-        """One frame (uint8, height x width) from the surface height of every
+        """One frame (uint8, height x width; height x width x 3 RGB for a colour scene,
+        `synth.colour`) from the surface height of every
         column (cm, 0 outside the cell), the flowing layer's thickness per
         column (cm), the container outlet height and the jet's lowest point
         (None: no jet; otherwise the height its head has reached)."""
@@ -243,15 +244,30 @@ class Renderer:
             self._draw_outflow(out, H_cols)
         if p.show_container:
             self._draw_container(out, container_cm)
-        if p.light_drift:
-            out *= np.float32(max(0.05, 1.0 + p.light_drift * t_video / 60.0))
-        if p.noise > 0:
+        drift = np.float32(max(0.05, 1.0 + p.light_drift * t_video / 60.0)) if p.light_drift else None
+        if drift is not None:
+            out *= drift
+        if p.colour != "none":
+            out = self._in_colour(out, drift)
+        elif p.noise > 0:
             out += np.float32(p.noise) * self._slice(3)
         np.clip(out, 0.0, 255.0, out=out)
         img = out.astype(np.uint8)
         if lay.mirrored:
             img = np.ascontiguousarray(img[:, ::-1])
         return img
+
+    def _in_colour(self, out: np.ndarray, drift) -> np.ndarray:
+        """The lit grey picture painted in the scene's palette, with per-channel sensor noise."""
+        from heaparchive.synth.colour import add_noise, colourise
+
+        illum = self.illum if drift is None else self.illum * drift
+        rgb = colourise(out, illum, self.lv, self.p.colour, self.p.polarity)
+        if self.p.noise > 0:
+            (oy, ox), H, W, m = self._offsets[3], self.p.height_px, self.p.width_px, 2 * _PAD
+            add_noise(rgb, lambda dy, dx: self.bank[(oy + dy) % m:(oy + dy) % m + H, (ox + dx) % m:(ox + dx) % m + W],
+                      self.p.noise)
+        return rgb
 
     def _draw_jet(self, out: np.ndarray, container_cm: float, bottom_cm: float) -> None:
         lay = self.lay

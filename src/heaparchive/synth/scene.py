@@ -143,7 +143,12 @@ class SceneParams:
         grey levels), texture (relative contrast of the grain texture),
         light_gradient (strength of the uneven illumination), light_drift
         (relative brightness change per minute), show_jet, show_container,
-        closed_wall ("left", or "right": the image is mirrored).
+        closed_wall ("left", or "right": the image is mirrored), colour
+        ("none": grey; "natural": orange sand on a dark background, or dark
+        sand on a pale one for polarity "dark"; "hue": sand and background
+        differing in hue, luma only ~10 grey levels apart; see
+        `synth.colour`; written as 4:2:0 by H.264, MPEG-4 and MJPEG, 4:4:4
+        by FFV1, RGB by PNG).
     Camera
         roll_deg: camera roll (counter-clockwise as seen in the picture, the
             floor rising to the right), about the cell's inner corner.
@@ -207,6 +212,7 @@ class SceneParams:
     show_jet: bool = True
     show_container: bool = True
     closed_wall: str = "left"
+    colour: str = "none"
     frame_jitter_s: float = 0.0
     drop_frames: float = 0.0
     seed: int = 0
@@ -291,6 +297,7 @@ class SceneParams:
         s(self, "show_jet", _bool("show_jet", self.show_jet))
         s(self, "show_container", _bool("show_container", self.show_container))
         s(self, "closed_wall", _choice("closed_wall", self.closed_wall, ("left", "right")))
+        s(self, "colour", _choice("colour", self.colour, ("none", "natural", "hue")))
         s(self, "frame_jitter_s", _real("frame_jitter_s", self.frame_jitter_s, 0, 10))
         s(self, "drop_frames", _real("drop_frames", self.drop_frames, 0, 0.5))
         s(self, "seed", _int("seed", self.seed, 0, 2**63 - 1))

@@ -32,6 +32,8 @@ _CODECS = {
     "ffv1": ("ffv1", "gray"),
     "h264": ("libx264", "yuv420p"),  # what most cameras write: B-frames, seek points ~2 s apart
 }
+#: colour scenes: codec -> pix_fmt (4:2:0 where the codec is usually so used, 4:4:4 lossless FFV1)
+_COLOUR_PIX = {"mpeg4": "yuv420p", "mjpeg": "yuvj420p", "ffv1": "yuv444p", "h264": "yuv420p"}
 _FORMATS = {"mp4": "mp4", "avi": "avi", "mkv": "matroska"}
 _TV_RANGE = np.round(16.0 + np.arange(256) * (219.0 / 255.0)).astype(np.uint8)
 
@@ -49,15 +51,18 @@ X264_PARAMS = "cpu-independent=1"
 
 
 class VideoSink:
-    """Encodes grey uint8 frames into one video file with PyAV."""
+    """Encodes grey uint8 frames (or RGB ones, `colour`) into one video file with PyAV."""
 
     def __init__(self, path: Path, codec: str, ext: str, fps: float, width: int, height: int, *,
-                 qscale: int) -> None:
+                 qscale: int, colour: bool = False) -> None:
         import av  # local: keep `import heaparchive.synth` light
 
         self.path = Path(path)
         self._av = av
         name, pix = _CODECS[codec]
+        if colour:
+            pix = _COLOUR_PIX[codec]
+        self.colour = colour
         self.pix = pix
         self.c = av.open(str(self.path), "w", format=_FORMATS[ext])
         rate = fps_fraction(fps)
@@ -82,11 +87,13 @@ class VideoSink:
         self.s = s
         self.h, self.w = height, width
         self.n = 0
-        if pix != "gray":
+        if pix != "gray" and not colour:
             self._buf = np.full((height * 3 // 2, width), 128, dtype=np.uint8)
 
     def write(self, img: np.ndarray) -> None:
-        if self.pix == "gray":
+        if self.colour:
+            frame = self._colour_frame(img)
+        elif self.pix == "gray":
             frame = self._av.VideoFrame.from_ndarray(img, format="gray")
         else:
             y = _TV_RANGE[img] if self.pix == "yuv420p" else img  # MPEG-4 and H.264: limited range
@@ -96,6 +103,17 @@ class VideoSink:
         for pkt in self.s.encode(frame):
             self.c.mux(pkt)
         self.n += 1
+
+    def _colour_frame(self, rgb: np.ndarray):
+        """An RGB picture as a frame of the sink's YCbCr format (`synth.colour.ycbcr_planes`)."""
+        from heaparchive.synth.colour import ycbcr_planes
+
+        planes = ycbcr_planes(rgb, full_range=self.pix == "yuvj420p", subsample=self.pix != "yuv444p")
+        frame = self._av.VideoFrame(self.w, self.h, self.pix)
+        for plane, data in zip(frame.planes, planes):
+            buf = np.frombuffer(plane, np.uint8).reshape(plane.height, plane.line_size)
+            buf[:, : data.shape[1]] = data
+        return frame
 
     def close(self) -> None:
         for pkt in self.s.encode():
@@ -122,6 +140,8 @@ class PngFolderSink:
 
     def write(self, img: np.ndarray) -> None:
         name = self.path / f"frame_{self.n:06d}.png"
+        if img.ndim == 3:  # RGB (a colour scene): OpenCV writes BGR
+            img = np.ascontiguousarray(img[..., ::-1])
         if not self._cv2.imwrite(str(name), img, [self._cv2.IMWRITE_PNG_COMPRESSION, 1]):
             raise OSError(f"could not write {name}")
         self.n += 1
@@ -134,10 +154,10 @@ class PngFolderSink:
 
 
 def open_sink(path: Path, codec: str, ext: str, fps: float, width: int, height: int, *,
-              qscale: int) -> VideoSink | PngFolderSink:
+              qscale: int, colour: bool = False) -> VideoSink | PngFolderSink:
     if codec == "png":
         return PngFolderSink(path)
-    return VideoSink(path, codec, ext, fps, width, height, qscale=qscale)
+    return VideoSink(path, codec, ext, fps, width, height, qscale=qscale, colour=colour)
 
 
 class StagedFiles:
