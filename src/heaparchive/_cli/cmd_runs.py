@@ -179,7 +179,19 @@ def _trust_lines(d: dict) -> list[str]:
         elif sc:
             by = ", ".join(f"{ln['by']} {ln['px_per_cm']:.3f}" for ln in sc.get("lengths", []))
             out.append(f"  scale         {sc['status']}: {sc['px_per_cm_given']:g} px/cm given; {by}")
+        pr = c.get("projection")
+        if pr:
+            out.append(f"  projection    {_projection_text(pr)}")
     return out
+
+
+def _projection_text(pr: dict) -> str:
+    """The grey picture measured (human `show`): luma, or the colour projection's weights."""
+    if pr.get("name") != "fisher":
+        return str(pr.get("name"))
+    w = ", ".join(f"{n} {v:+.3f}" for n, v in zip(("Y", "Cb", "Cr"), pr["weights"]))
+    return (f"colour, Fisher direction ({w}, offset {pr['offset']:+.1f}); separation {pr['fisher_ratio']:.1f} "
+            f"against luma's {pr['fisher_ratio_luma']:.2f}")
 
 
 @app.command()

@@ -25,6 +25,12 @@ class Polarity(str, Enum):
     dark = "dark"
 
 
+class Colour(str, Enum):
+    none = "none"
+    natural = "natural"
+    hue = "hue"
+
+
 class Occluder(str, Enum):
     none = "none"
     hand = "hand"
@@ -52,6 +58,7 @@ def synth(
     t0: Annotated[float, typer.Option("--t0", help="Video time of the first grains on the floor, s.")] = 1.0,
     codec: Annotated[Codec, typer.Option("--codec")] = Codec.mpeg4,
     polarity: Annotated[Polarity, typer.Option("--polarity", help="bright sand on dark, or dark sand on bright.")] = Polarity.bright,
+    colour: Annotated[Colour, typer.Option("--colour", help="none (grey); natural: orange sand on a dark background (pale one with --polarity dark); hue: sand and background differing in hue, luma ~10 grey levels apart.")] = Colour.none,
     noise: Annotated[float, typer.Option("--noise", help="Sensor noise std, grey levels.")] = 4.0,
     light_drift: Annotated[float, typer.Option("--light-drift", help="Relative brightness drift per minute.")] = 0.0,
     closed_wall: Annotated[str, typer.Option("--closed-wall", help="left or right.")] = "left",
@@ -83,6 +90,7 @@ def synth(
     m = (mode.value if mode else ("variable" if h0 is not None else "fixed"))
     params = dict(mode=m, F_cm2_s=F, P_s_cm1_5=P, theta_s_deg=theta_s, width_px=width, height_px=height, fps=fps,
                   duration_s=duration, t0_video_s=t0, codec=codec.value, polarity=polarity.value, noise=noise,
+                  colour=colour.value,
                   light_drift=light_drift, closed_wall=closed_wall, show_jet=not no_jet,
                   show_container=not no_container, frame_jitter_s=jitter, drop_frames=drop_frames, seed=seed,
                   run_id=run_id, roll_deg=roll_deg, k1=k1, camera_model_in_meta=camera_model,

@@ -63,18 +63,23 @@ def add_noise(rgb: np.ndarray, bank_slice, noise: float) -> None:
         rgb[..., c] += np.float32(noise) * bank_slice(dy, dx)
 
 
+def _ycbcr_matrix(full_range: bool) -> np.ndarray:
+    """The 3 x 4 affine map RGB -> (Y, Cb, Cr), BT.601 (limited: Y 16..235, C 16..240)."""
+    y = np.array([0.299, 0.587, 0.114])
+    cb = (np.array([0.0, 0.0, 1.0]) - y) / 1.772
+    cr = (np.array([1.0, 0.0, 0.0]) - y) / 1.402
+    ys, cs, y0 = (1.0, 1.0, 0.0) if full_range else (219.0 / 255.0, 224.0 / 255.0, 16.0)
+    return np.array([[*(ys * y), y0], [*(cs * cb), 128.0], [*(cs * cr), 128.0]])
+
+
 def ycbcr_planes(rgb: np.ndarray, *, full_range: bool, subsample: bool) -> list[np.ndarray]:
     """Y, Cb, Cr uint8 planes of an (H, W, 3) uint8 RGB picture (BT.601); chroma
     averaged over 2x2 blocks when `subsample` (4:2:0)."""
-    x = rgb.astype(np.float32)
-    y = 0.299 * x[..., 0] + 0.587 * x[..., 1] + 0.114 * x[..., 2]
-    cb = (x[..., 2] - y) / 1.772
-    cr = (x[..., 0] - y) / 1.402
-    if full_range:
-        planes = [y, 128.0 + cb, 128.0 + cr]
-    else:
-        planes = [16.0 + y * (219.0 / 255.0), 128.0 + cb * (224.0 / 255.0), 128.0 + cr * (224.0 / 255.0)]
+    import cv2
+
+    ycc = cv2.transform(np.ascontiguousarray(rgb), _ycbcr_matrix(full_range))  # rounded, saturated
+    planes = [np.ascontiguousarray(ycc[..., k]) for k in range(3)]
     if subsample:
-        H, W = y.shape
-        planes[1:] = [p.reshape(H // 2, 2, W // 2, 2).mean(axis=(1, 3)) for p in planes[1:]]
-    return [np.clip(np.round(p), 0, 255).astype(np.uint8) for p in planes]
+        H, W = planes[0].shape
+        planes[1:] = [cv2.resize(p, (W // 2, H // 2), interpolation=cv2.INTER_AREA) for p in planes[1:]]
+    return planes
