@@ -6,7 +6,9 @@ images. `probe` demuxes every packet (so a truncated file is caught), counts
 the frames itself (container frame counts lie), and decodes the last GOP.
 Frame times come from packet timestamps, so jittered or dropped frames keep
 their true times. `read_frames` yields greyscale uint8 frames of a frame range
-after an exact keyframe seek.
+after an exact keyframe seek: the luma, or for colour footage the projection
+`inputs.colour` chose for the run (its `colour=` hook converts each frame as
+it is decoded).
 """
 
 from __future__ import annotations
