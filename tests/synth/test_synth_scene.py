@@ -77,7 +77,9 @@ def test_errors_are_value_errors():
 
 
 def test_unknown_keys_are_refused():
-    with pytest.raises(InputError, match="unknown parameter.*'colour'"):
+    with pytest.raises(InputError, match="unknown parameter.*'tint'"):
+        SceneParams.from_dict({"tint": "red"})
+    with pytest.raises(InputError, match="SceneParams.colour: expected one of 'none', 'natural', 'hue'"):
         SceneParams.from_dict({"colour": "red"})
     with pytest.raises(InputError, match="unknown parameter.*'bogus'"):
         generate("/nonexistent-never-created", bogus=1)
