@@ -219,17 +219,18 @@ def run_projection(path: str | Path, info, meta: dict, n_first: int, late_idx: i
                              (top, r.row1, r.col0, r.col1))
 
 
-def _noise(empty: np.ndarray) -> np.ndarray:
+def _noise(empty: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """Per-component noise spread of one empty frame: the larger of the temporal spread (MAD
     over the frames) and the spatial one (MAD of the difference of diagonal neighbours). A
-    compressed static scene has next to no temporal noise left, its texture is still there."""
-    e = empty.astype(np.float32)
+    compressed static scene has next to no temporal noise left, its texture is still there.
+    (On every third row and column: a spread needs no more, and the choice stays cheap.)"""
+    e = empty[:, :, ::3, ::3].astype(np.float32)
+    ref = ref[:, ::3, ::3]
     hp = e[0, :, 1:, 1:] - e[0, :, :-1, :-1]
     s = 1.4826 * np.median(np.abs(hp - np.median(hp.reshape(3, -1), axis=1)[:, None, None]).reshape(3, -1),
                            axis=1) / np.sqrt(2.0)
     if e.shape[0] >= 3:
-        med = np.median(e, axis=0)
-        s = np.maximum(s, 1.4826 * np.median(np.abs(e - med).transpose(1, 0, 2, 3).reshape(3, -1), axis=1))
+        s = np.maximum(s, 1.4826 * np.median(np.abs(e - ref).transpose(1, 0, 2, 3).reshape(3, -1), axis=1))
     return np.maximum(s, 0.5)
 
 
@@ -241,7 +242,7 @@ def changed_pixels(empty: np.ndarray, sand: np.ndarray) -> np.ndarray:
     import cv2
 
     ref = np.median(empty.astype(np.float32), axis=0)
-    z = np.abs(sand.astype(np.float32) - ref) / _noise(empty)[:, None, None]
+    z = np.abs(sand.astype(np.float32) - ref) / _noise(empty, ref)[:, None, None]
     mask = (z.max(axis=0) > CHANGE_SIGMAS).astype(np.uint8)
     mask = cv2.erode(mask, np.ones((3, 3), np.uint8), iterations=2)
     n, labels = cv2.connectedComponents(mask, connectivity=4)
