@@ -7,7 +7,9 @@ a scientific camera's file (an HDF5 frame dataset, a multi-page TIFF: see
 the frames itself (container frame counts lie), and decodes the last GOP.
 Frame times come from packet timestamps, so jittered or dropped frames keep
 their true times. `read_frames` yields greyscale uint8 frames of a frame range
-after an exact keyframe seek.
+after an exact keyframe seek: the luma, or for colour footage the projection
+`inputs.colour` chose for the run (its `colour=` hook converts each frame as
+it is decoded).
 """
 
 from __future__ import annotations
@@ -230,7 +232,8 @@ def is_intra(info: VideoInfo) -> bool:
 def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | None = None, *,
                 step: int = 1, threads: int = 1, indices: np.ndarray | None = None,
                 crop: tuple[int, int, int, int] | None = None,
-                keyframes_only: bool = False, stats: dict | None = None) -> Iterator[tuple[int, np.ndarray]]:
+                keyframes_only: bool = False, stats: dict | None = None,
+                colour=None) -> Iterator[tuple[int, np.ndarray]]:
     """Yield (index, grey uint8 frame) for frames start, start+step, ... < stop,
     or for the sorted frame `indices` when given.
 
@@ -239,16 +242,18 @@ def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | N
     that are not wanted are not decoded when the video is all-intra;
     `keyframes_only` decodes only seek points (a cheap coarse pass over
     inter-coded video). `crop` = (row0, row1, col0, col1) keeps only that part.
-    `stats["decoded"]` (when given) counts the frames actually decoded."""
+    `stats["decoded"]` (when given) counts the frames actually decoded.
+    `colour` (a `colour.Projection`; None: the luma, as ever) converts each
+    decoded colour frame into the grey picture measured (`inputs.colour`)."""
     wanted = _wanted_frames(info, start, stop, step, indices, keyframes_only)
     if wanted.size == 0:
         return
     box = crop if crop is not None else (0, info.height, 0, info.width)
     if info.kind != "file":
-        yield from _read_intra(Path(path), info, wanted, box, stats)
+        yield from _read_intra(Path(path), info, wanted, box, stats, colour)
     else:
         yield from _decode_video_file(Path(path), info, wanted, box, threads=threads, keyframes_only=keyframes_only,
-                                      stats=stats)
+                                      stats=stats, colour=colour)
 
 
 def _wanted_frames(info: VideoInfo, start: int, stop: int | None, step: int, indices: np.ndarray | None,
@@ -273,8 +278,9 @@ def _count_decoded(stats: dict | None) -> None:
 
 
 def _read_intra(path: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int],
-                stats: dict | None) -> Iterator[tuple[int, np.ndarray]]:
-    """`read_frames` of a frame folder or camera file: every frame read on its own, cropped to `box`."""
+                stats: dict | None, colour=None) -> Iterator[tuple[int, np.ndarray]]:
+    """`read_frames` of a frame folder or camera file: every frame read on its own, cropped to `box`
+    (`colour`: a frame folder's colour projection, `inputs.colour`; camera files are grey)."""
     if info.kind == "hdf5":
         from .camera_hdf5 import read_hdf5
 
@@ -283,6 +289,9 @@ def _read_intra(path: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int,
         from .camera_tiff import read_tiff
 
         frames = read_tiff(path, info.depth_bits, wanted, box)
+    elif colour is not None:
+        files = list_frame_files(path)
+        frames = ((i, colour.image_file(files[i], info.depth_bits, box)) for i in (int(k) for k in wanted))
     else:
         r0, r1, c0, c1 = box
         frames = ((i, img[r0:r1, c0:c1]) for i, img in _read_frame_files(path, wanted, info.depth_bits))
@@ -322,7 +331,7 @@ def _open_stream(container, info: VideoInfo, seek_from: int, *, threads: int, ke
 
 def _decode_video_file(path: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int], *,
                        threads: int, keyframes_only: bool, stats: dict | None,
-                       spans: list[np.ndarray] | None = None) -> Iterator[tuple[int, np.ndarray]]:
+                       spans: list[np.ndarray] | None = None, colour=None) -> Iterator[tuple[int, np.ndarray]]:
     """`read_frames` of a video file: seek, then decode forward up to the last wanted frame; with
     `spans` (sorted, increasing frame indices each), that for every span in turn in one open file."""
     with _av().open(str(path)) as container:
@@ -333,11 +342,11 @@ def _decode_video_file(path: Path, info: VideoInfo, wanted: np.ndarray, box: tup
         for k, w in enumerate(spans if spans else [wanted]):
             if w.size:
                 yield from _decode_span(container, stream, info, w, box, keyframes_only=keyframes_only,
-                                        stats=stats, seek=k > 0)
+                                        stats=stats, seek=k > 0, colour=colour)
 
 
 def _decode_span(container, stream, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int], *,
-                 keyframes_only: bool, stats: dict | None, seek: bool) -> Iterator[tuple[int, np.ndarray]]:
+                 keyframes_only: bool, stats: dict | None, seek: bool, colour=None) -> Iterator[tuple[int, np.ndarray]]:
     """The wanted frames from the seek point at or before the first one (sought first when `seek`:
     the stream was opened there otherwise) up to the last one."""
     want = np.zeros(info.n_frames, bool)
@@ -360,7 +369,7 @@ def _decode_span(container, stream, info: VideoInfo, wanted: np.ndarray, box: tu
                 yield None
                 return
             if want[i]:
-                yield i, _gray(frame)[r0:r1, c0:c1]
+                yield i, _gray(frame)[r0:r1, c0:c1] if colour is None else colour.av_frame(frame, box)
 
     for packet in container.demux(stream):
         if skip_packets and packet.size and packet.pts is not None:
@@ -382,7 +391,7 @@ def _decode_span(container, stream, info: VideoInfo, wanted: np.ndarray, box: tu
 
 
 def read_spans(path: str | Path, info: VideoInfo, spans: list[np.ndarray], *, threads: int = 1,
-               crop: tuple[int, int, int, int] | None = None, stats: dict | None = None
+               crop: tuple[int, int, int, int] | None = None, stats: dict | None = None, colour=None
                ) -> Iterator[tuple[int, np.ndarray]]:
     """`read_frames` of each of `spans` (sorted frame indices, one span after the other, each best
     starting at a seek point) in turn, from one open file: a seek between spans costs next to
@@ -395,10 +404,10 @@ def read_spans(path: str | Path, info: VideoInfo, spans: list[np.ndarray], *, th
     box = crop if crop is not None else (0, info.height, 0, info.width)
     if info.kind != "file":
         for w in spans:
-            yield from _read_intra(Path(path), info, w, box, stats)
+            yield from _read_intra(Path(path), info, w, box, stats, colour)
         return
     yield from _decode_video_file(Path(path), info, spans[0], box, threads=threads, keyframes_only=False,
-                                  stats=stats, spans=spans)
+                                  stats=stats, spans=spans, colour=colour)
 
 
 def _read_frame_files(folder: Path, indices: np.ndarray, depth_bits: int = 8) -> Iterator[tuple[int, np.ndarray]]:

@@ -136,7 +136,7 @@ def simulate(params: SceneParams | None = None, **overrides: Any) -> dict[str, A
 
 def iter_frames(params: SceneParams | None = None, **overrides: Any
                 ) -> Iterator[tuple[float, np.ndarray]]:
-    """Yield (t_video_s, grey uint8 frame) of a scene, in memory (no codec);
+    """Yield (t_video_s, grey uint8 frame; RGB for a colour scene) of a scene, in memory (no codec);
     the frames are exactly those `generate` encodes."""
     p = _params(params, overrides)
     model = build_model(p)
@@ -185,7 +185,7 @@ def generate(outdir: str | Path, params: SceneParams | None = None, *, stem: str
     n = model.n_frames
     sink = open_sink(staged.temp_for(video), p.codec, p.extension, p.fps, p.width_px, p.height_px,
                      qscale=p.qscale, n_frames=n, bit_depth=p.bit_depth, rng=rng_for(p.seed, "depth"),
-                     times_s=model.t_video if p.hdf5_times else None)
+                     times_s=model.t_video if p.hdf5_times else None, colour=p.colour != "none")
     try:
         def on_frame(i, t, st, scale, c):
             sink.write(paint(i, t, st, scale, c))
