@@ -81,6 +81,27 @@ def test_the_sqrt_law_breaks_when_X_is_wrong(base):
     assert "sqrt_law" in _flags(_quality(base, X=X))
 
 
+def test_a_hand_hiding_the_toe_for_a_moment_does_not_break_the_sqrt_law(base):
+    """0.7 s of X wrong (a hand passing in front of the toe) must not pull the a + b t + c X fit."""
+    t = base.series["t_video_s"] - base.tr["t0_video_s"]
+    X = base.series["X"] * np.where((t > 4) & (t < 4.7), 0.6, 1.0)
+    assert "sqrt_law" not in _flags(_quality(base, X=X))
+
+
+def test_a_stream_flicking_a_blob_before_t0_is_not_a_first_change(base):
+    """Before t0 the stream's landing spot may flick a blob of sand-grey in and out (most frames 0: no
+    noise in the second differences); the first change is the heap's, not the blob's."""
+    s = {k: v.copy() for k, v in base.series.items()}
+    t = s["t_video_s"] - base.tr["t0_video_s"]
+    pre = np.flatnonzero(t < 0)
+    blob = 25.0 / base.meta["camera"]["px_per_cm"] ** 2  # a 5x5 px blob (cm^2), in 3 frames in a row
+    s["area"][pre[-12:-9]] = blob
+    q = _quality(base, **s)
+    assert "t0_vs_first_change" not in _flags(q)
+    tr = {**base.tr, "t0_video_s": base.tr["t0_video_s"] + 0.5}
+    assert "t0_vs_first_change" in _flags(_quality(base, tr=tr, **s))
+
+
 def test_dropped_frames_are_flagged(base):
     rng = np.random.default_rng(5)
     keep = rng.random(base.series["t_video_s"].size) >= 0.03

@@ -79,6 +79,29 @@ def _triangle_fit(q: QualityInputs):
     return t, X, tan, res, float(sol[0]), float(sol[1]), cov
 
 
+def _inliers(r: np.ndarray, k: float = 5.0) -> np.ndarray:
+    """Residuals within k robust sigma (1.4826 MAD) of their median."""
+    mad = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    return np.abs(r - np.median(r)) <= k * max(mad, 1e-12)
+
+
+def _robust_spread(M: np.ndarray, Y: np.ndarray, keep: np.ndarray) -> float:
+    """Robust sigma (1.4826 MAD) of Y about its least-squares fit on the columns of M over `keep` (the
+    inliers of a first fit), refitted without the residuals beyond 5 robust sigma: X is a regressor, and a
+    moment of a few frames where X is wrong (a hand in front of the toe) must not pull the fit, and with it
+    every residual."""
+    spread = float("inf")
+    for _ in range(3):
+        sol, *_ = np.linalg.lstsq(M[keep], Y[keep], rcond=None)
+        r = Y - M @ sol
+        spread = 1.4826 * float(np.median(np.abs(r[keep] - np.median(r[keep]))))
+        new = np.abs(r - np.median(r[keep])) <= 5.0 * max(spread, 1e-12)
+        if new.sum() < M.shape[1] + 3 or np.array_equal(new, keep):
+            break
+        keep = new
+    return spread
+
+
 def sqrt_law(q: QualityInputs) -> list[Check] | None:
     """Before the transition the heap is a triangle growing at F_in:
     X^2 tan(theta) / 2 is linear in t (X ~ sqrt(t)). The rms residual of that
@@ -98,10 +121,7 @@ def sqrt_law(q: QualityInputs) -> list[Check] | None:
     # second generator, rounded tops flagged 2 of 14 runs within every target at 33-40 px/cm); a toe that
     # stalls, jumps or hides for a while still breaks it
     Y = res + a + b * t  # X^2 tan(theta) / 2, as `_triangle_fit` fitted it
-    M = np.stack([np.ones_like(t), t, X], axis=1)
-    sol, *_ = np.linalg.lstsq(M, Y, rcond=None)
-    res_x = Y - M @ sol
-    spread = 1.4826 * float(np.median(np.abs(res_x - np.median(res_x))))
+    spread = _robust_spread(np.stack([np.ones_like(t), t, X], axis=1), Y, _inliers(res))
     ratio = spread / expected if expected > 0 else float("inf")
     out = [Check("sqrt_law", ratio, 3.0, ratio <= 3.0,
                  f"X^2 tan(theta) / 2 departs from a + b t + c X by {ratio:.1f} times the noise of X before t_c "
@@ -110,7 +130,9 @@ def sqrt_law(q: QualityInputs) -> list[Check] | None:
         t0x = -a / b
         g = np.array([-1.0 / b, a / (b * b)])  # d t0x / d(a, b)
         se = float(math.sqrt(max(g @ cov @ g, 0.0)))
-        thr = max(3.0 * se, 3.0 * r.frame_interval_s, 0.1)
+        # the line is fitted from FIT_SKIP_S on (before it the jet and the heap are not yet a triangle): its
+        # zero is an extrapolation across that gap, good to about half of it
+        thr = max(3.0 * se, 3.0 * r.frame_interval_s, 0.5 * FIT_SKIP_S)
         out.append(Check("sqrt_law_t0", abs(t0x), thr, abs(t0x) <= thr,
                          f"the X^2 line starts at t = {t0x:+.2f} s, the area at t = 0 (> {thr:.2f} s apart)"))
     return out
@@ -155,7 +177,9 @@ def t0_vs_first_change(q: QualityInputs) -> Check | None:
     px2 = 2.0 * r.pixel_cm ** 2
     if pre.size >= 5:
         base = float(np.median(pre[: max(5, pre.size // 2)]))
-        level = base + max(5.0 * noise_sigma(pre), px2)
+        # above the noise, and above what the area did before t0: a stream in view may flick a blob of
+        # sand-grey in and out where it lands (its second differences mostly 0: no noise to see)
+        level = base + max(5.0 * noise_sigma(pre), px2, 1.5 * float(np.max(np.abs(pre - base))))
     else:
         base, level = 0.0, px2
     above = A > level
