@@ -5,12 +5,15 @@ first grains land (the first `EMPTY_S` seconds, at most `EMPTY_FRAMES`
 frames, median-combined so that noise and a passing grain average out), finds
 the lines (`measure.calibration`), compares them with the metadata, and can
 write the keys into the metadata file (atomically, the other keys kept) and
-save a picture with the lines drawn on the frame.
+save a picture with the lines drawn on the frame. With a checkerboard picture
+(`--board`) it finds the picture -> cell mapping of a camera not square to
+the glass (`measure.board`) and writes that instead.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass
@@ -20,9 +23,12 @@ import numpy as np
 
 from .errors import AnalysisError, InputError
 from .inputs.metadata import load_metadata
+from .inputs.colour import run_projection
 from .inputs.video import probe, read_frames
+from .measure.board import BoardMapping, board_mapping, parse_squares
 from .measure.calibration import Calibration, estimate_k1, find_calibration
-from .measure.calibration_choice import CalibrationChoice, choose_calibration
+from .measure.calibration_choice import DISAGREE_PX, CalibrationChoice, choose_calibration
+from .measure.perspective import cell_mapping, corner_edge_x
 from .measure.rectify import CameraModel, undistort, undistorted_camera
 
 __all__ = ["CalibrateResult", "calibrate_video", "empty_cell_frame", "calibrate_frame", "late_frame_index"]
@@ -38,6 +44,7 @@ class CalibrateResult:
     k1_estimate: float | None  # where no camera model is given and the lines are bowed
     written: Path | None
     picture: Path | None
+    board: BoardMapping | None = None  # the mapping found from a checkerboard picture (`--board`)
     written_keys: dict | None = None  # the camera keys --write put into the metadata
 
     def to_dict(self) -> dict:
@@ -55,6 +62,7 @@ class CalibrateResult:
         out["written"] = str(self.written) if self.written else None
         out["written_keys"] = self.written_keys
         out["picture"] = str(self.picture) if self.picture else None
+        out["board"] = None if self.board is None else self.board.to_dict()
         return out
 
 
@@ -143,13 +151,44 @@ def _to_write(found: Calibration, k1: float | None, empty: np.ndarray, meta: dic
 
 def _write_meta(path: Path, meta_raw: dict, camera_keys: dict) -> None:
     """Replace the camera keys in the metadata file atomically, every other key kept."""
-    out = {**meta_raw, "camera": {**meta_raw.get("camera", {}), **camera_keys}}
+    _replace_json(path, {**meta_raw, "camera": {**meta_raw.get("camera", {}), **camera_keys}})
+
+
+def _write_mapping(path: Path, meta_raw: dict, board: BoardMapping) -> None:
+    """The board's mapping as camera.homography (a control_points key it replaces is removed: one mapping)."""
+    cam = {k: v for k, v in meta_raw.get("camera", {}).items() if k != "control_points"}
+    cam["homography"] = board.to_dict()["homography"]
+    _replace_json(path, {**meta_raw, "camera": cam})
+
+
+def _replace_json(path: Path, doc: dict) -> None:
+    """Write `doc` to `path` atomically (a temporary file renamed over it)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     os.chmod(tmp, path.stat().st_mode & 0o7777)  # the file keeps its mode (mkstemp's is 0600)
     with os.fdopen(fd, "w") as fh:
-        json.dump(out, fh, indent=2)
+        json.dump(doc, fh, indent=2)
         fh.write("\n")
     os.replace(tmp, path)
+
+
+def _board(path: str | Path, squares: str, square_cm: float | None, meta: dict, *, model, found: Calibration,
+           cam: dict) -> BoardMapping:
+    """The mapping from a checkerboard picture (`measure.board`), its origin the corner the lines meet at
+    (sub-pixel: half a pixel of floor is ~1 % of a small heap's area) when it is within DISAGREE_PX of the
+    metadata's, else the metadata's."""
+    import cv2
+
+    closed = meta.get("cell", {}).get("closed_wall", "left")
+    corner = None
+    if math.hypot(found.wall_col_px - cam["wall_col_px"], found.floor_row_px - cam["floor_row_px"]) <= DISAGREE_PX:
+        corner = (corner_edge_x(found.wall_col_px, closed), float(found.floor_row_px))
+
+    if square_cm is None:
+        raise InputError("calibrate: --board needs --square-cm (the side of one square, cm)")
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise InputError(f"calibrate: --board: {str(path)!r} is not a readable image")
+    return board_mapping(img, parse_squares(squares), float(square_cm), meta, model, corner)
 
 
 def _picture(path: Path, frame: np.ndarray, found: Calibration) -> None:
@@ -175,35 +214,45 @@ def _picture(path: Path, frame: np.ndarray, found: Calibration) -> None:
 
 
 def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = False,
-                    picture: str | Path | None = None) -> CalibrateResult:
-    """Find the calibration of `video` (see the module doc). Refuses, with one
-    line, a video that cannot be read, metadata that is not valid, or a picture
-    whose lines cannot be found near the metadata's corner."""
+                    picture: str | Path | None = None, board: str | Path | None = None,
+                    board_squares: str | None = None, square_cm: float | None = None) -> CalibrateResult:
+    """Find the calibration of `video` (see the module doc), and with `board` the picture -> cell mapping
+    from a checkerboard picture (`measure.board`; `write` then writes that mapping alone). Refuses, with one
+    line, a video that cannot be read, metadata that is not valid, a picture whose lines cannot be found near
+    the metadata's corner, or a board that cannot be found."""
     meta_path = Path(meta_path)
     meta = load_metadata(meta_path)
     info = probe(video, fps=(meta.get("camera") or {}).get("fps"))
     n = int(np.clip(round(EMPTY_S * info.fps), 1, EMPTY_FRAMES))
-    frames = [f for _, f in read_frames(video, info, 0, min(n, info.n_frames))]
+    k = late_frame_index(info.n_frames, min(n, info.n_frames))
+    proj = run_projection(video, info, meta, n, k)  # colour footage: the picture `process` measures
+    frames = [f for _, f in read_frames(video, info, 0, min(n, info.n_frames), colour=proj)]
     empty = empty_cell_frame(frames)
-    k = late_frame_index(info.n_frames, len(frames))
-    late = next((f for _, f in read_frames(video, info, k, k + 1)), None) if k < info.n_frames else None
+    late = next((f for _, f in read_frames(video, info, k, k + 1, colour=proj)), None) if k < info.n_frames else None
     found, model, cam = calibrate_frame(empty, meta, late)
     if found is None:
         raise AnalysisError("calibrate: no floor and wall edges found within reach of the metadata's corner "
                             f"(camera.floor_row_px={meta['camera']['floor_row_px']}, "
                             f"camera.wall_col_px={meta['camera']['wall_col_px']}); check those keys")
     choice = choose_calibration(cam, meta.get("cell", {}).get("closed_wall", "left"), found,
-                                has_model=model is not None, length_cm=float(meta.get("cell", {}).get("length_cm", 28.0)))
+                                has_model=model is not None, length_cm=float(meta.get("cell", {}).get("length_cm", 28.0)),
+                                mapping=cell_mapping(meta))
     bowed = max(abs(found.floor_bow_px), abs(found.wall_bow_px)) > max(1.0, 3 * found.residual_px)
     k1 = _k1(found, empty.shape) if model is None and bowed else None
+    mapping = None
+    if board is not None:
+        mapping = _board(board, board_squares or "", square_cm, meta, model=model, found=found, cam=cam)
     written = keys = None
     if write:
         raw = json.loads(meta_path.read_text())
-        keys = _to_write(found, k1, empty, meta, late)
-        _write_meta(meta_path, raw, keys)
+        if mapping is not None:
+            _write_mapping(meta_path, raw, mapping)
+        else:
+            keys = _to_write(found, k1, empty, meta, late)
+            _write_meta(meta_path, raw, keys)
         written = meta_path
     pic = None
     if picture is not None:
         pic = Path(picture)
         _picture(pic, undistort(empty, model) if model is not None else empty, found)
-    return CalibrateResult(found, choice, k1, written, pic, keys)
+    return CalibrateResult(found, choice, k1, written, pic, mapping, keys)

@@ -258,3 +258,19 @@ def test_lens_recipe_calibrate_write_amend_reprocess(tmp_path):
     assert shown["calibration"]["disagreement_px"] < 0.5
     again = json.loads(runner.invoke(app, ["calibrate", str(video), "--meta", str(meta), "--json"]).stdout)
     assert again["used"] == shown["calibration"]["used"]
+
+
+def test_the_guide_says_which_commands_take_archive_json_debug():
+    """docs/user-guide.md, Set-up: the commands without --archive and without --json are the ones it names."""
+    import typer.main
+
+    group = typer.main.get_command(app)
+    opts = {name: {o for p in cmd.params for o in getattr(p, "opts", [])} for name, cmd in group.commands.items()}
+    no_archive = sorted(n for n, o in opts.items() if "--archive" not in o)
+    no_json = sorted(n for n, o in opts.items() if "--json" not in o)
+    no_debug = sorted(n for n, o in opts.items() if "--debug" not in o)
+    assert no_archive == ["bench", "calibrate", "study", "synth"]
+    assert no_json == ["plot", "study"] and no_debug == ["study"]
+    guide = (__import__("pathlib").Path(__file__).resolve().parents[2] / "docs" / "user-guide.md").read_text()
+    assert "`synth`, `calibrate`, `bench` and `study` work on\nfiles and take none" in guide
+    assert "every one but `plot`" in guide

@@ -39,6 +39,7 @@ from . import cmd_events  # noqa: E402,F401
 from . import cmd_report  # noqa: E402,F401
 from . import cmd_amend  # noqa: E402,F401
 from . import cmd_figures  # noqa: E402,F401
+from . import cmd_check  # noqa: E402,F401
 
 #: one line per command in the top-level help (click cuts a docstring at its first ". ", so "Figs. 1b" became
 #: "The paper's Figs."; and it cuts long first sentences with "...")
@@ -62,6 +63,7 @@ SHORT_HELP = {
     "report": "A static, offline HTML report of a version.",
     "amend": "Correct a run's metadata or rig log (new version).",
     "figures": "The paper's figures (1b-5) from a version.",
+    "check": "A scrub of the archive: inputs, products, catalog.",
     "study": "Validation studies against the truth of synthetic scenes.",
 }
 for _info in app.registered_commands:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import threading
 from pathlib import Path
 from typing import Annotated, List, Optional
 
@@ -15,14 +16,19 @@ from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, SchedulerOpt, emit_jso
 @app.command()
 @guarded
 def ingest(
-    video: Annotated[Path, typer.Argument(help="Video file, frame folder, or (without --meta) a folder of runs.")],
+    video: Annotated[Path, typer.Argument(help="Video file, frame folder, HDF5 or multi-page TIFF file, or (without --meta) a folder of runs.")],
     meta: Annotated[Optional[Path], typer.Option("--meta", help="Run metadata JSON.")] = None,
     rig_log: Annotated[Optional[Path], typer.Option("--rig-log", help="Rig log (CSV or JSON Lines).")] = None,
+    repair: Annotated[bool, typer.Option("--repair", help="The video is already in the archive and `heaparchive "
+                                         "check` found its stored copy damaged: rewrite it from this file.")] = False,
+    dataset: Annotated[Optional[str], typer.Option("--dataset", help="HDF5 file: the (n, height, width) frame dataset (default: the file's only 3-D dataset).")] = None,
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Validate a run's inputs and store them (bit-exact, sha256) in the archive as one commit."""
     from ..ingest import ingest as do_ingest
 
+    if meta is None and dataset is not None:
+        fail("ingest: --dataset names the frames of one HDF5 file; give it with --meta META.json", 2)
     if meta is None:
         if not video.exists():
             fail(f"ingest: {video} not found")
@@ -47,7 +53,7 @@ def ingest(
             c = res["counts"]
             typer.echo(f"{c['ingested']} ingested, {c['exists']} already in the archive, {c['failed']} failed")
         raise typer.Exit(1 if res["failed"] else 0)
-    res = do_ingest(archive, video, meta, rig_log)
+    res = do_ingest(archive, video, meta, rig_log, repair=repair, dataset=dataset)
     if json_out:
         emit_json(res.to_dict())
         return
@@ -55,6 +61,9 @@ def ingest(
         typer.echo(f"warning: {w}", err=True)
     if res.status == "exists":
         typer.echo(f"{res.run_id} (this video is already in the archive, nothing written)")
+    elif res.status == "repaired":
+        typer.echo(f"{res.run_id} (stored video rewritten from {video.name} in snapshot {res.snapshot}; "
+                   f"`heaparchive process {res.run_id} --force` recomputes its products)")
     else:
         typer.echo(res.run_id)
 
@@ -85,14 +94,22 @@ def _print_reports(reports, json_out: bool, extra: dict | None = None) -> int:
     return 1 if failed else 0
 
 
-def _say_compile() -> None:
-    """Before the first measurement on a machine: a line saying the kernels compile now, once."""
-    from ..pipeline.kernel_cache import modules_to_compile
+def _noting_compile(factory, json_out: bool):
+    """The progress factory, saying first (when the first run starts, after every check passed) that the
+    kernels compile now, when numba's cache lacks them: once per installation."""
+    said = threading.Lock()
 
-    todo = modules_to_compile()
-    if todo:
-        typer.echo(f"compiling the measurement kernels ({len(todo)} modules; once per installation, about 30 s; "
-                   "cached for every later run)", err=True)
+    def make(run_id: str):
+        if not json_out and said.acquire(blocking=False):
+            from ..pipeline.kernel_cache import modules_to_compile
+
+            todo = modules_to_compile()
+            if todo:
+                typer.echo(f"compiling the measurement kernels ({len(todo)} modules; once per installation, "
+                           "about 30 s; cached for every later run)", err=True)
+        return factory(run_id)
+
+    return make
 
 
 #: what a run's `action` did, in words (the JSON keeps the action's name)
@@ -122,8 +139,6 @@ def process(
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Run a pipeline on runs and commit the products (one commit per run)."""
-    if not json_out:
-        _say_compile()
     from ..pipeline.process import default_progress, process as do_process
     from ..pipeline.spec import load_spec
 
@@ -134,7 +149,7 @@ def process(
     spec = load_spec(pipeline)
     show_progress = not json_out and sys.stderr.isatty()
     reports = do_process(archive, None if all_runs else list(run_ids or []), spec, workers=workers,
-                         scheduler=scheduler, force=force, progress_factory=default_progress(show_progress))
+                         scheduler=scheduler, force=force, progress_factory=_noting_compile(default_progress(show_progress), json_out))
     raise typer.Exit(_print_reports(reports, json_out))
 
 
@@ -193,7 +208,7 @@ def show(
 #: the summary lines of human `show`: key, unit
 SHOWN = (("F_in_cm2_s", "cm2/s"), ("h_cm", "cm"), ("h0_cm", "cm"), ("X_c_cm", "cm"), ("X_c_min_cm", "cm"),
          ("t_c_s", "s"), ("theta_s_deg", "deg"), ("regime", ""), ("n_avalanches", ""), ("t0_video_s", "s"),
-         ("t_open_s", "s"))
+         ("t_outlet_s", "s"))
 
 
 def _value_lines(d: dict) -> list[str]:
@@ -209,6 +224,8 @@ def _value_lines(d: dict) -> list[str]:
         else:
             text = str(v)
         out.append(f"  {k:<13} {text} {unit}".rstrip())
+    if d.get("t_outlet_s") is None:
+        out.append(f"  {'t_outlet_s':<13} none (the toe did not reach the open end)")
     s = d.get("summary") or {}
     if s.get("frames_analysed") is not None:
         out.append(f"  frames        {s['frames_analysed']} analysed (first grains to the "
@@ -245,7 +262,19 @@ def _trust_lines(d: dict) -> list[str]:
         elif sc:
             by = ", ".join(f"{ln['by']} {ln['px_per_cm']:.3f}" for ln in sc.get("lengths", []))
             out.append(f"  scale         {sc['status']}: {sc['px_per_cm_given']:g} px/cm given; {by}")
+        pr = c.get("projection")
+        if pr:
+            out.append(f"  projection    {_projection_text(pr)}")
     return out
+
+
+def _projection_text(pr: dict) -> str:
+    """The grey picture measured (human `show`): luma, or the colour projection's weights."""
+    if pr.get("name") != "fisher":
+        return str(pr.get("name"))
+    w = ", ".join(f"{n} {v:+.3f}" for n, v in zip(("Y", "Cb", "Cr"), pr["weights"]))
+    return (f"colour, Fisher direction ({w}, offset {pr['offset']:+.1f}); separation {pr['fisher_ratio']:.1f} "
+            f"against luma's {pr['fisher_ratio_luma']:.2f}")
 
 
 @app.command()
@@ -263,8 +292,6 @@ def reprocess(
     """The scheduled job: bring every run up to date, skipping runs whose products are current.
 
     A second reprocess started while one runs exits 0 at once saying so."""
-    if not json_out and not dry_run:
-        _say_compile()
     from ..pipeline.process import default_progress
     from ..pipeline.spec import load_spec
     from ..reprocess import reprocess as do_reprocess
@@ -272,7 +299,7 @@ def reprocess(
     if stale_only and force:
         fail("reprocess: --stale-only and --force contradict each other", 2)
     res = do_reprocess(archive, load_spec(pipeline), force=force, dry_run=dry_run, workers=workers, scheduler=scheduler,
-                       progress_factory=default_progress(not json_out and sys.stderr.isatty()))
+                       progress_factory=_noting_compile(default_progress(not json_out and sys.stderr.isatty()), json_out))
     if json_out:
         emit_json(res.to_dict())
     elif res.dry_run:

@@ -18,11 +18,19 @@ class Codec(str, Enum):
     ffv1 = "ffv1"
     h264 = "h264"
     png = "png"
+    hdf5 = "hdf5"
+    tiff = "tiff"
 
 
 class Polarity(str, Enum):
     bright = "bright"
     dark = "dark"
+
+
+class Colour(str, Enum):
+    none = "none"
+    natural = "natural"
+    hue = "hue"
 
 
 class Occluder(str, Enum):
@@ -54,7 +62,7 @@ class FluxScaling(str, Enum):
 @app.command()
 @guarded
 def synth(
-    outdir: Annotated[Path, typer.Argument(help="Folder for the video, metadata, rig log and truth.json.")],
+    outdir: Annotated[Path, typer.Argument(help="Folder for the video (or camera file), metadata, rig log and truth.json.")],
     F: Annotated[float, typer.Option("--F", help="Input (poured) flux, cm2/s; the visible heap grows at (1 - --mass-loss-frac) times it.")] = 2.68,
     h: Annotated[Optional[float], typer.Option("--h", help="Fixed-h run: deposition height, cm.", show_default="1.5")] = None,
     h0: Annotated[Optional[float], typer.Option("--h0", help="Variable-h run: container height above the floor, cm.",
@@ -69,8 +77,13 @@ def synth(
     duration: Annotated[Optional[float], typer.Option("--duration", help="Video length, s.",
                                                       show_default="transition + 15 s, or open end + 2 s")] = None,
     t0: Annotated[float, typer.Option("--t0", help="Video time of the first grains on the floor, s.")] = 1.0,
-    codec: Annotated[Codec, typer.Option("--codec")] = Codec.mpeg4,
+    length: Annotated[float, typer.Option("--length", help="Cell floor length, cm.")] = 28.0,
+    spill_s: Annotated[float, typer.Option("--spill-s", help="Film this long past the open end, s, the heap spilling over the lip (its sand leaves the cell); 0: the heap freezes there. Not with --duration.")] = 0.0,
+    codec: Annotated[Codec, typer.Option("--codec", help="Video codec; png: a frame folder; hdf5, tiff: a scientific camera's file.")] = Codec.mpeg4,
+    bit_depth: Annotated[int, typer.Option("--bit-depth", help="hdf5, tiff: 8, or 12 or 16 significant bits in uint16.")] = 8,
+    no_frame_times: Annotated[bool, typer.Option("--no-frame-times", help="hdf5: no /timestamps dataset (the frame times come from camera.fps).")] = False,
     polarity: Annotated[Polarity, typer.Option("--polarity", help="bright sand on dark, or dark sand on bright.")] = Polarity.bright,
+    colour: Annotated[Colour, typer.Option("--colour", help="none (grey); natural: orange sand on a dark background (pale one with --polarity dark); hue: sand and background differing in hue, luma ~10 grey levels apart.")] = Colour.none,
     noise: Annotated[float, typer.Option("--noise", help="Sensor noise std, grey levels.")] = 4.0,
     light_drift: Annotated[float, typer.Option("--light-drift", help="Relative brightness drift per minute.")] = 0.0,
     closed_wall: Annotated[Side, typer.Option("--closed-wall", help="Side of the picture the closed wall is on.")] = Side.left,
@@ -81,9 +94,15 @@ def synth(
     roll_deg: Annotated[float, typer.Option("--roll-deg", help="Camera roll about the cell's corner, deg (counter-clockwise in the picture; -5..5).")] = 0.0,
     k1: Annotated[float, typer.Option("--k1", help="Radial lens distortion k1 (negative: barrel; -0.3..0.3).")] = 0.0,
     camera_model: Annotated[bool, typer.Option("--camera-model-in-meta", help="Write the lens model into the metadata's camera.model.")] = False,
+    turn_deg: Annotated[float, typer.Option("--turn-deg", help="Camera turned about a vertical axis, deg (not square to the glass: perspective; -10..10).")] = 0.0,
+    control_points: Annotated[bool, typer.Option("--control-points-in-meta", help="Write four glass marks as camera.control_points (the picture -> cell mapping a lab measures).")] = False,
+    ticks: Annotated[str, typer.Option("--ticks", help="none, or floor: ruler ticks every 1 cm along the floor on the glass.")] = "none",
     occluder: Annotated[Occluder, typer.Option("--occluder", help="none, or hand: a hand crosses the frame in front of the cell for 0.7 s.")] = Occluder.none,
     occluder_t: Annotated[Optional[float], typer.Option("--occluder-t", help="Video time the hand enters the frame, s.",
                                                         show_default="60 % into the continuous regime")] = None,
+    haze: Annotated[float, typer.Option("--haze", help="A dusty glass: haze patches 0.4-1.8 cm across of opacity up to this (0..0.9; 0: a clean glass).")] = 0.0,
+    haze_cover: Annotated[float, typer.Option("--haze-cover", help="Fraction of the cell the haze veils (0..1).")] = 0.25,
+    dust: Annotated[float, typer.Option("--dust", help="Fine dust specks per 100 cm^2 of the glass (0..1000).")] = 0.0,
     px_per_cm: Annotated[Optional[float], typer.Option("--px-per-cm", help="Image scale, px/cm.",
                                                        show_default="the largest that fits the cell and the tallest heap")] = None,
     sawtooth_cv: Annotated[float, typer.Option("--sawtooth-cv", help="Relative spread of each sawtooth cycle's amplitude (0..1; 0: off).")] = 0.0,
@@ -96,6 +115,8 @@ def synth(
     run_id: Annotated[Optional[str], typer.Option("--run-id", help="The run id written into the metadata.",
                                                   show_default="synth-MODE-F<F>-h<h>-s<seed>, plus a hash of "
                                                                "any other option changed")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Replace an earlier synthetic run of this --stem in "
+                                        "OUTDIR (only files synth wrote).")] = False,
     json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """A synthetic run (video, metadata, rig log, truth.json) with known answers."""
@@ -105,19 +126,26 @@ def synth(
         fail("synth: give --h (fixed-h) or --h0 (variable-h), not both", 2)
     m = (mode.value if mode else ("variable" if h0 is not None else "fixed"))
     params = dict(mode=m, F_cm2_s=F, P_s_cm1_5=P, theta_s_deg=theta_s, width_px=width, height_px=height, fps=fps,
-                  duration_s=duration, t0_video_s=t0, codec=codec.value, polarity=polarity.value, noise=noise,
+                  duration_s=duration, t0_video_s=t0, length_cm=length, spill_s=spill_s, codec=codec.value, polarity=polarity.value, noise=noise,
+                  colour=colour.value,
                   light_drift=light_drift, closed_wall=closed_wall.value, show_jet=not no_jet,
                   show_container=not no_container, frame_jitter_s=jitter, drop_frames=drop_frames, seed=seed,
-                  run_id=run_id, roll_deg=roll_deg, k1=k1, camera_model_in_meta=camera_model,
+                  run_id=run_id, roll_deg=roll_deg, k1=k1, camera_model_in_meta=camera_model, turn_deg=turn_deg,
+                  control_points_in_meta=control_points, ticks=ticks,
                   occluder=occluder.value, occluder_t_s=occluder_t, px_per_cm=px_per_cm,
+                  haze_opacity=haze, haze_cover=haze_cover, dust_specks=dust,
                   sawtooth_cv=sawtooth_cv, partial_avalanche_frac=partial,
-                  pre_onset_slope_noise_deg=slope_noise, mass_loss_frac=mass_loss, law_break_frac=law_break)
+                  pre_onset_slope_noise_deg=slope_noise, mass_loss_frac=mass_loss, law_break_frac=law_break,
+                  bit_depth=bit_depth, hdf5_times=not no_frame_times)
     if h is not None:
         params["h_cm"] = h
     if h0 is not None:
         params["h0_cm"] = h0
-    outdir.mkdir(parents=True, exist_ok=True)
-    res = generate(outdir, stem=stem, **params)
+    _say_written(generate(outdir, stem=stem, force=force, **params), json_out)
+
+
+def _say_written(res, json_out: bool) -> None:
+    """What `synth` wrote (paths) and the truth's summary, as text or JSON."""
     paths = {k: str(getattr(res, k)) if getattr(res, k, None) else None for k in ("video", "meta", "rig_log", "truth")}
     truth = __import__("json").loads(Path(res.truth).read_text())["summary"]
     if json_out:

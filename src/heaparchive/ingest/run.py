@@ -1,7 +1,8 @@
 """Ingest: validate a run's inputs, then store them in one commit.
 
 Decide, then act: `plan_ingest` reads and checks everything (metadata schema,
-rig log, a full demux of the video, sha256) without touching the archive;
+rig log, a full demux of the video or a camera file's structure and sampled
+frames, sha256) without touching the archive;
 `ingest` commits only a plan that passed. A video already in the archive (same
 sha256) is reported and nothing is written; that check needs only the
 metadata and the sha256, not the full demux, so re-scanning a folder of runs
@@ -24,6 +25,7 @@ import numpy as np
 
 from ..archive import layout
 from ..archive.location import parse_location
+from ..archive.space import check_room
 from ..archive.repo import Archive
 from ..errors import InputError, NotFoundError
 from ..inputs import metadata as md
@@ -61,11 +63,12 @@ class IngestResult:
 
 
 def plan_ingest(video_path: str | Path, meta_path: str | Path, rig_log_path: str | Path | None = None, *,
-                sha256: str | None = None, meta: dict | None = None) -> IngestPlan:
-    """Read and check every input; raise an InputError naming the first problem."""
+                sha256: str | None = None, meta: dict | None = None, dataset: str | None = None) -> IngestPlan:
+    """Read and check every input; raise an InputError naming the first problem. `dataset`: an HDF5
+    file's frame dataset (default: its only 3-D one)."""
     meta = md.load_metadata(meta_path) if meta is None else meta
     vpath = Path(video_path)
-    info = vid.probe(vpath, meta.get("camera", {}).get("fps"))
+    info = vid.probe(vpath, meta.get("camera", {}).get("fps"), dataset)
     md.check_against_video(meta, info.width, info.height)
     rig = rig_bytes = rig_name = None
     warnings: list[str] = list(info.notes)
@@ -83,7 +86,7 @@ def _raw_writer(plan: IngestPlan):
     path = plan.video_path
 
     def write(raw) -> None:
-        if plan.info.kind == "file":
+        if _stored_as(plan.info) == "file":
             size = path.stat().st_size
 
             def pieces():
@@ -106,16 +109,24 @@ def _raw_writer(plan: IngestPlan):
     return write
 
 
+def _stored_as(info: vid.VideoInfo) -> str:
+    """How the raw bytes are kept (`ingest.video_kind`): "file" (a video or camera file, its bytes as they
+    are) or "frames" (a folder's files one after the other)."""
+    return "frames" if info.kind == "frames" else "file"
+
+
 def _nominal_warnings(meta: dict, rig_log_path) -> list[str]:
     if rig_log_path is None and meta["feed"]["mode"] == "fixed":
         return ["fixed-h run without a rig log: h will be taken as the nominal feed.h_cm"]
     return []
 
 
-def _existing(arch: Archive, sha: str, meta: dict, rig_log_path, meta_path=None) -> IngestResult | None:
+def _existing(arch: Archive, sha: str, meta: dict, rig_log_path, dataset: str | None = None,
+              meta_path=None) -> IngestResult | None:
     """The run that already holds this video, or None. A rig log given with it is still checked
     against that run (refused when it cannot be its log); one that differs from the stored log is
-    not stored: a warning says how to replace it."""
+    not stored: a warning says how to replace it. So is another `dataset` of an HDF5 file: a file
+    is one run."""
     root = arch.read().root
     rid = layout.sha_index(root).get(sha)
     if rid is None or not layout.has_run(root, rid):
@@ -133,6 +144,9 @@ def _existing(arch: Archive, sha: str, meta: dict, rig_log_path, meta_path=None)
             warnings.append(f"run {rid} is already in the archive with another rig log (or none); this one was "
                             f"not stored: `heaparchive amend {rid} --rig-log {Path(rig_log_path).name}` replaces it")
     v = dict(g.attrs.get("video", {}))
+    if dataset is not None and dataset.strip("/") != str(v.get("dataset", "")).strip("/"):
+        warnings.append(f"run {rid} holds this file's dataset {v.get('dataset')}; {dataset} was not stored "
+                        "(one file is one run)")
     return IngestResult(rid, "exists", sha, int(v.get("n_frames", 0)), float(v.get("fps", 0.0)), None, warnings)
 
 
@@ -162,8 +176,12 @@ def _open_existing(archive) -> Archive | None:
 
 
 def ingest(archive: str | Path | None, video_path: str | Path, meta_path: str | Path,
-           rig_log_path: str | Path | None = None) -> IngestResult:
-    """Validate, then store the run's raw inputs, frame index and parsed rig log in one commit."""
+           rig_log_path: str | Path | None = None, *, repair: bool = False,
+           dataset: str | None = None) -> IngestResult:
+    """Validate, then store the run's raw inputs, frame index and parsed rig log in one commit.
+    With `repair`, a video already in the archive has its stored copy re-hashed, and rewritten
+    from this file when it is damaged (`heaparchive check`). `dataset`: an HDF5 file's frame
+    dataset (default: its only 3-D one)."""
     meta = md.load_metadata(meta_path)
     vpath = Path(video_path)
     sha = None
@@ -174,12 +192,61 @@ def ingest(archive: str | Path | None, video_path: str | Path, meta_path: str | 
         except (OSError, InputError):
             sha = None  # let the full check name the problem
         if sha is not None:
-            found = _existing(arch, sha, meta, rig_log_path, meta_path)
+            found = _existing(arch, sha, meta, rig_log_path, dataset, meta_path)
             if found is not None:
-                return found
-    plan = plan_ingest(vpath, meta_path, rig_log_path, sha256=sha, meta=meta)
-    arch = Archive.open(archive, create=True)
+                return repair_raw(arch, found, vpath) if repair else found
+    plan = plan_ingest(vpath, meta_path, rig_log_path, sha256=sha, meta=meta, dataset=dataset)
+    loc = parse_location(archive)
+    if loc.local is not None:  # a local folder can tell its free room: refuse at once rather than half-way
+        check_room(loc.local, room_needed(plan), f"ingest {plan.run_id} ({plan.video_path.name})")
+    arch = Archive.open(loc, create=True)
     return commit_plan(arch, plan)
+
+
+#: room asked for beyond the raw bytes: the frame index, manifests, snapshot, catalog (a few KB a
+#: run, more for long videos) and the file system's own blocks, with room to spare
+MARGIN_BYTES = 1 << 20
+
+
+def room_needed(plan: IngestPlan) -> int:
+    """Bytes an ingest of `plan` needs on the archive's disk: the raw inputs, the frame index
+    (17 bytes a frame), 1 % for the file system's blocks and `MARGIN_BYTES`."""
+    path = plan.video_path
+    raw = sum(f.stat().st_size for f in vid.list_frame_files(path)) if path.is_dir() else path.stat().st_size
+    raw += len(plan.rig_bytes or b"")
+    return raw + 17 * plan.info.n_frames + raw // 100 + MARGIN_BYTES
+
+
+def repair_raw(arch: Archive, found: IngestResult, vpath: Path) -> IngestResult:
+    """Rewrite a run's stored video from the original file (the same sha256) when the stored copy
+    does not hash to it; one commit ("repair RUN"). Status `repaired`, or `exists` when it was whole."""
+    from ..archive.scrub import stored_digest
+
+    rid = found.run_id
+    if stored_digest(layout.run_group(arch.read().root, rid)) == found.sha256:
+        found.warnings.append(f"run {rid}: its stored video is whole (sha256 matches); nothing to repair")
+        return found
+    info = vid.probe(vpath, None) if vpath.is_dir() else None
+    stub = IngestPlan(vpath, {}, info or _FileKind(), found.sha256, rid, None, None, None)
+    if arch.location.local is not None:
+        check_room(arch.location.local, room_needed(stub), f"ingest --repair {rid}")
+
+    def body(root) -> None:
+        g = layout.run_group(root, rid)
+        _raw_writer(stub)(g["raw"])
+
+    arch.write(f"repair {rid}: raw video rewritten from {vpath.name}", body, command="repair", run_id=rid,
+               input_sha256=found.sha256, needs_bytes=room_needed(stub))
+    found.status, found.snapshot = "repaired", arch.last_commit
+    return found
+
+
+@dataclass
+class _FileKind:
+    """What `_raw_writer` and `room_needed` ask of a plan's probe, for a video file."""
+
+    kind: str = "file"
+    n_frames: int = 0
 
 
 def write_plan(root, plan: IngestPlan) -> IngestResult:
@@ -193,7 +260,7 @@ def write_plan(root, plan: IngestPlan) -> IngestResult:
         raise InputError(f"run id {plan.run_id!r} is already in the archive with a different video; "
                          "give another run_id in the metadata")
     ingest_attrs = {
-        "video_sha256": plan.sha256, "video_name": plan.video_path.name, "video_kind": info.kind,
+        "video_sha256": plan.sha256, "video_name": plan.video_path.name, "video_kind": _stored_as(info),
         "ingested_at": dt.datetime.now(dt.timezone.utc).isoformat(),
         "rig_log_sha256": hashlib.sha256(plan.rig_bytes).hexdigest() if plan.rig_bytes is not None else None,
         "rig_log_name": plan.rig_name, "warnings": plan.warnings,
@@ -207,7 +274,7 @@ def write_plan(root, plan: IngestPlan) -> IngestResult:
 def commit_plan(arch: Archive, plan: IngestPlan) -> IngestResult:
     """One commit of the run (its catalog entry is written in the same commit by `Archive.transaction`)."""
     res = arch.write(f"ingest {plan.run_id}", lambda root: write_plan(root, plan), command="ingest",
-                     run_id=plan.run_id, input_sha256=plan.sha256, video_name=plan.video_path.name)
+                     needs_bytes=room_needed(plan), run_id=plan.run_id, input_sha256=plan.sha256, video_name=plan.video_path.name)
     if res.status == "ingested":
         res.snapshot = arch.last_commit
     return res

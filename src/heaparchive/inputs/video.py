@@ -1,12 +1,15 @@
 """Video input: probe without decoding everything, and read frames by range.
 
-A run's frames come either from a video file (PyAV/FFmpeg: MP4, AVI, MKV, MOV
-with H.264, MPEG-4, MJPEG, FFV1...) or from a folder of numbered PNG/TIFF
-images. `probe` demuxes every packet (so a truncated file is caught), counts
+A run's frames come from a video file (PyAV/FFmpeg: MP4, AVI, MKV, MOV
+with H.264, MPEG-4, MJPEG, FFV1...), a folder of numbered PNG/TIFF images, or
+a scientific camera's file (an HDF5 frame dataset, a multi-page TIFF: see
+`camera_files`). `probe` demuxes every packet (so a truncated file is caught), counts
 the frames itself (container frame counts lie), and decodes the last GOP.
 Frame times come from packet timestamps, so jittered or dropped frames keep
 their true times. `read_frames` yields greyscale uint8 frames of a frame range
-after an exact keyframe seek.
+after an exact keyframe seek: the luma, or for colour footage the projection
+`inputs.colour` chose for the run (its `colour=` hook converts each frame as
+it is decoded).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ FRAME_EXTS = (".png", ".tif", ".tiff")
 class VideoInfo:
     """What the probe found. `t_video_s[i]` is the time of frame i (0 = first frame)."""
 
-    kind: str  # "file" or "frames"
+    kind: str  # "file" (a video), "frames" (a folder), "hdf5" or "tiff" (a camera file)
     n_frames: int
     width: int
     height: int
@@ -39,11 +42,13 @@ class VideoInfo:
     pts: np.ndarray  # int64 presentation timestamps (file) or frame numbers (frames)
     keyframe: np.ndarray  # bool per frame: a seek can start here
     notes: tuple[str, ...] = ()  # things the user should know (e.g. timestamps overridden)
-    depth_bits: int = 8  # significant bits of a frame folder's pixels (12 for 12-bit data in 16-bit TIFF; 0: unknown)
+    depth_bits: int = 8  # significant bits of 16-bit pixels (12 for 12-bit data in 16-bit TIFF; 0: unknown)
+    dataset: str = ""  # kind "hdf5": the frame dataset's path in the file
 
     def to_attrs(self) -> dict:
-        return {"kind": self.kind, "n_frames": self.n_frames, "width": self.width, "height": self.height,
-                "fps": self.fps, "fps_source": self.fps_source, "codec": self.codec, "depth_bits": self.depth_bits}
+        d = {"kind": self.kind, "n_frames": self.n_frames, "width": self.width, "height": self.height,
+             "fps": self.fps, "fps_source": self.fps_source, "codec": self.codec, "depth_bits": self.depth_bits}
+        return {**d, "dataset": self.dataset} if self.dataset else d
 
 
 def _natural_key(name: str) -> list:
@@ -180,15 +185,31 @@ def _check_tail_decodes(path: Path, info: VideoInfo) -> None:
         raise VideoError(f"video: {path.name} is truncated (the last {n_expected - got} frames do not decode)")
 
 
-def probe(path: str | Path, fps: float | None = None) -> VideoInfo:
-    """Open a video file or frame folder, check every frame is there, and describe it."""
+def probe(path: str | Path, fps: float | None = None, dataset: str | None = None) -> VideoInfo:
+    """Open a video file, frame folder or camera file, check every frame is there, and describe it.
+    `dataset`: the frame dataset of an HDF5 file (default: its only 3-D dataset)."""
+    from . import camera_files
+
     p = Path(path)
+    if not p.exists():
+        raise VideoError(f"video not found: {p}")
+    kind = camera_files.kind_of(p) if p.is_file() else None
+    if dataset is not None and kind != "hdf5":
+        raise VideoError(f"--dataset names a dataset of an HDF5 file; {p.name} is not one")
     if p.is_dir():
         return _probe_frames(p, fps)
     if not p.is_file():
         raise VideoError(f"video not found: {p}")
     if p.stat().st_size == 0:
         raise VideoError(f"video: {p.name} is empty (0 bytes)")
+    if kind == "hdf5":
+        from .camera_hdf5 import probe_hdf5
+
+        return probe_hdf5(p, fps, dataset)
+    if kind == "tiff":
+        from .camera_tiff import probe_tiff
+
+        return probe_tiff(p, fps)
     return _probe_file(p, fps)
 
 
@@ -211,7 +232,8 @@ def is_intra(info: VideoInfo) -> bool:
 def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | None = None, *,
                 step: int = 1, threads: int = 1, indices: np.ndarray | None = None,
                 crop: tuple[int, int, int, int] | None = None,
-                keyframes_only: bool = False, stats: dict | None = None) -> Iterator[tuple[int, np.ndarray]]:
+                keyframes_only: bool = False, stats: dict | None = None,
+                colour=None) -> Iterator[tuple[int, np.ndarray]]:
     """Yield (index, grey uint8 frame) for frames start, start+step, ... < stop,
     or for the sorted frame `indices` when given.
 
@@ -220,16 +242,18 @@ def read_frames(path: str | Path, info: VideoInfo, start: int = 0, stop: int | N
     that are not wanted are not decoded when the video is all-intra;
     `keyframes_only` decodes only seek points (a cheap coarse pass over
     inter-coded video). `crop` = (row0, row1, col0, col1) keeps only that part.
-    `stats["decoded"]` (when given) counts the frames actually decoded."""
+    `stats["decoded"]` (when given) counts the frames actually decoded.
+    `colour` (a `colour.Projection`; None: the luma, as ever) converts each
+    decoded colour frame into the grey picture measured (`inputs.colour`)."""
     wanted = _wanted_frames(info, start, stop, step, indices, keyframes_only)
     if wanted.size == 0:
         return
     box = crop if crop is not None else (0, info.height, 0, info.width)
-    if info.kind == "frames":
-        yield from _read_frame_folder(Path(path), info, wanted, box, stats)
+    if info.kind != "file":
+        yield from _read_intra(Path(path), info, wanted, box, stats, colour)
     else:
         yield from _decode_video_file(Path(path), info, wanted, box, threads=threads, keyframes_only=keyframes_only,
-                                      stats=stats)
+                                      stats=stats, colour=colour)
 
 
 def _wanted_frames(info: VideoInfo, start: int, stop: int | None, step: int, indices: np.ndarray | None,
@@ -253,12 +277,27 @@ def _count_decoded(stats: dict | None) -> None:
         stats["decoded"] = stats.get("decoded", 0) + 1
 
 
-def _read_frame_folder(folder: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int],
-                       stats: dict | None) -> Iterator[tuple[int, np.ndarray]]:
-    r0, r1, c0, c1 = box
-    for i, img in _read_frame_files(folder, wanted, info.depth_bits):
+def _read_intra(path: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int],
+                stats: dict | None, colour=None) -> Iterator[tuple[int, np.ndarray]]:
+    """`read_frames` of a frame folder or camera file: every frame read on its own, cropped to `box`
+    (`colour`: a frame folder's colour projection, `inputs.colour`; camera files are grey)."""
+    if info.kind == "hdf5":
+        from .camera_hdf5 import read_hdf5
+
+        frames = read_hdf5(path, info.dataset, info.depth_bits, wanted, box)
+    elif info.kind == "tiff":
+        from .camera_tiff import read_tiff
+
+        frames = read_tiff(path, info.depth_bits, wanted, box)
+    elif colour is not None:
+        files = list_frame_files(path)
+        frames = ((i, colour.image_file(files[i], info.depth_bits, box)) for i in (int(k) for k in wanted))
+    else:
+        r0, r1, c0, c1 = box
+        frames = ((i, img[r0:r1, c0:c1]) for i, img in _read_frame_files(path, wanted, info.depth_bits))
+    for i, img in frames:
         _count_decoded(stats)
-        yield i, img[r0:r1, c0:c1]
+        yield i, img
 
 
 class _FrameClock:
@@ -292,7 +331,7 @@ def _open_stream(container, info: VideoInfo, seek_from: int, *, threads: int, ke
 
 def _decode_video_file(path: Path, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int], *,
                        threads: int, keyframes_only: bool, stats: dict | None,
-                       spans: list[np.ndarray] | None = None) -> Iterator[tuple[int, np.ndarray]]:
+                       spans: list[np.ndarray] | None = None, colour=None) -> Iterator[tuple[int, np.ndarray]]:
     """`read_frames` of a video file: seek, then decode forward up to the last wanted frame; with
     `spans` (sorted, increasing frame indices each), that for every span in turn in one open file."""
     with _av().open(str(path)) as container:
@@ -303,11 +342,11 @@ def _decode_video_file(path: Path, info: VideoInfo, wanted: np.ndarray, box: tup
         for k, w in enumerate(spans if spans else [wanted]):
             if w.size:
                 yield from _decode_span(container, stream, info, w, box, keyframes_only=keyframes_only,
-                                        stats=stats, seek=k > 0)
+                                        stats=stats, seek=k > 0, colour=colour)
 
 
 def _decode_span(container, stream, info: VideoInfo, wanted: np.ndarray, box: tuple[int, int, int, int], *,
-                 keyframes_only: bool, stats: dict | None, seek: bool) -> Iterator[tuple[int, np.ndarray]]:
+                 keyframes_only: bool, stats: dict | None, seek: bool, colour=None) -> Iterator[tuple[int, np.ndarray]]:
     """The wanted frames from the seek point at or before the first one (sought first when `seek`:
     the stream was opened there otherwise) up to the last one."""
     want = np.zeros(info.n_frames, bool)
@@ -330,7 +369,7 @@ def _decode_span(container, stream, info: VideoInfo, wanted: np.ndarray, box: tu
                 yield None
                 return
             if want[i]:
-                yield i, _gray(frame)[r0:r1, c0:c1]
+                yield i, _gray(frame)[r0:r1, c0:c1] if colour is None else colour.av_frame(frame, box)
 
     for packet in container.demux(stream):
         if skip_packets and packet.size and packet.pts is not None:
@@ -352,7 +391,7 @@ def _decode_span(container, stream, info: VideoInfo, wanted: np.ndarray, box: tu
 
 
 def read_spans(path: str | Path, info: VideoInfo, spans: list[np.ndarray], *, threads: int = 1,
-               crop: tuple[int, int, int, int] | None = None, stats: dict | None = None
+               crop: tuple[int, int, int, int] | None = None, stats: dict | None = None, colour=None
                ) -> Iterator[tuple[int, np.ndarray]]:
     """`read_frames` of each of `spans` (sorted frame indices, one span after the other, each best
     starting at a seek point) in turn, from one open file: a seek between spans costs next to
@@ -363,12 +402,12 @@ def read_spans(path: str | Path, info: VideoInfo, spans: list[np.ndarray], *, th
     if not spans:
         return
     box = crop if crop is not None else (0, info.height, 0, info.width)
-    if info.kind == "frames":
+    if info.kind != "file":
         for w in spans:
-            yield from _read_frame_folder(Path(path), info, w, box, stats)
+            yield from _read_intra(Path(path), info, w, box, stats, colour)
         return
     yield from _decode_video_file(Path(path), info, spans[0], box, threads=threads, keyframes_only=False,
-                                  stats=stats, spans=spans)
+                                  stats=stats, spans=spans, colour=colour)
 
 
 def _read_frame_files(folder: Path, indices: np.ndarray, depth_bits: int = 8) -> Iterator[tuple[int, np.ndarray]]:
@@ -379,15 +418,14 @@ def _read_frame_files(folder: Path, indices: np.ndarray, depth_bits: int = 8) ->
     full 16-bit, as then."""
     import cv2
 
+    from .camera_files import to_grey8
+
     files = list_frame_files(folder)
-    scale = 255.0 / float(2 ** (max(8, int(depth_bits)) if depth_bits else 16) - 1)
     for i in (int(k) for k in indices):
         img = cv2.imread(str(files[i]), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH)
         if img is None:
             raise VideoError(f"video: frame {files[i].name} is not a readable image")
-        if img.dtype != np.uint8:
-            img = cv2.convertScaleAbs(img, alpha=scale)  # rounds and saturates to uint8
-        yield i, img
+        yield i, to_grey8(img, depth_bits)
 
 
 def sha256_of(path: str | Path, chunk: int = 1 << 22) -> str:

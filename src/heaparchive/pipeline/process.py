@@ -28,7 +28,8 @@ import numpy as np
 from ..archive import catalog, layout
 from ..archive.location import scratch
 from ..archive.repo import Archive
-from ..errors import HeapArchiveError
+from ..archive.space import is_out_of_space, message as space_message
+from ..errors import HeapArchiveError, NotFoundError
 from ..query import catalog_entries
 from . import provenance as prov
 from .spec import PipelineSpec
@@ -179,7 +180,10 @@ def _measure(arch: Archive, g, meta: dict, spec: PipelineSpec, timings: dict, *,
         if ahead is not None:
             ahead.close()
     measure = stages.measure_products(out, info, setup)
-    measure["_calibration"] = {**cal.choice.to_dict(), "check": cal.choice.quality_input()}
+    from ..inputs.colour import projection_entry
+
+    measure["_calibration"] = {**cal.choice.to_dict(), "projection": projection_entry(cal.projection),
+                               "check": cal.choice.quality_input()}
     timings["frames_in_video"] = int(info.n_frames)
     timings["frames_measured"] = int(len(out["index"]))
     timings["frames_decoded"] = int(out["decoded"])
@@ -305,6 +309,8 @@ def _process_run(arch: Archive, rp: RunPlan, spec: PipelineSpec, *, workers: int
         if not keep_going:
             raise
         msg = str(e) if isinstance(e, HeapArchiveError) else f"{type(e).__name__}: {e}"
+        if not isinstance(e, HeapArchiveError) and is_out_of_space(e):  # a spill file, in the cache
+            msg = space_message(f"process {rp.run_id}", arch.location.cache_dir)
         return RunReport(rp.run_id, "failed", rp.action, None, None, msg, time.perf_counter() - t0)
 
 

@@ -11,6 +11,7 @@ operations on the rows the heap occupies (docs/benchmarks.md, "Notes moved from 
 * the falling jet from the container outlet to the apex, landing
   `JET_X_CM` from the wall, and the container block above it,
 * after the open end is reached, grains falling off the end of the floor,
+* ruler ticks on the glass (`ticks`), in front of everything in the cell,
 * slow light drift, then sensor noise drawn from a bank at random offsets.
 
 Drawing is done with the closed wall on the left; `closed_wall="right"`
@@ -109,6 +110,41 @@ def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], cell: int) -
     return (out - out.mean()) / (out.std() + 1e-12)
 
 
+def _veil(p: SceneParams, layout: "Layout"):
+    """The dusty glass (`synth.glass`), None when the scene has none."""
+    from heaparchive.synth.glass import cell_box, glass_veil
+    from heaparchive.synth.truth import rng_for
+
+    return glass_veil((p.height_px, p.width_px), cell_box(layout), layout.px_per_cm, haze_opacity=p.haze_opacity,
+                      haze_cover=p.haze_cover, dust_specks=p.dust_specks, rng=rng_for(p.seed, "glass"))
+
+
+#: the ruler's ticks: this far up from the floor (cm; every fifth twice that), this opaque, this grey (unlit; by
+#: polarity: light ticks on a dark back plate, dark ones on a bright one)
+TICK_CM, TICK_ALPHA = 0.25, 0.7
+TICK_LEVEL = {"bright": 235.0, "dark": 15.0}
+
+
+def _ruler_ticks(layout: "Layout", illum: np.ndarray, level: float) -> tuple[int, int, np.ndarray, np.ndarray]:
+    """(row0, row1, alpha, lit grey) of ticks on the glass every 1 cm along the floor from the wall, 1 px
+    wide, anti-aliased; drawn without random numbers (a scene without ticks draws the same ones)."""
+    ppc, fr, wc = layout.px_per_cm, layout.floor_row_px, layout.wall_col_left
+    W = layout.width_px
+    r0 = max(0, int(math.floor(fr - 2 * TICK_CM * ppc)))
+    cols = np.arange(W, dtype=np.float64)
+    rows = np.arange(r0, fr, dtype=np.float64)
+    alpha = np.zeros((fr - r0, W), np.float64)
+    for k in range(1, int(math.ceil(layout.length_cm))):
+        if k >= layout.length_cm:
+            break
+        c = wc + k * ppc  # the tick's centre line (edge coordinates)
+        ca = np.clip(np.minimum(cols + 1.0, c + 0.5) - np.maximum(cols, c - 0.5), 0.0, 1.0)
+        top = fr - (2 if k % 5 == 0 else 1) * TICK_CM * ppc
+        ra = np.clip(np.minimum(rows + 1.0, fr) - np.maximum(rows, top), 0.0, 1.0)
+        alpha = np.maximum(alpha, TICK_ALPHA * ra[:, None] * ca[None, :])
+    return r0, fr, alpha.astype(np.float32), (level * illum[r0:fr]).astype(np.float32)
+
+
 class Renderer:
     """Renders frames of one scene. Build once (static layers), then call
     `frame(...)` per frame; the per-frame randomness comes from `rng_dynamic`
@@ -133,6 +169,8 @@ class Renderer:
         inside = (self.x_cols >= 0) & (self.x_cols <= layout.length_cm)
         self.inside = inside
         self.rows1 = (np.arange(H, dtype=np.float32) + 1.0)[:, None]
+        self.veil = _veil(p, layout)
+        self.ticks = _ruler_ticks(layout, self.illum, TICK_LEVEL[p.polarity]) if p.ticks == "floor" else None
 
     def _illumination(self, rs: np.random.Generator) -> np.ndarray:
         """Uneven illumination: a tilted plane plus a vignette, random direction."""
@@ -212,7 +250,8 @@ class Renderer:
 
     def frame(self, H_cols: np.ndarray, *, flow_depth_cm: np.ndarray, container_cm: float,
               t_video: float, jet_head_cm: float | None, outflow: bool) -> np.ndarray:
-        """One frame (uint8, height x width) from the surface height of every
+        """One frame (uint8, height x width; height x width x 3 RGB for a colour scene,
+        `synth.colour`) from the surface height of every
         column (cm, 0 outside the cell), the flowing layer's thickness per
         column (cm), the container outlet height and the jet's lowest point
         (None: no jet; otherwise the height its head has reached)."""
@@ -243,15 +282,36 @@ class Renderer:
             self._draw_outflow(out, H_cols)
         if p.show_container:
             self._draw_container(out, container_cm)
-        if p.light_drift:
-            out *= np.float32(max(0.05, 1.0 + p.light_drift * t_video / 60.0))
-        if p.noise > 0:
+        if self.ticks is not None:
+            r0, r1, alpha, value = self.ticks
+            reg = out[r0:r1]
+            reg += alpha * (value - reg)
+        drift = np.float32(max(0.05, 1.0 + p.light_drift * t_video / 60.0)) if p.light_drift else None
+        if drift is not None:
+            out *= drift
+        if self.veil is not None:  # the glass's haze veils what is behind it; the sensor noise comes after
+            self.veil.apply(out)
+        if p.colour != "none":
+            out = self._in_colour(out, drift)
+        elif p.noise > 0:
             out += np.float32(p.noise) * self._slice(3)
         np.clip(out, 0.0, 255.0, out=out)
         img = out.astype(np.uint8)
         if lay.mirrored:
             img = np.ascontiguousarray(img[:, ::-1])
         return img
+
+    def _in_colour(self, out: np.ndarray, drift) -> np.ndarray:
+        """The lit grey picture painted in the scene's palette, with per-channel sensor noise."""
+        from heaparchive.synth.colour import add_noise, colourise
+
+        illum = self.illum if drift is None else self.illum * drift
+        rgb = colourise(out, illum, self.lv, self.p.colour, self.p.polarity)
+        if self.p.noise > 0:
+            (oy, ox), H, W, m = self._offsets[3], self.p.height_px, self.p.width_px, 2 * _PAD
+            add_noise(rgb, lambda dy, dx: self.bank[(oy + dy) % m:(oy + dy) % m + H, (ox + dx) % m:(ox + dx) % m + W],
+                      self.p.noise)
+        return rgb
 
     def _draw_jet(self, out: np.ndarray, container_cm: float, bottom_cm: float) -> None:
         lay = self.lay

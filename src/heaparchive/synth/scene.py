@@ -22,7 +22,7 @@ from typing import Any
 from heaparchive._tables import dataclass_from_dict
 from heaparchive.errors import InputError
 
-__all__ = ["SceneParams", "CODEC_EXTENSIONS", "RUN_ID_PATTERN", "frame_geometry"]
+__all__ = ["SceneParams", "CODEC_EXTENSIONS", "CAMERA_FILE_CODECS", "RUN_ID_PATTERN", "frame_geometry"]
 
 #: codec -> allowed file extensions (first one is the default). "png" writes a
 #: folder ``<stem>_frames/`` of numbered PNGs instead of a file.
@@ -32,7 +32,11 @@ CODEC_EXTENSIONS: dict[str, tuple[str, ...]] = {
     "ffv1": ("mkv",),
     "h264": ("mp4", "mkv"),
     "png": ("",),
+    "hdf5": ("h5", "hdf5"),  # a scientific camera's file: a (n, height, width) dataset, frame times beside it
+    "tiff": ("tif", "tiff"),  # a multi-page TIFF, a page per frame
 }
+#: codecs that write a scientific camera's file, with 8-, 12- or 16-bit pixels (`bit_depth`)
+CAMERA_FILE_CODECS = ("hdf5", "tiff")
 
 RUN_ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 _DATE_PATTERN = re.compile(r"^[0-9]{4}-[0-9]{2}-[0-9]{2}$")
@@ -133,17 +137,30 @@ class SceneParams:
         t0_video_s (video time of the first grains on the floor; earlier
         frames show the empty cell; negative: the video starts mid-growth),
         stop_at_open_end (end ~2 s after the heap stops growing: toe at the
-        open end, or choked outlet), codec ("mpeg4", "mjpeg", "ffv1", "h264", "png"),
+        open end, or choked outlet), spill_s (0: the heap freezes at the open end; > 0:
+        it keeps cycling at the lip, the sand it spills leaving the cell, and the video
+        ends spill_s after the toe reached the open end: `synth.spill`; not with
+        duration_s), codec ("mpeg4", "mjpeg", "ffv1", "h264", "png",
+        or a scientific camera's file: "hdf5", "tiff"),
         video_ext (None: codec default; mpeg4 also allows "avi", h264 "mkv"), qscale
         (encoder quantiser 1..31, lower is better; h264: CRF qscale + 18, with
         3 B-frames and a seek point every ~2 s; ignored by lossless codecs).
+        bit_depth (hdf5, tiff: 8, or 12 or 16 significant bits in uint16; the
+        rendered grey level g is written as g (2^bits - 1) / 255 plus a seeded
+        dither of +-half a grey level), hdf5_times (hdf5: write the frame times,
+        in ms, as the dataset /timestamps beside /frames; False: camera.fps only).
     Look
         polarity ("bright": front-lit sand on a dark back plate; "dark":
         back-lit sand darker than the background), noise (sensor noise std in
         grey levels), texture (relative contrast of the grain texture),
         light_gradient (strength of the uneven illumination), light_drift
         (relative brightness change per minute), show_jet, show_container,
-        closed_wall ("left", or "right": the image is mirrored).
+        closed_wall ("left", or "right": the image is mirrored), colour
+        ("none": grey; "natural": orange sand on a dark background, or dark
+        sand on a pale one for polarity "dark"; "hue": sand and background
+        differing in hue, luma only ~10 grey levels apart; see
+        `synth.colour`; written as 4:2:0 by H.264, MPEG-4 and MJPEG, 4:4:4
+        by FFV1, RGB by PNG).
     Camera
         roll_deg: camera roll (counter-clockwise as seen in the picture, the
             floor rising to the right), about the cell's inner corner.
@@ -151,9 +168,23 @@ class SceneParams:
             f = max(width, height) and the centre at the image centre.
         camera_model_in_meta: write that model into the metadata's
             ``camera.model`` (a lab that calibrated its lens).
+        turn_deg: the camera turned about a vertical axis (not square to
+            the glass; positive: the picture's right side farther away, its
+            scale smaller), re-aimed so the floor's middle stays in place:
+            a perspective homography (`camera.turn_homography`).
+        control_points_in_meta: write the mapping as the lab measures it,
+            ``camera.control_points`` (the picture's pixels of four glass
+            marks: the floor's two ends and 0.6 of the ROI's height above
+            them, to 0.1 px).
+        ticks: "none", or "floor": ruler ticks on the glass every 1 cm along
+            the floor (0.25 cm tall, 0.5 cm every 5 cm), in front of the sand.
         occluder: "none", or "hand" (an opaque ~3 x 6 cm blob crossing the
             frame in front of the cell for 0.7 s, entering at video time
             occluder_t_s; None: 60 % into the continuous regime).
+        haze_opacity, haze_cover, dust_specks: a dusty front glass
+            (`synth.glass`): static haze patches 0.4-1.8 cm across of opacity
+            up to haze_opacity over haze_cover of the cell, and dust_specks
+            fine specks per 100 cm^2 (0: a clean glass).
         px_per_cm: image scale (None: the largest that fits the cell and the
             tallest heap in the frame; a larger one is refused).
     Stress
@@ -196,9 +227,12 @@ class SceneParams:
     duration_s: float | None = None
     t0_video_s: float = 1.0
     stop_at_open_end: bool = True
+    spill_s: float = 0.0
     codec: str = "mpeg4"
     video_ext: str | None = None
     qscale: int = 5
+    bit_depth: int = 8
+    hdf5_times: bool = True
     polarity: str = "bright"
     noise: float = 4.0
     texture: float = 0.12
@@ -207,6 +241,7 @@ class SceneParams:
     show_jet: bool = True
     show_container: bool = True
     closed_wall: str = "left"
+    colour: str = "none"
     frame_jitter_s: float = 0.0
     drop_frames: float = 0.0
     seed: int = 0
@@ -215,8 +250,14 @@ class SceneParams:
     roll_deg: float = 0.0
     k1: float = 0.0
     camera_model_in_meta: bool = False
+    turn_deg: float = 0.0
+    control_points_in_meta: bool = False
+    ticks: str = "none"
     occluder: str = "none"
     occluder_t_s: float | None = None
+    haze_opacity: float = 0.0
+    haze_cover: float = 0.25
+    dust_specks: float = 0.0
     px_per_cm: float | None = None
     sawtooth_cv: float = 0.0
     partial_avalanche_frac: float = 0.0
@@ -269,6 +310,9 @@ class SceneParams:
             raise _err("t0_video_s", f"a time before the end of the video ({self.duration_s:g} s)",
                        self.t0_video_s)
         s(self, "stop_at_open_end", _bool("stop_at_open_end", self.stop_at_open_end))
+        s(self, "spill_s", _real("spill_s", self.spill_s, 0, 3600))
+        if self.spill_s > 0 and self.duration_s is not None:
+            raise _err("spill_s", "0 when duration_s is given (spill_s sets where the video ends)", self.spill_s)
         s(self, "codec", _choice("codec", self.codec, tuple(CODEC_EXTENSIONS)))
         if self.video_ext is not None:
             allowed = CODEC_EXTENSIONS[self.codec]
@@ -279,6 +323,12 @@ class SceneParams:
                 raise _err("video_ext", exp, self.video_ext)
             s(self, "video_ext", ext)
         s(self, "qscale", _int("qscale", self.qscale, 1, 31))
+        s(self, "bit_depth", _int("bit_depth", self.bit_depth, 8, 16))
+        if self.bit_depth not in ((8, 12, 16) if self.codec in CAMERA_FILE_CODECS else (8,)):
+            exp = ("8, 12 or 16" if self.codec in CAMERA_FILE_CODECS
+                   else f"8 for codec {self.codec!r} (deeper pixels: codec hdf5 or tiff)")
+            raise _err("bit_depth", exp, self.bit_depth)
+        s(self, "hdf5_times", _bool("hdf5_times", self.hdf5_times))
 
     def _check_look(self) -> None:
         """Rendering (polarity, noise, light, jet, container), timing faults, seed, run id and date."""
@@ -291,6 +341,10 @@ class SceneParams:
         s(self, "show_jet", _bool("show_jet", self.show_jet))
         s(self, "show_container", _bool("show_container", self.show_container))
         s(self, "closed_wall", _choice("closed_wall", self.closed_wall, ("left", "right")))
+        s(self, "colour", _choice("colour", self.colour, ("none", "natural", "hue")))
+        if self.colour != "none" and self.codec in ("hdf5", "tiff"):
+            raise _err("colour", "'none' with a scientific camera's file (codec hdf5 or tiff is written grey)",
+                       self.colour)
         s(self, "frame_jitter_s", _real("frame_jitter_s", self.frame_jitter_s, 0, 10))
         s(self, "drop_frames", _real("drop_frames", self.drop_frames, 0, 0.5))
         s(self, "seed", _int("seed", self.seed, 0, 2**63 - 1))
@@ -307,9 +361,15 @@ class SceneParams:
         s(self, "roll_deg", _real("roll_deg", self.roll_deg, -5, 5))
         s(self, "k1", _real("k1", self.k1, -0.3, 0.3))
         s(self, "camera_model_in_meta", _bool("camera_model_in_meta", self.camera_model_in_meta))
+        s(self, "turn_deg", _real("turn_deg", self.turn_deg, -10, 10))
+        s(self, "control_points_in_meta", _bool("control_points_in_meta", self.control_points_in_meta))
+        s(self, "ticks", _choice("ticks", self.ticks, ("none", "floor")))
         s(self, "occluder", _choice("occluder", self.occluder, ("none", "hand")))
         if self.occluder_t_s is not None:
             s(self, "occluder_t_s", _real("occluder_t_s", self.occluder_t_s, 0, 86400))
+        s(self, "haze_opacity", _real("haze_opacity", self.haze_opacity, 0, 0.9))
+        s(self, "haze_cover", _real("haze_cover", self.haze_cover, 0, 1))
+        s(self, "dust_specks", _real("dust_specks", self.dust_specks, 0, 1000))
         if self.px_per_cm is not None:
             s(self, "px_per_cm", _real("px_per_cm", self.px_per_cm, 0, 10000, lo_open=True))
             fit = frame_geometry(self.width_px, self.height_px, self.length_cm, self.theta_s_deg)[2]
