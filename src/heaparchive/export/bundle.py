@@ -325,13 +325,15 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
 
     with translated(f"export {outdir}", outdir.parent, unchanged=f"nothing was left at {outdir}"):
         entries = _build(view, outdir, arch, chosen, skipped, ctx, fmt=fmt, tags=tags, at=at, runs=runs,
-                         where=where, created=created, command=command, with_raw=with_raw, with_report=with_report)
+                         where=where, created=created, command=command, with_raw=with_raw, with_report=with_report,
+                         progress=progress)
     total = sum(e["size"] for e in entries) + (outdir / MANIFEST).stat().st_size
     return ExportResult(outdir, fmt, view.snapshot, tags, chosen, skipped, len(entries) + 1, total)
 
 
 def _build(view, outdir: Path, arch, chosen, skipped, ctx: Context, *, fmt: str, tags: list[str], at, runs, where,
-           created: str, command: str, with_raw: bool, with_report: bool) -> list[dict]:
+           created: str, command: str, with_raw: bool, with_report: bool,
+           progress: ProgressFn = noop) -> list[dict]:
     """Write the bundle in a hidden folder beside OUTDIR and rename it into place; its file entries."""
     outdir.parent.mkdir(parents=True, exist_ok=True)
     tmp = staging_dir(outdir)

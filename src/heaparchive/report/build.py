@@ -50,11 +50,12 @@ def build_report(view, outdir, where: str | None = None, *, ref: str | None = No
     site = {"snapshot": view.snapshot, "ref": ref or "main", "where": where, "version": __version__,
             "created": dt.datetime.now(dt.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")}
     with translated(f"report {outdir}", outdir.parent, unchanged=f"nothing was left at {outdir}"):
-        _build(view, outdir, rows, shows, site, include_suspect)
+        _build(view, outdir, rows, shows, site, include_suspect, progress=progress)
     return sorted(p for p in outdir.rglob("*") if p.is_file())
 
 
-def _build(view, outdir: Path, rows: list[dict], shows: dict, site: dict, include_suspect: bool) -> None:
+def _build(view, outdir: Path, rows: list[dict], shows: dict, site: dict, include_suspect: bool, *,
+           progress: ProgressFn = noop) -> None:
     """Write the site in a hidden folder beside OUTDIR and rename it into place."""
     outdir.parent.mkdir(parents=True, exist_ok=True)
     tmp = staging_dir(outdir)
