@@ -89,3 +89,16 @@ def test_the_projected_means_land_inside_the_grey_range():
     grey = lambda c: p._grey(c[0], c[1] * np.float32(p.weights[1]) + c[2] * np.float32(p.weights[2]))  # noqa: E731
     g_sand, g_bg = grey(sand)[25:35].mean(), grey(empty[0])[25:35].mean()
     assert abs(g_bg - colour.LEVEL_BG) < 3 and abs(g_sand - colour.LEVEL_SAND) < 3
+
+
+@pytest.mark.parametrize("d_luma", [0.0, 1.0, 40.0])
+def test_flat_chroma_is_what_the_fisher_choice_gives(d_luma):
+    """Constant Cb and Cr (a grey camera's yuv420p): `flat_chroma` says so, and the full choice is luma too."""
+    rng = np.random.default_rng(2)
+    empty, sand = _classes(rng, d_luma, 0.0)
+    empty[:, 1:], sand[1:] = 128.0, 128.0
+    empty[:, 2], sand[2] = 131.0, 131.0
+    assert colour.flat_chroma(empty, sand)
+    assert colour.fisher_projection(empty, sand) is None
+    sand[1, 5, 5] = 129.0  # one chroma sample off: not flat (the full choice decides)
+    assert not colour.flat_chroma(empty, sand)

@@ -283,8 +283,8 @@ def _table(header: list[str], rows: list[list[str]], right: set[int] | None = No
 
 
 def results_table(doc: dict) -> str:
-    head = ["scene", "setting", "w", "frames", "decoded", "wall_s", "decode_s", "ratio", "floor", "fixed_s", "rss_MB",
-            "X_c_%", "t_c_s", "theta_deg", "F_in_%", "regime"]
+    head = ["scene", "setting", "w", "frames", "decoded", "wall_s", "decode_s", "ratio", "floor", "fixed_s",
+            "fixed_fr", "marg_cpu", "rss_MB", "X_c_%", "t_c_s", "theta_deg", "F_in_%", "regime"]
     rows = []
     for r in doc.get("results") or []:
         e = r.get("err") or {}
@@ -294,10 +294,10 @@ def results_table(doc: dict) -> str:
         rows.append([r["scene"], r["setting"], str(r.get("workers", 1)), _f(r.get("frames"), 0),
                      _f(r.get("frames_decoded"), 0), _f(r.get("wall_s")), _f(r.get("decode_only_s")),
                      _f(r.get("ratio_to_decode")), _f(r.get("cpu_floor_ratio")), _f(r.get("fixed_s")),
-                     _f(r.get("peak_rss_mb"), 0),
+                     _f(r.get("fixed_frames"), 0), _f(r.get("marginal_cpu_ratio")), _f(r.get("peak_rss_mb"), 0),
                      _f(e.get("X_c_rel"), 2, 100), _f(e.get("t_c_s")), _f(e.get("theta_s_deg")),
                      _f(e.get("F_in_rel"), 2, 100), reg])
-    return _table(head, rows, right=set(range(2, 15)))
+    return _table(head, rows, right=set(range(2, 17)))
 
 
 def settings_table(doc: dict) -> str:
@@ -346,6 +346,28 @@ def batch_table(doc: dict) -> str:
                   right=set(range(7)))
 
 
+def lab_table(doc: dict) -> str:
+    """The long runs, whole `process` in a fresh process (best of N) against decode-only of the same file."""
+    head = ["scene", "frames", "size", "decode_s", "process_s", "ratio", "cpu_ratio", "rss_MB", "quick_s", "speedup",
+            "rolled/level", "X_c_%", "t_c_s", "quick X_c_%", "quick t_c_s", "rectified"]
+    rows = []
+    for r in (doc.get("lab") or {}).get("runs") or []:
+        es, eq = r.get("err_standard") or {}, r.get("err_quick") or {}
+        rows.append([r["scene"], _f(r.get("frames"), 0), f"{r.get('width')}x{r.get('height')}",
+                     _f(r.get("decode_only_s")), _f(r.get("process_s")), _f(r.get("ratio_to_decode")),
+                     _f(r.get("cpu_ratio_to_decode")), _f(r.get("process_peak_rss_mb"), 0), _f(r.get("quick_s")),
+                     _f(r.get("quick_speedup")), _f(r.get("rolled_over_level"), 3), _f(es.get("X_c_rel"), 2, 100),
+                     _f(es.get("t_c_s")), _f(eq.get("X_c_rel"), 2, 100), _f(eq.get("t_c_s")),
+                     _f(r.get("calibration_rectified"))])
+    b = (doc.get("lab") or {}).get("batch") or {}
+    text = _table(head, rows, right=set(range(1, 16)))
+    if b:
+        text += (f"\nbatch: {b.get('runs')} runs, {b.get('frames')} frames, `process --all --workers 2`: "
+                 f"{_f(b.get('wall_s'))} s against a decode-only sum of {_f(b.get('decode_only_sum_s'))} s: "
+                 f"{_f(b.get('ratio_to_decode_sum'))}x" + (f" ({b['error']})" if b.get("error") else ""))
+    return text
+
+
 def targets_table(doc: dict) -> str:
     rows = []
     for t in doc.get("targets") or []:
@@ -365,6 +387,9 @@ def format_text(doc: dict) -> str:
         parts += ["Scaling (standard, 1 worker)", scaling_table(doc), ""]
     if doc.get("batch"):
         parts += ["Batch (`process` of several runs, force, commits included)", batch_table(doc), ""]
+    if doc.get("lab"):
+        parts += ["Long runs (whole `process` in a fresh process, imports and commit included; best of "
+                  f"{(doc['lab'].get('runs') or [{}])[0].get('repeat')})", lab_table(doc), ""]
     parts += ["Targets", targets_table(doc)]
     prof = doc.get("profile")
     if prof:

@@ -154,10 +154,29 @@ def _result_row(prep: _Prepared, setting: S.Setting, runs: list[dict], decodes_p
     if row["cpu_s"] is not None and decode_cpu_s:
         row["cpu_ratio_to_decode"] = row["cpu_s"] / decode_cpu_s
     row["cpu_floor_ratio"] = cpu_floor_ratio(row["cpu_s"], decode_scene_s)
+    row.update(per_frame_costs(row))
     errs = [r["error"] for r in runs if "error" in r]
     if errs:
         row["error"] = errs[-1]
     return row
+
+
+def per_frame_costs(row: dict) -> dict:
+    """A row's three costs against decode-only's cost of one frame (decode-only decodes every frame):
+    `marginal_cpu_ratio`, the CPU a decoded frame costs (the run's CPU less its fixed steps, over the frames
+    decoded) over decode-only's CPU a frame; `fixed_frames`, the fixed cost in frames of decode-only's
+    wall (what a run pays whatever its length); and the whole run's wall ratio (`ratio_to_decode`)."""
+    n, nd = row.get("frames"), row.get("frames_decoded")
+    cpu, fixed, dcpu, dwall = row.get("cpu_s"), row.get("fixed_s"), row.get("decode_only_cpu_s"), row.get("decode_only_s")
+    out: dict[str, Any] = {"decode_cpu_ms_per_frame": 1e3 * dcpu / n if dcpu and n else None,
+                           "marginal_cpu_ms_per_frame": None, "marginal_cpu_ratio": None, "fixed_frames": None}
+    if cpu is not None and fixed is not None and nd:
+        out["marginal_cpu_ms_per_frame"] = 1e3 * max(cpu - fixed, 0.0) / nd
+        if out["decode_cpu_ms_per_frame"]:
+            out["marginal_cpu_ratio"] = out["marginal_cpu_ms_per_frame"] / out["decode_cpu_ms_per_frame"]
+    if fixed is not None and dwall and n:
+        out["fixed_frames"] = fixed / (dwall / n)
+    return out
 
 
 #: the steps of a run whose time does not grow with its frames (pipeline.process timings)
@@ -315,7 +334,7 @@ def _code_state() -> dict | None:
 def run_bench(out: str | Path = "bench-out", *, scenes: list[str] | None = None, settings: list[str] | None = None,
               quick_suite: bool = False, repeat: int = 1, scaling: bool = False, suite: bool = True,
               cache: str | Path | None = None, profile: str | None = None, batch: bool = False,
-              log: LogFn | None = _log_stderr) -> dict:
+              lab: bool = False, log: LogFn | None = _log_stderr) -> dict:
     """Run the suite (and optionally the scaling table, and a pyinstrument
     profile of `standard` on the scene named `profile`); write bench.json,
     bench.txt and bench.png (and profile-<scene>.txt) into `out`; return the
@@ -344,11 +363,17 @@ def run_bench(out: str | Path = "bench-out", *, scenes: list[str] | None = None,
         scaling_rows = _scaling_rows(_run_matrix(preps, std, specs, place, repeat=repeat, label="scaling"))
 
     batch_doc = _batch(suite_preps, results, specs["standard"], place, quick=quick_suite) if batch else None
+    lab_doc = None
+    if lab:
+        from .lab import run_lab
+
+        lab_doc = run_lab(place, repeat)
 
     doc: dict[str, Any] = {
         "results": results,
         "scaling": scaling_rows,
         "batch": batch_doc,
+        "lab": lab_doc,
         "profile": profile_doc,
         "settings": [{"name": s.name, "base": s.base, "changes": s.changes, "workers": s.workers, "note": s.note}
                      for s in the_settings],

@@ -19,7 +19,7 @@ from typing import Any, Callable
 
 from ..errors import InputError
 
-__all__ = ["Scene", "Setting", "CachedScene", "FULL_SCENES", "TINY_SCENES", "SETTINGS", "TINY_SETTINGS",
+__all__ = ["Scene", "Setting", "CachedScene", "FULL_SCENES", "LONG_SCENES", "LAB_BATCH", "TINY_SCENES", "SETTINGS", "TINY_SETTINGS",
            "scaling_scenes", "select", "build_spec", "spec_dict", "scene_key", "ensure_scene"]
 
 #: Bump when the generator changes in a way that makes cached scenes stale
@@ -67,6 +67,25 @@ FULL_SCENES: tuple[Scene, ...] = (
     Scene("long-9000-640-mpeg4-bright", dict(_LONG, duration_s=300.0),
           "300 s at 30 fps, low flux: transition at ~35 s, then intermittent"),
 )
+
+#: runs as a lab records them (issue 27): 3030 frames (101 s at 30 fps) at 1024x768 and 1920x1080, and the
+#: 1024x768 one filmed by a camera rolled 1.2 deg; not in FULL_SCENES (generating them takes minutes):
+#: `heaparchive bench --scenes long-3030-1024-mpeg4,...` runs them.
+LONG_SCENES: tuple[Scene, ...] = (
+    Scene("long-3030-1024-mpeg4", dict(_LONG, width_px=1024, height_px=768, duration_s=101.0, seed=108),
+          "101 s at 30 fps, 1024x768, level camera"),
+    Scene("long-3030-1024-mpeg4-rolled", dict(_LONG, width_px=1024, height_px=768, duration_s=101.0, roll_deg=1.2,
+                                              seed=108), "the same run filmed by a camera rolled 1.2 deg"),
+    Scene("long-3030-1920-mpeg4", dict(_LONG, width_px=1920, height_px=1080, duration_s=101.0, seed=109),
+          "101 s at 30 fps, 1920x1080"),
+)
+
+#: the batch of issue 27: 9 runs of about 1000 frames at 512x384 (`bench --batch-scenes lab`)
+LAB_BATCH: tuple[Scene, ...] = tuple(
+    Scene(f"batch-512-{i}", dict(mode="fixed", F_cm2_s=F, h_cm=h, codec="mpeg4", polarity="bright",
+                                 width_px=512, height_px=384, duration_s=33.4, seed=120 + i))
+    for i, (F, h) in enumerate([(1.2, 4.0), (2.0, 2.5), (2.68, 1.5), (1.5, 3.0), (1.0, 6.0), (2.2, 2.0),
+                                (1.8, 3.5), (1.4, 5.0), (2.5, 1.0)]))
 
 TINY_SCENES: tuple[Scene, ...] = (
     Scene("tiny-fixed-320-mjpeg", dict(mode="fixed", F_cm2_s=3.0, h_cm=0.5, codec="mjpeg", width_px=320,

@@ -205,7 +205,22 @@ def choose_projection(path: str | Path, info, first_idx: np.ndarray, late_idx: i
     late = next((c for _, c in read_frames(path, info, late_idx, late_idx + 1, crop=region, colour=hook)), None)
     if not empty or late is None:
         return None
-    return fisher_projection(np.stack(empty), late)
+    empty = np.stack(empty)
+    if flat_chroma(empty, late):
+        return None
+    return fisher_projection(empty, late)
+
+
+def flat_chroma(empty: np.ndarray, sand: np.ndarray) -> bool:
+    """Whether Cb and Cr are each one value over every pixel of the empty frames and the sand frame (a
+    grey camera's yuv420p). The choice is then luma's, without the classes: with constant chroma the
+    Fisher direction has no chroma part and its ratio is luma's (up to rounding), below `FISHER_GAIN`
+    times it, so `fisher_projection` returns None (tests/inputs/test_colour.py compares the two)."""
+    for k in (1, 2):
+        c = float(sand[k].flat[0])
+        if not (np.all(sand[k] == c) and np.all(empty[:, k] == c)):
+            return False
+    return True
 
 
 def run_projection(path: str | Path, info, meta: dict, n_first: int, late_idx: int) -> Projection | None:
