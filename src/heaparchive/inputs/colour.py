@@ -223,6 +223,45 @@ def flat_chroma(empty: np.ndarray, sand: np.ndarray) -> bool:
     return True
 
 
+class _LumaAndChroma:
+    """The decode hook that yields (the frame's luma cropped to `box`, as a plain decode gives it; the
+    (Cb, Cr) value when each is one value over the whole frame, else None)."""
+
+    @staticmethod
+    def av_frame(frame, box):
+        from .video import _gray
+
+        r0, r1, c0, c1 = box
+        luma = _gray(frame)[r0:r1, c0:c1]
+        if _PLANAR.get(frame.format.name) is None:
+            return luma, None
+        _, cb, cr, _ = _yuv_planes(frame)
+        b, r = int(cb.flat[0]), int(cr.flat[0])
+        flat = bool(np.all(cb == b) and np.all(cr == r))
+        return luma, ((b, r) if flat else None)
+
+
+def grey_camera_frames(path: str | Path, info, first_idx: np.ndarray, late_idx: int
+                       ) -> tuple[list[np.ndarray], np.ndarray | None] | None:
+    """The luma of the empty-cell frames and of the sand frame, decoded once, when the footage is a grey
+    camera's colour encoding: Cb and Cr each one value over every pixel of those frames. Then
+    `choose_projection` is luma's (`flat_chroma`: its region's chroma is flat too) and the run is read
+    as luma with these very frames. None: colour may be there (or the video is no stream); choose."""
+    if info.kind != "file" or late_idx >= info.n_frames:
+        return None
+    from .video import read_frames
+
+    hook = _LumaAndChroma()
+    first = [v for _, v in read_frames(path, info, indices=np.asarray(first_idx), colour=hook)]
+    late = next((v for _, v in read_frames(path, info, late_idx, late_idx + 1, colour=hook)), None)
+    if not first or late is None:
+        return None
+    values = {c for _, c in first + [late]}
+    if len(values) != 1 or None in values:
+        return None
+    return [f for f, _ in first], late[0]
+
+
 def run_projection(path: str | Path, info, meta: dict, n_first: int, late_idx: int) -> Projection | None:
     """`choose_projection` for a run: its first `n_first` frames against its sand frame, on the
     lower half of the cell the metadata places."""

@@ -18,7 +18,7 @@ import numpy as np
 from .._json import finite_or_none
 from ..definitions import EVENT_VARS, MEASURE_VARS, SERIES_VARS
 from ..errors import AnalysisError, VideoError
-from ..inputs.colour import Projection, run_projection
+from ..inputs.colour import Projection, grey_camera_frames, run_projection
 from ..inputs.video import VideoInfo, read_frames
 from ..measure import BackgroundModel, CellGeometry, MeasureParams, measure_frames
 from ..analysis.events import EventInputs, event_columns, event_stats, find_events
@@ -80,11 +80,7 @@ def calibrate_run(path: Path, info: VideoInfo, meta: dict, spec) -> RunCalibrati
     picture it is measured on (`inputs.colour.run_projection`)."""
     n_bg = _n_background(info, spec)
     k = late_frame_index(info.n_frames, n_bg)
-    proj = run_projection(path, info, meta, n_bg, k)
-    first = tuple(f for _, f in read_frames(path, info, 0, n_bg, colour=proj))
-    if not first:
-        raise VideoError("video: no frame could be decoded for the background model")
-    late = next((f for _, f in read_frames(path, info, k, k + 1, colour=proj)), None)
+    first, late, proj = _empty_and_sand_frames(path, info, meta, n_bg, k)
     found, model, camera = calibrate_frame(empty_cell_frame(list(first)), meta, late)
     closed = meta["cell"].get("closed_wall", "left")
     choice = choose_calibration(camera, closed, found, has_model=model is not None,
@@ -98,6 +94,23 @@ def calibrate_run(path: Path, info: VideoInfo, meta: dict, spec) -> RunCalibrati
                                      corner_xy=choice.corner_xy, roll_deg=choice.roll_deg, model=model,
                                      mapping=None if choice.mapping is None else choice.mapping.H)
     return RunCalibration(choice, rect, geometry, first, late, proj)
+
+
+def _empty_and_sand_frames(path: Path, info: VideoInfo, meta: dict, n_bg: int, k: int
+                           ) -> tuple[tuple[np.ndarray, ...], np.ndarray | None, Projection | None]:
+    """The first `n_bg` frames, the sand frame `k` and the projection they are read with. A grey camera's
+    colour encoding (`colour.grey_camera_frames`) is decoded once, as luma; other footage chooses its
+    projection (`run_projection`), then is decoded with it."""
+    grey = grey_camera_frames(path, info, np.arange(min(n_bg, info.n_frames)), k)
+    if grey is not None:
+        first, late, proj = tuple(grey[0]), grey[1], None
+    else:
+        proj = run_projection(path, info, meta, n_bg, k)
+        first = tuple(f for _, f in read_frames(path, info, 0, n_bg, colour=proj))
+        late = next((f for _, f in read_frames(path, info, k, k + 1, colour=proj)), None) if first else None
+    if not first:
+        raise VideoError("video: no frame could be decoded for the background model")
+    return first, late, proj
 
 
 def decode_crop(info: VideoInfo, meta: dict, spec, cal: RunCalibration | None = None
