@@ -32,6 +32,14 @@ TARGETS = {
     "rss_flat_rel": 0.10,
     "linear_frames_tol": 0.20,      # marginal cost per frame grows < 20 % from 1000->3000 to 3000->9000
     "linear_pixels_tol": 0.25,      # marginal cost per pixel-frame grows < 25 % from 640x480 to 1024x768
+    # issue 27, on the long runs (`bench --lab`): whole `process` in a fresh process against decode-only
+    "lab_ratio_max": 1.15,          # whole process <= 1.15 x decode-only's wall, at 1024x768 and 1920x1080
+    "lab_rolled_max": 1.05,         # a rolled camera's process <= 1.05 x the level one's
+    "lab_quick_speedup_min": 4.0,   # quick >= 4x faster than standard ...
+    "lab_quick_X_c_rel_max": 0.01,  # ... within X_c 1 % ...
+    "lab_quick_t_c_s_max": 0.5,     # ... and t_c 0.5 s (of the truth)
+    "lab_peak_rss_mb_max": 1024.0,  # peak RSS <= 1 GB at 1920x1080
+    "lab_batch_ratio_max": 1.2,     # 9 runs at 512x384, `process --all --workers 2` <= 1.2 x sum of decode-only
 }
 
 
@@ -86,7 +94,7 @@ def targets(doc: dict) -> list[dict]:
     """Each target with the measured value and whether it is met
     (None: not measured in this run)."""
     return (_speed_targets(doc) + _quick_targets(doc) + _cost_targets(doc)
-            + _scaling_targets(doc.get("scaling") or []))
+            + _scaling_targets(doc.get("scaling") or []) + _lab_targets(doc.get("lab")))
 
 
 def _at_most(name: str, label: str, vals: dict, limit: float, detail: str = "", fmt: str = "{:.2f}x") -> dict:
@@ -142,6 +150,41 @@ def _quick_targets(doc: dict) -> list[dict]:
         if missing:
             det += ("; " if det else "") + "no transition found: " + ", ".join(missing)
         out.append(_t(f"quick_{key}", f"quick: {label}", v, met, det))
+    return out
+
+
+def _lab_targets(lab: dict | None) -> list[dict]:
+    """Issue 27's targets on the long runs and the lab batch (`bench --lab`); none without them."""
+    if not lab:
+        return []
+    T, runs = TARGETS, lab.get("runs") or []
+    pick = lambda key: {r["scene"]: r[key] for r in runs if r.get(key) is not None}  # noqa: E731
+    level = {s: v for s, v in pick("ratio_to_decode").items() if not s.endswith("-rolled")}
+    out = [_at_most("lab_ratio", f"long runs: whole process <= {T['lab_ratio_max']}x decode-only (level camera)",
+                    level, T["lab_ratio_max"]),
+           _at_most("lab_rolled", f"rolled camera <= {T['lab_rolled_max']}x the level one's process",
+                    pick("rolled_over_level"), T["lab_rolled_max"], fmt="{:.3f}x")]
+    sp = pick("quick_speedup")
+    v = min(sp.values()) if sp else None
+    out.append(_t("lab_quick", f"long runs: quick >= {T['lab_quick_speedup_min']}x faster than standard", v,
+                  None if v is None else v >= T["lab_quick_speedup_min"],
+                  ", ".join(f"{s}: {x:.2f}x" for s, x in sp.items())))
+    eq = {r["scene"]: r.get("err_quick") or {} for r in runs}
+    xe = {s: e["X_c_rel"] for s, e in eq.items() if e.get("X_c_rel") is not None}
+    te = {s: e["t_c_s"] for s, e in eq.items() if e.get("t_c_s") is not None}
+    out.append(_at_most("lab_quick_X_c", f"long runs: quick X_c within {100 * T['lab_quick_X_c_rel_max']:g} %", xe,
+                        T["lab_quick_X_c_rel_max"], fmt="{:.4f}"))
+    out.append(_at_most("lab_quick_t_c", f"long runs: quick t_c within {T['lab_quick_t_c_s_max']:g} s", te,
+                        T["lab_quick_t_c_s_max"], fmt="{:.2f} s"))
+    hd = {r["scene"]: r["process_peak_rss_mb"] for r in runs
+          if r.get("width") == 1920 and r.get("process_peak_rss_mb") is not None}
+    out.append(_at_most("lab_rss", f"peak RSS <= {T['lab_peak_rss_mb_max']:.0f} MB at 1920x1080", hd,
+                        T["lab_peak_rss_mb_max"], fmt="{:.0f} MB"))
+    b = lab.get("batch") or {}
+    v = b.get("ratio_to_decode_sum")
+    out.append(_t("lab_batch", f"lab batch, 2 workers: wall <= {T['lab_batch_ratio_max']}x sum of decode-only", v,
+                  None if v is None else v <= T["lab_batch_ratio_max"],
+                  f"{b.get('runs')} runs: {_f(b.get('wall_s'))} s against {_f(b.get('decode_only_sum_s'))} s"))
     return out
 
 
