@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from heaparchive.bench import report
+from heaparchive.bench import lab_report, report
 from heaparchive.bench.lab import run_cli
 from heaparchive.bench.runner import per_frame_costs
 
@@ -38,7 +38,7 @@ def test_lab_targets_met_and_missed():
     met = {t["name"]: t["met"] for t in report.targets({"lab": _lab(1.3, 1.2, 3.0, 1200.0, 1.5)})}
     assert not any(met[k] for k in ("lab_ratio", "lab_rolled", "lab_quick", "lab_rss", "lab_batch"))
     assert not any(t["name"].startswith("lab") for t in report.targets({}))
-    assert "long-3030-1024-mpeg4-rolled" in report.lab_table({"lab": _lab()})
+    assert "long-3030-1024-mpeg4-rolled" in lab_report.lab_table({"lab": _lab()})
 
 
 def test_run_cli_measures_a_fresh_process():
