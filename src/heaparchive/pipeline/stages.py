@@ -9,6 +9,7 @@ per-frame series into the contract's series and summary.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -17,7 +18,7 @@ import numpy as np
 from .._json import finite_or_none
 from ..definitions import EVENT_VARS, MEASURE_VARS, SERIES_VARS
 from ..errors import AnalysisError, VideoError
-from ..inputs.colour import Projection, run_projection
+from ..inputs.colour import Projection, grey_camera_frames, run_projection
 from ..inputs.video import VideoInfo, read_frames
 from ..measure import BackgroundModel, CellGeometry, MeasureParams, measure_frames
 from ..analysis.events import EventInputs, event_columns, event_stats, find_events
@@ -25,7 +26,7 @@ from ..analysis.transition import TransitionParams, analyze_transition
 from ..analysis.quality import QualityInputs, run_quality
 from ..analysis.uncertainty import StderrInputs, run_stderrs, sawtooth_stderrs
 from ..calibrate import calibrate_frame, empty_cell_frame, late_frame_index
-from ..measure.calibration_choice import CalibrationChoice, choose_calibration
+from ..measure.calibration_choice import MIN_ROLL_DEG, CalibrationChoice, choose_calibration
 from ..measure.perspective import cell_mapping
 from ..measure.rectify import Rectifier, build_rectifier
 
@@ -79,21 +80,37 @@ def calibrate_run(path: Path, info: VideoInfo, meta: dict, spec) -> RunCalibrati
     picture it is measured on (`inputs.colour.run_projection`)."""
     n_bg = _n_background(info, spec)
     k = late_frame_index(info.n_frames, n_bg)
-    proj = run_projection(path, info, meta, n_bg, k)
-    first = tuple(f for _, f in read_frames(path, info, 0, n_bg, colour=proj))
-    if not first:
-        raise VideoError("video: no frame could be decoded for the background model")
-    late = next((f for _, f in read_frames(path, info, k, k + 1, colour=proj)), None)
+    first, late, proj = _empty_and_sand_frames(path, info, meta, n_bg, k)
     found, model, camera = calibrate_frame(empty_cell_frame(list(first)), meta, late)
     closed = meta["cell"].get("closed_wall", "left")
     choice = choose_calibration(camera, closed, found, has_model=model is not None,
                                 length_cm=float(meta["cell"].get("length_cm", 28.0)), mapping=cell_mapping(meta))
     if not choice.rectify:
         return RunCalibration(choice, None, None, first, late, proj)
+    if model is None and choice.mapping is None and abs(choice.roll_deg) < MIN_ROLL_DEG:
+        # a shifted corner alone: measured as an offset (`decode_crop`), not resampled
+        return RunCalibration(replace(choice, rectify=False), None, None, first, late, proj)
     rect, geometry = build_rectifier(CellGeometry.from_metadata(meta), (info.height, info.width),
                                      corner_xy=choice.corner_xy, roll_deg=choice.roll_deg, model=model,
                                      mapping=None if choice.mapping is None else choice.mapping.H)
     return RunCalibration(choice, rect, geometry, first, late, proj)
+
+
+def _empty_and_sand_frames(path: Path, info: VideoInfo, meta: dict, n_bg: int, k: int
+                           ) -> tuple[tuple[np.ndarray, ...], np.ndarray | None, Projection | None]:
+    """The first `n_bg` frames, the sand frame `k` and the projection they are read with. A grey camera's
+    colour encoding (`colour.grey_camera_frames`) is decoded once, as luma; other footage chooses its
+    projection (`run_projection`), then is decoded with it."""
+    grey = grey_camera_frames(path, info, np.arange(min(n_bg, info.n_frames)), k)
+    if grey is not None:
+        first, late, proj = tuple(grey[0]), grey[1], None
+    else:
+        proj = run_projection(path, info, meta, n_bg, k)
+        first = tuple(f for _, f in read_frames(path, info, 0, n_bg, colour=proj))
+        late = next((f for _, f in read_frames(path, info, k, k + 1, colour=proj)), None) if first else None
+    if not first:
+        raise VideoError("video: no frame could be decoded for the background model")
+    return first, late, proj
 
 
 def decode_crop(info: VideoInfo, meta: dict, spec, cal: RunCalibration | None = None
@@ -111,13 +128,20 @@ def decode_crop(info: VideoInfo, meta: dict, spec, cal: RunCalibration | None = 
 
 
 def subpixel_corner(geometry: CellGeometry, corner_xy: tuple[float, float]) -> CellGeometry:
-    """The geometry with the corner in use (edge coordinates, `CalibrationChoice.corner_xy`) as its sub-pixel
-    origin. Only for frames not resampled, whose corner is within `MIN_SHIFT_PX` of the metadata's integers
-    (`choose_calibration` resamples beyond)."""
+    """The geometry with the corner in use (edge coordinates, `CalibrationChoice.corner_xy`) as its origin,
+    for frames not resampled: a corner a pixel or more off the metadata's moves the ROI by whole pixels
+    (the offset's integer part, towards the corner) and keeps the rest, under a pixel, as the sub-pixel
+    origin. A shift is an offset: the frames' own pixels are measured, none is resampled; a corner within
+    a pixel keeps the metadata's integers (as before shifts were offsets)."""
     x, y = corner_xy
-    face = float(geometry.wall_col_px) if geometry.closed_wall == "left" else float(geometry.wall_col_px) + 1.0
-    wall_off = (x - face) if geometry.closed_wall == "left" else (face - x)
-    return replace(geometry, floor_offset_px=y - float(geometry.floor_row_px), wall_offset_px=wall_off)
+    left = geometry.closed_wall == "left"
+    face = float(geometry.wall_col_px) if left else float(geometry.wall_col_px) + 1.0
+    dy, dx = y - float(geometry.floor_row_px), x - face
+    row, col = geometry.floor_row_px + math.trunc(dy), geometry.wall_col_px + math.trunc(dx)
+    face = float(col) if left else float(col) + 1.0
+    wall_off = (x - face) if left else (face - x)
+    return replace(geometry, floor_row_px=row, wall_col_px=col, floor_offset_px=y - float(row),
+                   wall_offset_px=wall_off)
 
 
 def _cut(frame: np.ndarray, crop, rect: Rectifier | None) -> np.ndarray:
