@@ -95,9 +95,7 @@ def test_floor_row_a_little_off():
 
 def test_low_container_frozen_into_background_is_repaired():
     """Fixed-h runs: before the first grains the container rests ~1.5 cm above
-    the floor, so the reference shows it where the heap will be. It is either
-    repaired out of the reference or measured with the contrast seen over it
-    (a sand-grey container looks like a veil on the glass: reference_repair step 7)."""
+    the floor, so the reference shows it where the heap will be."""
     for pol, level, cont in ((1, 70.0, 110.0), (-1, 190.0, 120.0)):
         sc = Scene(polarity=pol, bg_level=level, container_level=cont, container_gap_cm=1.5)
         rng = np.random.default_rng(2)
@@ -106,7 +104,7 @@ def test_low_container_frozen_into_background_is_repaired():
         truth = sc.triangle(12.0, 32.0)
         fr = sc.render(truth, rng)
         bg = BackgroundModel.from_frames(bgf, geo, sand_frame=fr)
-        assert bg.repaired_px > 0 or bg.contrast_map is not None
+        assert bg.repaired_px > 0
         mid = sc.triangle(9.0, 31.0)
         f2 = sc.render(mid, rng)
         out = measure_frames(np.stack([f2, fr]), geo, bg)

@@ -10,6 +10,7 @@ from browser_helpers import chromium, distinct_colours, load, screenshot
 from heaparchive import query
 from heaparchive.archive.repo import Archive
 from report_helpers import catalog_rows, local_target, parse
+from heaparchive.outputs import MARK
 
 
 def _pages(out):
@@ -25,7 +26,8 @@ def test_every_link_resolves_offline(built_report):
             if target is not None:
                 assert target.is_file(), f"{page.relative_to(out)}: broken link {link!r}"
                 seen.add(target.relative_to(out.resolve()).as_posix())
-    every = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
+    # the folder's own-output mark (`heaparchive.outputs.MARK`, what --force checks) is no page of the site
+    every = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file() and p.name != MARK}
     assert every - seen == set(), "files no page links to"
 
 

@@ -261,7 +261,7 @@ def test_truth_file(small_scene):
     assert set(truth) >= {"summary", "params", "series"}
     sm = truth["summary"]
     assert set(sm) == {"mode", "F_in_cm2_s", "h_cm", "h0_cm", "X_c_cm", "t_c_s", "theta_s_deg",
-                       "regime", "X_c_min_cm", "t0_video_s", "t_open_s", "n_avalanches", "P_s_cm1_5",
+                       "regime", "X_c_min_cm", "t0_video_s", "t_open_s", "t_outlet_s", "n_avalanches", "P_s_cm1_5",
                        "F_pour_cm2_s", "X_c_law_cm", "n_partial_avalanches", "tc_ratio", "tc_ratio_pour"}
     assert sm == small_scene.summary
     assert sm["regime"] == "intermittent" and sm["n_avalanches"] >= 1

@@ -33,8 +33,8 @@ shows it:
    (cell medians, carried beyond the heap by a smooth fill), and only changes
    below WEAK_VEILED of the heap's around them count as weak (step 3): a haze
    patch is the back plate, veiled, not an object to repair. A sand-grey object
-   frozen into the reference (a low container) looks the same; measured with the
-   contrast seen over it, its place reads right too (tests/measure/test_surface.py).
+   frozen into the reference (a low container) dims the contrast the same way,
+   but in one blob: a veil needs VEIL_PATCHES separate patches.
 """
 
 from __future__ import annotations
@@ -203,6 +203,7 @@ def _parametric_contrast(ref: np.ndarray, observed: np.ndarray, inside: np.ndarr
 VEIL_LOG = 0.2
 VEILED_FRACTION = 0.05
 VEIL_MIN_KEPT = 0.3  # the contrast a veil keeps at the least (haze of opacity up to 0.7)
+VEIL_PATCHES = 3  # separate dimmed patches (each at least 0.2 cm square) a veil shows at the least
 
 
 def _seen_contrast(observed: np.ndarray, inside: np.ndarray, contrast: float, ppc: float) -> np.ndarray:
@@ -235,7 +236,13 @@ def _veiled(observed: np.ndarray, inside: np.ndarray, ref: np.ndarray, contrast:
     plate = _local_heap_median(ref.astype(np.float32), everywhere, ppc)
     in_ref = np.abs(cv2.blur(ref.astype(np.float32), (3, 3)) - plate) > max(4.0 * noise, 0.1 * contrast)
     veiled = sel & (ratio < math.exp(-VEIL_LOG)) & (ratio > VEIL_MIN_KEPT) & in_ref
-    return seen if float(np.count_nonzero(veiled)) > VEILED_FRACTION * np.count_nonzero(sel) else None
+    if not float(np.count_nonzero(veiled)) > VEILED_FRACTION * np.count_nonzero(sel):
+        return None
+    # haze and dust come in patches, an object frozen into the reference (a low container) is one blob
+    labels, n = label4(veiled)
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)[1:]
+    patches = int(np.count_nonzero(sizes >= (0.2 * ppc) ** 2))
+    return seen if patches >= VEIL_PATCHES else None
 
 
 def _contrast_model(ref: np.ndarray, observed: np.ndarray, inside: np.ndarray, contrast: float,
