@@ -51,24 +51,6 @@ def test_a_level_camera_is_not_resampled(rolled):
     assert found["calibration"]["used"] == "image" and not found["calibration"]["rectified"]
 
 
-def test_a_shifted_corner_is_an_offset_not_a_resampling(tmp_path, rolled):
-    """Metadata whose corner is 2 px off the picture's: the image's corner is used, as whole pixels of the
-    ROI and a sub-pixel rest, without resampling; the results are the level run's within a fraction of
-    the targets."""
-    res = generate(tmp_path / "s", stem="run", **SCENE)
-    meta = json.loads(res.meta.read_text())
-    meta["camera"]["floor_row_px"] += 2
-    meta["camera"]["wall_col_px"] -= 2
-    res.meta.write_text(json.dumps(meta))
-    ing = ingest(tmp_path / "arch", res.video, res.meta, res.rig_log)
-    [rep] = process(tmp_path / "arch", [ing.run_id], load_spec("standard"), keep_going=False)
-    cal, level = rep.summary["calibration"], rolled[1][0.0][0]
-    assert cal["used"] == "image" and not cal["rectified"] and cal["disagreement_px"] > 2.5
-    for k, tol in (("X_c_cm", 0.2 * TARGETS["X_c_rel"] * level["X_c_cm"]), ("theta_s_deg", 0.2),
-                   ("F_in_cm2_s", 0.2 * TARGETS["F_in_rel"] * level["F_in_cm2_s"]), ("t_c_s", 0.1)):
-        assert abs(rep.summary[k] - level[k]) <= tol, k
-
-
 def test_show_carries_stderrs_quality_and_calibration(rolled):
     arch, out = rolled
     rid = out[2.5][2]

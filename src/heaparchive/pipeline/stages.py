@@ -9,7 +9,6 @@ per-frame series into the contract's series and summary.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -26,7 +25,7 @@ from ..analysis.transition import TransitionParams, analyze_transition
 from ..analysis.quality import QualityInputs, run_quality
 from ..analysis.uncertainty import StderrInputs, run_stderrs, sawtooth_stderrs
 from ..calibrate import calibrate_frame, empty_cell_frame, late_frame_index
-from ..measure.calibration_choice import MIN_ROLL_DEG, CalibrationChoice, choose_calibration
+from ..measure.calibration_choice import CalibrationChoice, choose_calibration
 from ..measure.perspective import cell_mapping
 from ..measure.rectify import Rectifier, build_rectifier
 
@@ -87,9 +86,6 @@ def calibrate_run(path: Path, info: VideoInfo, meta: dict, spec) -> RunCalibrati
                                 length_cm=float(meta["cell"].get("length_cm", 28.0)), mapping=cell_mapping(meta))
     if not choice.rectify:
         return RunCalibration(choice, None, None, first, late, proj)
-    if model is None and choice.mapping is None and abs(choice.roll_deg) < MIN_ROLL_DEG:
-        # a shifted corner alone: measured as an offset (`decode_crop`), not resampled
-        return RunCalibration(replace(choice, rectify=False), None, None, first, late, proj)
     rect, geometry = build_rectifier(CellGeometry.from_metadata(meta), (info.height, info.width),
                                      corner_xy=choice.corner_xy, roll_deg=choice.roll_deg, model=model,
                                      mapping=None if choice.mapping is None else choice.mapping.H)
@@ -128,20 +124,14 @@ def decode_crop(info: VideoInfo, meta: dict, spec, cal: RunCalibration | None = 
 
 
 def subpixel_corner(geometry: CellGeometry, corner_xy: tuple[float, float]) -> CellGeometry:
-    """The geometry with the corner in use (edge coordinates, `CalibrationChoice.corner_xy`) as its origin,
-    for frames not resampled: a corner a pixel or more off the metadata's moves the ROI by whole pixels
-    (the offset's integer part, towards the corner) and keeps the rest, under a pixel, as the sub-pixel
-    origin. A shift is an offset: the frames' own pixels are measured, none is resampled; a corner within
-    a pixel keeps the metadata's integers (as before shifts were offsets)."""
+    """The geometry with the corner in use (edge coordinates, `CalibrationChoice.corner_xy`) as its sub-pixel
+    origin. Only for frames not resampled, whose corner is within `MIN_SHIFT_PX` of the metadata's integers
+    (`choose_calibration` resamples beyond: measuring a shifted corner as a whole-pixel offset of the ROI
+    moved F_in by 0.4-0.7 % on rigsim's 10-px-off corners and broke its box-hopper run, docs/benchmarks.md)."""
     x, y = corner_xy
-    left = geometry.closed_wall == "left"
-    face = float(geometry.wall_col_px) if left else float(geometry.wall_col_px) + 1.0
-    dy, dx = y - float(geometry.floor_row_px), x - face
-    row, col = geometry.floor_row_px + math.trunc(dy), geometry.wall_col_px + math.trunc(dx)
-    face = float(col) if left else float(col) + 1.0
-    wall_off = (x - face) if left else (face - x)
-    return replace(geometry, floor_row_px=row, wall_col_px=col, floor_offset_px=y - float(row),
-                   wall_offset_px=wall_off)
+    face = float(geometry.wall_col_px) if geometry.closed_wall == "left" else float(geometry.wall_col_px) + 1.0
+    wall_off = (x - face) if geometry.closed_wall == "left" else (face - x)
+    return replace(geometry, floor_offset_px=y - float(geometry.floor_row_px), wall_offset_px=wall_off)
 
 
 def _cut(frame: np.ndarray, crop, rect: Rectifier | None) -> np.ndarray:
