@@ -24,7 +24,7 @@ import numpy as np
 
 def _run(d: Path):
     """The folder's run (its video and metadata), found as `ingest` finds a folder's runs."""
-    from heaparchive.ingest.batch import find_runs
+    from heaparchive.operations.ingest.batch import find_runs
 
     found = [c for c in find_runs(d) if c.video is not None]
     if len(found) != 1:
@@ -50,7 +50,7 @@ def _timed(parts: dict, owner, name: str, label: str):
 
 
 def _steps(d: Path) -> dict[str, float]:
-    from heaparchive import calibrate as cal_mod
+    from heaparchive.camera import calibrate as cal_mod
     from heaparchive.inputs.video import probe, read_frames
     from heaparchive.measure import calibration
     from heaparchive.measure.background import BackgroundModel

@@ -28,7 +28,7 @@ import numpy as np
 
 from heaparchive.archive import layout
 from heaparchive.archive.repo import Archive
-from heaparchive.ingest import ingest
+from heaparchive.operations.ingest import ingest
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec, parse_spec
 from heaparchive.synth import generate

@@ -13,8 +13,8 @@ from typer.testing import CliRunner
 
 from heaparchive._cli.app import app
 from heaparchive.archive.repo import Archive
-from heaparchive.figures import make_figures, representative_run
-from heaparchive.ingest import ingest
+from heaparchive.figures.folder import make_figures, representative_run
+from heaparchive.operations.ingest import ingest
 from heaparchive.outputs import MARK
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
@@ -72,7 +72,7 @@ def test_pngs_are_300_dpi_and_not_blank(figures):
 
 
 def test_representative_run_is_closest_intermittent(archive):
-    from heaparchive.query import catalog
+    from heaparchive.archive.query import catalog
 
     rows = catalog(Archive.open(archive).read().root)
     # h 1.0 is nearer the paper's 1.5 cm than h 0.5; h 2 is continuous at 8 s

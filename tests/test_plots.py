@@ -8,7 +8,7 @@ import pytest
 import xarray as xr
 from matplotlib import image as mpimg
 
-from heaparchive import plot_fig5, plots
+from heaparchive.figures import fig5 as plot_fig5, plots
 from heaparchive.analysis.compare import compare
 from heaparchive.errors import InputError
 
@@ -135,7 +135,7 @@ def test_no_display_and_no_pyplot(tmp_path):
 
     code = (
         "import sys, numpy as np\n"
-        "from heaparchive import plots\n"
+        "from heaparchive.figures import plots\n"
         "from heaparchive.analysis.compare import compare\n"
         f"plots.plot_compare(compare([]), [], {str(tmp_path / 'a.png')!r}, dpi=30)\n"
         "assert 'matplotlib.pyplot' not in sys.modules\n"

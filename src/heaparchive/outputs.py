@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
+import tempfile
 from pathlib import Path
 from typing import Callable
 
@@ -60,7 +62,7 @@ def marked_files(command: str) -> Lister:
     return listed
 
 
-def _archive_inside(root: Path) -> str | None:
+def archive_inside(root: Path) -> str | None:
     """Where a heaparchive archive (or a bare icechunk repository) is, under or at `root`."""
     for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
         d = Path(dirpath)
@@ -79,7 +81,7 @@ def _names(paths: list[str], what: str) -> str:
 
 def foreign(outdir: Path, command: str, listed: Lister) -> str | None:
     """What in `outdir` is not `command`'s own earlier output (None: all of it is)."""
-    archive = _archive_inside(outdir)
+    archive = archive_inside(outdir)
     if archive:
         return archive
     for what, p in (("the current directory", Path.cwd()), ("your home directory", Path.home())):
@@ -115,3 +117,23 @@ def check_outdir(outdir: Path, command: str, *, force: bool, listed: Lister) -> 
                          f"{other}; choose another folder")
     if not force:
         raise InputError(f"{command}: {outdir} holds an earlier {command} (pass --force to replace it)")
+
+
+def place_outdir(tmp: Path, outdir: Path) -> None:
+    """Move a finished output folder `tmp` to OUTDIR (replacing what check_outdir allowed); the one
+    rename-into-place: an earlier OUTDIR is kept until the new one is there."""
+    if outdir.is_dir():
+        if not any(outdir.iterdir()):
+            outdir.rmdir()
+        else:
+            old = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.old-", dir=outdir.parent))
+            old.rmdir()
+            os.rename(outdir, old)
+            try:
+                os.rename(tmp, outdir)
+            except BaseException:
+                os.rename(old, outdir)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+            return
+    os.rename(tmp, outdir)

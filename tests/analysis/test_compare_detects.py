@@ -17,7 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 from heaparchive._cli.app import app
-from heaparchive.accuracy import TARGETS
+from heaparchive.study.accuracy import TARGETS
 from heaparchive.synth import generate, simulate
 
 pytestmark = pytest.mark.slow

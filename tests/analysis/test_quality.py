@@ -169,7 +169,7 @@ def test_a_coarse_pipeline_s_own_skips_are_not_dropped_frames(base):
 def test_the_catalog_keeps_imprecise_runs_ok_and_finds_them_by_their_notes():
     """`quality_notes` is a catalog column: `--where` finds the imprecise runs, and `quality == "ok"` keeps them."""
     from heaparchive.archive.catalog import row
-    from heaparchive.query import compile_where
+    from heaparchive.archive.query import compile_where
 
     note = {"name": "stderr_large", "value": 1.3, "threshold": 1.0, "message": "theta_s_deg stderr 1 exceeds 0.75"}
     info = {"run_id": "r1", "metadata": {"feed": {"mode": "fixed"}}, "video": {}, "ingest": {}, "provenance": {},

@@ -9,7 +9,7 @@ import time
 from heaparchive.archive import layout, lock
 from heaparchive.archive.location import STALE_UNOWNED_S, clean_stale_scratch, parse_location
 from heaparchive.archive.repo import Archive
-from heaparchive.ingest import ingest
+from heaparchive.operations.ingest import ingest
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.source import local_video
 from heaparchive.pipeline.spec import load_spec

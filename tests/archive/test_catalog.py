@@ -14,10 +14,10 @@ from helpers import write_meta, write_video
 
 from heaparchive.archive import catalog, layout
 from heaparchive.archive.repo import Archive
-from heaparchive.ingest import ingest
+from heaparchive.operations.ingest import ingest
 from heaparchive.pipeline.process import plan, plan_run
 from heaparchive.pipeline.spec import load_spec
-from heaparchive.query import catalog as catalog_rows
+from heaparchive.archive.query import catalog as catalog_rows
 
 
 def _run(tmp_path, i: int, **meta):

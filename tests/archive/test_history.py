@@ -13,7 +13,7 @@ from heaparchive import __version__
 from heaparchive._cli.app import app
 from heaparchive.archive import layout
 from heaparchive.archive.repo import Archive
-from heaparchive.ingest import ingest
+from heaparchive.operations.ingest import ingest
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
 from heap_scenes import products, raw_video

@@ -83,7 +83,7 @@ def test_ingest_refuses_at_once_when_the_room_is_short(small_disk, inputs):
 def test_a_write_the_disk_cuts_short_is_undone_and_its_chunks_removed(small_disk, inputs, monkeypatch):
     """The free-space check passed (here: turned off) and the disk fills half-way through the raw video:
     one line, the archive as it was, none of the chunks written before the disk filled left behind."""
-    import heaparchive.ingest.run as ingest_run
+    import heaparchive.operations.ingest.run as ingest_run
 
     (small, small_meta), (big, big_meta) = inputs
     arch = small_disk / "arch"

@@ -11,7 +11,7 @@ from heaparchive._cli.app import app
 from heaparchive.archive import layout
 from heaparchive.archive.repo import Archive
 from heaparchive.errors import ArchiveError, NotFoundError
-from heaparchive.ingest import ingest
+from heaparchive.operations.ingest import ingest
 from helpers import write_meta, write_video
 
 runner = CliRunner()

@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from heaparchive._cli.app import app
-from heaparchive.amend import amend
+from heaparchive.operations.amend import amend
 from heaparchive.archive import layout
 from heaparchive.archive.repo import Archive
 from heaparchive.pipeline import provenance as prov

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from heaparchive._cli.app import app
 from heaparchive.archive.repo import Archive
-from heaparchive.ingest import ingest
+from heaparchive.operations.ingest import ingest
 from heaparchive.pipeline import schedule
 from helpers import one_error_line, write_meta, write_video
 

@@ -15,7 +15,7 @@ import pytest
 
 from export_helpers import MATERIAL, SUMMARY_A, SUMMARY_B, process_fake
 from heaparchive.archive.repo import Archive
-from heaparchive.ingest import ingest
+from heaparchive.operations.ingest import ingest
 from helpers import RIG, write_frames, write_meta, write_video
 
 

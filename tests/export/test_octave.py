@@ -53,7 +53,7 @@ def octave() -> str:
 def real_bundle(octave, tmp_path_factory):
     """A synthetic run (320x240, 8 s) ingested, processed with the standard pipeline and exported."""
     from heaparchive.export import export_bundle
-    from heaparchive.ingest import ingest
+    from heaparchive.operations.ingest import ingest
     from heaparchive.pipeline.process import process
     from heaparchive.pipeline.spec import load_spec
     from heaparchive.synth import generate

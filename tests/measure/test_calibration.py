@@ -190,7 +190,7 @@ def test_low_resolution_rolled_mpeg4_finds_its_wall_beside_the_container(tmp_pat
     the wall (`wall_face`), the wall is straight, near the metadata's corner, and the image is used."""
     import json
 
-    from heaparchive import calibrate as cal_mod
+    from heaparchive.camera import calibrate as cal_mod
     from heaparchive.inputs.video import probe, read_frames
     from heaparchive.synth import generate
 

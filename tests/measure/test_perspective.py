@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from heaparchive.calibrate import calibrate_frame
+from heaparchive.camera.calibrate import calibrate_frame
 from heaparchive.errors import MetadataError
 from heaparchive.inputs.metadata import validate_metadata
 from heaparchive.measure.board import board_mapping

@@ -1,7 +1,7 @@
 """Accuracy of the whole pipeline (synth -> ingest -> process) against synthetic truth.
 
 The matrix covers both modes, several (F_in, h) pairs, both lighting
-polarities, three codecs and two resolutions. Targets (`heaparchive.accuracy.TARGETS`):
+polarities, three codecs and two resolutions. Targets (`heaparchive.study.accuracy.TARGETS`):
 X_c within 3 %, t_c within 0.5 s, theta_s within 0.75 deg, F_in within 2 %,
 h_cm within 0.2 cm; the quick pipeline's (`QUICK_TARGETS`): X_c within 5 %, t_c within 1 s.
 """
@@ -13,8 +13,8 @@ import json
 import numpy as np
 import pytest
 
-from heaparchive.accuracy import QUICK_TARGETS, TARGETS, abs_errors, applicable
-from heaparchive.ingest import ingest
+from heaparchive.study.accuracy import QUICK_TARGETS, TARGETS, abs_errors, applicable
+from heaparchive.operations.ingest import ingest
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
 from heaparchive.synth import generate
@@ -118,7 +118,7 @@ def test_a_run_spilling_past_the_open_end(tmp_path_factory, codec, seed, stop):
     at the outlet."""
     from dataclasses import replace
 
-    from heaparchive.accuracy import limits, outside_targets
+    from heaparchive.study.accuracy import limits, outside_targets
 
     d = tmp_path_factory.mktemp(f"spill-{codec}-{seed}")
     res = generate(d / "scene", stem="run", codec=codec, seed=seed, **SPILL)

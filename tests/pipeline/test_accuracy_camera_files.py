@@ -1,5 +1,5 @@
 """Accuracy on scientific camera files (synth -> ingest -> process), against the synthetic truth,
-within the accuracy matrix's targets (`heaparchive.accuracy.TARGETS`): HDF5 with 12-bit data in
+within the accuracy matrix's targets (`heaparchive.study.accuracy.TARGETS`): HDF5 with 12-bit data in
 uint16, with its frame times beside the frames or from camera.fps only, and multi-page TIFF at 8 and
 16 bits. The frames go through the same pipeline as a video's (ROI crop, the coarse-to-fine passes)."""
 

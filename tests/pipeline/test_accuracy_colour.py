@@ -2,7 +2,7 @@
 
 Hue-only contrast (luma ~10 grey levels apart: read as luma, `process` saw no sand), natural colour,
 both polarities, through H.264's and MPEG-4's 4:2:0 chroma: each within the targets of
-`heaparchive.accuracy` (`limits`: the fine targets at 20 px/cm and more). `show` names the projection;
+`heaparchive.study.accuracy` (`limits`: the fine targets at 20 px/cm and more). `show` names the projection;
 colour footage with no contrast in any projection fails with one line, as grey footage does."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import pytest
 from typer.testing import CliRunner
 
 from heaparchive._cli.app import app
-from heaparchive.accuracy import abs_errors, applicable, limits
-from heaparchive.ingest import ingest
+from heaparchive.study.accuracy import abs_errors, applicable, limits
+from heaparchive.operations.ingest import ingest
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
 from heaparchive.synth import colour as synth_colour

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from heaparchive.accuracy import abs_errors
+from heaparchive.study.accuracy import abs_errors
 
 from test_accuracy import check, run_scene
 

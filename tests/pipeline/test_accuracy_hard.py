@@ -1,6 +1,6 @@
 """Accuracy of the whole pipeline on the hard scenes of a real rig: a rolled camera, a lens with its model in
 the metadata, a hand passing in front of the cell, 12 px/cm in 480x360 frames, the container 1 cm above the
-apex, both polarities. Each scene is held to the targets (`heaparchive.accuracy.TARGETS`, t_c within
+apex, both polarities. Each scene is held to the targets (`heaparchive.study.accuracy.TARGETS`, t_c within
 max(0.5 s, 2 %)) and must find the truth's regime.
 
 The scenes are small (480x360) and short: F_in and h are chosen so that the transition comes within ~10 s,
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import pytest
 
-from heaparchive.accuracy import abs_errors, outside_targets
+from heaparchive.study.accuracy import abs_errors, outside_targets
 from test_accuracy import run_scene
 
 SMALL = dict(width_px=480, height_px=360, mode="fixed")

@@ -8,7 +8,7 @@ import pytest
 
 from heaparchive.archive.repo import Archive
 from heaparchive.inputs.video import probe
-from heaparchive.ingest import ingest
+from heaparchive.operations.ingest import ingest
 from heaparchive.pipeline.execution import plan_execution
 from heaparchive.archive import layout
 from heaparchive.pipeline.process import RunPlan, batch_order, process, runs_at_once

@@ -9,11 +9,11 @@ import pytest
 from typer.testing import CliRunner
 
 from heaparchive._cli.app import app
-from heaparchive.accuracy import TARGETS
-from heaparchive.ingest import ingest
+from heaparchive.study.accuracy import TARGETS
+from heaparchive.operations.ingest import ingest
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
-from heaparchive.query import leave_out_suspect
+from heaparchive.archive.query import leave_out_suspect
 from heaparchive.synth import generate
 
 SCENE = dict(mode="fixed", F_cm2_s=3.0, h_cm=0.5, codec="mjpeg", width_px=480, height_px=360, duration_s=12.0,

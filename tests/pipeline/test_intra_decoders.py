@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from heaparchive.archive.repo import Archive  # noqa: E402
-from heaparchive.ingest import ingest  # noqa: E402
+from heaparchive.operations.ingest import ingest  # noqa: E402
 from heaparchive.inputs.video import probe, read_frames  # noqa: E402
 from heaparchive.pipeline.spec import load_spec  # noqa: E402
 from heap_scenes import compute_with_decoders, make_scene  # noqa: E402

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from heaparchive.archive.repo import Archive  # noqa: E402
-from heaparchive.ingest import ingest  # noqa: E402
+from heaparchive.operations.ingest import ingest  # noqa: E402
 from heaparchive.pipeline import tasks as fr  # noqa: E402
 from heaparchive.pipeline import passes  # noqa: E402
 from heaparchive.pipeline.process import compute_run, plan_run  # noqa: E402

@@ -12,8 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from heaparchive._cli.app import app
-from heaparchive.accuracy import limits, outside_targets
-from heaparchive.ingest import ingest
+from heaparchive.study.accuracy import limits, outside_targets
+from heaparchive.operations.ingest import ingest
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
 from heaparchive.synth import SceneParams, generate

@@ -15,11 +15,11 @@ from heaparchive._cli.app import app  # noqa: E402
 from heaparchive.archive import layout  # noqa: E402
 from heaparchive.archive.location import parse_location  # noqa: E402
 from heaparchive.archive.repo import Archive  # noqa: E402
-from heaparchive.ingest import ingest  # noqa: E402
+from heaparchive.operations.ingest import ingest  # noqa: E402
 from heaparchive.pipeline import stages  # noqa: E402
 from heaparchive.pipeline.process import commit_products, compute_run, plan_run, process  # noqa: E402
 from heaparchive.pipeline.spec import load_spec  # noqa: E402
-from heaparchive.reprocess import reprocess, single_instance  # noqa: E402
+from heaparchive.operations.reprocess import reprocess, single_instance  # noqa: E402
 from heap_scenes import SceneCache, products  # noqa: E402
 
 runner = CliRunner()

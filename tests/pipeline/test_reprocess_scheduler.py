@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from heaparchive._cli.app import app  # noqa: E402
 from heaparchive.archive.repo import Archive  # noqa: E402
-from heaparchive.ingest import ingest  # noqa: E402
+from heaparchive.operations.ingest import ingest  # noqa: E402
 from heap_scenes import make_scene, products  # noqa: E402
 
 runner = CliRunner()

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from heaparchive.archive.repo import Archive
-from heaparchive.ingest import ingest
+from heaparchive.operations.ingest import ingest
 from heaparchive.inputs.video import probe, read_frames, read_spans
 from heaparchive.pipeline import decode_ahead
 from heaparchive.pipeline.decode_ahead import DecodeAhead, keyframe_spans

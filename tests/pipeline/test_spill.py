@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from heaparchive.archive.repo import Archive  # noqa: E402
-from heaparchive.ingest import ingest  # noqa: E402
+from heaparchive.operations.ingest import ingest  # noqa: E402
 from heaparchive.pipeline.process import compute_run, plan_run, process  # noqa: E402
 from heaparchive.pipeline.spec import load_spec  # noqa: E402
 from heaparchive.pipeline.spill import RowFile  # noqa: E402

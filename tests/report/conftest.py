@@ -13,7 +13,7 @@ import json
 
 import pytest
 
-from heaparchive.ingest import ingest
+from heaparchive.operations.ingest import ingest
 from heaparchive.pipeline.process import process
 from heaparchive.pipeline.spec import load_spec
 from heaparchive.synth import generate

@@ -7,7 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 from report_scenes import PROCESSED, SCENES
-from heaparchive import query
+from heaparchive.archive import query
 from heaparchive._cli.app import app
 from heaparchive.analysis.compare import compare
 from heaparchive.archive.repo import Archive

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from browser_helpers import chromium, distinct_colours, load, screenshot
-from heaparchive import query
+from heaparchive.archive import query
 from heaparchive.archive.repo import Archive
 from report_helpers import catalog_rows, local_target, parse
 

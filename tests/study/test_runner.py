@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from heaparchive import accuracy
+from heaparchive.study import accuracy
 from heaparchive.study.runner import ERROR_KEYS, TARGETS, scene_errors
 
 TRUTH = {"mode": "fixed", "regime": "intermittent", "X_c_cm": 10.0, "t_c_s": 14.0, "theta_s_deg": 33.5,

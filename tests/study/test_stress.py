@@ -3,7 +3,7 @@
 Levels: sensor noise 8 grey levels (a 30 fps 8-bit camera gives ~2-6), frame
 jitter 2 ms (a hardware-clocked camera stays well under 1 ms), light drift
 5 % per minute, 1 % dropped frames (USB cameras drop some, rarely). Targets
-are `heaparchive.accuracy.TARGETS`: X_c within 3 %, t_c within 0.5 s,
+are `heaparchive.study.accuracy.TARGETS`: X_c within 3 %, t_c within 0.5 s,
 theta_s within 0.75 deg, F_in within 2 %; only the dropped-frames case on a
 constant-frame-rate container is relaxed (see its docstring). Small scenes
 (320x240, 30 fps, MJPEG) keep the file fast; the full-size case is slow.

@@ -23,7 +23,7 @@ def amend(
 
     The new inputs are checked as at ingest; products that depend on what changed become stale
     (`heaparchive reprocess` recomputes them)."""
-    from ..amend import amend as do_amend
+    from ..operations.amend import amend as do_amend
 
     res = do_amend(archive, run_id, meta_path=meta, rig_log_path=rig_log)
     if json_out:

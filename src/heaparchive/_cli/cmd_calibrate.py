@@ -25,7 +25,7 @@ def calibrate(
     json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Find the floor line, the closed wall and the camera roll in the empty cell's picture."""
-    from ..calibrate import calibrate_video
+    from ..camera.calibrate import calibrate_video
 
     res = calibrate_video(video, meta, write=write, picture=picture, board=board, board_squares=board_squares,
                           square_cm=square_cm)

@@ -30,7 +30,7 @@ def events(
 ) -> None:
     """The avalanche / front catalog of a run's intermittent regime (one row per avalanche)."""
     from ..archive.repo import Archive
-    from ..query import run_events
+    from ..archive.query import run_events
 
     d = run_events(Archive.open(archive).read(at), run_id)
     if json_out:

@@ -23,7 +23,7 @@ def figures(
 ) -> None:
     """The paper's Figs. 1b, 2, 3, 4a/b, 5 and the avalanche statistics as 300 dpi PNG, PDF and SVG."""
     from ..archive.repo import Archive
-    from ..figures import make_figures
+    from ..figures.folder import make_figures
 
     view = Archive.open(archive).read(at)
     files = make_figures(view, outdir, where=where, include_suspect=include_suspect, force=force)

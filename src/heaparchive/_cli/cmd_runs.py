@@ -24,7 +24,7 @@ def ingest(
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Validate a run's inputs and store them (bit-exact, sha256) in the archive as one commit."""
-    from ..ingest import ingest as do_ingest
+    from ..operations.ingest import ingest as do_ingest
 
     if meta is None and dataset is not None:
         fail("ingest: --dataset names the frames of one HDF5 file; give it with --meta META.json", 2)
@@ -33,7 +33,7 @@ def ingest(
             fail(f"ingest: {video} not found")
         if not video.is_dir():
             fail("ingest: --meta META.json is required for a single video (or give a folder of runs)", 2)
-        from ..ingest import ingest_folder
+        from ..operations.ingest import ingest_folder
 
         def report(r: dict) -> None:
             if not json_out:
@@ -123,7 +123,7 @@ def runs(
 ) -> None:
     """The catalog: one row per run."""
     from ..archive.repo import Archive
-    from ..query import catalog
+    from ..archive.query import catalog
 
     rows = catalog(Archive.open(archive).read(at).root, where)
     if json_out:
@@ -146,7 +146,7 @@ def show(
 ) -> None:
     """One run's metadata, summary and provenance."""
     from ..archive.repo import Archive
-    from ..query import show_run
+    from ..archive.query import show_run
 
     d = show_run(Archive.open(archive).read(at), run_id)
     if json_out:
@@ -221,7 +221,7 @@ def reprocess(
     A second reprocess started while one runs exits 0 at once saying so."""
     from ..pipeline.process import default_progress
     from ..pipeline.spec import load_spec
-    from ..reprocess import reprocess as do_reprocess
+    from ..operations.reprocess import reprocess as do_reprocess
 
     if stale_only and force:
         fail("reprocess: --stale-only and --force contradict each other", 2)

@@ -152,7 +152,7 @@ def compare(
     from ..analysis.compare import compare as do_compare, format_table
     from ..archive.repo import Archive
     from ..errors import InputError
-    from ..query import catalog, cell_length_cm, leave_out_suspect, variable_series
+    from ..archive.query import catalog, cell_length_cm, leave_out_suspect, variable_series
 
     if uncertainty not in ("delta", "bootstrap", "none"):
         raise InputError(f"--uncertainty: expected delta, bootstrap or none, got {uncertainty!r}")
@@ -167,7 +167,7 @@ def compare(
     result["suspect_left_out"] = suspect
     _say_left_out(suspect)
     if plot is not None:
-        from ..plots import plot_compare
+        from ..figures.plots import plot_compare
 
         plot_compare(result, rows, plot, series=variable_series(view, rows))
     if json_out:
@@ -187,7 +187,7 @@ def _say_left_out(suspect: list[dict]) -> None:
 def _events_or_none(view, run_id: str) -> list:
     """The run's catalog, or none when it was processed before the catalog existed."""
     from ..errors import NotFoundError
-    from ..query import run_events
+    from ..archive.query import run_events
 
     try:
         return run_events(view, run_id)["events"]
@@ -216,14 +216,14 @@ def plot(
     """Figures: a run's X(t)/theta(t) series or space-time diagrams (dh/dt with the fronts and
     avalanches, the wall line with apex and container); the scaling of X_c and the avalanche
     statistics (events) over runs."""
-    from .. import plots, plots_events
+    from ..figures import events as event_figures, plots
     from ..archive.repo import Archive
-    from ..query import catalog, cell_length_cm, events_over_runs, leave_out_suspect, run_products
+    from ..archive.query import catalog, cell_length_cm, events_over_runs, leave_out_suspect, run_products
 
     view = Archive.open(archive).read(at)
     if kind is PlotKind.events:
         target = out or Path("events.png")
-        plots_events.plot_event_stats(events_over_runs(view, where), target)
+        event_figures.plot_event_stats(events_over_runs(view, where), target)
     elif kind is PlotKind.scaling:
         from ..analysis.compare import compare as do_compare
 
@@ -241,6 +241,6 @@ def plot(
         else:
             if prods.get("surface") is None or prods.get("wall_line") is None:
                 fail(f"run {run_id} has no space-time products (processed with a pipeline that skips them)")
-            plots_events.plot_event_spacetime(prods["surface"], prods["wall_line"], prods["series"],
+            event_figures.plot_event_spacetime(prods["surface"], prods["wall_line"], prods["series"],
                                               _events_or_none(view, run_id), target)
     typer.echo(str(target))

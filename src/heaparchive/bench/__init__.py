@@ -6,7 +6,7 @@
 
 Modules: `suite` (scenes, settings, the scene cache), `worker` (one
 measurement in a fresh process: `python -m heaparchive.bench.worker JOB`),
-`runner` (the interleaved scene x setting matrix, errors against truth from `heaparchive.accuracy`),
+`runner` (the interleaved scene x setting matrix, errors against truth from `heaparchive.study.accuracy`),
 `report` (tables, the targets, the Pareto plot).
 """
 

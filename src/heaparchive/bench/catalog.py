@@ -41,7 +41,7 @@ P_S_CM15 = 3.27
 
 def template_run(workdir: Path, log: Callable[[str], None]) -> dict:
     """One real processed run (160x120 at 5 fps, standard): its metadata and products, read back."""
-    from ..ingest import ingest
+    from ..operations.ingest import ingest
     from ..pipeline.process import process
     from ..pipeline.spec import load_spec
     from ..synth import generate
@@ -125,7 +125,7 @@ def make_archive(path: Path, n_runs: int, workdir: Path, template: dict, *, star
                  log: Callable[[str], None] = lambda m: None) -> dict:
     """Runs `start`..`n_runs`-1 ingested into the archive at `path` (made when missing), every second
     one processed; returns the counts and the time it took."""
-    from ..ingest.run import plan_ingest, write_plan
+    from ..operations.ingest.run import plan_ingest, write_plan
     from ..inputs.metadata import validate_metadata
     from ..pipeline.spec import load_spec
 

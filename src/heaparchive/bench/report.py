@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from .._json import clean
-from ..accuracy import QUICK_TARGETS
+from ..study.accuracy import QUICK_TARGETS
 
 __all__ = ["clean", "targets", "format_text", "results_table", "settings_table", "scaling_table",
            "targets_table", "plot", "pareto_front", "TARGETS"]

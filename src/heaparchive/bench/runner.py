@@ -27,7 +27,7 @@ from .. import __version__
 from ..errors import InputError
 from . import suite as S
 from .._json import finite_or_none
-from ..accuracy import ERROR_KEYS, abs_errors, regime_ok
+from ..study.accuracy import ERROR_KEYS, abs_errors, regime_ok
 
 __all__ = ["run_bench", "errors_against_truth", "measure"]
 
@@ -69,7 +69,7 @@ class _Prepared:
 def _prepare(scene: S.Scene, cache: Path, archive: Path, log: LogFn) -> _Prepared:
     from ..archive import layout
     from ..archive.repo import Archive
-    from ..ingest import ingest
+    from ..operations.ingest import ingest
     from ..pipeline.source import local_video
 
     cs = S.ensure_scene(scene, cache / "scenes", log)

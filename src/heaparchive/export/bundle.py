@@ -34,7 +34,7 @@ from ..archive import layout
 from ..archive.space import translated
 from ..definitions import SERIES_VARS, SUMMARY_VARS
 from ..errors import InputError, NotFoundError
-from ..outputs import check_outdir as check_outdir_of
+from ..outputs import check_outdir as check_outdir_of, place_outdir
 from . import cf
 from .dataset import Context, not_processed_reason, run_dataset, summary_dataset
 from .formats import FORMATS, WRITERS
@@ -101,7 +101,7 @@ def _split_ids(runs) -> list[str]:
 def select_runs(root, runs=None, where: str | None = None) -> tuple[list[str], list[dict]]:
     """(run ids to export, [{run_id, reason}] skipped). Runs named explicitly must be
     exportable (NotFoundError / InputError otherwise); others that are not are skipped."""
-    from ..query import catalog, compile_where
+    from ..archive.query import catalog, compile_where
 
     named = _split_ids(runs)
     skipped: list[dict] = []
@@ -170,25 +170,6 @@ def bundle_files(folder: Path) -> dict[str, int] | None:
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return None
     return {**files, MANIFEST: (folder / MANIFEST).stat().st_size}
-
-
-def _place(tmp: Path, outdir: Path) -> None:
-    """Move the finished bundle to OUTDIR (replacing what check_outdir allowed)."""
-    if outdir.is_dir():
-        if not any(outdir.iterdir()):
-            outdir.rmdir()
-        else:
-            old = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.old-", dir=outdir.parent))
-            old.rmdir()
-            os.rename(outdir, old)
-            try:
-                os.rename(tmp, outdir)
-            except BaseException:
-                os.rename(old, outdir)
-                raise
-            shutil.rmtree(old, ignore_errors=True)
-            return
-    os.rename(tmp, outdir)
 
 
 # ---- hashing and the manifest -----------------------------------------------------------
@@ -357,7 +338,7 @@ def _build(view, outdir: Path, arch, chosen, skipped, ctx: Context, *, fmt: str,
         }
         (tmp / MANIFEST).write_text(dumps(manifest, indent=2) + "\n",
                                     encoding="utf-8")
-        _place(tmp, outdir)
+        place_outdir(tmp, outdir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -37,7 +37,7 @@ from .. import __version__
 from ..archive import layout
 from ..definitions import EVENT_VARS, SERIES_VARS, SUMMARY_VARS
 from ..errors import ArchiveError, NotFoundError
-from ..query import STDERR_KEYS
+from ..archive.query import STDERR_KEYS
 from . import cf
 
 #: Space-time fields taken from products/measure (with their coordinates).

@@ -16,7 +16,7 @@ _WHERE = {
     "apex_cm": "quantities", "area_cm2": "quantities", "base_length_cm": "quantities",
     "mean_slope_deg_batch": "quantities", "series_from_heights": "quantities",
     "wall_line": "spacetime", "wall_lines": "spacetime",
-    "surface_height_px": "surface", "surface_heights_px": "surface",
+    "surface_height_px": "surface", "surface_heights_px": "surface", "median_image": "_median",
 }
 
 __all__ = sorted(_WHERE)

@@ -30,7 +30,7 @@ from ..archive.location import scratch
 from ..archive.repo import Archive
 from ..archive.space import is_out_of_space, message as space_message
 from ..errors import HeapArchiveError, NotFoundError
-from ..query import catalog_entries
+from ..archive.query import catalog_entries
 from . import provenance as prov
 from .spec import PipelineSpec
 

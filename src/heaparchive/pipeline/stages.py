@@ -24,7 +24,7 @@ from ..analysis.events import EventInputs, event_columns, event_stats, find_even
 from ..analysis.transition import TransitionParams, analyze_transition
 from ..analysis.quality import QualityInputs, run_quality
 from ..analysis.uncertainty import StderrInputs, run_stderrs, sawtooth_stderrs
-from ..calibrate import calibrate_frame, empty_cell_frame, late_frame_index
+from ..camera.calibrate import calibrate_frame, empty_cell_frame, late_frame_index
 from ..measure.calibration_choice import CalibrationChoice, choose_calibration
 from ..measure.perspective import cell_mapping
 from ..measure.rectify import Rectifier, build_rectifier

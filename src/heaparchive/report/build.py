@@ -4,7 +4,7 @@
       index.html            the catalog: sortable, filterable (assets/report.js)
       runs/<run_id>.html    one page per run: summary, quality, calibration, provenance, figures, events
       compare.html          Fig. 5 analogue, prediction table, scaling figures; suspect runs left out
-      figures/*.png         drawn by plots.py
+      figures/*.png         drawn by figures/plots.py
       assets/report.css, assets/report.js
 
 Nothing is fetched from the network: every link is relative, the CSS and the
@@ -24,12 +24,11 @@ from .. import __version__
 from ..analysis.compare import compare
 from ..archive.space import translated
 from ..errors import InputError, NotFoundError
-from ..outputs import check_outdir as check_outdir_of, folder_files, marked_files, write_mark
-from ..export.bundle import _place  # the one rename-into-place (an earlier OUTDIR kept until the new one is there)
-from ..query import catalog, cell_length_cm, leave_out_suspect, run_products, show_run, variable_series
+from ..outputs import check_outdir as check_outdir_of, folder_files, marked_files, place_outdir, write_mark
+from ..archive.query import catalog, cell_length_cm, leave_out_suspect, run_products, show_run, variable_series
 from . import pages
 from .events import EVENT_COLUMNS, run_events
-from .figures import compare_figures, run_figures
+from ..figures.for_report import compare_figures, run_figures
 from .render import GENERATOR, copy_assets, render
 
 #: the cell length when no run gives one (the paper's cell), cm
@@ -66,7 +65,7 @@ def _build(view, outdir: Path, rows: list[dict], shows: dict, site: dict, includ
         render("index.html.j2", tmp / "index.html", root="", site=site, rows=index, columns=pages.INDEX_COLUMNS,
                menus={k: pages.choices(index, k) for k in ("mode", "regime", "quality")})
         write_mark(tmp, "report")
-        _place(tmp, outdir)
+        place_outdir(tmp, outdir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

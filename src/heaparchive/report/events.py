@@ -22,7 +22,7 @@ EVENT_COLUMNS = (("t_s", "t", "s"), ("plateau_start_s", "plateau start", "s"), (
 
 def run_events(view, run_id: str) -> list[dict[str, Any]] | None:
     """The run's events in time order, or None when there is no event catalog for it."""
-    from .. import query
+    from ..archive import query
 
     try:
         doc = query.run_events(view, run_id)

@@ -11,7 +11,7 @@ import math
 from typing import Any, Mapping, Sequence
 
 from ..definitions import SUMMARY_VARS
-from ..query import STDERR_KEYS
+from ..archive.query import STDERR_KEYS
 
 #: the summary values of a run page, in this order (names, units and long names from definitions.py)
 SUMMARY_KEYS = ("F_in_cm2_s", "h_cm", "h0_cm", "X_c_cm", "X_c_min_cm", "t_c_s", "theta_s_deg", "regime",

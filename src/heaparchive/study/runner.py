@@ -1,6 +1,6 @@
 """The one runner of the studies: synthesise a scene, ingest it, process it and
 compare the summary with the scene's truth; the study tables' error keys and
-targets (`heaparchive.accuracy` under the names the study tables store), and
+targets (`heaparchive.study.accuracy` under the names the study tables store), and
 the rows and table of single scenes (spot checks, camera effects).
 """
 
@@ -15,7 +15,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-from .. import accuracy
+from . import accuracy
 
 __all__ = ["STUDY_KEYS", "ERROR_KEYS", "TARGETS", "run_case", "retime_with_pts", "scene_errors", "attempt",
            "checked_row", "format_spot_table", "write_outputs", "log_stderr"]
@@ -90,7 +90,7 @@ def run_case(params: dict, workdir: str | Path, *, pts: bool = False, stem: str 
     or "rigsim" (`heaparchive.rigsim`, written apart from it; `params` are `make_run`'s, `seed` among them).
     With `pts` the video is first re-muxed with the true capture times (`retime_with_pts`, synth only);
     `transform(video, workdir)` returns another video made from the scene's (e.g. `camera_effects.apply_effect`)."""
-    from heaparchive.ingest import ingest
+    from heaparchive.operations.ingest import ingest
     from heaparchive.pipeline.process import process
     from heaparchive.pipeline.spec import load_spec
 

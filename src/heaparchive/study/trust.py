@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from typing import Any
 
-from .. import accuracy
+from . import accuracy
 from .runner import LogFn, attempt, log_stderr, run_case, write_outputs
 
 __all__ = ["TRUST_SCENES", "RIGSIM_SCENES", "SCENE_SETS", "check_rates", "trust_row", "trust_rows", "trust_rates", "stderr_coverage", "format_trust_table",

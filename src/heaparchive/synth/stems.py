@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 
 from ..errors import InputError
-from ..outputs import _archive_inside, folder_files
+from ..outputs import archive_inside, folder_files
 
 FORMAT = "heaparchive-synth-stem"
 
@@ -44,7 +44,7 @@ def manifest_bytes(stem: str, staged: list[tuple[Path, Path]], extra: dict[str, 
 def check_stem(out: Path, stem: str, paths: list[Path], *, force: bool) -> None:
     """Refuse to write `stem` into `out` over anything but, with `force`, its own earlier files."""
     if out.is_dir():
-        archive = _archive_inside(out) if (out / "icechunk").exists() or (out / "heaparchive.lock").exists() else None
+        archive = archive_inside(out) if (out / "icechunk").exists() or (out / "heaparchive.lock").exists() else None
         if archive:
             raise InputError(f"synth: {out} holds {archive}; choose another folder")
     there = _sizes([(p, p.name) for p in paths])

@@ -27,7 +27,7 @@ from __future__ import annotations
 from .censored import CensoredPFit, fit_P_censored
 from .curves import LinearFit, QuadFit, fit_quadratic, fit_tc_line, tc_consistency
 from .group_fit import CensoredCheck, FitResult, GroupFit, check_censored, fit_group, fit_groups
-from .groups import FluxGroup, _check_tol, group_by_flux, group_runs, match_group  # noqa: F401 (_check_tol: compare)
+from .groups import FluxGroup, check_flux_tol, group_by_flux, group_runs, match_group
 from .origin import WEIGHTINGS, OriginFit
 from .exponents import ExponentFit, TrendFit, fit_exponents, fit_P_trend
 from .prefactor import PFit, P_rel_stderrs, fit_P, fit_P_runs, per_run_P

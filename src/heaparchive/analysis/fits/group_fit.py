@@ -16,7 +16,7 @@ from .curves import LinearFit, QuadFit, fit_quadratic, fit_tc_line, tc_consisten
 from .groups import FluxGroup, group_runs
 from .origin import _check_weighting
 from .prefactor import PFit, P_rel_stderrs, fit_P, fit_P_runs
-from .runs import FixedRun, _sort_key
+from .runs import FixedRun, run_sort_key
 
 __all__ = ['CensoredCheck', 'GroupFit', 'FitResult', 'check_censored', 'fit_group', 'fit_groups']
 
@@ -147,8 +147,8 @@ def fit_groups(runs: Iterable[FixedRun], *, flux_tol: float = 0.15,
     if loose:
         notes.append("censored run(s) with no fixed-h group at their flux, checked against the overall P: "
                      + ", ".join(r.run_id for r in loose))
-    pts = sorted((r for r in runs if not r.censored), key=_sort_key)  # order-independent sums
-    cens = sorted((r for r in runs if r.censored), key=_sort_key)
+    pts = sorted((r for r in runs if not r.censored), key=run_sort_key)  # order-independent sums
+    cens = sorted((r for r in runs if r.censored), key=run_sort_key)
     oc = censored_P(pts, cens, notes)
     return FitResult(groups=fits, overall=overall, unassigned_censored=loose_checks,
                      notes=tuple(notes), overall_censored=oc)

@@ -22,7 +22,7 @@ import numpy as np
 from heaparchive.errors import InputError
 
 from .origin import _as_data
-from .runs import FixedRun, _sort_key
+from .runs import FixedRun, run_sort_key
 
 __all__ = ['FluxGroup', 'group_by_flux', 'match_group', 'group_runs']
 
@@ -39,7 +39,7 @@ class FluxGroup:
     censored: tuple[FixedRun, ...] = ()
 
 
-def _check_tol(flux_tol: float) -> float:
+def check_flux_tol(flux_tol: float) -> float:
     try:
         tol = float(flux_tol)
     except (TypeError, ValueError) as exc:
@@ -52,7 +52,7 @@ def _check_tol(flux_tol: float) -> float:
 def group_by_flux(F_in_cm2_s, flux_tol: float = 0.15) -> list[np.ndarray]:
     """Indices of the groups (see the module docstring), groups in ascending flux,
     indices inside a group in ascending flux (stable for ties)."""
-    tol = _check_tol(flux_tol)
+    tol = check_flux_tol(flux_tol)
     F = _as_data(F_in_cm2_s, "F_in_cm2_s")
     order = np.argsort(F, kind="stable")
     groups: list[list[int]] = []
@@ -69,7 +69,7 @@ def group_by_flux(F_in_cm2_s, flux_tol: float = 0.15) -> list[np.ndarray]:
 def match_group(F_in_cm2_s: float, group_fluxes: Sequence[float], flux_tol: float) -> int | None:
     """Index of the group flux nearest to F in ratio (max/min), if that ratio is
     <= 1 + flux_tol; ties go to the smaller flux.  None when none is close enough."""
-    tol = _check_tol(flux_tol)
+    tol = check_flux_tol(flux_tol)
     best, best_ratio = None, math.inf
     for j, Fg in enumerate(group_fluxes):
         ratio = max(F_in_cm2_s, Fg) / min(F_in_cm2_s, Fg)
@@ -90,8 +90,8 @@ def group_runs(runs: Iterable[FixedRun], flux_tol: float = 0.15) -> tuple[list[F
     if len(set(ids)) != len(ids):
         dup = sorted({i for i in ids if ids.count(i) > 1})
         raise InputError(f"duplicate run_id(s): {', '.join(dup)}")
-    pts = sorted((r for r in runs if not r.censored), key=_sort_key)
-    cens = sorted((r for r in runs if r.censored), key=_sort_key)
+    pts = sorted((r for r in runs if not r.censored), key=run_sort_key)
+    cens = sorted((r for r in runs if r.censored), key=run_sort_key)
     groups: list[FluxGroup] = []
     if pts:
         for idx in group_by_flux([r.F_in_cm2_s for r in pts], flux_tol):

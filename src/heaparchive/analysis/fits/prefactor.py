@@ -28,7 +28,7 @@ import numpy as np
 from heaparchive.errors import AnalysisError
 
 from .origin import _as_data, _check_weighting, _fit_origin
-from .runs import FixedRun, _sort_key
+from .runs import FixedRun, run_sort_key
 
 __all__ = ['PFit', 'per_run_P', 'fit_P', 'fit_P_runs', 'P_rel_stderrs']
 
@@ -103,7 +103,7 @@ def _fit_P_weighted(Pi: np.ndarray, se: np.ndarray, sd: float, X: np.ndarray, u:
 
 def fit_P_runs(runs: Iterable[FixedRun], *, weighting: str = "relative") -> PFit:
     """:func:`fit_P` over the non-censored runs, taken in (F, h, run_id) order."""
-    pts = sorted((r for r in runs if not r.censored), key=_sort_key)
+    pts = sorted((r for r in runs if not r.censored), key=run_sort_key)
     if not pts:
         raise AnalysisError("fit of P: no fixed-h runs with a transition")
     return fit_P([r.F_in_cm2_s for r in pts], [r.h_cm for r in pts],

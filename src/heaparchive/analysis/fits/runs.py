@@ -125,5 +125,5 @@ class FixedRun:
         return self.X_c_min_cm / (self.F_in_cm2_s * math.sqrt(self.h_cm))
 
 
-def _sort_key(r: FixedRun):
+def run_sort_key(r: FixedRun):
     return (r.F_in_cm2_s, r.h_cm, r.run_id)

@@ -1,4 +1,4 @@
-"""The drawing steps of Fig. 5 (:func:`heaparchive.plots.plot_compare`): fixed-h
+"""The drawing steps of Fig. 5 (:func:`heaparchive.figures.plots.plot_compare`): fixed-h
 transitions and curves, each variable-h run's model lines, measured h(X), h(t),
 predicted and measured transition, and the X(t) insets.  Pure matplotlib on
 given axes; no file I/O."""
@@ -13,7 +13,7 @@ import numpy as np
 
 from heaparchive._json import finite_or_none
 
-from .analysis.model import t_c_triangular_s, variable_h_of_t, variable_h_of_x
+from ..analysis.model import t_c_triangular_s, variable_h_of_t, variable_h_of_x
 
 __all__ = ["Extent", "Curve", "curves", "measured_transition_h", "draw_fixed_transitions",
            "extend_to_predictions", "draw_group_fits", "draw_run_flux_curves", "draw_variable_run",

@@ -11,9 +11,9 @@ from typing import Any, Iterable, Mapping
 
 from heaparchive.errors import InputError
 
-from .fits import FixedRun, RunStderrs, Setup
-from .predict import VariableRun
-from .._json import finite_or_none
+from ..fits import FixedRun, RunStderrs, Setup
+from ..predict import VariableRun
+from ..._json import finite_or_none
 
 __all__ = ["parse_rows"]
 

@@ -15,9 +15,9 @@ import ast
 import operator
 from typing import Any, Callable
 
-from .archive import catalog as _table
-from .archive import layout
-from .errors import InputError
+from . import catalog as _table
+from . import layout
+from ..errors import InputError
 
 #: the catalog columns (`archive.catalog.COLUMNS`)
 CATALOG_COLUMNS = _table.COLUMNS
@@ -156,7 +156,7 @@ def run_products(view, run_id: str) -> dict:
     import numpy as np
     import xarray as xr
 
-    from .errors import NotFoundError
+    from ..errors import NotFoundError
 
     g = layout.run_group(view.root, run_id)
     if "products" not in g or "series" not in g["products"]:
@@ -197,8 +197,8 @@ def leave_out_suspect(rows: list[dict], include_suspect: bool = False) -> tuple[
 def run_events(view, run_id: str) -> dict:
     """`events --json`: a processed run's avalanche catalog at a version (CONTRACT.md):
     {"run_id", "events": [...]} in time order, null where not measurable."""
-    from .analysis.events import events_from_columns
-    from .errors import NotFoundError
+    from ..analysis.events import events_from_columns
+    from ..errors import NotFoundError
 
     g = layout.run_group(view.root, run_id)
     if "products" not in g or "series" not in g["products"]:
@@ -218,7 +218,7 @@ def events_over_runs(view, where: str | None = None) -> list[dict]:
         g = layout.run_group(view.root, row["run_id"])
         cols = layout.read_events(g) if row["processed"] else None
         if cols is not None:
-            from .analysis.events import events_from_columns
+            from ..analysis.events import events_from_columns
 
             out.append({**row, "events": events_from_columns(cols)})
     return out
@@ -226,7 +226,7 @@ def events_over_runs(view, where: str | None = None) -> list[dict]:
 
 def variable_series(view, rows: list[dict]) -> dict:
     """The measured series (t, X, h) of the processed variable-h runs among `rows`, for Fig. 5."""
-    from .errors import NotFoundError
+    from ..errors import NotFoundError
 
     out = {}
     for r in rows:

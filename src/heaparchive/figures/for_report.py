@@ -1,4 +1,4 @@
-"""The report's figures, drawn by plots.py into OUTDIR/figures/.
+"""The report's figures, drawn by figures/plots.py into OUTDIR/figures/.
 
 Each function returns, per figure, its path relative to OUTDIR, or the reason
 it is not there (shown on the page in its place).
@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from .. import plots
+from . import plots
 from ..errors import InputError
 
 FIGURES = "figures"

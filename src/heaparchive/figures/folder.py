@@ -12,13 +12,12 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from . import plots, plots_events, plots_paper
-from .archive.space import translated
-from .errors import InputError, NotFoundError
-from .outputs import MARK, check_outdir, marked_files, write_mark
-from .export.bundle import _place  # the one rename-into-place
+from . import events as event_figures, paper, plots
+from ..archive.space import translated
+from ..errors import InputError, NotFoundError
+from ..outputs import MARK, check_outdir, marked_files, place_outdir, write_mark
 from .plots import SUFFIXES
-from .query import catalog, cell_length_cm, events_over_runs, leave_out_suspect, run_events, run_products, variable_series
+from ..archive.query import catalog, cell_length_cm, events_over_runs, leave_out_suspect, run_events, run_products, variable_series
 
 __all__ = ["DPI", "make_figures", "representative_run"]
 
@@ -47,7 +46,7 @@ def _check_outdir(outdir: Path, force: bool) -> None:
 
 def _plan(view, rows, run_id, where) -> list[tuple[str, str, Callable[[Path], Any]]]:
     """(file stem, what it shows, draw(path)) of every figure the data can make."""
-    from .analysis.compare import compare
+    from ..analysis.compare import compare
 
     result = compare(rows, length_cm=cell_length_cm(rows))
     kept = {r["run_id"] for r in rows}
@@ -61,23 +60,23 @@ def _plan(view, rows, run_id, where) -> list[tuple[str, str, Callable[[Path], An
         if prods.get("surface") is not None and prods.get("wall_line") is not None:
             out.append(("fig1b-spacetime", f"Fig. 1b: run {run_id}, dh/dt over (t, x) with the toe and the "
                         "avalanche starts; the wall-line diagram with the apex and the container outlet",
-                        lambda p: plots_events.plot_event_spacetime(prods["surface"], prods["wall_line"],
+                        lambda p: event_figures.plot_event_spacetime(prods["surface"], prods["wall_line"],
                                                                     prods["series"], events, p, dpi=DPI)))
         out.append(("fig2-series", f"Fig. 2: run {run_id}, area (F_in), X (sqrt(t) fit, X_c, t_c) and theta "
                     "(theta_s, the paper's 33.5 deg) against t",
-                    lambda p: plots_paper.plot_fig2(prods["series"], p, dpi=DPI)))
+                    lambda p: paper.plot_fig2(prods["series"], p, dpi=DPI)))
     out += [
         ("fig3-collapse", "Fig. 3: X_c against F_in sqrt(h) and t_c against F_in h, fitted P and the paper's "
-         "P = 3.27 s/cm^1.5", lambda p: plots_paper.plot_collapse(rows, result, p, dpi=DPI)),
+         "P = 3.27 s/cm^1.5", lambda p: paper.plot_collapse(rows, result, p, dpi=DPI)),
         ("fig4a-scaling", "Fig. 3a/4a: X_c against F_in and h with the model lines; P against F_in and h "
          "(fit, spread, stderr, Table 1)", lambda p: plots.plot_scaling(rows, result, p, dpi=DPI)),
         ("fig4b-tc-h", "Fig. 4b: t_c against h per flux group, fitted lines and the paper's model",
-         lambda p: plots_paper.plot_tc_h(rows, result, p, dpi=DPI)),
+         lambda p: paper.plot_tc_h(rows, result, p, dpi=DPI)),
         ("fig5-compare", "Fig. 5: h against X and t, fixed-h curves, variable-h runs (model, measured, "
          "predicted and measured transitions), the paper's lines",
-         lambda p: plots_paper.plot_fig5_paper(result, rows, p, series=variable_series(view, rows), dpi=DPI)),
+         lambda p: paper.plot_fig5_paper(result, rows, p, series=variable_series(view, rows), dpi=DPI)),
         ("events-stats", "avalanche catalog: dtheta, dX, tau/tau_mass distributions and their trends "
-         "with F_in and h", lambda p: plots_events.plot_event_stats(
+         "with F_in and h", lambda p: event_figures.plot_event_stats(
             [r for r in events_over_runs(view, where) if r["run_id"] in kept], p, dpi=DPI)),
     ]
     return out
@@ -129,7 +128,7 @@ def _draw(view, plan, outdir: Path, *, suspect, run_id, include_suspect: bool) -
         names.append("README.txt")
         write_mark(tmp, "figures")
         names.append(MARK)
-        _place(tmp, outdir)
+        place_outdir(tmp, outdir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -14,8 +14,8 @@ several: see ``setups``.
 
 Rows that cannot be used (unprocessed: a needed value is None/NaN; unknown
 mode or regime; non-positive flux) are skipped with a note; nothing raises for
-a bad row except a duplicated ``run_id`` (InputError): see :mod:`.compare_rows`;
-the text table is :mod:`.compare_table`.  Every value in the
+a bad row except a duplicated ``run_id`` (InputError): see :mod:`.rows`;
+the text table is :mod:`.table`.  Every value in the
 result is a JSON-serialisable float, int, str, bool, list, dict or None --
 never NaN or inf.  Fits and predictions: see :mod:`.fits` and :mod:`.predict`.
 """
@@ -29,25 +29,25 @@ import numpy as np
 
 from heaparchive.errors import AnalysisError, InputError
 
-from .compare_dicts import group_dict, prediction_dict, setup_dict
-from .compare_rows import parse_rows
-from .compare_table import format_table
-from .fits import (
+from .dicts import group_dict, prediction_dict, setup_dict
+from .rows import parse_rows
+from .table import format_table
+from ..fits import (
     WEIGHTINGS,
     FitResult,
     FixedRun,
     GroupFit,
     Setup,
-    _check_tol,
+    check_flux_tol,
     check_censored,
     fit_groups,
     group_runs,
     match_group,
 )
-from .model import P_PAPER_S_CM1_5, P_PAPER_SD_S_CM1_5
-from .predict import FLUX_SCALINGS, UNCERTAINTIES, VariableRun, predict_run
-from .._json import clean
-from .lab_outliers import lab_outliers
+from ..model import P_PAPER_S_CM1_5, P_PAPER_SD_S_CM1_5
+from ..predict import FLUX_SCALINGS, UNCERTAINTIES, VariableRun, predict_run
+from ..._json import clean
+from ..lab_outliers import lab_outliers
 
 __all__ = ["compare", "format_table", "parse_rows"]
 
@@ -117,7 +117,7 @@ def _setups(fixed: list[FixedRun], var: list[VariableRun]) -> list[Setup]:
 
 def _checked_options(rows, *, flux_tol, length_cm, weighting, uncertainty, n_boot) -> tuple[float, float | None]:
     """The flux tolerance and cell length as numbers; InputError for a bad option or rows."""
-    tol = _check_tol(flux_tol)
+    tol = check_flux_tol(flux_tol)
     if weighting not in WEIGHTINGS:
         raise InputError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
     if uncertainty not in UNCERTAINTIES:

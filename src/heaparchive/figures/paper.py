@@ -1,7 +1,7 @@
 """The paper's figures that plots.py does not draw: Fig. 2 with the area panel,
 Fig. 3 (X_c against F_in sqrt(h), t_c against F_in h), Fig. 4b (t_c against h per
 flux) and Fig. 5 with the paper's own lines.  Built from plots.py's figure helpers
-and plot_fig5.py's drawing steps; axis limits from robust percentiles with margins,
+and fig5.py's drawing steps; axis limits from robust percentiles with margins,
 so one bad frame does not squash a panel and no point sits on an axis.
 """
 
@@ -13,9 +13,9 @@ import numpy as np
 
 from heaparchive._json import finite_or_none
 
-from .analysis.compare import parse_rows
-from .analysis.model import P_PAPER_S_CM1_5, PAPER, t_c_from_P_s
-from .plot_fig5 import PAPER_FIG5_H0_CM, PAPER_FIG5_SLOPE, PAPER_FIG5_SQRT
+from ..analysis.compare import parse_rows
+from ..analysis.model import P_PAPER_S_CM1_5, PAPER, t_c_from_P_s
+from .fig5 import PAPER_FIG5_H0_CM, PAPER_FIG5_SLOPE, PAPER_FIG5_SQRT
 from .plots import _colors, _colour_by_group, _new_figure, _save, _target
 
 __all__ = ["robust_limits", "plot_fig2", "plot_collapse", "plot_tc_h", "plot_fig5_paper",

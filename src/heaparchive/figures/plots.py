@@ -18,10 +18,10 @@ from matplotlib.figure import Figure
 from heaparchive._json import finite_or_none
 from heaparchive.errors import InputError
 
-from .analysis.compare import parse_rows
-from .analysis.fits import group_by_flux, match_group
-from . import plot_fig5 as f5
-from .analysis.model import x_c_from_P_cm
+from ..analysis.compare import parse_rows
+from ..analysis.fits import group_by_flux, match_group
+from . import fig5 as f5
+from ..analysis.model import x_c_from_P_cm
 
 __all__ = ["FIGSIZE", "SUFFIXES", "plot_compare", "plot_series", "plot_spacetime", "plot_scaling"]
 

@@ -21,15 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import AnalysisError, InputError
-from .inputs.metadata import load_metadata
-from .inputs.colour import run_projection
-from .inputs.video import probe, read_frames
-from .measure.board import BoardMapping, board_mapping, parse_squares
-from .measure.calibration import Calibration, estimate_k1, find_calibration
-from .measure.calibration_choice import DISAGREE_PX, CalibrationChoice, choose_calibration
-from .measure.perspective import cell_mapping, corner_edge_x
-from .measure.rectify import CameraModel, undistort, undistorted_camera
+from ..errors import AnalysisError, InputError
+from ..inputs.metadata import load_metadata
+from ..inputs.colour import run_projection
+from ..inputs.video import probe, read_frames
+from ..measure.board import BoardMapping, board_mapping, parse_squares
+from ..measure.calibration import Calibration, estimate_k1, find_calibration
+from ..measure.calibration_choice import DISAGREE_PX, CalibrationChoice, choose_calibration
+from ..measure.perspective import cell_mapping, corner_edge_x
+from ..measure.rectify import CameraModel, undistort, undistorted_camera
 
 __all__ = ["CalibrateResult", "calibrate_video", "empty_cell_frame", "calibrate_frame", "late_frame_index"]
 
@@ -69,7 +69,7 @@ def empty_cell_frame(frames: list[np.ndarray]) -> np.ndarray:
         raise AnalysisError("calibrate: no frame could be decoded")
     stack = np.stack(frames)
     if stack.dtype == np.uint8:
-        from .measure._median import median_image
+        from ..measure import median_image
 
         return median_image(stack)  # np.median's numbers, a compiled sorting network (several times faster)
     return np.median(stack.astype(np.float32), axis=0)

@@ -51,7 +51,7 @@ def ingest_folder(archive, folder: Path, *, on_run: Callable[[dict], None] | Non
     report has `stem`, `status` (ingested | exists | failed) and `run_id` or
     `error`. Any error of one run (even an unexpected one) is that run's
     failure; KeyboardInterrupt stops the batch (what was committed stays)."""
-    from ..errors import HeapArchiveError, InputError
+    from ...errors import HeapArchiveError, InputError
     from .run import ingest
 
     reports: list[dict] = []

@@ -23,15 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..archive import layout
-from ..archive.location import parse_location
-from ..archive.space import check_room
-from ..archive.repo import Archive
-from ..errors import InputError, NotFoundError
-from ..inputs import metadata as md
-from ..inputs import video as vid
-from ..inputs.rig_check import check_rig_log
-from ..inputs.riglog import RigLog, load_rig_log
+from ...archive import layout
+from ...archive.location import parse_location
+from ...archive.space import check_room
+from ...archive.repo import Archive
+from ...errors import InputError, NotFoundError
+from ...inputs import metadata as md
+from ...inputs import video as vid
+from ...inputs.rig_check import check_rig_log
+from ...inputs.riglog import RigLog, load_rig_log
 
 
 @dataclass
@@ -200,7 +200,7 @@ def room_needed(plan: IngestPlan) -> int:
 def repair_raw(arch: Archive, found: IngestResult, vpath: Path) -> IngestResult:
     """Rewrite a run's stored video from the original file (the same sha256) when the stored copy
     does not hash to it; one commit ("repair RUN"). Status `repaired`, or `exists` when it was whole."""
-    from ..archive.scrub import stored_digest
+    from ...archive.scrub import stored_digest
 
     rid = found.run_id
     if stored_digest(layout.run_group(arch.read().root, rid)) == found.sha256:

@@ -12,11 +12,11 @@ import math
 
 import numpy as np
 
-from .fits import ExponentFit, FixedRun, GroupFit, Setup, TrendFit, fit_exponents, fit_P_trend
-from .fits.censored import CensoredPFit
-from .fits.runs import _sort_key
-from .fits.stats import LEVEL, c4, sd_interval
-from .model import PAPER, delta_stop_from_grain_cm, identifiable_group_cm_2, prefactor_P, t_c_triangular_s
+from ..fits import ExponentFit, FixedRun, GroupFit, Setup, TrendFit, fit_exponents, fit_P_trend
+from ..fits.censored import CensoredPFit
+from ..fits.runs import run_sort_key
+from ..fits.stats import LEVEL, c4, sd_interval
+from ..model import PAPER, delta_stop_from_grain_cm, identifiable_group_cm_2, prefactor_P, t_c_triangular_s
 
 __all__ = ["group_dict", "prediction_dict", "setup_dict", "setup_fields", "sd_fields"]
 
@@ -206,7 +206,7 @@ def _constants(s: Setup, theta_s_deg: float) -> dict:
 def setup_dict(s: Setup, fixed: list[FixedRun], fit) -> dict:
     """One setup (sand, cell): its P over all its fixed-h runs, the identifiable group
     alpha/(mu_w delta_stop^2), alpha with Table 1's mu_w, the model's form tested."""
-    pts = sorted((r for r in fixed if not r.censored), key=_sort_key)  # order-independent fits
+    pts = sorted((r for r in fixed if not r.censored), key=run_sort_key)  # order-independent fits
     ths = [r.theta_s_deg for r in pts if r.theta_s_deg is not None]
     th = float(np.mean(ths)) if ths else PAPER.theta_s_deg
     out = {**setup_fields(s), "label": s.label, **_constants(s, th),

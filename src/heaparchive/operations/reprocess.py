@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
-from .archive import lock
-from .archive.location import Location
-from .archive.repo import Archive
-from .pipeline.spec import PipelineSpec
+from ..archive import lock
+from ..archive.location import Location
+from ..archive.repo import Archive
+from ..pipeline.spec import PipelineSpec
 
 __all__ = ["ReprocessResult", "reprocess", "single_instance"]
 
@@ -82,7 +82,7 @@ def reprocess(archive: Archive | str | Location | None, spec: PipelineSpec, *, f
     """Recompute every run whose products are not current with `spec` (every run with
     `force`), one commit per run; `dry_run` plans only. A reprocess already running
     on the archive (its lock taken) makes this one return at once, doing nothing."""
-    from .pipeline.process import plan, process
+    from ..pipeline.process import plan, process
 
     arch = archive if isinstance(archive, Archive) else Archive.open(archive)
     base = {"pipeline": spec.name, "pipeline_sha256": spec.sha256}

@@ -1,7 +1,7 @@
 """Accuracy of a run's summary against the truth of its synthetic scene: the
 pipeline's targets and the one computation of the errors.
 
-    from heaparchive.accuracy import TARGETS, abs_errors
+    from heaparchive.study.accuracy import TARGETS, abs_errors
     e = abs_errors(found_summary, truth_summary)      # {"X_c_rel": 0.004, "t_c_s": 0.06, ...}
     outside = {k: e[k] for k in TARGETS if e[k] is not None and e[k] > TARGETS[k]}
 
@@ -12,7 +12,7 @@ renames them for the study tables).
 
 from __future__ import annotations
 
-from ._json import finite_or_none
+from .._json import finite_or_none
 
 __all__ = ["TARGETS", "FINE_TARGETS", "FINE_FROM_PX_PER_CM", "QUICK_TARGETS", "ERROR_KEYS", "errors", "abs_errors", "regime_ok", "limits", "applicable",
            "outside_targets"]

@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .archive import layout
-from .archive.repo import Archive
-from .errors import InputError, MetadataError, SpecError
-from .inputs import metadata as md
-from .inputs.rig_check import check_rig_log
-from .inputs.riglog import RigLog, load_rig_log
+from ..archive import layout
+from ..archive.repo import Archive
+from ..errors import InputError, MetadataError, SpecError
+from ..inputs import metadata as md
+from ..inputs.rig_check import check_rig_log
+from ..inputs.riglog import RigLog, load_rig_log
 
 
 @dataclass
@@ -83,8 +83,8 @@ def _plan(g, run_id: str, meta_path, rig_log_path) -> _Plan:
 
 def _stale(root, run_id: str) -> list[str]:
     """The product stages a reprocess with the run's pipeline would recompute (none: not processed)."""
-    from .pipeline.process import plan_run
-    from .pipeline.spec import load_spec
+    from ..pipeline.process import plan_run
+    from ..pipeline.spec import load_spec
 
     g = layout.run_group(root, run_id)
     if "products" not in g:
