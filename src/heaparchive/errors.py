@@ -45,6 +45,10 @@ class AnalysisError(HeapArchiveError, ArithmeticError):
     """Degenerate data for a fit or prediction (too few runs, zero flux...)."""
 
 
+class ReadOnlyError(ArchiveError):
+    """A write asked of an archive opened read-only (`heaparchive.open_archive(path, mode="w")` writes)."""
+
+
 class OutOfSpaceError(ArchiveError):
     """The disk (or quota) filled while writing: what was being written and how much room it needed."""
 

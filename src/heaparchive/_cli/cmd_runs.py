@@ -24,8 +24,9 @@ def ingest(
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Validate a run's inputs and store them (bit-exact, sha256) in the archive as one commit."""
-    from ..operations.ingest import ingest as do_ingest
+    from ..api.archive import open_archive
 
+    arch = open_archive(archive, mode="w")
     if meta is None and dataset is not None:
         fail("ingest: --dataset names the frames of one HDF5 file; give it with --meta META.json", 2)
     if meta is None:
@@ -33,14 +34,12 @@ def ingest(
             fail(f"ingest: {video} not found")
         if not video.is_dir():
             fail("ingest: --meta META.json is required for a single video (or give a folder of runs)", 2)
-        from ..operations.ingest import ingest_folder
-
         def report(r: dict) -> None:
             if not json_out:
                 line = f"{r.get('run_id') or r['stem']}: {r['status']}" + (f" ({r['error']})" if r.get("error") else "")
                 typer.echo(line, err=r["status"] == "failed")
 
-        res = ingest_folder(archive, video, on_run=report)
+        res = arch.ingest_folder(video, on_run=report)
         if json_out:
             emit_json(res)
         elif not res["runs"]:
@@ -49,7 +48,7 @@ def ingest(
             c = res["counts"]
             typer.echo(f"{c['ingested']} ingested, {c['exists']} already in the archive, {c['failed']} failed")
         raise typer.Exit(1 if res["failed"] else 0)
-    res = do_ingest(archive, video, meta, rig_log, repair=repair, dataset=dataset)
+    res = arch.ingest(video, meta, rig_log, repair=repair, dataset=dataset)
     if json_out:
         emit_json(res.to_dict())
         return
@@ -103,15 +102,15 @@ def process(
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Run a pipeline on runs and commit the products (one commit per run)."""
-    from ..pipeline.process import default_progress, process as do_process
-    from ..pipeline.spec import load_spec
+    from ..api.archive import open_archive
+    from ..pipeline.process import default_progress
 
     if not run_ids and not all_runs:
         fail("process: name RUN_ID(s) or pass --all", 2)
-    spec = load_spec(pipeline)
     show_progress = not json_out and sys.stderr.isatty()
-    reports = do_process(archive, None if all_runs else list(run_ids or []), spec, workers=workers,
-                         scheduler=scheduler, force=force, progress_factory=default_progress(show_progress))
+    reports = open_archive(archive, mode="w").process(
+        None if all_runs else list(run_ids or []), pipeline=pipeline, workers=workers, scheduler=scheduler,
+        force=force, progress_factory=default_progress(show_progress))
     raise typer.Exit(_print_reports(reports, json_out))
 
 
@@ -122,10 +121,9 @@ def runs(
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """The catalog: one row per run."""
-    from ..archive.repo import Archive
-    from ..archive.query import catalog
+    from ..api.archive import open_archive
 
-    rows = catalog(Archive.open(archive).read(at).root, where)
+    rows = open_archive(archive, at=at).rows(where)
     if json_out:
         emit_json(rows)
         return
@@ -145,10 +143,9 @@ def show(
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """One run's metadata, summary and provenance."""
-    from ..archive.repo import Archive
-    from ..archive.query import show_run
+    from ..api.archive import open_archive
 
-    d = show_run(Archive.open(archive).read(at), run_id)
+    d = open_archive(archive, at=at).run(run_id).summary
     if json_out:
         emit_json(d)
         return
@@ -219,14 +216,14 @@ def reprocess(
     """The scheduled job: bring every run up to date, skipping runs whose products are current.
 
     A second reprocess started while one runs exits 0 at once saying so."""
+    from ..api.archive import open_archive
     from ..pipeline.process import default_progress
-    from ..pipeline.spec import load_spec
-    from ..operations.reprocess import reprocess as do_reprocess
 
     if stale_only and force:
         fail("reprocess: --stale-only and --force contradict each other", 2)
-    res = do_reprocess(archive, load_spec(pipeline), force=force, dry_run=dry_run, workers=workers, scheduler=scheduler,
-                       progress_factory=default_progress(not json_out and sys.stderr.isatty()))
+    res = open_archive(archive, mode="w").reprocess(
+        pipeline=pipeline, force=force, dry_run=dry_run, workers=workers, scheduler=scheduler,
+        progress_factory=default_progress(not json_out and sys.stderr.isatty()))
     if json_out:
         emit_json(res.to_dict())
     elif res.dry_run:

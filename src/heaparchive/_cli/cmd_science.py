@@ -149,31 +149,19 @@ def compare(
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Fixed-h transitions against variable-h predictions."""
-    from ..analysis.compare import compare as do_compare, format_table
-    from ..archive.repo import Archive
-    from ..errors import InputError
-    from ..archive.query import catalog, cell_length_cm, leave_out_suspect, variable_series
+    from ..api.archive import open_archive
+    from ..api.comparison import check_options
 
-    if uncertainty not in ("delta", "bootstrap", "none"):
-        raise InputError(f"--uncertainty: expected delta, bootstrap or none, got {uncertainty!r}")
-    if flux_scaling not in ("per-flux", "group"):
-        raise InputError(f"--flux-scaling: expected per-flux or group, got {flux_scaling!r}")
-    view = Archive.open(archive).read(at)
-    rows, suspect = leave_out_suspect(catalog(view.root, where), include_suspect)
-    length = cell_length_cm(rows)
-    result = do_compare(rows, flux_tol=flux_tol, length_cm=length, uncertainty=uncertainty,
-                        flux_scaling=flux_scaling)
-    result["snapshot"] = view.snapshot
-    result["suspect_left_out"] = suspect
-    _say_left_out(suspect)
+    check_options(uncertainty, flux_scaling)  # a bad option is refused before the archive is read
+    cmp = open_archive(archive, at=at).compare(where, include_suspect=include_suspect, flux_tol=flux_tol,
+                                               uncertainty=uncertainty, flux_scaling=flux_scaling)
+    _say_left_out(cmp.suspect_left_out)
     if plot is not None:
-        from ..figures.plots import plot_compare
-
-        plot_compare(result, rows, plot, series=variable_series(view, rows))
+        cmp.plot(plot)
     if json_out:
-        emit_json(result)
+        emit_json(cmp.result)
     else:
-        typer.echo(format_table(result))
+        typer.echo(cmp.table())
         if plot is not None:
             typer.echo(f"plot: {plot}")
 

@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import datetime as dt
-import re
 from typing import Annotated, Optional
 
 import typer
 
 from .app import app
-from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, fail, guarded
-
-TAG_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
+from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, guarded
 
 
 @app.command()
@@ -21,10 +17,10 @@ def log(
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """History of the archive, newest first."""
-    from ..archive.repo import Archive
+    from ..api.archive import open_archive
 
-    arch = Archive.open(archive)
-    versions = arch.history(at, limit)
+    arch = open_archive(archive, at=at)
+    versions = arch.log(limit)
     if json_out:
         emit_json([v.to_dict() for v in versions])
         return
@@ -44,11 +40,9 @@ def tag(
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Name a version (default: the latest). Reusing a name is refused."""
-    from ..archive.repo import Archive
+    from ..api.archive import open_archive
 
-    if not TAG_RE.match(name):
-        fail(f"tag: {name!r} is not a valid name (letters, digits, . _ -; starting with a letter or digit)")
-    sid = Archive.open(archive).create_tag(name, at)
+    sid = open_archive(archive, mode="w").tag(name, at)
     emit_json({"tag": name, "snapshot": sid}) if json_out else typer.echo(f"{name} -> {sid}")
 
 
@@ -61,10 +55,9 @@ def gc(
     archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Expire old untagged snapshots and collect their garbage. Tagged versions are never touched."""
-    from ..archive.repo import Archive
+    from ..api.archive import open_archive
 
-    cutoff = dt.datetime.now(dt.timezone.utc) - dt.timedelta(days=older_than_days)
-    res = Archive.open(archive).expire_and_gc(cutoff, dry_run=dry_run)
+    res = open_archive(archive, mode="w").gc(older_than_days, dry_run=dry_run)
     if json_out:
         emit_json(res)
         return
