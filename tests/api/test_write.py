@@ -87,3 +87,20 @@ def test_a_write_waits_for_the_lock(tmp_path, tiny_run, monkeypatch):
         release.set()
         t.join()
     assert _versions(tmp_path / "arch") == before
+
+
+def test_folder_ingest_reprocess_and_gc_dry_runs(tmp_path, tiny_run):
+    """ingest_folder finds the run by stem; reprocess and gc with dry_run plan and change nothing."""
+    video, meta, rig = tiny_run
+    arch = ha.open_archive(tmp_path / "arch", mode="w")
+    res = arch.ingest_folder(video.parent)
+    assert res["counts"]["ingested"] == 1 and not res["failed"]
+    [run_id] = list(arch.runs().index)
+    before = _versions(tmp_path / "arch")
+    plan = arch.reprocess(dry_run=True)
+    assert plan.dry_run and [p.run_id for p in plan.todo] == [run_id]
+    swept = arch.gc(0, dry_run=True)
+    assert "expire_candidates" in swept
+    with pytest.raises(ha.InputError, match="older_than_days"):
+        arch.gc(-1, dry_run=True)
+    assert _versions(tmp_path / "arch") == before
