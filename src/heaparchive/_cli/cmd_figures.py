@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from .app import app
-from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, guarded
+from .common import ArchiveOpt, AtOpt, DebugOpt, JsonOpt, emit_json, guarded, steps
 
 
 @app.command()
@@ -26,7 +26,9 @@ def figures(
     from ..figures.folder import make_figures
 
     view = Archive.open(archive).read(at)
-    files = make_figures(view, outdir, where=where, include_suspect=include_suspect, force=force)
+    with steps("figures", json_out) as progress:
+        files = make_figures(view, outdir, where=where, include_suspect=include_suspect, force=force,
+                             progress=progress)
     if json_out:
         emit_json({"outdir": str(Path(outdir).absolute()), "snapshot": view.snapshot,
                    "files": [str(f) for f in files]})

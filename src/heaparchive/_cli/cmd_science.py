@@ -43,20 +43,39 @@ class Mode(str, Enum):
     variable = "variable"
 
 
+class Side(str, Enum):
+    left = "left"
+    right = "right"
+
+
+class Uncertainty(str, Enum):
+    delta = "delta"
+    bootstrap = "bootstrap"
+    none = "none"
+
+
+class FluxScaling(str, Enum):
+    per_flux = "per-flux"
+    group = "group"
+
+
 @app.command()
 @guarded
 def synth(
     outdir: Annotated[Path, typer.Argument(help="Folder for the video (or camera file), metadata, rig log and truth.json.")],
     F: Annotated[float, typer.Option("--F", help="Input (poured) flux, cm2/s; the visible heap grows at (1 - --mass-loss-frac) times it.")] = 2.68,
-    h: Annotated[Optional[float], typer.Option("--h", help="Fixed-h run: deposition height, cm.")] = None,
-    h0: Annotated[Optional[float], typer.Option("--h0", help="Variable-h run: container height above the floor, cm.")] = None,
-    mode: Annotated[Optional[Mode], typer.Option("--mode", help="fixed or variable (default: variable when --h0 is given).")] = None,
+    h: Annotated[Optional[float], typer.Option("--h", help="Fixed-h run: deposition height, cm.", show_default="1.5")] = None,
+    h0: Annotated[Optional[float], typer.Option("--h0", help="Variable-h run: container height above the floor, cm.",
+                                                show_default="23.5 with --mode variable")] = None,
+    mode: Annotated[Optional[Mode], typer.Option("--mode", help="fixed or variable.",
+                                                 show_default="variable when --h0 is given, else fixed")] = None,
     P: Annotated[float, typer.Option("--P", help="Prefactor of X_c = P F sqrt(h), s/cm^1.5.")] = 3.27,
     theta_s: Annotated[float, typer.Option("--theta-s", help="Angle of the intermittent regime, deg.")] = 33.5,
     width: Annotated[int, typer.Option("--width", help="Frame width, px (even).")] = 640,
     height: Annotated[int, typer.Option("--height", help="Frame height, px (even).")] = 480,
-    fps: Annotated[float, typer.Option("--fps")] = 30.0,
-    duration: Annotated[Optional[float], typer.Option("--duration", help="Video length, s (default: transition + 15 s, or open end + 2 s).")] = None,
+    fps: Annotated[float, typer.Option("--fps", help="Frame rate.")] = 30.0,
+    duration: Annotated[Optional[float], typer.Option("--duration", help="Video length, s.",
+                                                      show_default="transition + 15 s, or open end + 2 s")] = None,
     t0: Annotated[float, typer.Option("--t0", help="Video time of the first grains on the floor, s.")] = 1.0,
     length: Annotated[float, typer.Option("--length", help="Cell floor length, cm.")] = 28.0,
     spill_s: Annotated[float, typer.Option("--spill-s", help="Film this long past the open end, s, the heap spilling over the lip (its sand leaves the cell); 0: the heap freezes there. Not with --duration.")] = 0.0,
@@ -67,7 +86,7 @@ def synth(
     colour: Annotated[Colour, typer.Option("--colour", help="none (grey); natural: orange sand on a dark background (pale one with --polarity dark); hue: sand and background differing in hue, luma ~10 grey levels apart.")] = Colour.none,
     noise: Annotated[float, typer.Option("--noise", help="Sensor noise std, grey levels.")] = 4.0,
     light_drift: Annotated[float, typer.Option("--light-drift", help="Relative brightness drift per minute.")] = 0.0,
-    closed_wall: Annotated[str, typer.Option("--closed-wall", help="left or right.")] = "left",
+    closed_wall: Annotated[Side, typer.Option("--closed-wall", help="Side of the picture the closed wall is on.")] = Side.left,
     no_jet: Annotated[bool, typer.Option("--no-jet", help="Do not draw the falling jet.")] = False,
     no_container: Annotated[bool, typer.Option("--no-container", help="Do not draw the container.")] = False,
     jitter: Annotated[float, typer.Option("--jitter", help="Frame-time jitter std, s.")] = 0.0,
@@ -79,19 +98,23 @@ def synth(
     control_points: Annotated[bool, typer.Option("--control-points-in-meta", help="Write four glass marks as camera.control_points (the picture -> cell mapping a lab measures).")] = False,
     ticks: Annotated[str, typer.Option("--ticks", help="none, or floor: ruler ticks every 1 cm along the floor on the glass.")] = "none",
     occluder: Annotated[Occluder, typer.Option("--occluder", help="none, or hand: a hand crosses the frame in front of the cell for 0.7 s.")] = Occluder.none,
-    occluder_t: Annotated[Optional[float], typer.Option("--occluder-t", help="Video time the hand enters the frame, s (default: 60 % into the continuous regime).")] = None,
+    occluder_t: Annotated[Optional[float], typer.Option("--occluder-t", help="Video time the hand enters the frame, s.",
+                                                        show_default="60 % into the continuous regime")] = None,
     haze: Annotated[float, typer.Option("--haze", help="A dusty glass: haze patches 0.4-1.8 cm across of opacity up to this (0..0.9; 0: a clean glass).")] = 0.0,
     haze_cover: Annotated[float, typer.Option("--haze-cover", help="Fraction of the cell the haze veils (0..1).")] = 0.25,
     dust: Annotated[float, typer.Option("--dust", help="Fine dust specks per 100 cm^2 of the glass (0..1000).")] = 0.0,
-    px_per_cm: Annotated[Optional[float], typer.Option("--px-per-cm", help="Image scale, px/cm (default: the largest that fits the cell and the tallest heap).")] = None,
+    px_per_cm: Annotated[Optional[float], typer.Option("--px-per-cm", help="Image scale, px/cm.",
+                                                       show_default="the largest that fits the cell and the tallest heap")] = None,
     sawtooth_cv: Annotated[float, typer.Option("--sawtooth-cv", help="Relative spread of each sawtooth cycle's amplitude (0..1; 0: off).")] = 0.0,
     partial: Annotated[float, typer.Option("--partial-avalanche-frac", help="Fraction of avalanches that stop before the toe (0..0.5; 0: off).")] = 0.0,
     slope_noise: Annotated[float, typer.Option("--pre-onset-slope-noise-deg", help="Std of the slope fluctuation before the onset, deg (0..2; 0: off).")] = 0.0,
     mass_loss: Annotated[float, typer.Option("--mass-loss-frac", help="Fraction of the poured flux --F that never joins the visible heap (0..0.9; 0: off).")] = 0.0,
     law_break: Annotated[float, typer.Option("--law-break-frac", help="Variable-h: X_c is (1 + this) times the fixed-h law's crossing (-0.5..1; 0: off).")] = 0.0,
-    seed: Annotated[int, typer.Option("--seed")] = 0,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of every random draw (same seed, same frames).")] = 0,
     stem: Annotated[str, typer.Option("--stem", help="File name stem of the outputs.")] = "run",
-    run_id: Annotated[Optional[str], typer.Option("--run-id")] = None,
+    run_id: Annotated[Optional[str], typer.Option("--run-id", help="The run id written into the metadata.",
+                                                  show_default="synth-MODE-F<F>-h<h>-s<seed>, plus a hash of "
+                                                               "any other option changed")] = None,
     force: Annotated[bool, typer.Option("--force", help="Replace an earlier synthetic run of this --stem in "
                                         "OUTDIR (only files synth wrote).")] = False,
     json_out: JsonOpt = False, debug: DebugOpt = False,
@@ -105,7 +128,7 @@ def synth(
     params = dict(mode=m, F_cm2_s=F, P_s_cm1_5=P, theta_s_deg=theta_s, width_px=width, height_px=height, fps=fps,
                   duration_s=duration, t0_video_s=t0, length_cm=length, spill_s=spill_s, codec=codec.value, polarity=polarity.value, noise=noise,
                   colour=colour.value,
-                  light_drift=light_drift, closed_wall=closed_wall, show_jet=not no_jet,
+                  light_drift=light_drift, closed_wall=closed_wall.value, show_jet=not no_jet,
                   show_container=not no_container, frame_jitter_s=jitter, drop_frames=drop_frames, seed=seed,
                   run_id=run_id, roll_deg=roll_deg, k1=k1, camera_model_in_meta=camera_model, turn_deg=turn_deg,
                   control_points_in_meta=control_points, ticks=ticks,
@@ -126,8 +149,14 @@ def _say_written(res, json_out: bool) -> None:
     paths = {k: str(getattr(res, k)) if getattr(res, k, None) else None for k in ("video", "meta", "rig_log", "truth")}
     truth = __import__("json").loads(Path(res.truth).read_text())["summary"]
     if json_out:
-        emit_json({"paths": paths, "truth": truth})
+        emit_json({"run_id": res.run_id, "paths": paths, "truth": truth})
         return
+    _print_synth(res.run_id, paths, truth)
+
+
+def _print_synth(run_id: str, paths: dict, truth: dict) -> None:
+    """synth's human output: the run id it will have, its files, the known answer."""
+    typer.echo(f"run_id   {run_id}  (its id once ingested)")
     for k, v in paths.items():
         if v:
             typer.echo(f"{k:<8} {v}")
@@ -143,18 +172,17 @@ def compare(
     flux_tol: Annotated[float, typer.Option("--flux-tol", min=0.0, max=10.0, help="Relative flux tolerance of a group.")] = 0.15,
     where: Annotated[Optional[str], typer.Option("--where", help="Select the runs taking part.")] = None,
     plot: Annotated[Optional[Path], typer.Option("--plot", help="Write the Fig. 5 analog (PNG/PDF/SVG).")] = None,
-    uncertainty: Annotated[str, typer.Option("--uncertainty", help="delta, bootstrap or none.")] = "delta",
+    uncertainty: Annotated[Uncertainty, typer.Option("--uncertainty", help="Standard errors and intervals: "
+                                                     "delta method, bootstrap, or none.")] = Uncertainty.delta,
     include_suspect: Annotated[bool, typer.Option("--include-suspect", help="Also fit runs whose self-checks failed (left out by default).")] = False,
-    flux_scaling: Annotated[str, typer.Option("--flux-scaling", help="per-flux: the group's curves at each variable-h run's own flux (X_c/F_in = P sqrt(h)); group: as fitted, at the group's mean flux.")] = "per-flux",
+    flux_scaling: Annotated[FluxScaling, typer.Option("--flux-scaling", help="per-flux: the group's curves at each variable-h run's own flux (X_c/F_in = P sqrt(h)); group: as fitted, at the group's mean flux.")] = FluxScaling.per_flux,
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Fixed-h transitions against variable-h predictions."""
     from ..api.archive import open_archive
-    from ..api.comparison import check_options
 
-    check_options(uncertainty, flux_scaling)  # a bad option is refused before the archive is read
     cmp = open_archive(archive, at=at).compare(where, include_suspect=include_suspect, flux_tol=flux_tol,
-                                               uncertainty=uncertainty, flux_scaling=flux_scaling)
+                                               uncertainty=uncertainty.value, flux_scaling=flux_scaling.value)
     _say_left_out(cmp.suspect_left_out)
     if plot is not None:
         cmp.plot(plot)

@@ -32,6 +32,14 @@ TARGETS = {
     "rss_flat_rel": 0.10,
     "linear_frames_tol": 0.20,      # marginal cost per frame grows < 20 % from 1000->3000 to 3000->9000
     "linear_pixels_tol": 0.25,      # marginal cost per pixel-frame grows < 25 % from 640x480 to 1024x768
+    # issue 27, on the long runs (`bench --lab`): whole `process` in a fresh process against decode-only
+    "lab_ratio_max": 1.15,          # whole process <= 1.15 x decode-only's wall, at 1024x768 and 1920x1080
+    "lab_rolled_max": 1.05,         # a rolled camera's process <= 1.05 x the level one's
+    "lab_quick_speedup_min": 4.0,   # quick >= 4x faster than standard ...
+    "lab_quick_X_c_rel_max": 0.01,  # ... within X_c 1 % ...
+    "lab_quick_t_c_s_max": 0.5,     # ... and t_c 0.5 s (of the truth)
+    "lab_peak_rss_mb_max": 1024.0,  # peak RSS <= 1 GB at 1920x1080
+    "lab_batch_ratio_max": 1.2,     # 9 runs at 512x384, `process --all --workers 2` <= 1.2 x sum of decode-only
 }
 
 
@@ -86,7 +94,13 @@ def targets(doc: dict) -> list[dict]:
     """Each target with the measured value and whether it is met
     (None: not measured in this run)."""
     return (_speed_targets(doc) + _quick_targets(doc) + _cost_targets(doc)
-            + _scaling_targets(doc.get("scaling") or []))
+            + _scaling_targets(doc.get("scaling") or []) + _lab_targets(doc.get("lab")))
+
+
+def _lab_targets(lab: dict | None) -> list[dict]:
+    from .lab_report import lab_targets
+
+    return lab_targets(lab)
 
 
 def _at_most(name: str, label: str, vals: dict, limit: float, detail: str = "", fmt: str = "{:.2f}x") -> dict:
@@ -283,8 +297,8 @@ def _table(header: list[str], rows: list[list[str]], right: set[int] | None = No
 
 
 def results_table(doc: dict) -> str:
-    head = ["scene", "setting", "w", "frames", "decoded", "wall_s", "decode_s", "ratio", "floor", "fixed_s", "rss_MB",
-            "X_c_%", "t_c_s", "theta_deg", "F_in_%", "regime"]
+    head = ["scene", "setting", "w", "frames", "decoded", "wall_s", "decode_s", "ratio", "floor", "fixed_s",
+            "fixed_fr", "marg_cpu", "rss_MB", "X_c_%", "t_c_s", "theta_deg", "F_in_%", "regime"]
     rows = []
     for r in doc.get("results") or []:
         e = r.get("err") or {}
@@ -294,10 +308,10 @@ def results_table(doc: dict) -> str:
         rows.append([r["scene"], r["setting"], str(r.get("workers", 1)), _f(r.get("frames"), 0),
                      _f(r.get("frames_decoded"), 0), _f(r.get("wall_s")), _f(r.get("decode_only_s")),
                      _f(r.get("ratio_to_decode")), _f(r.get("cpu_floor_ratio")), _f(r.get("fixed_s")),
-                     _f(r.get("peak_rss_mb"), 0),
+                     _f(r.get("fixed_frames"), 0), _f(r.get("marginal_cpu_ratio")), _f(r.get("peak_rss_mb"), 0),
                      _f(e.get("X_c_rel"), 2, 100), _f(e.get("t_c_s")), _f(e.get("theta_s_deg")),
                      _f(e.get("F_in_rel"), 2, 100), reg])
-    return _table(head, rows, right=set(range(2, 15)))
+    return _table(head, rows, right=set(range(2, 17)))
 
 
 def settings_table(doc: dict) -> str:
@@ -365,6 +379,11 @@ def format_text(doc: dict) -> str:
         parts += ["Scaling (standard, 1 worker)", scaling_table(doc), ""]
     if doc.get("batch"):
         parts += ["Batch (`process` of several runs, force, commits included)", batch_table(doc), ""]
+    if doc.get("lab"):
+        from .lab_report import lab_table
+
+        parts += ["Long runs (whole `process` in a fresh process, imports and commit included; best of "
+                  f"{(doc['lab'].get('runs') or [{}])[0].get('repeat')})", lab_table(doc), ""]
     parts += ["Targets", targets_table(doc)]
     prof = doc.get("profile")
     if prof:

@@ -45,6 +45,7 @@ class CalibrateResult:
     written: Path | None
     picture: Path | None
     board: BoardMapping | None = None  # the mapping found from a checkerboard picture (`--board`)
+    written_keys: dict | None = None  # the camera keys --write put into the metadata
 
     def to_dict(self) -> dict:
         d = self.found.to_dict()
@@ -57,7 +58,9 @@ class CalibrateResult:
         out["evidence"] = self.choice.evidence
         out["unresolved"] = self.choice.unresolved
         out["scale"] = self.choice.scale
+        out["used"] = self.choice.used
         out["written"] = str(self.written) if self.written else None
+        out["written_keys"] = self.written_keys
         out["picture"] = str(self.picture) if self.picture else None
         out["board"] = None if self.board is None else self.board.to_dict()
         return out
@@ -115,17 +118,40 @@ def _k1(found: Calibration, shape: tuple[int, int]) -> float | None:
     return estimate_k1([fl, wl], shape)
 
 
-def _write_meta(path: Path, meta_raw: dict, found: Calibration, k1: float | None, shape) -> None:
-    cam = dict(meta_raw.get("camera", {}))
-    cam["floor_row_px"] = int(round(found.floor_row_px))
-    cam["wall_col_px"] = int(round(found.wall_col_px))
-    cam["roll_deg"] = round(found.roll_deg, 3)
-    if k1 is not None and "model" not in cam:
-        H, W = shape
-        f = float(max(H, W))
-        cam["model"] = {"matrix": [[f, 0.0, (W - 1) / 2.0], [0.0, f, (H - 1) / 2.0], [0.0, 0.0, 1.0]],
-                        "dist": [round(k1, 5), 0.0, 0.0, 0.0, 0.0]}
-    _replace_json(path, {**meta_raw, "camera": cam})
+def _lens_model(k1: float, shape) -> dict:
+    """OpenCV's radial model with the estimated k1: focal length max(W, H) px, centre at the picture's centre."""
+    H, W = shape
+    f = float(max(H, W))
+    return {"matrix": [[f, 0.0, (W - 1) / 2.0], [0.0, f, (H - 1) / 2.0], [0.0, 0.0, 1.0]],
+            "dist": [round(k1, 5), 0.0, 0.0, 0.0, 0.0]}
+
+
+def _to_write(found: Calibration, k1: float | None, empty: np.ndarray, meta: dict, late) -> dict:
+    """The camera keys `--write` puts into the metadata: the corner sub-pixel (2 decimals) and the roll; with a
+    lens model estimated here, the corner and roll found again in the picture undistorted by that model (what
+    `process` will search), the corner moved back to where the distorted picture shows it (the metadata's
+    convention): otherwise the bowed lines' corner would disagree with the one `process` finds."""
+    cam = meta["camera"]
+    if k1 is None or cam.get("model"):
+        return {"floor_row_px": round(found.floor_row_px, 2), "wall_col_px": round(found.wall_col_px, 2),
+                "roll_deg": round(found.roll_deg, 3)}
+    model_d = _lens_model(k1, empty.shape)
+    first = {"floor_row_px": found.floor_row_px, "wall_col_px": found.wall_col_px}
+    again, model, _ = calibrate_frame(empty, {**meta, "camera": {**cam, **first, "model": model_d}}, late)
+    if again is None:  # not found in the undistorted picture: the distorted picture's lines
+        return {**{k: round(v, 2) for k, v in first.items()}, "roll_deg": round(found.roll_deg, 3), "model": model_d}
+    right = meta.get("cell", {}).get("closed_wall", "left") == "right"
+    x = np.array([again.wall_col_px + (1.0 if right else 0.0) - 0.5])  # edge -> index coordinates
+    y = np.array([again.floor_row_px - 0.5])
+    dx, dy = model.distort_index(x, y)
+    return {"floor_row_px": round(float(dy[0]) + 0.5, 2),
+            "wall_col_px": round(float(dx[0]) + 0.5 - (1.0 if right else 0.0), 2),
+            "roll_deg": round(again.roll_deg, 3), "model": model_d}
+
+
+def _write_meta(path: Path, meta_raw: dict, camera_keys: dict) -> None:
+    """Replace the camera keys in the metadata file atomically, every other key kept."""
+    _replace_json(path, {**meta_raw, "camera": {**meta_raw.get("camera", {}), **camera_keys}})
 
 
 def _write_mapping(path: Path, meta_raw: dict, board: BoardMapping) -> None:
@@ -138,6 +164,7 @@ def _write_mapping(path: Path, meta_raw: dict, board: BoardMapping) -> None:
 def _replace_json(path: Path, doc: dict) -> None:
     """Write `doc` to `path` atomically (a temporary file renamed over it)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    os.chmod(tmp, path.stat().st_mode & 0o7777)  # the file keeps its mode (mkstemp's is 0600)
     with os.fdopen(fd, "w") as fh:
         json.dump(doc, fh, indent=2)
         fh.write("\n")
@@ -215,16 +242,17 @@ def calibrate_video(video: str | Path, meta_path: str | Path, *, write: bool = F
     mapping = None
     if board is not None:
         mapping = _board(board, board_squares or "", square_cm, meta, model=model, found=found, cam=cam)
-    written = None
+    written = keys = None
     if write:
         raw = json.loads(meta_path.read_text())
         if mapping is not None:
             _write_mapping(meta_path, raw, mapping)
         else:
-            _write_meta(meta_path, raw, found, k1, empty.shape)
+            keys = _to_write(found, k1, empty, meta, late)
+            _write_meta(meta_path, raw, keys)
         written = meta_path
     pic = None
     if picture is not None:
         pic = Path(picture)
         _picture(pic, undistort(empty, model) if model is not None else empty, found)
-    return CalibrateResult(found, choice, k1, written, pic, mapping)
+    return CalibrateResult(found, choice, k1, written, pic, mapping, keys)

@@ -33,7 +33,7 @@ from .._json import dumps
 from ..archive import layout
 from ..archive.space import translated
 from ..definitions import SERIES_VARS, SUMMARY_VARS
-from ..errors import InputError, NotFoundError
+from ..errors import InputError
 from ..outputs import check_outdir as check_outdir_of, place_outdir
 from . import cf
 from .dataset import Context, not_processed_reason, run_dataset, summary_dataset
@@ -41,6 +41,8 @@ from .formats import FORMATS, WRITERS
 from .writer import Writer
 from .names import check_run_id, run_id_problem
 from .raw import write_raw
+from .._progress import ProgressFn, noop
+from .._staging import staging_dir
 
 MANIFEST = "manifest.json"
 SUMS = "SHA256SUMS"
@@ -111,7 +113,7 @@ def select_runs(root, runs=None, where: str | None = None) -> tuple[list[str], l
         chosen = []
         for rid in named:
             if not layout.has_run(root, rid):
-                raise NotFoundError(f"export: no run {rid!r} in the archive at this version")
+                raise layout.no_run(root, rid, "in the archive at this version")
             why = not_processed_reason(root, rid)
             if why is not None:
                 raise InputError(f"export: run {rid!r} is {why}: run `heaparchive process {rid}` first")
@@ -280,8 +282,9 @@ def _readme_quantities() -> list[str]:
 # ---- the export -------------------------------------------------------------------------------
 def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: str = "netcdf",
                   at: str | None = None, with_raw: bool = False, force: bool = False,
-                  with_report: bool = False) -> ExportResult:
-    """Export the selected runs of one archive version as a self-describing bundle at OUTDIR."""
+                  with_report: bool = False, progress: ProgressFn = noop) -> ExportResult:
+    """Export the selected runs of one archive version as a self-describing bundle at OUTDIR.
+    `progress(what)` is told each step as it starts."""
     from ..archive.repo import Archive
 
     if fmt not in FORMATS:
@@ -303,24 +306,29 @@ def export_bundle(archive, outdir, *, runs=None, where: str | None = None, fmt: 
 
     with translated(f"export {outdir}", outdir.parent, unchanged=f"nothing was left at {outdir}"):
         entries = _build(view, outdir, arch, chosen, skipped, ctx, fmt=fmt, tags=tags, at=at, runs=runs,
-                         where=where, created=created, command=command, with_raw=with_raw, with_report=with_report)
+                         where=where, created=created, command=command, with_raw=with_raw, with_report=with_report,
+                         progress=progress)
     total = sum(e["size"] for e in entries) + (outdir / MANIFEST).stat().st_size
     return ExportResult(outdir, fmt, view.snapshot, tags, chosen, skipped, len(entries) + 1, total)
 
 
 def _build(view, outdir: Path, arch, chosen, skipped, ctx: Context, *, fmt: str, tags: list[str], at, runs, where,
-           created: str, command: str, with_raw: bool, with_report: bool) -> list[dict]:
+           created: str, command: str, with_raw: bool, with_report: bool,
+           progress: ProgressFn = noop) -> list[dict]:
     """Write the bundle in a hidden folder beside OUTDIR and rename it into place; its file entries."""
     outdir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
+    tmp = staging_dir(outdir)
     try:
         known: dict[str, tuple[int, str]] = {}
+        progress(f"{len(chosen)} run file(s), {fmt}")
         run_entries = _write_runs(view.root, chosen, ctx, WRITERS[fmt], tmp, known, with_raw=with_raw)
         _copy_schemas(tmp)
         if with_report:
             from ..report import build_report
 
-            build_report(view, tmp / "report", f"run_id in {dumps(chosen)}", ref=at)
+            build_report(view, tmp / "report", f"run_id in {dumps(chosen)}", ref=at,
+                         progress=lambda what: progress(f"report: {what}"))
+        progress("manifest and checksums")
         (tmp / README).write_text(_readme(fmt=fmt, created=created, command=command, snapshot=view.snapshot,
                                           tags=tags, archive=ctx.archive, runs=run_entries, skipped=skipped,
                                           with_raw=with_raw, with_report=with_report), encoding="utf-8")

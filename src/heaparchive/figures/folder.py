@@ -8,7 +8,6 @@ renamed into place, so a failure never leaves half a set.
 from __future__ import annotations
 
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -18,6 +17,8 @@ from ..errors import InputError, NotFoundError
 from ..outputs import MARK, check_outdir, marked_files, place_outdir, write_mark
 from .plots import SUFFIXES
 from ..archive.query import catalog, cell_length_cm, events_over_runs, leave_out_suspect, run_events, run_products, variable_series
+from .._progress import ProgressFn, noop
+from .._staging import staging_dir
 
 __all__ = ["DPI", "make_figures", "representative_run"]
 
@@ -99,7 +100,7 @@ def _readme(view, plan, suspect, run_id, include_suspect: bool) -> str:
 
 
 def make_figures(view, outdir, *, where: str | None = None, include_suspect: bool = False,
-                 force: bool = False) -> list[Path]:
+                 force: bool = False, progress: ProgressFn = noop) -> list[Path]:
     """Write every figure (PNG 300 dpi, PDF, SVG) and README.txt into OUTDIR (which must be
     absent or empty, or with `force` hold only an earlier set of figures); returns the files
     written, as they are under OUTDIR."""
@@ -109,18 +110,22 @@ def make_figures(view, outdir, *, where: str | None = None, include_suspect: boo
     if not any(r.get("processed") for r in rows):
         raise InputError("figures: no processed run" + (f" matches --where {where!r}" if where else ""))
     run_id = representative_run(rows)
+    progress(f"reading {len(rows)} run(s)")
     plan = _plan(view, rows, run_id, where)
     with translated(f"figures {outdir}", outdir.parent, unchanged=f"nothing was left at {outdir}"):
-        names = _draw(view, plan, outdir, suspect=suspect, run_id=run_id, include_suspect=include_suspect)
+        names = _draw(view, plan, outdir, suspect=suspect, run_id=run_id, include_suspect=include_suspect,
+                      progress=progress)
     return [outdir / n for n in names]
 
 
-def _draw(view, plan, outdir: Path, *, suspect, run_id, include_suspect: bool) -> list[str]:
+def _draw(view, plan, outdir: Path, *, suspect, run_id, include_suspect: bool,
+          progress: ProgressFn = noop) -> list[str]:
     """Draw every figure in a hidden folder beside OUTDIR and rename it into place; the file names."""
-    tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
+    tmp = staging_dir(outdir)
     try:
         names = []
-        for stem, _, draw in plan:
+        for i, (stem, _, draw) in enumerate(plan):
+            progress(f"{stem} ({i + 1}/{len(plan)})")
             for suf in SUFFIXES:
                 draw(tmp / f"{stem}.{suf}")
                 names.append(f"{stem}.{suf}")
