@@ -23,9 +23,9 @@ def amend(
 
     The new inputs are checked as at ingest; products that depend on what changed become stale
     (`heaparchive reprocess` recomputes them)."""
-    from ..operations.amend import amend as do_amend
+    from ..api.archive import open_archive
 
-    res = do_amend(archive, run_id, meta_path=meta, rig_log_path=rig_log)
+    res = open_archive(archive, mode="w").amend(run_id, meta=meta, rig_log=rig_log)
     if json_out:
         emit_json(res.to_dict())
         return
