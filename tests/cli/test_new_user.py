@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from heaparchive._cli.app import app
 from heaparchive.archive.repo import Archive
 from heaparchive.errors import InputError
-from heaparchive.query import compile_where
+from heaparchive.archive.query import compile_where
 from helpers import one_error_line, write_meta
 
 runner = CliRunner()

@@ -179,26 +179,17 @@ def compare(
     at: AtOpt = None, archive: ArchiveOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Fixed-h transitions against variable-h predictions."""
-    from ..analysis.compare import compare as do_compare, format_table
-    from ..archive.repo import Archive
-    from ..query import catalog, cell_length_cm, leave_out_suspect, variable_series
+    from ..api.archive import open_archive
 
-    view = Archive.open(archive).read(at)
-    rows, suspect = leave_out_suspect(catalog(view.root, where), include_suspect)
-    length = cell_length_cm(rows)
-    result = do_compare(rows, flux_tol=flux_tol, length_cm=length, uncertainty=uncertainty.value,
-                        flux_scaling=flux_scaling.value)
-    result["snapshot"] = view.snapshot
-    result["suspect_left_out"] = suspect
-    _say_left_out(suspect)
+    cmp = open_archive(archive, at=at).compare(where, include_suspect=include_suspect, flux_tol=flux_tol,
+                                               uncertainty=uncertainty.value, flux_scaling=flux_scaling.value)
+    _say_left_out(cmp.suspect_left_out)
     if plot is not None:
-        from ..plots import plot_compare
-
-        plot_compare(result, rows, plot, series=variable_series(view, rows))
+        cmp.plot(plot)
     if json_out:
-        emit_json(result)
+        emit_json(cmp.result)
     else:
-        typer.echo(format_table(result))
+        typer.echo(cmp.table())
         if plot is not None:
             typer.echo(f"plot: {plot}")
 
@@ -212,7 +203,7 @@ def _say_left_out(suspect: list[dict]) -> None:
 def _events_or_none(view, run_id: str) -> list:
     """The run's catalog, or none when it was processed before the catalog existed."""
     from ..errors import NotFoundError
-    from ..query import run_events
+    from ..archive.query import run_events
 
     try:
         return run_events(view, run_id)["events"]
@@ -241,14 +232,14 @@ def plot(
     """Figures: a run's X(t)/theta(t) series or space-time diagrams (dh/dt with the fronts and
     avalanches, the wall line with apex and container); the scaling of X_c and the avalanche
     statistics (events) over runs."""
-    from .. import plots, plots_events
+    from ..figures import events as event_figures, plots
     from ..archive.repo import Archive
-    from ..query import catalog, cell_length_cm, events_over_runs, leave_out_suspect, run_products
+    from ..archive.query import catalog, cell_length_cm, events_over_runs, leave_out_suspect, run_products
 
     view = Archive.open(archive).read(at)
     if kind is PlotKind.events:
         target = out or Path("events.png")
-        plots_events.plot_event_stats(events_over_runs(view, where), target)
+        event_figures.plot_event_stats(events_over_runs(view, where), target)
     elif kind is PlotKind.scaling:
         from ..analysis.compare import compare as do_compare
 
@@ -266,6 +257,6 @@ def plot(
         else:
             if prods.get("surface") is None or prods.get("wall_line") is None:
                 fail(f"run {run_id} has no space-time products (processed with a pipeline that skips them)")
-            plots_events.plot_event_spacetime(prods["surface"], prods["wall_line"], prods["series"],
+            event_figures.plot_event_spacetime(prods["surface"], prods["wall_line"], prods["series"],
                                               _events_or_none(view, run_id), target)
     typer.echo(str(target))
