@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed-stamp
 DEV    := $(VENV)/.dev-stamp
 DEMO   ?= demo-out
 
-.PHONY: env demo test test-fast bench clean
+.PHONY: env demo test test-fast test-docs bench clean
 
 env: $(STAMP)
 
@@ -24,11 +24,16 @@ $(DEV): $(STAMP)
 demo: $(STAMP)
 	$(PY) -m heaparchive.demo $(DEMO)
 
+# every test but the doc-command ones (marker `docs`: each sh block of README.md and docs/*.md, 7-8 min on
+# 2 cores), which `make test-docs` runs; .ci/run runs both
 test: $(DEV)
-	$(PY) -m pytest -n 2 -q
+	$(PY) -m pytest -n 2 -q -m "not docs"
 
 test-fast: $(DEV)
-	$(PY) -m pytest -n 2 -q -m "not slow"
+	$(PY) -m pytest -n 2 -q -m "not slow and not docs"
+
+test-docs: $(DEV)
+	$(PY) -m pytest -n 2 -q -m docs
 
 bench: $(STAMP)
 	$(VENV)/bin/heaparchive bench --out bench-out

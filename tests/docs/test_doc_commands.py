@@ -101,6 +101,7 @@ def test_a_drifted_doc_fails(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.docs
 @pytest.mark.parametrize("doc", [d for d in DOCS if any(not s for _, _, s in command_blocks(d))],
                          ids=lambda d: d.name)
 def test_doc_commands_run(doc, tmp_path):
