@@ -124,24 +124,32 @@ def synth(
 
     if h is not None and h0 is not None:
         fail("synth: give --h (fixed-h) or --h0 (variable-h), not both", 2)
-    m = (mode.value if mode else ("variable" if h0 is not None else "fixed"))
-    params = dict(mode=m, F_cm2_s=F, P_s_cm1_5=P, theta_s_deg=theta_s, width_px=width, height_px=height, fps=fps,
-                  duration_s=duration, t0_video_s=t0, length_cm=length, spill_s=spill_s, codec=codec.value, polarity=polarity.value, noise=noise,
-                  colour=colour.value,
-                  light_drift=light_drift, closed_wall=closed_wall.value, show_jet=not no_jet,
-                  show_container=not no_container, frame_jitter_s=jitter, drop_frames=drop_frames, seed=seed,
-                  run_id=run_id, roll_deg=roll_deg, k1=k1, camera_model_in_meta=camera_model, turn_deg=turn_deg,
-                  control_points_in_meta=control_points, ticks=ticks,
-                  occluder=occluder.value, occluder_t_s=occluder_t, px_per_cm=px_per_cm,
-                  haze_opacity=haze, haze_cover=haze_cover, dust_specks=dust,
-                  sawtooth_cv=sawtooth_cv, partial_avalanche_frac=partial,
-                  pre_onset_slope_noise_deg=slope_noise, mass_loss_frac=mass_loss, law_break_frac=law_break,
-                  bit_depth=bit_depth, hdf5_times=not no_frame_times)
-    if h is not None:
-        params["h_cm"] = h
-    if h0 is not None:
-        params["h0_cm"] = h0
+    params = _scene_params(locals())
     _say_written(generate(outdir, stem=stem, force=force, **params), json_out)
+
+
+def _scene_params(a: dict) -> dict:
+    """`SceneParams` keywords from `synth`'s options (`a`: its locals)."""
+    params = dict(mode=a["mode"].value if a["mode"] else ("variable" if a["h0"] is not None else "fixed"),
+                  F_cm2_s=a["F"], P_s_cm1_5=a["P"], theta_s_deg=a["theta_s"], width_px=a["width"],
+                  height_px=a["height"], fps=a["fps"], duration_s=a["duration"], t0_video_s=a["t0"],
+                  length_cm=a["length"], spill_s=a["spill_s"], codec=a["codec"].value,
+                  polarity=a["polarity"].value, noise=a["noise"], colour=a["colour"].value,
+                  light_drift=a["light_drift"], closed_wall=a["closed_wall"].value, show_jet=not a["no_jet"],
+                  show_container=not a["no_container"], frame_jitter_s=a["jitter"], drop_frames=a["drop_frames"],
+                  seed=a["seed"], run_id=a["run_id"], roll_deg=a["roll_deg"], k1=a["k1"],
+                  camera_model_in_meta=a["camera_model"], turn_deg=a["turn_deg"],
+                  control_points_in_meta=a["control_points"], ticks=a["ticks"], occluder=a["occluder"].value,
+                  occluder_t_s=a["occluder_t"], px_per_cm=a["px_per_cm"], haze_opacity=a["haze"],
+                  haze_cover=a["haze_cover"], dust_specks=a["dust"], sawtooth_cv=a["sawtooth_cv"],
+                  partial_avalanche_frac=a["partial"], pre_onset_slope_noise_deg=a["slope_noise"],
+                  mass_loss_frac=a["mass_loss"], law_break_frac=a["law_break"], bit_depth=a["bit_depth"],
+                  hdf5_times=not a["no_frame_times"])
+    if a["h"] is not None:
+        params["h_cm"] = a["h"]
+    if a["h0"] is not None:
+        params["h0_cm"] = a["h0"]
+    return params
 
 
 def _say_written(res, json_out: bool) -> None:
