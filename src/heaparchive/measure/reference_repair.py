@@ -220,8 +220,8 @@ def _seen_contrast(observed: np.ndarray, inside: np.ndarray, contrast: float, pp
     return np.clip(full, 0.1 * contrast, 3.0 * contrast).astype(np.float32)
 
 
-def _veiled(observed: np.ndarray, inside: np.ndarray, ref: np.ndarray, contrast: float, noise: float,
-            ppc: float) -> np.ndarray | None:
+def _veiled(observed: np.ndarray, inside: np.ndarray, local: np.ndarray, ref: np.ndarray, *, contrast: float,
+            noise: float, ppc: float) -> np.ndarray | None:
     """The seen contrast map (`_seen_contrast`) when the heap shows a veil, else None. A veil dims the
     contrast without removing it (an object in front of the heap, the hopper, removes it), and it is on
     the glass from the first frame: the empty cell's picture shows it, standing out of the back plate
@@ -230,8 +230,7 @@ def _veiled(observed: np.ndarray, inside: np.ndarray, ref: np.ndarray, contrast:
     if np.count_nonzero(sel) <= 50:
         return None
     seen = _seen_contrast(observed, inside, contrast, ppc)
-    local = np.maximum(_local_heap_median(observed, inside, ppc), 0.05 * contrast)
-    ratio = seen / local
+    ratio = seen / np.maximum(local, 0.05 * contrast)
     everywhere = np.ones(ref.shape, bool)
     plate = _local_heap_median(ref.astype(np.float32), everywhere, ppc)
     in_ref = np.abs(cv2.blur(ref.astype(np.float32), (3, 3)) - plate) > max(4.0 * noise, 0.1 * contrast)
@@ -246,10 +245,9 @@ def _veiled(observed: np.ndarray, inside: np.ndarray, ref: np.ndarray, contrast:
 
 
 def _contrast_model(ref: np.ndarray, observed: np.ndarray, inside: np.ndarray, contrast: float,
-                    band: tuple[slice, slice], ppc: float, *, veil: np.ndarray | None) -> np.ndarray | None:
-    """The parametric contrast (`_parametric_contrast`), or the seen one where a veil departs from it
-    (`veil`: `_veiled`'s map, computed on the reference before its repair)."""
-    seen = None if veil is None else _seen_contrast(observed, inside, contrast, ppc)
+                    band: tuple[slice, slice], ppc: float, *, seen: np.ndarray | None) -> np.ndarray | None:
+    """The parametric contrast (`_parametric_contrast`), or `seen` (the contrast the heap shows, when it
+    shows a veil: `_veiled`)."""
     return _parametric_contrast(ref, observed, inside, contrast, band, ppc) if seen is None else seen
 
 
@@ -270,11 +268,10 @@ WEAK = 0.65
 WEAK_VEILED = 0.3
 
 
-def _weak_change(observed: np.ndarray, inside: np.ndarray, contrast: float, ppc: float,
+def _weak_change(observed: np.ndarray, inside: np.ndarray, local: np.ndarray, contrast: float,
                  frac: float = WEAK) -> np.ndarray:
-    """Heap pixels whose change is weak for the heap around them (none when
+    """Heap pixels whose change is weak for the heap around them (`local`: `_local_heap_median`; none when
     they are over half of the heap: the contrast is then merely uneven)."""
-    local = _local_heap_median(observed, inside, ppc)
     weak = inside & (observed < frac * np.clip(local, 0.25 * contrast, contrast))
     if np.count_nonzero(weak) > 0.5 * int(np.count_nonzero(inside)):
         weak[:] = False
@@ -366,14 +363,17 @@ def repaired_reference(ref: np.ndarray, change: np.ndarray, polarity: int, contr
     inside = _heap_interior(sand, ppc)
     ks = _odd_width(0.5, ppc)
     observed = cv2.blur((polarity * change).astype(np.float32), (ks, ks))
-    veil = _veiled(observed, inside, ref, contrast, noise, ppc)
-    weak = _weak_change(observed, inside, contrast, ppc, WEAK if veil is None else WEAK_VEILED)
+    local = _local_heap_median(observed, inside, ppc)  # the heap's change within ~3 cm: veil and weak alike
+    veil = _veiled(observed, inside, local, ref, contrast=contrast, noise=noise, ppc=ppc)
+    weak = _weak_change(observed, inside, local, contrast, WEAK if veil is None else WEAK_VEILED)
     _add_moved_objects(weak, observed, sand, inside, ref, contrast=contrast, noise=noise, n_ref=n_ref, ppc=ppc)
     mask = _repair_mask(weak, ppc)
     if mask is None:
-        return RepairedReference(ref, 0, _contrast_model(ref, observed, inside, contrast, band, ppc, veil=veil))
+        return RepairedReference(ref, 0, _contrast_model(ref, observed, inside, contrast, band, ppc, seen=veil))
     # the hidden background: interpolated from the reference around the blob
     fixed = _fill_from_surroundings(ref, mask)
     observed_fixed = cv2.blur((polarity * (change + ref - fixed)).astype(np.float32), (ks, ks))
     return RepairedReference(fixed, int(np.count_nonzero(mask)),
-                             _contrast_model(fixed, observed_fixed, inside & ~mask, contrast, band, ppc, veil=veil))
+                             _contrast_model(fixed, observed_fixed, inside & ~mask, contrast, band, ppc,
+                                             seen=None if veil is None else
+                                             _seen_contrast(observed_fixed, inside & ~mask, contrast, ppc)))
