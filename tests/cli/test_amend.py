@@ -21,12 +21,9 @@ runner = CliRunner()
 
 
 @pytest.fixture
-def arch(tmp_path, tiny_run):
+def arch(tiny_archive):
     """tiny-run ingested with its rig log, with products whose keys are current for the quick pipeline."""
-    video, meta, rig = tiny_run
-    path = tmp_path / "arch"
-    res = runner.invoke(app, ["ingest", str(video), "--meta", str(meta), "--rig-log", str(rig), "--archive", str(path)])
-    assert res.exit_code == 0, res.output
+    path = tiny_archive
     a = Archive.open(path)
     spec = load_spec("quick")
     rp = plan_run(a.read().root, "tiny-run", spec)

@@ -18,12 +18,8 @@ runner = CliRunner()
 
 
 @pytest.fixture
-def archive_with_run(tmp_path, tiny_run):
-    video, meta, rig = tiny_run
-    arch = tmp_path / "arch"
-    res = runner.invoke(app, ["ingest", str(video), "--meta", str(meta), "--rig-log", str(rig), "--archive", str(arch)])
-    assert res.exit_code == 0, res.output
-    return arch
+def archive_with_run(tiny_archive):
+    return tiny_archive
 
 
 def _state(arch):

@@ -23,12 +23,8 @@ runner = CliRunner()
 
 
 @pytest.fixture
-def arch(tmp_path, tiny_run):
-    video, meta, rig = tiny_run
-    path = tmp_path / "arch"
-    res = runner.invoke(app, ["ingest", str(video), "--meta", str(meta), "--rig-log", str(rig), "--archive", str(path)])
-    assert res.exit_code == 0, res.output
-    return path
+def arch(tiny_archive):
+    return tiny_archive
 
 
 def _usage_error(res, *words: str) -> str:
